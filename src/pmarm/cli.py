@@ -1,0 +1,122 @@
+"""Command line: ``pmarm fk``, ``pmarm ik`` (and the experiment commands).
+
+Every user error (a ValueError from the library) is printed as one line on stderr and exits
+with status 2; ``--json`` writes machine-readable output on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from .kinematics import Arm, pcc
+
+__all__ = ["main"]
+
+
+def _fmt(values: np.ndarray, digits: int = 6) -> str:
+    return " ".join(f"{v: .{digits}f}" for v in np.ravel(values))
+
+
+def _cmd_fk(args: argparse.Namespace) -> int:
+    arm = Arm.paper()
+    lengths = arm.neutral() if args.lengths is None else np.array(args.lengths, dtype=float)
+    lengths = arm.check_lengths(lengths, check_limits=not args.no_limits, name="lengths")
+    T = arm.forward(lengths)
+    frames = arm.frames(lengths)
+    arcs = [pcc.arc_parameters(q) for q in arm.arc(lengths)]
+    _, residual = arm.project(lengths)
+    if args.json:
+        out = {
+            "lengths": lengths.tolist(),
+            "tip_pose": T.tolist(),
+            "frames": frames.tolist(),
+            "sections": [{k: float(v) for k, v in a.items()} for a in arcs],
+            "manifold_residual": residual.tolist(),
+        }
+        print(json.dumps(out))
+        return 0
+    print(f"pmarm fk -- paper arm (2 sections, d = {arm.sections[0].d:.3f} m, "
+          f"connector {arm.connectors[0]:.3f} m)")
+    print(f"lengths (m):   {_fmt(lengths, 4)}")
+    for i, a in enumerate(arcs):
+        print(
+            f"section {i + 1}: theta = {a['theta']:.6f} rad, phi = {a['phi']:.6f} rad, "
+            f"L = {a['L']:.6f} m, off-manifold residual = {residual[i]:.2e} m"
+        )
+    print(f"tip position (m): {_fmt(T[:3, 3])}")
+    print("tip pose:")
+    for row in T:
+        print("   " + _fmt(row))
+    return 0
+
+
+def _cmd_ik(args: argparse.Namespace) -> int:
+    arm = Arm.paper()
+    if args.pose is not None:
+        target = np.array(args.pose, dtype=float).reshape(4, 4)
+    elif args.position is not None:
+        target = np.array(args.position, dtype=float)
+    else:
+        raise ValueError("ik needs a target: --position X Y Z or --pose (16 numbers, row-major)")
+    initial = None if args.initial is None else np.array(args.initial, dtype=float)
+    lengths = arm.inverse(target, initial=initial)
+    T = arm.forward(lengths)
+    err = (np.linalg.norm(T[:3, 3] - target[:3, 3]) if target.ndim == 2
+           else np.linalg.norm(T[:3, 3] - target))
+    if args.json:
+        print(json.dumps({"lengths": lengths.tolist(), "tip_pose": T.tolist(),
+                          "position_error": float(err)}))
+        return 0
+    print(f"lengths (m): {_fmt(lengths)}")
+    print(f"tip position (m): {_fmt(T[:3, 3])}   error {err:.2e} m")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="pmarm",
+        description="Multisection continuum arms driven by pneumatic muscle actuators.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    fk = sub.add_parser("fk", help="forward kinematics: 8 PMA lengths -> tip pose (paper arm)")
+    fk.add_argument("lengths", nargs="*", type=float, default=None,
+                    help="8 PMA lengths in metres (default: the straight mid-range arm)")
+    fk.add_argument("--no-limits", action="store_true",
+                    help="do not check the lengths against [l_min, l_max]")
+    fk.add_argument("--json", action="store_true", help="machine-readable output")
+    fk.set_defaults(func=_cmd_fk)
+
+    ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 8 PMA lengths")
+    g = ik.add_mutually_exclusive_group()
+    g.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"))
+    g.add_argument("--pose", nargs=16, type=float, metavar="T", help="4x4 pose, row-major")
+    ik.add_argument("--initial", nargs=8, type=float, metavar="L",
+                    help="reference lengths: the solution changes them least")
+    ik.add_argument("--json", action="store_true", help="machine-readable output")
+    ik.set_defaults(func=_cmd_ik)
+
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if getattr(args, "lengths", None) == []:
+        args.lengths = None
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:
+        print(f"pmarm {args.command}: error: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"pmarm {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
