@@ -4,7 +4,11 @@ Kinematics, dynamics and impedance iterative-learning backstepping control after
 Micromachines 13 (2022) 1532, with the corrections listed in docs/errata.md.
 """
 
+from .control import Memory
+from .experiment import Scenario, load, metrics, run_trials, save
 from .kinematics import Arm, Section, UnreachableError, pcc
+from .plants import AnalyticPlant, Plant
 
-__all__ = ["Arm", "Section", "UnreachableError", "pcc"]
+__all__ = ["Arm", "Section", "UnreachableError", "pcc", "Scenario", "run_trials", "metrics",
+           "save", "load", "Memory", "Plant", "AnalyticPlant"]
 __version__ = "0.1.0"

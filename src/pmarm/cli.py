@@ -77,6 +77,61 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     return 0
 
 
+def _experiment(args: argparse.Namespace, scenario, compare_with_paper: bool) -> int:
+    import time
+    from pathlib import Path
+
+    from .control import CONTROLLERS
+    from .experiment import run_trials, save
+    from .report.figures import write_all
+    from .report.table import paper_comparison, trial_table
+
+    for name in args.controllers:
+        if name not in CONTROLLERS:
+            raise ValueError(f"--controllers: unknown controller {name!r}; known: "
+                             f"{', '.join(CONTROLLERS)}")
+    if args.trials is not None and args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario.to_toml(out / "scenario.toml")
+    start = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
+             f"{args.trials or scenario.trials} trials, controllers {', '.join(args.controllers)}")
+    results = {}
+    for name in args.controllers:
+        ds = run_trials(scenario, name, trials=args.trials, progress=progress)
+        save(ds, out / f"{name}.nc")
+        results[name] = ds
+    figs = write_all(results, out)
+    progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
+    text = [trial_table(name, ds) for name, ds in results.items()]
+    if compare_with_paper:
+        text.append(paper_comparison(results))
+    report = "\n\n".join(text)
+    (out / "summary.txt").write_text(report + "\n")
+    print(report)
+    progress("done")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiment import Scenario
+
+    sc = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
+    return _experiment(args, sc, compare_with_paper=True)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .experiment import Scenario
+
+    return _experiment(args, Scenario.from_toml(args.scenario), compare_with_paper=False)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="pmarm",
@@ -100,6 +155,19 @@ def _parser() -> argparse.ArgumentParser:
                     help="reference lengths: the solution changes them least")
     ik.add_argument("--json", action="store_true", help="machine-readable output")
     ik.set_defaults(func=_cmd_ik)
+
+    for name, func, helptext in (
+        ("reproduce", _cmd_reproduce, "run the paper's simulation (Sec. 5): results, figures, table"),
+        ("run", _cmd_run, "run a scenario file: results, figures, table"),
+    ):
+        sp = sub.add_parser(name, help=helptext)
+        sp.add_argument("--scenario", required=(name == "run"), metavar="FILE",
+                        help="scenario TOML (default for reproduce: the paper's)")
+        sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
+        sp.add_argument("--controllers", nargs="+", default=["ilbc", "iilsmc", "pd"],
+                        metavar="NAME", help="controllers to run (default: ilbc iilsmc pd)")
+        sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
+        sp.set_defaults(func=func)
 
     return p
 

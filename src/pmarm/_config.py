@@ -1,0 +1,159 @@
+"""Frozen, validated configuration records (the scenario and its parts).
+
+A record is a frozen dataclass whose fields are declared with :func:`param`. Every field is
+checked once, at construction: its type (from the default), its range, its length. Errors are
+``ValueError`` naming the dotted field path, the value and what is allowed. ``from_dict`` refuses
+unknown keys, so a typo in a TOML file is an error, not a silently ignored setting.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from typing import Any
+
+__all__ = ["Config", "param"]
+
+_CHECKS = {
+    "finite": ("a finite number", lambda v: math.isfinite(v)),
+    "positive": ("a finite number > 0", lambda v: math.isfinite(v) and v > 0),
+    "nonneg": ("a finite number >= 0", lambda v: math.isfinite(v) and v >= 0),
+    "unit": ("a number in [0, 1]", lambda v: 0 <= v <= 1),
+    "count": ("a whole number >= 1", lambda v: v >= 1),
+    "count0": ("a whole number >= 0", lambda v: v >= 0),
+}
+
+
+def param(default: Any, *, check: str | None = "finite", length: int | None = None,
+          choices: tuple[str, ...] | None = None, doc: str = ""):
+    """A config field. ``check`` names a rule of :data:`_CHECKS` applied to numbers (and to each
+    element of a tuple); ``length`` fixes a tuple's length; ``choices`` lists allowed strings."""
+    meta = {"check": check, "length": length, "choices": choices, "doc": doc}
+    if isinstance(default, Config):
+        return dataclasses.field(default_factory=lambda: default, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _describe(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class Config:
+    """Mixin for frozen dataclasses built from :func:`param` fields."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = _coerce(f, getattr(self, f.name), f.name)
+            object.__setattr__(self, f.name, value)
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field checks of a subclass (raise ValueError naming the fields)."""
+
+    # -------------------------------------------------------------- dict / TOML round trip
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Config):
+                out[f.name] = v.to_dict()
+            elif isinstance(v, tuple):
+                out[f.name] = list(v)
+            else:
+                out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = ""):
+        if not isinstance(data, dict):
+            raise ValueError(f"{path or 'scenario'} must be a table of settings, got {_describe(data)}")
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ValueError(
+                f"unknown setting {path}{unknown[0]!s}: allowed keys here are "
+                f"{', '.join(sorted(names))}"
+            )
+        kwargs = {}
+        for key, value in data.items():
+            f = names[key]
+            default = _default(f)
+            if isinstance(default, Config):
+                kwargs[key] = type(default).from_dict(value, f"{path}{key}.")
+            else:
+                kwargs[key] = value
+        return _build(cls, kwargs, path)
+
+    def replace(self, **changes: Any):
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _build(cls, kwargs, path):
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        raise ValueError(f"{path}{exc}") from None
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    return f.default_factory()  # type: ignore[misc]
+
+
+def _number(name: str, v: Any, want_int: bool, check: str | None) -> float | int:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        kind = "a whole number" if want_int else "a number"
+        raise ValueError(f"{name} must be {kind}, got {_describe(v)}")
+    if want_int:
+        if isinstance(v, float) and not v.is_integer():
+            raise ValueError(f"{name} must be a whole number, got {v!r}")
+        v = int(v)
+    else:
+        v = float(v)
+    if check is not None:
+        what, ok = _CHECKS[check]
+        if not ok(v):
+            raise ValueError(f"{name} must be {what}, got {v!r}")
+    return v
+
+
+def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
+    default = _default(f)
+    meta = f.metadata
+    check = meta.get("check", "finite")
+    if isinstance(default, Config):
+        if not isinstance(v, type(default)):
+            raise ValueError(f"{name} must be a {type(default).__name__}, got {_describe(v)}")
+        return v
+    if isinstance(default, bool):
+        if not isinstance(v, bool):
+            raise ValueError(f"{name} must be true or false, got {_describe(v)}")
+        return v
+    if isinstance(default, str):
+        if not isinstance(v, str):
+            raise ValueError(f"{name} must be a string, got {_describe(v)}")
+        choices = meta.get("choices")
+        if choices and v not in choices:
+            raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {v!r}")
+        return v
+    if isinstance(default, tuple):
+        if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
+            raise ValueError(f"{name} must be a list of numbers, got {_describe(v)}")
+        items = list(v)
+        length = meta.get("length")
+        if length is not None and len(items) != length:
+            raise ValueError(f"{name} must have {length} entries, got {len(items)}")
+        if length is None and not items:
+            raise ValueError(f"{name} must not be empty")
+        want_int = bool(default) and all(isinstance(x, int) and not isinstance(x, bool)
+                                         for x in default)
+        return tuple(_number(f"{name}[{i}]", x, want_int, check) for i, x in enumerate(items))
+    if isinstance(default, int):
+        return _number(name, v, True, check)
+    if isinstance(default, float):
+        return _number(name, v, False, check)
+    return v  # pragma: no cover

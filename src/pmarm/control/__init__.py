@@ -1,0 +1,24 @@
+"""Controllers (Sec. 3) behind one protocol, and the registry by name."""
+
+from .barrier import Bound, blf
+from .base import Controller, Memory, RefSample
+from .ilbc import ILBC
+from .ilsmc import IILSMC
+from .impedance import ImpedanceFilter
+from .pd import PD
+from .reconstruction import reconstruct
+
+__all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "ImpedanceFilter",
+           "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller"]
+
+#: name -> (class, attribute of the Scenario holding its settings)
+CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd")}
+
+
+def make_controller(name: str, scenario) -> Controller:
+    """Controller ``name`` configured from ``scenario`` (one clear error for unknown names)."""
+    try:
+        cls, attr = CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}") from None
+    return cls(scenario.n, getattr(scenario, attr))

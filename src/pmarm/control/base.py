@@ -1,0 +1,76 @@
+"""Controller protocol and the iteration memory (the learned parameter trajectory).
+
+A controller has no hidden state. Per trial::
+
+    state = controller.start(memory, n_samples, dt)        # memory: what earlier trials learned
+    u, state = controller.step(k, t, x1, x2, ref, state)   # at every control sample k
+    memory = controller.finish(memory, state)               # the memory for the next trial
+
+``x1, x2`` are the measured positions and velocities (the plant's ``state()``); ``ref`` is a
+:class:`RefSample` (reconstructed reference and the bound). The memory is a :class:`Memory`
+(named arrays) that can be saved and loaded, so a trial replays exactly from (memory, seed).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from .._io import write_atomic
+
+__all__ = ["RefSample", "Memory", "Controller", "switch"]
+
+
+class RefSample(NamedTuple):
+    """Reference at one control sample: ``x_g, x_g', x_g''`` (n,) and ``psi, psi'``."""
+
+    xg: np.ndarray
+    xgd: np.ndarray
+    xgdd: np.ndarray
+    psi: float
+    psid: float
+
+
+@dataclass
+class Memory:
+    """Iteration memory: named arrays carried from trial to trial (``trials`` done so far)."""
+
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    trials: int = 0
+
+    def copy(self) -> Memory:
+        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials)
+
+    def save(self, path) -> None:
+        """Save to ``.npz`` (atomic)."""
+        buf = io.BytesIO()
+        np.savez(buf, __trials__=np.array(self.trials), **self.arrays)
+        write_atomic(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path) -> Memory:
+        with np.load(path) as z:
+            arrays = {k: z[k].copy() for k in z.files if k != "__trials__"}
+            return cls(arrays, int(z["__trials__"]))
+
+
+class Controller(Protocol):
+    """See the module docstring."""
+
+    name: str
+    uses_barrier: bool  # True when the law is undefined once ||s1|| >= psi
+
+    def start(self, memory: Memory, n_samples: int, dt: float) -> Any: ...
+
+    def step(self, k: int, t: float, x1: np.ndarray, x2: np.ndarray, ref: RefSample,
+             state: Any) -> tuple[np.ndarray, Any]: ...
+
+    def finish(self, memory: Memory, state: Any) -> Memory: ...
+
+
+def switch(s: np.ndarray, kind: str, eps: float) -> np.ndarray:
+    """``sgn(s)`` or the boundary layer ``tanh(s / eps)`` (ERRATA C7)."""
+    return np.sign(s) if kind == "sign" else np.tanh(s / eps)

@@ -1,0 +1,110 @@
+"""Results as labelled data: an :class:`xarray.Dataset` per controller, saved as netCDF.
+
+Dims ``trial``, ``time``, ``channel`` (``scara1, scara2, pma1 .. pma4N``). Variables:
+
+* per trial and sample: ``q``, ``qd`` (measured), ``x_ref``, ``x_ref_d`` (reconstructed reference
+  ``x_g`` and its derivative), ``u`` (command held over the next step), ``blf`` (``V_1``);
+* per trial: ``status`` ("ok" or the failure message), ``n_valid`` (samples simulated);
+* shared: ``x_c`` (desired trajectory before reconstruction), ``psi``, and the outer loop
+  ``x_d``, ``x_e``, ``x_r``, ``F_int``.
+
+Attributes: the controller name, the scenario as TOML text, ``dt``, ``rho``, ``F_id``. Files are
+written atomically. :func:`metrics` computes the per-trial figures of the reproduction table;
+plotting reads the dataset and never recomputes a simulation.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .._io import write_atomic
+from .scenario import Scenario
+
+__all__ = ["trial_dataset", "metrics", "save", "load", "channel_names"]
+
+
+def channel_names(n: int) -> list[str]:
+    return ["scara1", "scara2"] + [f"pma{j}" for j in range(1, n - 1)]
+
+
+def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Dataset:
+    import tomli_w
+
+    from .. import __version__
+
+    ch = channel_names(sc.n)
+    stack = {name: np.stack([getattr(r, name) for r in records]) for name in
+             ("q", "qd", "x_ref", "x_ref_d", "u", "blf")}
+    psi = sc.barrier.build()(reference.t)
+    dims3 = ("trial", "time", "channel")
+    ds = xr.Dataset(
+        {
+            "q": (dims3, stack["q"], {"long_name": "measured position", "units": "rad | m"}),
+            "qd": (dims3, stack["qd"], {"long_name": "measured velocity", "units": "rad/s | m/s"}),
+            "x_ref": (dims3, stack["x_ref"], {"long_name": "reconstructed reference x_g (Eq. 50)"}),
+            "x_ref_d": (dims3, stack["x_ref_d"], {"long_name": "derivative of x_g"}),
+            "u": (dims3, stack["u"], {"long_name": "command", "units": "N m | N"}),
+            "blf": (("trial", "time"), stack["blf"], {"long_name": "barrier V1 (Eq. 54)"}),
+            "status": ("trial", np.array([r.status for r in records], dtype=object)),
+            "n_valid": ("trial", np.array([r.n_valid for r in records], dtype=np.int64)),
+            "x_c": (("time", "channel"), reference.xc, {"long_name": "desired trajectory x_c"}),
+            "psi": ("time", psi, {"long_name": "bound psi(t)"}),
+            "x_d": ("time", reference.x_d, {"long_name": "command x_d (Eq. 92)", "units": "m"}),
+            "x_e": ("time", reference.x_e, {"long_name": "impedance correction x_e (Eq. 48)",
+                                            "units": "m"}),
+            "x_r": ("time", reference.x_r, {"long_name": "desired x_r (Eq. 49)", "units": "m"}),
+            "F_int": ("time", reference.F_int, {"long_name": "interaction force", "units": "N"}),
+        },
+        coords={"trial": np.arange(len(records)), "time": reference.t, "channel": ch,
+                "group": ("channel", ["scara"] * 2 + ["pma"] * (sc.n - 2))},
+        attrs={"controller": controller, "scenario": tomli_w.dumps(sc.to_dict()),
+               "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
+               "pmarm_version": __version__},
+    )
+    ds["time"].attrs["units"] = "s"
+    return ds
+
+
+def metrics(ds: xr.Dataset) -> xr.Dataset:
+    """Per-trial figures: max/RMS ``|s1|`` on ``[rho, T]`` for PMAs (m) and SCARA (rad)
+    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``."""
+    s1 = ds["x_ref"] - ds["q"]
+    after = ds["time"] >= ds.attrs["rho"] - 1e-12
+    out = {}
+    for group, unit in (("pma", "m"), ("scara", "rad")):
+        e = s1.where(ds["group"] == group, drop=True)
+        ea = np.abs(e.where(after, drop=True))
+        out[f"max_s1_{group}"] = ea.max(("time", "channel"), skipna=True).assign_attrs(units=unit)
+        out[f"rms_s1_{group}"] = np.sqrt((ea**2).mean(("time", "channel"), skipna=True))
+        out[f"final_s1_{group}"] = np.abs(e.isel(time=-1)).max("channel", skipna=False)
+        uu = np.abs(ds["u"].where(ds["group"] == group, drop=True))
+        out[f"max_u_{group}"] = uu.max(("time", "channel"), skipna=True)
+    norm2 = (s1**2).sum("channel", skipna=False)
+    viol = (norm2 >= ds["psi"] ** 2).sum("time")
+    out["psi_violations"] = viol
+    out["status"] = ds["status"]
+    return xr.Dataset(out)
+
+
+def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write ``ds`` as netCDF (atomic). Python objects in the attributes are left out."""
+    path = Path(path)
+    clean = ds.copy()
+    clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
+    clean["status"] = clean["status"].astype(str)
+    data = clean.to_netcdf(None, engine="scipy")
+    write_atomic(path, bytes(data))
+    return path
+
+
+def load(path: str | os.PathLike) -> xr.Dataset:
+    """Read a dataset written by :func:`save` (fully into memory)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"results file {str(p)!r} does not exist")
+    with xr.open_dataset(p, engine="scipy") as ds:
+        return ds.load()

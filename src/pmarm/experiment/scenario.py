@@ -1,0 +1,289 @@
+"""The experiment configuration: one frozen, validated :class:`Scenario` per experiment.
+
+``Scenario.paper()`` is the simulation of Sec. 5 (Table 2, Eqs. (92)-(97)) with the values the
+paper leaves out chosen once, here (ERRATA S1-S3). Channels: SCARA joints 1-2, then PMA 1-8
+(section 1, then section 2), as in Eqs. (95)-(96).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._config import Config, param
+from .._io import write_atomic
+from ..control.barrier import Bound
+from ..kinematics import Arm, Section
+from ..plants.analytic import AnalyticParams, Disturbance, TipForce
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "ArmConfig", "ReferenceConfig", "BarrierConfig", "ILBCConfig", "IILSMCConfig", "PDConfig",
+    "Scenario", "SCENARIOS",
+]
+
+_PMA8 = 8
+
+
+@dataclass(frozen=True)
+class ArmConfig(Config):
+    """Geometry of identical sections (m); see :meth:`pmarm.Arm.paper`."""
+
+    n_sections: int = param(2, check="count")
+    d: float = param(0.035, check="positive")
+    l_min: float = param(0.165, check="positive")
+    l_max: float = param(0.265, check="positive")
+    connector: float = param(0.05, check="nonneg")
+
+    def _check(self) -> None:
+        if not self.l_max > self.l_min:
+            raise ValueError(f"l_max must be greater than l_min, got l_min={self.l_min}, "
+                             f"l_max={self.l_max}")
+
+    def build(self) -> Arm:
+        s = Section(d=self.d, l_min=self.l_min, l_max=self.l_max)
+        return Arm([s] * self.n_sections, [self.connector] * (self.n_sections - 1))
+
+
+@dataclass(frozen=True)
+class ReferenceConfig(Config):
+    """Desired trajectories.
+
+    ``mode = "joint"`` (the paper's simulation): ``x_c = offset + amplitude sin(omega t)`` per
+    channel (Eqs. (95)-(96)); the impedance loop is evaluated and recorded (Figs. 14-15).
+    ``mode = "cartesian"``: the tip follows ``p_0 + x_r(t) axis`` in the arm base frame
+    (``p_0`` the tip at ``x_c(0)``), ``x_r = x_d - x_e`` (Eq. (49)), and inverse kinematics at
+    ``ik_rate`` Hz (cubic spline in between) gives the PMA references; the SCARA channels keep
+    their joint references.
+    """
+
+    mode: str = param("joint", check=None, choices=("joint", "cartesian"))
+    offset: tuple = param((0.0, 0.0) + (0.215,) * _PMA8)
+    amplitude: tuple = param((1.0, 1.0) + (-0.05,) * _PMA8)
+    omega: tuple = param((math.pi / 50,) * 2 + (math.pi / 25,) * 2 + (math.pi / 50,) * 2
+                         + (math.pi / 25,) * 2 + (math.pi / 50,) * 2, check="nonneg")
+    xd_a0: float = param(-0.03537, doc="Eq. (92)")
+    xd_a1: float = param(0.04735)
+    xd_b1: float = param(0.04688)
+    xd_w: float = param(5.7702, check="nonneg")
+    axis: tuple = param((0.0, 0.0, 1.0), length=3, doc="direction of x_d in the arm base frame")
+    F_id: float = param(3.0, doc="ideal static balance force (N)")
+    H: float = param(0.22, check="positive")
+    B: float = param(15.0, check="positive")
+    K: float = param(100.0, check="positive")
+    ik_rate: float = param(100.0, check="positive", doc="IK samples per second (cartesian)")
+
+    def _check(self) -> None:
+        n = len(self.offset)
+        for name in ("amplitude", "omega"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name} must have {n} entries like offset, got "
+                                 f"{len(getattr(self, name))}")
+        if not np.linalg.norm(self.axis) > 0:
+            raise ValueError(f"axis must be a non-zero vector, got {self.axis!r}")
+
+
+@dataclass(frozen=True)
+class BarrierConfig(Config):
+    """``psi(t) = (psi0 - psi_inf) exp(-rate t) + psi_inf`` (Table 2: exp(-2t) + 0.01)."""
+
+    psi0: float = param(1.01, check="positive")
+    rate: float = param(2.0, check="nonneg")
+    psi_inf: float = param(0.01, check="positive")
+
+    def _check(self) -> None:
+        if self.psi0 < self.psi_inf:
+            raise ValueError(f"psi0 must be >= psi_inf, got psi0={self.psi0}, "
+                             f"psi_inf={self.psi_inf}")
+
+    def build(self) -> Bound:
+        return Bound(self.psi0, self.rate, self.psi_inf)
+
+
+_SWITCH = ("tanh", "sign")
+
+
+@dataclass(frozen=True)
+class ILBCConfig(Config):
+    """The paper's controller (Eqs. (54)-(66), Table 2) and its unstated options (ERRATA C6-C7).
+
+    ``variant = "corrected"`` uses ``+Q1`` in Eq. (58) (ERRATA C1); ``"as_printed"`` the
+    printed ``-Q1``. ``lead``: update the stored parameter at ``t_{n-1}`` with ``s2(t_n)``
+    (C6). ``dhat``: the adaptive estimate at the start of a trial, ``"carry"`` (the previous
+    trial's final value) or ``"reset"`` (0). ``switching``: ``sgn(s2)`` or ``tanh(s2/eps)``.
+    """
+
+    k1: float = param(10.0, check="positive")
+    k2: float = param(20.0, check="positive")
+    k3: float = param(0.5, check="nonneg")
+    Q1: float = param(2.0, check="nonneg")
+    gamma: float = param(0.2, check="nonneg", doc="adaptive step (66)")
+    varsigma: float = param(0.5, check="nonneg", doc="learning step (65)")
+    variant: str = param("corrected", check=None, choices=("corrected", "as_printed"))
+    lead: bool = param(False, check=None)
+    dhat: str = param("carry", check=None, choices=("carry", "reset"))
+    switching: str = param("tanh", check=None, choices=_SWITCH)
+    eps: float = param(1e-3, check="positive", doc="boundary layer of tanh (same units as s2)")
+
+
+@dataclass(frozen=True)
+class IILSMCConfig(Config):
+    """Baseline IILSMC (Eq. (98)). The printed gain vectors have 9 or 8 entries for 10 channels
+    (ERRATA C8): padded by repeating the PMA value; the adaptive law uses the printed gamma."""
+
+    c1: tuple = param((2.0, 2.0) + (3.0,) * _PMA8, check="nonneg")
+    q: float = param(1.0, check="nonneg", doc="learning step")
+    gamma: tuple = param((1000.0, 200.0) + (100.0,) * _PMA8, check="nonneg")
+    k1: tuple = param((10.0, 10.0) + (8.0,) * _PMA8, check="nonneg")
+    k2: float = param(2.0, check="nonneg")
+    lead: bool = param(False, check=None)
+    dhat: str = param("carry", check=None, choices=("carry", "reset"))
+    switching: str = param("tanh", check=None, choices=_SWITCH)
+    eps: float = param(1e-3, check="positive")
+
+
+@dataclass(frozen=True)
+class PDConfig(Config):
+    """Baseline impedance PD (Eq. (97)): ``u = P e + D e'``."""
+
+    P: tuple = param((1e-4, 1e-4) + (1e-3,) * _PMA8, check="nonneg")
+    D: tuple = param((1e-2, 1e-2) + (1e-1,) * _PMA8, check="nonneg")
+
+
+@dataclass(frozen=True)
+class Scenario(Config):
+    """Everything one experiment needs; built once, validated once.
+
+    Times in seconds. ``dt`` is the control step, ``physics_dt`` the plant's integration step
+    (``dt`` must be an integer multiple of it). ``q0, qd0``: the physical initial state of every
+    trial (ERRATA S1: the paper's ``x1(0) = 0`` would mean zero-length PMAs).
+    """
+
+    name: str = param("paper", check=None)
+    T: float = param(5.0, check="positive")
+    dt: float = param(5e-4, check="positive")
+    physics_dt: float = param(5e-4, check="positive")
+    trials: int = param(10, check="count")
+    rho: float = param(0.5, check="positive")
+    seed: int = param(0, check="count0")
+    reconstruction: str = param("minimal", check=None,
+                                choices=("minimal", "gentle", "as_printed"))
+    plant: str = param("analytic", check=None, choices=("analytic",))
+    arm: ArmConfig = param(ArmConfig(), check=None)
+    analytic: AnalyticParams = param(AnalyticParams(), check=None)
+    q0: tuple = param((0.0, 0.0) + (0.19,) * _PMA8)
+    qd0: tuple = param((0.0,) * 10)
+    reference: ReferenceConfig = param(ReferenceConfig(), check=None)
+    force: TipForce = param(TipForce(), check=None)
+    disturbance: Disturbance = param(Disturbance(), check=None)
+    barrier: BarrierConfig = param(BarrierConfig(), check=None)
+    ilbc: ILBCConfig = param(ILBCConfig(), check=None)
+    iilsmc: IILSMCConfig = param(IILSMCConfig(), check=None)
+    pd: PDConfig = param(PDConfig(), check=None)
+    divergence_bound: float = param(1.0, check="positive",
+                                    doc="a trial diverged when some |s1| exceeds this (m or rad)")
+    u_max: float = param(1e4, check="positive", doc="a trial stops when some |u| exceeds this")
+
+    # ------------------------------------------------------------------ validation
+    @property
+    def n(self) -> int:
+        return 2 + 4 * self.arm.n_sections
+
+    @property
+    def n_steps(self) -> int:
+        """Control steps per trial; samples per trial are ``n_steps + 1``."""
+        return int(round(self.T / self.dt))
+
+    def _check(self) -> None:
+        n = self.n
+        for name, value in (("q0", self.q0), ("qd0", self.qd0),
+                            ("reference.offset", self.reference.offset),
+                            ("iilsmc.c1", self.iilsmc.c1), ("iilsmc.gamma", self.iilsmc.gamma),
+                            ("iilsmc.k1", self.iilsmc.k1), ("pd.P", self.pd.P),
+                            ("pd.D", self.pd.D)):
+            if len(value) != n:
+                raise ValueError(
+                    f"{name} must have {n} entries (2 SCARA joints + 4 PMAs x "
+                    f"{self.arm.n_sections} sections), got {len(value)}"
+                )
+        steps = self.T / self.dt
+        if abs(steps - round(steps)) > 1e-9 * steps:
+            raise ValueError(f"dt must divide T: T / dt = {self.T} / {self.dt} = {steps:.6g} is "
+                             f"not a whole number of control steps")
+        sub = self.dt / self.physics_dt
+        if round(sub) < 1 or abs(sub - round(sub)) > 1e-9 * max(sub, 1.0):
+            raise ValueError(f"dt must be an integer multiple of physics_dt: dt / physics_dt = "
+                             f"{self.dt} / {self.physics_dt} = {sub:.6g}")
+        if not self.rho < self.T:
+            raise ValueError(f"rho must be smaller than T (reconstruction ends inside the trial), "
+                             f"got rho={self.rho}, T={self.T}")
+        if not self.rho >= 2 * self.dt:
+            raise ValueError(f"rho must span at least two control steps, got rho={self.rho}, "
+                             f"dt={self.dt}")
+        lo, hi = self.arm.l_min, self.arm.l_max
+        pma = np.asarray(self.q0[2:])
+        if np.any((pma < lo) | (pma > hi)):
+            j = int(np.argmax((pma < lo) | (pma > hi)))
+            raise ValueError(f"q0[{j + 2}] (PMA {j + 1}) must lie in [arm.l_min, arm.l_max] = "
+                             f"[{lo}, {hi}] m, got {pma[j]}")
+        e0 = np.linalg.norm(np.asarray(self.reference.offset) - np.asarray(self.q0))
+        if self.reference.mode == "joint" and not self.barrier.psi0 > e0:
+            raise ValueError(
+                f"barrier.psi0 must exceed the initial tracking error ||x_c(0) - q0|| = {e0:.4g} "
+                f"(the barrier starts outside its domain), got psi0={self.barrier.psi0}"
+            )
+        sup = self.barrier.build().sup_log_rate()
+        if self.ilbc.variant == "corrected" and self.ilbc.Q1 < sup * (1 - 1e-12):
+            raise ValueError(
+                f"ilbc.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold (ERRATA "
+                f"C2), got {self.ilbc.Q1}"
+            )
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls) -> Scenario:
+        """Sec. 5 of the paper, Table 2 (see the module and ``docs/reproduction.md``)."""
+        return cls()
+
+    @classmethod
+    def named(cls, name: str) -> Scenario:
+        """A registered scenario by name (see :data:`SCENARIOS`)."""
+        try:
+            return SCENARIOS[name]()
+        except KeyError:
+            raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from None
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Scenario:
+        """Load from TOML; missing keys take the paper's values, unknown keys are errors."""
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            raise ValueError(f"scenario file {str(p)!r} cannot be read: {exc.strerror}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+        return cls.from_dict(data)
+
+    def to_toml(self, path: str | os.PathLike) -> None:
+        """Write atomically (temporary file, fsync, rename)."""
+        import tomli_w
+
+        write_atomic(Path(path), tomli_w.dumps(self.to_dict()).encode())
+
+    def arm_model(self) -> Arm:
+        return self.arm.build()
+
+
+SCENARIOS = {"paper": Scenario.paper}

@@ -1,0 +1,113 @@
+"""One trial: the closed loop of a controller and a plant on a reference (Fig. 8).
+
+At every control sample ``t_k = k dt`` the runner reads the plant's ``state()``, checks the
+guards, asks the controller for ``u`` and holds it for ``dt`` (``plant.step(u, dt)``). The
+reconstructed reference (Eq. (50)) is built from the trial's measured initial state. A trial
+ends early with a status message, never with silent NaNs:
+
+* ``psi reached at t=...``: ``||s1|| >= psi`` under a controller whose law is undefined there;
+* ``diverged at t=...``: some ``|s1|`` exceeds ``scenario.divergence_bound``;
+* ``non-finite state/command at t=... on channel j``; ``input beyond u_max at t=...``;
+* ``plant failed at t=...: <error>``.
+
+Samples after the end keep NaN and the number of valid samples is recorded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.barrier import blf
+from ..control.base import Controller, Memory, RefSample
+from ..control.reconstruction import reconstruct
+from .reference import Reference
+from .scenario import Scenario
+
+__all__ = ["TrialRecord", "simulate_trial"]
+
+
+@dataclass
+class TrialRecord:
+    """Arrays of one trial on the sample grid: ``q, qd, x_ref, x_ref_d, u (T, n)``,
+    ``blf (T,)``; ``status`` ("ok" or the failure message) and ``n_valid`` samples."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    x_ref: np.ndarray
+    x_ref_d: np.ndarray
+    u: np.ndarray
+    blf: np.ndarray
+    status: str
+    n_valid: int
+
+
+def _channel(j: int) -> str:
+    return f"SCARA joint {j + 1}" if j < 2 else f"PMA {j - 1}"
+
+
+def simulate_trial(plant, controller: Controller, memory: Memory, reference: Reference,
+                   scenario: Scenario, *, progress=None) -> tuple[TrialRecord, Memory]:
+    """Run one trial; returns its record and the memory for the next trial."""
+    sc = scenario
+    n_samples = len(reference.t)
+    n = sc.n
+    plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
+    x1_0, x2_0 = plant.state()
+    xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
+                                x1_0, x2_0, sc.rho, sc.reconstruction)
+    bound = sc.barrier.build()
+    psi = bound(reference.t)
+    psid = bound.derivative(reference.t)
+    rec = TrialRecord(*(np.full((n_samples, n), np.nan) for _ in range(4)),
+                      u=np.full((n_samples, n), np.nan), blf=np.full(n_samples, np.nan),
+                      status="ok", n_valid=0)
+    rec.x_ref[:] = xg
+    rec.x_ref_d[:] = xgd
+    state = controller.start(memory, n_samples, sc.dt)
+    dt = sc.dt
+    status = "ok"
+    for k in range(n_samples):
+        t = float(reference.t[k])
+        q, qd = plant.state()
+        bad = ~(np.isfinite(q) & np.isfinite(qd))
+        if bad.any():
+            status = f"non-finite state at t={t:.4f} s on {_channel(int(np.argmax(bad)))}"
+            break
+        rec.q[k], rec.qd[k] = q, qd
+        rec.n_valid = k + 1
+        s1 = xg[k] - q
+        rec.blf[k] = blf(s1, psi[k])
+        worst = int(np.argmax(np.abs(s1)))
+        if abs(s1[worst]) > sc.divergence_bound:
+            status = (f"diverged at t={t:.4f} s: |s1| = {abs(s1[worst]):.3g} on "
+                      f"{_channel(worst)} exceeds divergence_bound = {sc.divergence_bound}")
+            break
+        if controller.uses_barrier and not s1 @ s1 < psi[k] ** 2:
+            status = (f"psi reached at t={t:.4f} s: ||s1|| = {np.linalg.norm(s1):.4g} >= "
+                      f"psi = {psi[k]:.4g}")
+            break
+        if k == n_samples - 1:
+            break
+        u, state = controller.step(k, t, q, qd, RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k]),
+                                   state)
+        bad = ~np.isfinite(u)
+        if bad.any():
+            status = f"non-finite command at t={t:.4f} s on {_channel(int(np.argmax(bad)))}"
+            break
+        big = int(np.argmax(np.abs(u)))
+        if abs(u[big]) > sc.u_max:
+            status = (f"input beyond u_max at t={t:.4f} s: |u| = {abs(u[big]):.3g} on "
+                      f"{_channel(big)} (u_max = {sc.u_max})")
+            break
+        rec.u[k] = u
+        try:
+            plant.step(u, dt)
+        except Exception as exc:  # a plant reports its own failure: keep the partial trial
+            status = f"plant failed at t={t:.4f} s: {exc}"
+            break
+        if progress is not None and k % 500 == 0:
+            progress(k, n_samples)
+    rec.status = status
+    return rec, controller.finish(memory, state)

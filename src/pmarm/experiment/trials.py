@@ -1,0 +1,87 @@
+"""The iteration loop: trials of one controller on one plant, as a labelled dataset.
+
+``run_trials(scenario, controller="ilbc", plant=None, trials=None)`` returns an
+:class:`xarray.Dataset` with dims ``("trial", "time", "channel")`` (see :mod:`.results`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import xarray as xr
+
+from ..control import make_controller
+from ..control.base import Controller, Memory
+from ..plants.analytic import AnalyticPlant
+from ..plants.base import Plant
+from .reference import build_reference
+from .results import trial_dataset
+from .scenario import Scenario
+from .simulate import simulate_trial
+
+__all__ = ["run_trials", "make_plant"]
+
+
+def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Plant:
+    """The scenario's plant (``scenario.plant``), with a per-trial disturbance phase if asked."""
+    if scenario.plant != "analytic":  # pragma: no cover - guarded by the Scenario's choices
+        raise ValueError(f"unknown plant {scenario.plant!r}; known: analytic")
+    phase = 0.0
+    if scenario.disturbance.random_phase and rng is not None:
+        phase = float(rng.uniform(0.0, 2 * np.pi))
+    return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
+                         tip_force=scenario.force, physics_dt=scenario.physics_dt,
+                         disturbance_phase=phase)
+
+
+def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
+               plant: str | Plant | None = None, trials: int | None = None, *,
+               memory: Memory | None = None,
+               progress: Callable[[str], None] | None = None) -> xr.Dataset:
+    """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
+
+    ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``) or an object of the
+    controller protocol. ``plant``: ``None`` or ``"analytic"`` for the scenario's plant, or any
+    object of the plant protocol (then the scenario's disturbance phase option does not apply).
+    ``memory``: start from a saved iteration memory instead of zero.
+    The final iteration memory is in ``ds.attrs["memory"]`` (a :class:`Memory`; it is not
+    written to netCDF -- save it with ``Memory.save``).
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
+    if trials is None:
+        trials = scenario.trials
+    if isinstance(trials, bool) or not isinstance(trials, int | np.integer) or trials < 1:
+        raise ValueError(f"trials must be a whole number >= 1, got {trials!r}")
+    if isinstance(controller, str):
+        name = controller
+        ctrl = make_controller(controller, scenario)
+    else:
+        ctrl = controller
+        name = getattr(controller, "name", type(controller).__name__)
+    rng = np.random.default_rng(scenario.seed)
+    if plant is None or plant == "analytic":
+        fixed_plant = None
+    elif isinstance(plant, str):
+        raise ValueError(f"unknown plant {plant!r}; known: analytic (or pass a plant object)")
+    else:
+        for attr in ("reset", "step", "state"):
+            if not callable(getattr(plant, attr, None)):
+                raise ValueError(f"plant must implement the Plant protocol; it has no {attr}()")
+        if getattr(plant, "n", None) != scenario.n:
+            raise ValueError(f"plant.n must be {scenario.n} (the scenario's channels), got "
+                             f"{getattr(plant, 'n', None)!r}")
+        fixed_plant = plant
+    reference = build_reference(scenario)
+    mem = Memory() if memory is None else memory
+    records = []
+    for k in range(int(trials)):
+        p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
+        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario)
+        records.append(rec)
+        if progress is not None:
+            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}")
+    ds = trial_dataset(scenario, name, reference, records)
+    ds.attrs["memory"] = mem
+    return ds

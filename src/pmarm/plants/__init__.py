@@ -1,0 +1,6 @@
+"""Plants: the systems controllers drive, behind the :class:`Plant` protocol."""
+
+from .analytic import AnalyticParams, AnalyticPlant, Disturbance, TipForce
+from .base import Plant
+
+__all__ = ["Plant", "AnalyticPlant", "AnalyticParams", "Disturbance", "TipForce"]

@@ -1,0 +1,280 @@
+"""Analytic Euler-Lagrange plant: a 2-DOF SCARA base carrying a PCC arm (Sec. 2.2 and 5).
+
+    M(q) q'' + C(q, q') q' + G(q) + D q' + d(t) = u + J_tip(q)^T f_env(t)      (Eqs. (32)-(33))
+
+in coordinates ``q = [theta_1, theta_2, l_1 .. l_4N]`` (Eqs. (95)-(96)). Kinetic energy: the two
+SCARA links (rods), per section a point mass at the mid-slice and a rigid top body (plate and
+connector) placed by the PCC kinematics, an axial mass on every PMA and the motor inertia of each
+SCARA joint reflected through its gearbox,
+``T = 1/2 sum_b (m_b |v_b|^2 + w_b^T I_b w_b) + 1/2 m_a sum_j l_j'^2 + 1/2 J_r sum_i theta_i'^2``.
+Potential: gravity along ``-Y`` (Sec. 5) and a linear spring per PMA,
+``V = sum_b m_b g y_b + 1/2 k sum_j (l_j - l_0)^2``.
+``D`` is viscous damping of each PMA and SCARA joint. ``d(t)`` is the lumped disturbance of
+Table 2, and ``f_env = -F_int(t) e`` the reaction of the environment that the tip pushes along
+``e`` (Eq. (32): ``d_em = J^T F_int``).
+
+The paper gives none of these values (ERRATA S3); :class:`AnalyticParams` holds plausible ones
+in one place. ``C`` is the Christoffel-symbol matrix of ``M`` (``M' - 2C`` skew, Property 2);
+the simulation uses the equal vector ``C q'`` in Newton-Euler form (cheaper).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._config import Config, param
+from .._validate import as_float_array, check_finite, check_last_axis, check_positive
+from ..kinematics import Arm
+from . import _kernel
+
+__all__ = ["AnalyticParams", "Disturbance", "TipForce", "AnalyticPlant"]
+
+
+@dataclass(frozen=True)
+class AnalyticParams(Config):
+    """Physical parameters of the analytic plant (SI units). Not stated in the paper (S3)."""
+
+    scara_link_lengths: tuple = param((0.25, 0.20), check="positive", length=2,
+                                      doc="SCARA link lengths a1, a2 (m)")
+    scara_link_masses: tuple = param((1.0, 0.8), check="positive", length=2,
+                                     doc="SCARA link masses (kg), uniform rods")
+    scara_damping: float = param(0.5, check="nonneg", doc="viscous damping of each joint (N m s/rad)")
+    scara_rotor_inertia: float = param(0.05, check="nonneg",
+                                       doc="motor inertia reflected through the gearbox (kg m^2)")
+    plate_mass: float = param(0.2, check="positive", doc="top plate + connector of each section (kg)")
+    plate_radius: float = param(0.05, check="positive", doc="plate radius for its inertia (m)")
+    section_mass: float = param(0.2, check="positive", doc="PMAs and fittings, lumped at mid-slice (kg)")
+    pma_axial_mass: float = param(0.05, check="positive", doc="axial mass of each PMA (kg)")
+    pma_stiffness: float = param(500.0, check="nonneg", doc="axial stiffness of each PMA (N/m)")
+    pma_rest_length: float = param(0.19, check="positive", doc="unloaded PMA length (m)")
+    pma_damping: float = param(5.0, check="nonneg", doc="axial damping of each PMA (N s/m)")
+    gravity: float = param(9.81, check="nonneg", doc="gravity along -Y (m/s^2)")
+    mass_scale: float = param(1.0, check="positive", doc="multiplies every mass (robustness studies)")
+
+
+@dataclass(frozen=True)
+class Disturbance(Config):
+    """Lumped disturbance on every channel, ``d(t) = c0 + c1 t + a sin(w t + phi)`` (Table 2).
+
+    Table 2: ``d(t) = 0.1 (t + sin(0.1 t)) + 2``. ``random_phase`` draws ``phi`` uniformly per
+    trial from the scenario's generator (a disturbance that changes every trial).
+    """
+
+    offset: float = param(2.0)
+    slope: float = param(0.1)
+    amplitude: float = param(0.1)
+    frequency: float = param(0.1, check="nonneg", doc="angular frequency w (rad/s)")
+    random_phase: bool = param(False, check=None)
+    scara_scale: float = param(1.0, check="finite", doc="factor on the SCARA channels")
+
+    def values(self, n: int, phase: float = 0.0) -> np.ndarray:
+        """Rows (offset, slope, amplitude, frequency, phase) per channel: shape (5, n)."""
+        row = np.array([self.offset, self.slope, self.amplitude, self.frequency, phase])
+        out = np.repeat(row[:, None], n, axis=1)
+        out[:3, :2] *= self.scara_scale
+        return out
+
+    def __call__(self, t: np.ndarray, n: int, phase: float = 0.0) -> np.ndarray:
+        """``d(t)``: ``t (...) -> (..., n)``."""
+        v = self.values(n, phase)
+        t = np.asarray(t, float)[..., None]
+        return v[0] + v[1] * t + v[2] * np.sin(v[3] * t + v[4])
+
+
+@dataclass(frozen=True)
+class TipForce(Config):
+    """Interaction force ``F_int(t) = mean + amplitude sin(1.5 pi f t)`` (Sec. 5).
+
+    The paper does not give ``f`` (S3). The tip pushes on the environment along ``direction``
+    (world frame; default ``-Y``, down along the hanging arm) and feels ``-F_int direction``.
+    """
+
+    mean: float = param(4.0)
+    amplitude: float = param(5.0)
+    f: float = param(1.0, check="nonneg", doc="the paper's f in sin(1.5 pi f t) (Hz-like)")
+    direction: tuple = param((0.0, -1.0, 0.0), length=3)
+    on_plant: bool = param(True, check=None, doc="apply the force to the plant")
+
+    def _check(self) -> None:
+        if not np.linalg.norm(self.direction) > 0:
+            raise ValueError(f"direction must be a non-zero vector, got {self.direction!r}")
+
+    @property
+    def omega(self) -> float:
+        return 1.5 * math.pi * self.f
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        """``F_int(t)`` (N): ``t (...) -> (...)``."""
+        return self.mean + self.amplitude * np.sin(self.omega * np.asarray(t, float))
+
+    def unit(self) -> np.ndarray:
+        e = np.asarray(self.direction, float)
+        return e / np.linalg.norm(e)
+
+
+class AnalyticPlant:
+    """The analytic plant behind the :class:`~pmarm.plants.Plant` protocol.
+
+    ``physics_dt`` is the integration step (classical RK4, input held); ``step(u, dt)`` needs
+    ``dt`` to be an integer multiple of it. Model terms (``mass_matrix``, ``coriolis``,
+    ``gravity``, ``energy``) are public for analysis and tests; controllers must not use them.
+    """
+
+    def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
+                 disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
+                 physics_dt: float = 1e-4, disturbance_phase: float = 0.0):
+        self.arm = Arm.paper() if arm is None else arm
+        if not isinstance(self.arm, Arm):
+            raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
+        self.params = AnalyticParams() if params is None else params
+        self.disturbance = disturbance
+        self.tip_force = tip_force
+        self.physics_dt = check_positive("physics_dt", physics_dt)
+        p = self.params
+        arm = self.arm
+        N = arm.n_sections
+        self.n = 2 + arm.n_pma
+        self._d = np.array([s.d for s in arm.sections])
+        self._conn = np.array(list(arm.connectors) + [0.0])
+        self._com = 0.5 * self._conn
+        a1, a2 = p.scara_link_lengths
+        self._a1, self._a2 = float(a1), float(a2)
+        ms = p.mass_scale
+        m1, m2 = (ms * m for m in p.scara_link_masses)
+        mass = [m1, m2]
+        inertia = [[0.0, m1 * a1**2 / 12, m1 * a1**2 / 12], [0.0, m2 * a2**2 / 12, m2 * a2**2 / 12]]
+        r = p.plate_radius
+        for _ in range(N):
+            mass += [ms * p.section_mass, ms * p.plate_mass]
+            mp = ms * p.plate_mass
+            inertia += [[0.0, 0.0, 0.0], [mp * r * r / 4, mp * r * r / 4, mp * r * r / 2]]
+        self._mass = np.array(mass)
+        self._inertia = np.array(inertia)
+        self._P = np.array([ms * p.pma_axial_mass, p.pma_stiffness, p.pma_rest_length,
+                            p.pma_damping, p.scara_damping, ms * p.scara_rotor_inertia])
+        Tm = np.zeros((2 + 3 * N, self.n))
+        Tm[0, 0] = Tm[1, 1] = 1.0
+        Tm[2:, 2:] = arm.arc_jacobian_matrix()
+        self._Tm = Tm
+        self._dist = (disturbance.values(self.n, disturbance_phase) if disturbance is not None
+                      else np.zeros((5, self.n)))
+        if tip_force is not None and tip_force.on_plant:
+            e = tip_force.unit()
+            self._force = np.array([tip_force.mean, tip_force.amplitude, tip_force.omega,
+                                    e[0], e[1], e[2], 1.0])
+        else:
+            self._force = np.zeros(7)
+        self._t = 0.0
+        self._q = np.concatenate([[0.0, 0.0], arm.neutral()])
+        self._qd = np.zeros(self.n)
+
+    # -------------------------------------------------------------- protocol
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        self._q = self._vector("q0", q0).copy()
+        self._qd = self._vector("qd0", qd0).copy()
+        self._t = 0.0
+
+    def step(self, u: np.ndarray, dt: float) -> None:
+        u = self._vector("u", u)
+        dt = check_positive("dt", dt)
+        ratio = dt / self.physics_dt
+        n_sub = int(round(ratio))
+        if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * max(1.0, ratio):
+            raise ValueError(
+                f"dt must be an integer multiple of the physics step {self.physics_dt!r} s, got "
+                f"dt = {dt!r} s ({ratio:.6g} physics steps)"
+            )
+        self._q, self._qd = _kernel.rk4(self._t, self._q, self._qd, u, dt, n_sub, *self._args())
+        self._t += dt
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._q.copy(), self._qd.copy()
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    # -------------------------------------------------------------- model terms (analysis)
+    def _args(self):
+        return (self._P, self._Tm, self._d, self._conn, self._com, self._a1, self._a2, self._mass,
+                self._inertia, self.params.gravity, self._dist, self._force)
+
+    def _vector(self, name: str, v: object) -> np.ndarray:
+        arr = check_finite(name, as_float_array(name, v))
+        check_last_axis(name, arr, self.n, "SCARA angles then PMA lengths")
+        if arr.ndim != 1:
+            raise ValueError(f"{name} must be a vector of shape ({self.n},), got {arr.shape}")
+        return arr
+
+    def _x(self, q):
+        return self._Tm @ self._vector("q", q)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
+        Mx = _kernel.mass_matrix_x(self._x(q), self._d, self._conn, self._com, self._a1, self._a2,
+                                   self._mass, self._inertia)
+        extra = np.diag([self._P[5]] * 2 + [self._P[0]] * (self.n - 2))
+        return self._Tm.T @ Mx @ self._Tm + extra
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``C(q, qd) qd`` (n,), as used by the simulation."""
+        x, xd = self._x(q), self._Tm @ self._vector("qd", qd)
+        _, h, _, _, _ = _kernel.terms_x(x, xd, self._d, self._conn, self._com, self._a1, self._a2,
+                                        self._mass, self._inertia, self.params.gravity)
+        return self._Tm.T @ h
+
+    def mass_matrix_derivatives(self, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+        """``dM/dq_k`` by central differences: (n, n, n), last axis ``k``."""
+        q = self._vector("q", q)
+        out = np.zeros((self.n, self.n, self.n))
+        for k in range(self.n):
+            e = np.zeros(self.n)
+            e[k] = h
+            out[:, :, k] = (self.mass_matrix(q + e) - self.mass_matrix(q - e)) / (2 * h)
+        return out
+
+    def coriolis(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Christoffel matrix ``C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k``."""
+        qd = self._vector("qd", qd)
+        dM = self.mass_matrix_derivatives(q)
+        return 0.5 * (np.einsum("ijk,k->ij", dM, qd) + np.einsum("ikj,k->ij", dM, qd)
+                      - np.einsum("jki,k->ij", dM, qd))
+
+    def potential(self, q: np.ndarray) -> float:
+        """``V(q)``: gravity plus PMA springs (J)."""
+        q = self._vector("q", q)
+        Vg = _kernel.potential_x(self._Tm @ q, self._d, self._conn, self._com, self._a1, self._a2,
+                                 self._mass, self.params.gravity)
+        k, l0 = self._P[1], self._P[2]
+        return float(Vg + 0.5 * k * np.sum((q[2:] - l0) ** 2))
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """``G(q) = dV/dq`` (n,)."""
+        x = self._x(q)
+        _, _, Gx, _, _ = _kernel.terms_x(x, np.zeros_like(x), self._d, self._conn, self._com,
+                                         self._a1, self._a2, self._mass, self._inertia,
+                                         self.params.gravity)
+        G = self._Tm.T @ Gx
+        G[2:] += self._P[1] * (np.asarray(q, float)[2:] - self._P[2])
+        return G
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
+        """Total mechanical energy ``1/2 qd^T M qd + V`` (J)."""
+        qd = self._vector("qd", qd)
+        return float(0.5 * qd @ self.mass_matrix(q) @ qd + self.potential(q))
+
+    def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``q''`` at time ``t`` for input ``u`` (same terms as :meth:`step`)."""
+        return _kernel.accel(float(t), self._vector("q", q), self._vector("qd", qd),
+                             self._vector("u", u), *self._args())
+
+    def tip_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World tip position (3,) and its Jacobian w.r.t. ``q`` (3, n)."""
+        x = self._x(q)
+        _, _, _, tip, Jtip = _kernel.terms_x(x, np.zeros_like(x), self._d, self._conn, self._com,
+                                             self._a1, self._a2, self._mass, self._inertia,
+                                             self.params.gravity)
+        return tip, Jtip @ self._Tm

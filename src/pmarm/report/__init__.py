@@ -1,0 +1,1 @@
+"""Reports from saved results: the paper's figures and the reproduction table."""

@@ -1,0 +1,180 @@
+"""The paper's figures (Figs. 11-17) from saved results; plotting never recomputes a trial.
+
+Every function takes datasets as written by :func:`pmarm.experiment.results.save` and returns a
+:class:`matplotlib.figure.Figure`; :func:`write_all` saves them as PNG.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+
+from .._io import write_atomic  # noqa: E402
+
+__all__ = ["write_all", "FIGURES"]
+
+_LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
+          "ilbc_practical": "ILBC, learning between trials"}
+
+
+def _last(ds: xr.Dataset) -> xr.Dataset:
+    return ds.isel(trial=-1)
+
+
+def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:
+    ds = _last(next(iter(results.values())))
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    t = ds["time"]
+    ax.plot(t, ds["x_c"].sel(channel="pma1"), label="desired $x_c$ (before)", color="tab:blue")
+    ax.plot(t, ds["x_ref"].sel(channel="pma1"), label="reconstructed $x_g$", color="tab:red",
+            ls="--")
+    ax.axvline(ds.attrs["rho"], color="k", lw=0.8, ls=":", label=r"$\rho$")
+    ax.set(xlabel="t (s)", ylabel="PMA 1 length (m)", title="Fig. 11 - trajectory reconstruction")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
+    ds = _last(results.get("ilbc", next(iter(results.values()))))
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+    t = ds["time"]
+    for ax, ch, unit in zip(axes, ("scara1", "pma1", "pma3"), ("rad", "m", "m"), strict=True):
+        ax.plot(t, ds["x_ref"].sel(channel=ch), label="reference $x_g$", color="tab:red")
+        ax.plot(t, ds["q"].sel(channel=ch), label="measured", color="tab:blue", ls="--")
+        ax.set(xlabel="t (s)", ylabel=f"{ch} ({unit})", title=ch)
+    axes[0].legend()
+    fig.suptitle(f"Fig. 12 - tracking, trial {int(ds['trial']) + 1} ({ds.attrs['controller']})")
+    fig.tight_layout()
+    return fig
+
+
+def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
+    ds = _last(results.get("ilbc", next(iter(results.values()))))
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+    t = ds["time"]
+    s1 = ds["x_ref"] - ds["q"]
+    groups = (["scara1", "scara2"], [f"pma{j}" for j in range(1, 5)],
+              [f"pma{j}" for j in range(5, 9)])
+    titles = ("(a) SCARA (rad)", "(b) PMA 1-4 (m)", "(c) PMA 5-8 (m)")
+    for ax, chans, title in zip(axes, groups, titles, strict=True):
+        for ch in chans:
+            if ch in s1["channel"]:
+                ax.plot(t, s1.sel(channel=ch), label=ch, lw=1)
+        ax.plot(t, ds["psi"], "k--", lw=0.8, label=r"$\pm\psi$")
+        ax.plot(t, -ds["psi"], "k--", lw=0.8)
+        lim = float(np.nanmax(np.abs(s1.sel(channel=[c for c in chans if c in s1["channel"]]))))
+        ax.set_ylim(-1.5 * lim, 1.5 * lim)
+        ax.set(xlabel="t (s)", title=title)
+        ax.legend(fontsize=7)
+    fig.suptitle("Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$")
+    fig.tight_layout()
+    return fig
+
+
+def fig14_force(results: dict[str, xr.Dataset]) -> plt.Figure:
+    ds = next(iter(results.values()))
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(ds["time"], ds["F_int"], label="$F_{int}$")
+    ax.axhline(ds.attrs["F_id"], color="tab:red", ls="--", label="$F_{id}$")
+    ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 14 - ISBF and interaction force")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig15_impedance(results: dict[str, xr.Dataset]) -> plt.Figure:
+    ds = next(iter(results.values()))
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(ds["time"], ds["x_d"], label="command $x_d$")
+    ax.plot(ds["time"], ds["x_r"], label="desired $x_r = x_d - x_e$", ls="--")
+    ax.set(xlabel="t (s)", ylabel="tip position (m)", title="Fig. 15 - impedance outer loop")
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig16_inputs(results: dict[str, xr.Dataset]) -> plt.Figure:
+    ds = _last(results.get("ilbc", next(iter(results.values()))))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for ax, chans, title in zip(axes, ([f"pma{j}" for j in range(1, 5)],
+                                       [f"pma{j}" for j in range(5, 9)]),
+                                ("(a) PMA 1-4", "(b) PMA 5-8"), strict=True):
+        for ch in chans:
+            if ch in ds["channel"]:
+                ax.plot(ds["time"], ds["u"].sel(channel=ch), label=ch, lw=1)
+        ax.set(xlabel="t (s)", ylabel="u (N)", title=title)
+        ax.legend(fontsize=7)
+    fig.suptitle("Fig. 16 - input of each PMA")
+    fig.tight_layout()
+    return fig
+
+
+def fig17_comparison(results: dict[str, xr.Dataset]) -> plt.Figure:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for ax, ch in zip(axes, ("pma1", "pma3"), strict=True):
+        for name, ds in results.items():
+            d = _last(ds)
+            e = (d["x_ref"] - d["q"]).sel(channel=ch)
+            ax.plot(d["time"], e, label=_LABEL.get(name, name), lw=1)
+        d = _last(next(iter(results.values())))
+        ax.plot(d["time"], d["psi"], "k--", lw=0.8, label=r"$\pm\psi$")
+        ax.plot(d["time"], -d["psi"], "k--", lw=0.8)
+        ax.set_ylim(-0.06, 0.06)
+        ax.set(xlabel="t (s)", ylabel=f"{ch} error (m)", title=f"{ch}, last trial")
+        ax.legend(fontsize=7)
+    fig.suptitle("Fig. 17 - controllers compared")
+    fig.tight_layout()
+    return fig
+
+
+def learning_curve(results: dict[str, xr.Dataset]) -> plt.Figure:
+    from ..experiment.results import metrics
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for name, ds in results.items():
+        m = metrics(ds)
+        k = m["trial"].values
+        axes[0].semilogy(k, m["max_s1_pma"], "o-", label=_LABEL.get(name, name))
+        axes[1].semilogy(k, m["max_s1_scara"], "o-", label=_LABEL.get(name, name))
+    axes[0].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (m)", title="PMA")
+    axes[1].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (rad)", title="SCARA")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Learning curve")
+    fig.tight_layout()
+    return fig
+
+
+FIGURES = {
+    "fig11_reconstruction": fig11_reconstruction,
+    "fig12_tracking": fig12_tracking,
+    "fig13_errors": fig13_errors,
+    "fig14_force": fig14_force,
+    "fig15_impedance": fig15_impedance,
+    "fig16_inputs": fig16_inputs,
+    "fig17_comparison": fig17_comparison,
+    "learning_curve": learning_curve,
+}
+
+
+def write_all(results: dict[str, xr.Dataset], out: str | Path) -> list[Path]:
+    """Save every figure as ``out/<name>.png`` (atomic); returns the paths."""
+    import io
+
+    out = Path(out)
+    paths = []
+    for name, make in FIGURES.items():
+        fig = make(results)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        path = out / f"{name}.png"
+        write_atomic(path, buf.getvalue())
+        paths.append(path)
+    return paths

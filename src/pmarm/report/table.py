@@ -1,0 +1,67 @@
+"""Text tables of the reproduction (read results, never recompute)."""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from ..experiment.results import metrics
+
+__all__ = ["trial_table", "paper_comparison"]
+
+
+def trial_table(name: str, ds: xr.Dataset) -> str:
+    """One row per trial: the figures the paper reports, PMA (m) and SCARA (rad) apart."""
+    m = metrics(ds)
+    head = (f"{name}\n"
+            f"{'trial':>5} {'max|s1| PMA':>12} {'max|s1| SCARA':>14} {'RMS PMA':>10} "
+            f"{'RMS SCARA':>10} {'|s1(T)| PMA':>12} {'|s1(T)| SCARA':>14} {'>=psi':>6} "
+            f"{'max|u| PMA':>11} {'max|u| SCARA':>12}  status")
+    rows = [head]
+    for k in range(m.sizes["trial"]):
+        r = m.isel(trial=k)
+
+        def f(v, w=10):
+            v = float(v)
+            return f"{v:>{w}.3e}" if np.isfinite(v) else f"{'-':>{w}}"
+
+        rows.append(
+            f"{k + 1:>5} {f(r.max_s1_pma, 12)} {f(r.max_s1_scara, 14)} {f(r.rms_s1_pma)} "
+            f"{f(r.rms_s1_scara)} {f(r.final_s1_pma, 12)} {f(r.final_s1_scara, 14)} "
+            f"{int(r.psi_violations):>6} {f(r.max_u_pma, 11)} {f(r.max_u_scara, 12)}  "
+            f"{str(r.status.values)}"
+        )
+    return "\n".join(rows)
+
+
+def paper_comparison(results: dict[str, xr.Dataset]) -> str:
+    """The paper's claims (Sec. 5, Conclusions) next to what this run measured."""
+    lines = ["paper's claim                                  | this run"]
+
+    def last(name):
+        return metrics(results[name]).isel(trial=-1)
+
+    if "ilbc" in results:
+        m = last("ilbc")
+        lines.append(f"PMA error converges to 0.004 m                 | |s1(T)| PMA = "
+                     f"{float(m.final_s1_pma):.2e} m, max on [rho,T] = {float(m.max_s1_pma):.2e} m "
+                     f"(last trial)")
+        v = int(metrics(results["ilbc"])["psi_violations"].sum())
+        st = sorted(set(str(s) for s in results["ilbc"]["status"].values))
+        lines.append(f"psi never exceeded (proposed)                  | {v} samples with "
+                     f"||s1|| >= psi over all trials; status: {'; '.join(st)}")
+    if "pd" in results:
+        st = str(results["pd"]["status"].values[-1])
+        lines.append(f"impedance PD diverges                          | {st}")
+    if "ilbc" in results and "iilsmc" in results:
+        a = float(last("ilbc").max_s1_pma)
+        b = float(last("iilsmc").max_s1_pma)
+        gain = 100 * (b - a) / b if np.isfinite(a) and np.isfinite(b) and b > 0 else float("nan")
+        lines.append(f"57.14% more accurate than IILSMC               | {gain:.2f}% (max PMA |s1| "
+                     f"on [rho,T], last trial: {a:.2e} vs {b:.2e} m)")
+        a = float(last("ilbc").final_s1_pma)
+        b = float(last("iilsmc").final_s1_pma)
+        gain = 100 * (b - a) / b if np.isfinite(a) and np.isfinite(b) and b > 0 else float("nan")
+        lines.append(f"                                               | {gain:.2f}% (|s1(T)| PMA, "
+                     f"last trial: {a:.2e} vs {b:.2e} m)")
+    return "\n".join(lines)

@@ -1,0 +1,90 @@
+"""Scenario: the paper's values, TOML round trip, validation of every kind of bad input."""
+
+import math
+
+import pytest
+
+from pmarm import Scenario
+from pmarm.experiment.results import load, save
+
+
+def test_paper_values_table_2():
+    sc = Scenario.paper()
+    assert (sc.rho, sc.T, sc.trials) == (0.5, 5.0, 10)
+    c = sc.ilbc
+    assert (c.varsigma, c.gamma, c.k1, c.k2, c.k3, c.Q1) == (0.5, 0.2, 10.0, 20.0, 0.5, 2.0)
+    assert (sc.barrier.psi0, sc.barrier.rate, sc.barrier.psi_inf) == (1.01, 2.0, 0.01)
+    d = sc.disturbance
+    assert (d.offset, d.slope, d.amplitude, d.frequency) == (2.0, 0.1, 0.1, 0.1)
+    r = sc.reference
+    assert (r.K, r.B, r.H, r.F_id) == (100.0, 15.0, 0.22, 3.0)  # Sec. 5
+    assert r.offset[2:] == (0.215,) * 8 and r.amplitude[2:] == (-0.05,) * 8  # Eq. (96)
+    assert r.omega[2] == pytest.approx(math.pi / 25) and r.omega[4] == pytest.approx(math.pi / 50)
+    assert sc.pd.P[0] == 1e-4 and sc.pd.D[2] == 1e-1  # Eq. (97)
+
+
+def test_toml_round_trip(tmp_path):
+    sc = Scenario.paper().replace(T=2.0, ilbc=Scenario.paper().ilbc.replace(k1=12.0))
+    path = tmp_path / "s.toml"
+    sc.to_toml(path)
+    assert Scenario.from_toml(path) == sc
+
+
+def test_partial_toml_takes_the_paper_defaults(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("T = 2.0\n[ilbc]\nk2 = 25.0\n")
+    sc = Scenario.from_toml(path)
+    assert sc.T == 2.0 and sc.ilbc.k2 == 25.0 and sc.ilbc.k1 == 10.0
+
+
+@pytest.mark.parametrize(
+    "toml, match",
+    [
+        ("Tend = 2.0", "unknown setting Tend"),
+        ("[ilbc]\nkk = 1", r"unknown setting ilbc\.kk"),
+        ("[ilbc]\nk1 = -1.0", r"ilbc\.k1 must be a finite number > 0, got -1\.0"),
+        ("[ilbc]\nk2 = 'big'", r"ilbc\.k2 must be a number, got 'big'"),
+        ("dt = 0.0007", "dt must divide T"),
+        ("physics_dt = 0.0003", "dt must be an integer multiple of physics_dt"),
+        ("rho = 6.0", "rho must be smaller than T"),
+        ("[barrier]\npsi0 = 0.05", r"barrier\.psi0 must exceed the initial tracking error"),
+        ("[ilbc]\nQ1 = 1.0", r"ilbc\.Q1 must be >= sup\|psi'/psi\| = 1\.98"),
+        ("trials = 0", "trials must be a whole number >= 1, got 0"),
+        ("trials = 2.5", "trials must be a whole number, got 2.5"),
+        ("q0 = [0.0, 0.0]", "q0 must have 10 entries"),
+        ("q0 = [0, 0, 0.3, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]", r"q0\[2\] \(PMA 1\) must lie in"),
+        ("[ilbc]\nvariant = 'new'", r"ilbc\.variant must be one of 'corrected', 'as_printed'"),
+        ("reconstruction = 'linear'", "reconstruction must be one of"),
+        ("[arm]\nl_min = 0.3", r"arm\.l_max must be greater than l_min"),
+        ("T = [1, 2]", "T must be a number"),
+        ("[force]\ndirection = [0, 0, 0]", r"force\.direction must be a non-zero vector"),
+        ("T = ", "is not valid TOML"),
+    ],
+)
+def test_bad_scenarios_name_the_field(tmp_path, toml, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(toml + "\n")
+    with pytest.raises(ValueError, match=match):
+        Scenario.from_toml(path)
+
+
+def test_missing_file_and_unknown_name():
+    with pytest.raises(ValueError, match="cannot be read"):
+        Scenario.from_toml("/nonexistent/s.toml")
+    with pytest.raises(ValueError, match="unknown scenario 'nope'; known: paper"):
+        Scenario.named("nope")
+
+
+def test_results_round_trip_through_netcdf(tmp_path):
+    from pmarm import run_trials
+
+    ds = run_trials(Scenario.paper().replace(T=0.6, trials=2), "pd")
+    path = save(ds, tmp_path / "pd.nc")
+    back = load(path)
+    assert list(back["status"].values) == list(ds["status"].values)
+    assert back.attrs["controller"] == "pd"
+    import numpy as np
+
+    np.testing.assert_array_equal(back["q"].values, ds["q"].values)
+    assert Scenario.from_dict(__import__("tomllib").loads(back.attrs["scenario"])) == \
+        Scenario.paper().replace(T=0.6, trials=2)

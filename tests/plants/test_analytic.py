@@ -1,0 +1,153 @@
+"""The analytic Euler-Lagrange plant: Properties 1-2, energy, derivatives, kinematics, inputs."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from pmarm import Arm
+from pmarm.plants import AnalyticParams, AnalyticPlant, Disturbance, TipForce
+
+
+def random_state(rng, arm, speed=0.1):
+    lengths, _ = arm.project(rng.uniform(0.19, 0.24, arm.n_pma))
+    q = np.concatenate([rng.uniform(-np.pi, np.pi, 2), lengths])
+    return q, rng.normal(0.0, speed, q.size)
+
+
+@pytest.fixture(scope="module")
+def conservative():
+    return AnalyticPlant(params=AnalyticParams(pma_damping=0.0, scara_damping=0.0))
+
+
+def test_plant_kinematics_match_the_arm(conservative):
+    rng = np.random.default_rng(0)
+    arm = Arm.paper()
+    for _ in range(20):
+        q, _ = random_state(rng, arm)
+        tip, _ = conservative.tip_jacobian(q)
+        c1, s1 = np.cos(q[0]), np.sin(q[0])
+        c12, s12 = np.cos(q[0] + q[1]), np.sin(q[0] + q[1])
+        flange = 0.25 * np.array([c1, 0, -s1]) + 0.20 * np.array([c12, 0, -s12])
+        R = np.array([[c12, s12, 0], [0, 0, -1], [-s12, c12, 0]])  # arm z along world -Y
+        np.testing.assert_allclose(tip, flange + R @ arm.forward(q[2:])[:3, 3], atol=1e-14)
+
+
+def test_tip_jacobian_matches_finite_differences(conservative):
+    rng = np.random.default_rng(1)
+    q, _ = random_state(rng, Arm.paper())
+    _, J = conservative.tip_jacobian(q)
+    h = 1e-6
+    fd = np.stack([(conservative.tip_jacobian(q + h * e)[0] - conservative.tip_jacobian(q - h * e)[0])
+                   / (2 * h) for e in np.eye(10)], axis=1)
+    np.testing.assert_allclose(J, fd, atol=1e-8)
+
+
+def test_mass_matrix_symmetric_positive_definite(conservative):
+    """Property 1 (Eq. (34))."""
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        q, _ = random_state(rng, Arm.paper())
+        M = conservative.mass_matrix(q)
+        np.testing.assert_allclose(M, M.T, atol=1e-15)
+        assert np.linalg.eigvalsh(M).min() > 1e-3
+
+
+def test_mdot_minus_2c_is_skew_and_c_qd_is_the_bias(conservative):
+    """Property 2 (Eq. (35)): with Mdot from an independent finite difference along qd."""
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q, qd = random_state(rng, Arm.paper(), speed=0.3)
+        h = 1e-6
+        Mdot = (conservative.mass_matrix(q + h * qd) - conservative.mass_matrix(q - h * qd)) / (2 * h)
+        C = conservative.coriolis(q, qd)
+        S = Mdot - 2 * C
+        assert np.linalg.norm(S + S.T) <= 1e-6 * np.linalg.norm(S)
+        b = conservative.bias(q, qd)
+        assert np.linalg.norm(C @ qd - b) <= 1e-6 * np.linalg.norm(b)
+
+
+def test_christoffel_matrix_matches_an_independent_difference_of_M(conservative):
+    rng = np.random.default_rng(4)
+    q, qd = random_state(rng, Arm.paper(), speed=0.3)
+    C = conservative.coriolis(q, qd)
+    h = 1e-5  # another step than the plant's
+    dM = np.stack([(conservative.mass_matrix(q + h * e) - conservative.mass_matrix(q - h * e))
+                   / (2 * h) for e in np.eye(10)], axis=-1)
+    ref = np.zeros((10, 10))
+    for i in range(10):
+        for j in range(10):
+            ref[i, j] = sum(0.5 * (dM[i, j, k] + dM[i, k, j] - dM[j, k, i]) * qd[k]
+                            for k in range(10))
+    assert np.abs(C - ref).max() <= 1e-6 * np.abs(ref).max()
+
+
+def test_gravity_is_the_gradient_of_the_potential(conservative):
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q, _ = random_state(rng, Arm.paper())
+        h = 1e-6
+        fd = np.array([(conservative.potential(q + h * e) - conservative.potential(q - h * e))
+                       / (2 * h) for e in np.eye(10)])
+        G = conservative.gravity(q)
+        assert np.abs(G - fd).max() <= 1e-6 * np.abs(G).max()
+
+
+def test_energy_is_conserved_without_damping_disturbance_and_input(conservative):
+    rng = np.random.default_rng(6)
+    q, qd = random_state(rng, Arm.paper(), speed=0.05)
+    u = np.zeros(10)
+
+    def f(t, y):
+        return np.concatenate([y[10:], conservative.acceleration(t, y[:10], y[10:], u)])
+
+    sol = solve_ivp(f, (0.0, 2.0), np.concatenate([q, qd]), method="DOP853", rtol=1e-12,
+                    atol=1e-14)
+    assert sol.success
+    E0 = conservative.energy(q, qd)
+    drift = max(abs(conservative.energy(y[:10], y[10:]) - E0) for y in sol.y.T)
+    moved = np.abs(sol.y[:10, -1] - q).max()
+    assert moved > 1e-3  # the arm really moved
+    assert drift <= 1e-8
+
+
+def test_gravity_stretches_a_hanging_arm_and_a_pushing_tip_compresses_it():
+    arm = Arm.paper()
+    q = np.concatenate([[0.0, 0.0], arm.neutral()])
+    free = AnalyticPlant(params=AnalyticParams(pma_stiffness=0.0))
+    a = free.acceleration(0.0, q, np.zeros(10), np.zeros(10))
+    assert np.all(a[2:] > 0)  # world -Y is the arm's +z
+    push = AnalyticPlant(params=AnalyticParams(pma_stiffness=0.0, gravity=0.0),
+                         tip_force=TipForce(mean=5.0, amplitude=0.0))
+    a = push.acceleration(0.0, q, np.zeros(10), np.zeros(10))
+    assert np.all(a[2:] < 0)
+
+
+def test_disturbance_of_table_2_enters_with_a_minus_sign():
+    d = Disturbance()
+    t = np.array([0.0, 1.0, 3.0])
+    np.testing.assert_allclose(d(t, 10)[:, 4], 0.1 * (t + np.sin(0.1 * t)) + 2)
+    arm = Arm.paper()
+    q = np.concatenate([[0.0, 0.0], arm.neutral()])
+    base = AnalyticPlant(params=AnalyticParams(gravity=0.0, pma_stiffness=0.0))
+    dist = AnalyticPlant(params=AnalyticParams(gravity=0.0, pma_stiffness=0.0), disturbance=d)
+    M = base.mass_matrix(q)
+    diff = dist.acceleration(1.0, q, np.zeros(10), np.zeros(10)) - base.acceleration(
+        1.0, q, np.zeros(10), np.zeros(10))
+    np.testing.assert_allclose(M @ diff, -d(1.0, 10), rtol=1e-10)
+
+
+def test_step_checks_its_inputs_and_holds_the_protocol():
+    plant = AnalyticPlant(physics_dt=1e-4)
+    q0 = np.concatenate([[0.0, 0.0], Arm.paper().neutral()])
+    plant.reset(q0, np.zeros(10))
+    plant.step(np.zeros(10), 3e-4)
+    q, qd = plant.state()
+    assert q.shape == (10,) and qd.shape == (10,) and plant.time == pytest.approx(3e-4)
+    with pytest.raises(ValueError, match="integer multiple of the physics step"):
+        plant.step(np.zeros(10), 1.5e-4)
+    with pytest.raises(ValueError, match=r"u must have shape \(\.\.\., 10\)"):
+        plant.step(np.zeros(9), 1e-4)
+    with pytest.raises(ValueError, match="u must be finite"):
+        plant.step(np.full(10, np.nan), 1e-4)
+    with pytest.raises(ValueError, match="dt must be a finite number > 0"):
+        plant.step(np.zeros(10), -1.0)

@@ -1,0 +1,63 @@
+"""Command line: kinematics, the experiment commands, one-line errors with status 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pmarm.cli import main
+
+
+def test_fk_human_and_json(capsys):
+    assert main(["fk"]) == 0
+    assert "tip position (m):" in capsys.readouterr().out
+    assert main(["fk", "--json", "0.2", "0.21", "0.23", "0.22", "0.215", "0.215", "0.215",
+                 "0.215"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["tip_pose"]) == 4 and len(out["sections"]) == 2
+
+
+def test_ik_json(capsys):
+    assert main(["ik", "--position", "0.05", "0.02", "0.45", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["position_error"] < 1e-10 and len(out["lengths"]) == 8
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["fk", "1", "2", "3"], "lengths must have shape"),
+        (["fk", "0.3", "0.2", "0.2", "0.2", "0.2", "0.2", "0.2", "0.2"], "must lie in"),
+        (["ik", "--position", "0", "0", "2"], "unreachable"),
+        (["ik"], "ik needs a target"),
+        (["run", "--scenario", "/nonexistent.toml"], "cannot be read"),
+        (["reproduce", "--controllers", "mpc"], "unknown controller 'mpc'"),
+    ],
+)
+def test_errors_are_one_line_with_status_2(capsys, argv, match):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and "\n" not in err and "Traceback" not in err
+
+
+def test_bad_scenario_in_a_subprocess_has_no_traceback(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[ilbc]\nk1 = -3.0\n")
+    proc = subprocess.run([sys.executable, "-m", "pmarm.cli", "run", "--scenario", str(path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "pmarm run: error: ilbc.k1 must be a finite number > 0, got -3.0"]
+
+
+def test_run_writes_results_figures_and_table(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text("T = 0.6\ntrials = 2\n")
+    out = tmp_path / "out"
+    assert main(["run", "--scenario", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "max|s1| PMA" in text and "iilsmc" in text
+    for name in ("ilbc.nc", "iilsmc.nc", "pd.nc", "scenario.toml", "summary.txt",
+                 "fig11_reconstruction.png", "fig13_errors.png", "fig17_comparison.png"):
+        assert (out / name).is_file(), name
