@@ -3,7 +3,8 @@
 Run: ``python benchmarks/bench_control.py`` (prints figures; nothing is asserted).
 Measures, on the paper scenario, the Python-callable ``step()`` of each controller (median and
 p99 over every sample of one trial, reference path in numpy), the analytic plant's ``step()``
-at the scenario's control step, and the wall time of one full trial per controller.
+at the scenario's control step, the wall time of one full trial per controller, and the wall
+time per trial of ``ilbc_practical`` on ``Scenario.paper_1khz()``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def step_latency(name: str, sc: Scenario) -> np.ndarray:
 def main() -> None:
     sc = Scenario.paper()
     print(f"paper scenario: dt = {sc.dt} s, physics_dt = {sc.physics_dt} s, T = {sc.T} s")
-    for name in ("ilbc", "iilsmc", "pd"):
+    for name in ("ilbc", "iilsmc", "pd", "ilbc_practical"):
         t = step_latency(name, sc.replace(T=2.0) if name == "pd" else sc) * 1e6
         print(f"{name:>7} step(): median {np.median(t):6.1f} us, p99 {np.percentile(t, 99):6.1f} us"
               f" ({t.size} samples)")
@@ -53,10 +54,18 @@ def main() -> None:
     for _ in range(2000):
         plant.step(np.zeros(sc.n), sc.dt)
     print(f"analytic plant step({sc.dt} s): {(time.perf_counter() - t0) / 2000 * 1e6:.1f} us")
-    for name in ("ilbc", "iilsmc", "pd"):
+    for name in ("ilbc", "iilsmc", "pd", "ilbc_practical"):
         t0 = time.perf_counter()
         run_trials(sc, name, trials=1)
         print(f"one {sc.T} s trial, {name}: {time.perf_counter() - t0:.2f} s wall")
+    fast = Scenario.paper_1khz()
+    t0 = time.perf_counter()
+    run_trials(fast, "ilbc_practical", trials=3)
+    print(f"paper_1khz (dt = {fast.dt} s, physics {fast.physics_dt} s), ilbc_practical: "
+          f"{(time.perf_counter() - t0) / 3:.2f} s wall per {fast.T} s trial")
+    t = step_latency("ilbc_practical", fast) * 1e6
+    print(f"ilbc_practical step() at 1 kHz: median {np.median(t):.1f} us, "
+          f"p99 {np.percentile(t, 99):.1f} us")
 
 
 if __name__ == "__main__":

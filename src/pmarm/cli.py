@@ -120,9 +120,14 @@ def _experiment(args: argparse.Namespace, scenario, compare_with_paper: bool) ->
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiment import Scenario
+    from .experiment import SCENARIOS, Scenario
 
-    sc = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
+    if not args.scenario:
+        sc = Scenario.paper()
+    elif args.scenario in SCENARIOS:
+        sc = Scenario.named(args.scenario)
+    else:
+        sc = Scenario.from_toml(args.scenario)
     return _experiment(args, sc, compare_with_paper=True)
 
 
@@ -162,10 +167,12 @@ def _parser() -> argparse.ArgumentParser:
     ):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", required=(name == "run"), metavar="FILE",
-                        help="scenario TOML (default for reproduce: the paper's)")
+                        help="scenario TOML" + (" or a registered name (paper, paper_1khz); "
+                                                "default: paper" if name == "reproduce" else ""))
         sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
-        sp.add_argument("--controllers", nargs="+", default=["ilbc", "iilsmc", "pd"],
-                        metavar="NAME", help="controllers to run (default: ilbc iilsmc pd)")
+        sp.add_argument("--controllers", nargs="+",
+                        default=["ilbc", "iilsmc", "pd", "ilbc_practical"], metavar="NAME",
+                        help="controllers to run (default: ilbc iilsmc pd ilbc_practical)")
         sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
         sp.set_defaults(func=func)
 

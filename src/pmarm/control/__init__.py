@@ -6,13 +6,16 @@ from .ilbc import ILBC
 from .ilsmc import IILSMC
 from .impedance import ImpedanceFilter
 from .pd import PD
+from .practical import PracticalILBC
 from .reconstruction import reconstruct
 
-__all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "ImpedanceFilter",
+__all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "PracticalILBC",
+           "ImpedanceFilter",
            "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller"]
 
 #: name -> (class, attribute of the Scenario holding its settings)
-CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd")}
+CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd"),
+               "ilbc_practical": (PracticalILBC, "practical")}
 
 
 def make_controller(name: str, scenario) -> Controller:

@@ -28,6 +28,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "ArmConfig", "ReferenceConfig", "BarrierConfig", "ILBCConfig", "IILSMCConfig", "PDConfig",
+    "PracticalConfig",
     "Scenario", "SCENARIOS",
 ]
 
@@ -152,6 +153,36 @@ class IILSMCConfig(Config):
 
 
 @dataclass(frozen=True)
+class PracticalConfig(Config):
+    """ILBC with learning between trials (``"ilbc_practical"``, docs/learning.md).
+
+    Backstepping gains as Table 2; ``L`` the learning gain per channel (must stay below
+    ``2 k2``), ``beta`` the share of the feedback force folded into the feedforward, ``f_learn``
+    and ``f_feedback`` the cut-offs (Hz) of the zero-phase filters on the two parts of the update.
+    """
+
+    k1: float = param(10.0, check="positive")
+    k2: float = param(20.0, check="positive")
+    k3: float = param(0.5, check="nonneg")
+    Q1: float = param(2.0, check="nonneg")
+    gamma: float = param(0.2, check="nonneg")
+    eps: float = param(1e-3, check="positive")
+    L: tuple = param((10.0, 10.0) + (30.0,) * _PMA8, check="nonneg")
+    beta: float = param(0.5, check="nonneg")
+    f_learn: float = param(20.0, check="positive", doc="Hz")
+    f_feedback: float = param(1.0, check="positive", doc="Hz")
+
+    def _check(self) -> None:
+        for j, v in enumerate(self.L):
+            if not v < 2 * self.k2:
+                raise ValueError(
+                    f"L[{j}] must be < 2*k2 = {2 * self.k2:g}, got {v:g}: the learning update "
+                    f"converges only below twice the velocity gain k2 (the map from feedforward "
+                    f"error to s2 is output-passive with gain k2; docs/learning.md)"
+                )
+
+
+@dataclass(frozen=True)
 class PDConfig(Config):
     """Baseline impedance PD (Eq. (97)): ``u = P e + D e'``."""
 
@@ -189,6 +220,7 @@ class Scenario(Config):
     ilbc: ILBCConfig = param(ILBCConfig(), check=None)
     iilsmc: IILSMCConfig = param(IILSMCConfig(), check=None)
     pd: PDConfig = param(PDConfig(), check=None)
+    practical: PracticalConfig = param(PracticalConfig(), check=None)
     divergence_bound: float = param(1.0, check="positive",
                                     doc="a trial diverged when some |s1| exceeds this (m or rad)")
     u_max: float = param(1e4, check="positive", doc="a trial stops when some |u| exceeds this")
@@ -209,7 +241,7 @@ class Scenario(Config):
                             ("reference.offset", self.reference.offset),
                             ("iilsmc.c1", self.iilsmc.c1), ("iilsmc.gamma", self.iilsmc.gamma),
                             ("iilsmc.k1", self.iilsmc.k1), ("pd.P", self.pd.P),
-                            ("pd.D", self.pd.D)):
+                            ("pd.D", self.pd.D), ("practical.L", self.practical.L)):
             if len(value) != n:
                 raise ValueError(
                     f"{name} must have {n} entries (2 SCARA joints + 4 PMAs x "
@@ -242,17 +274,30 @@ class Scenario(Config):
                 f"(the barrier starts outside its domain), got psi0={self.barrier.psi0}"
             )
         sup = self.barrier.build().sup_log_rate()
-        if self.ilbc.variant == "corrected" and self.ilbc.Q1 < sup * (1 - 1e-12):
-            raise ValueError(
-                f"ilbc.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold (ERRATA "
-                f"C2), got {self.ilbc.Q1}"
-            )
+        for name, cfg in (("ilbc", self.ilbc), ("practical", self.practical)):
+            if getattr(cfg, "variant", "corrected") == "corrected" and cfg.Q1 < sup * (1 - 1e-12):
+                raise ValueError(
+                    f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
+                    f"(ERRATA C2), got {cfg.Q1}"
+                )
+        nyquist = 0.5 / self.dt
+        for name in ("f_learn", "f_feedback"):
+            f = getattr(self.practical, name)
+            if not f < nyquist:
+                raise ValueError(f"practical.{name} must be below the Nyquist frequency "
+                                 f"1/(2 dt) = {nyquist:g} Hz, got {f:g}")
 
     # ------------------------------------------------------------------ constructors
     @classmethod
     def paper(cls) -> Scenario:
         """Sec. 5 of the paper, Table 2 (see the module and ``docs/reproduction.md``)."""
         return cls()
+
+    @classmethod
+    def paper_1khz(cls) -> Scenario:
+        """The paper's scenario at a 1 kHz control rate, the plant in 0.5 ms substeps, 30 trials
+        (for ``"ilbc_practical"``, docs/learning.md)."""
+        return cls(name="paper_1khz", dt=1e-3, physics_dt=5e-4, trials=30)
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -286,4 +331,4 @@ class Scenario(Config):
         return self.arm.build()
 
 
-SCENARIOS = {"paper": Scenario.paper}
+SCENARIOS = {"paper": Scenario.paper, "paper_1khz": Scenario.paper_1khz}

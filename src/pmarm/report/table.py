@@ -64,4 +64,10 @@ def paper_comparison(results: dict[str, xr.Dataset]) -> str:
         gain = 100 * (b - a) / b if np.isfinite(a) and np.isfinite(b) and b > 0 else float("nan")
         lines.append(f"                                               | {gain:.2f}% (|s1(T)| PMA, "
                      f"last trial: {a:.2e} vs {b:.2e} m)")
+    if "ilbc_practical" in results:
+        m = metrics(results["ilbc_practical"])
+        first, final = float(m.max_s1_pma[0]), float(m.max_s1_pma[-1])
+        lines.append(f"(pmarm: learning between trials)               | max PMA |s1| on [rho,T] "
+                     f"{first:.2e} -> {final:.2e} m in {m.sizes['trial']} trials "
+                     f"({first / final:.1f}x), {int(m.psi_violations.sum())} samples at psi")
     return "\n".join(lines)
