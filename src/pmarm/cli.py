@@ -77,35 +77,69 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     return 0
 
 
-def _experiment(args: argparse.Namespace, scenario, compare_with_paper: bool) -> int:
+def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     import time
     from pathlib import Path
 
+    from ._io import write_atomic
     from .control import CONTROLLERS
-    from .experiment import run_trials, save
+    from .experiment import SCENARIOS, Scenario, load, run_trials, save
     from .report.figures import write_all
     from .report.table import paper_comparison, trial_table
 
-    for name in args.controllers:
-        if name not in CONTROLLERS:
-            raise ValueError(f"--controllers: unknown controller {name!r}; known: "
-                             f"{', '.join(CONTROLLERS)}")
-    if args.trials is not None and args.trials < 1:
-        raise ValueError(f"--trials must be >= 1, got {args.trials}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    scenario.to_toml(out / "scenario.toml")
+    if args.resume is not None:
+        if args.scenario is not None:
+            raise ValueError("--resume continues the run saved in its folder (its scenario.toml); "
+                             "do not pass --scenario with it")
+        out = Path(args.resume)
+        try:
+            plan = json.loads((out / "run.json").read_text())
+        except (OSError, ValueError):
+            raise ValueError(f"--resume: {str(out)!r} holds no resumable run (run.json missing "
+                             f"or unreadable)") from None
+        scenario = Scenario.from_toml(out / "scenario.toml")
+        controllers, trials = plan["controllers"], plan["trials"]
+    else:
+        if args.scenario is None and args.command == "run":
+            raise ValueError("run needs --scenario FILE (or --resume DIR)")
+        if not args.scenario:
+            scenario = Scenario.paper()
+        elif args.command == "reproduce" and args.scenario in SCENARIOS:
+            scenario = Scenario.named(args.scenario)
+        else:
+            scenario = Scenario.from_toml(args.scenario)
+        controllers, trials = args.controllers, args.trials
+        for name in controllers:
+            if name not in CONTROLLERS:
+                raise ValueError(f"--controllers: unknown controller {name!r}; known: "
+                                 f"{', '.join(CONTROLLERS)}")
+        if trials is not None and trials < 1:
+            raise ValueError(f"--trials must be >= 1, got {trials}")
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        scenario.to_toml(out / "scenario.toml")
+        write_atomic(out / "run.json",
+                     json.dumps({"controllers": controllers, "trials": trials}).encode())
     start = time.perf_counter()
 
     def progress(msg: str) -> None:
         print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
-             f"{args.trials or scenario.trials} trials, controllers {', '.join(args.controllers)}")
+             f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}")
     results = {}
-    for name in args.controllers:
-        ds = run_trials(scenario, name, trials=args.trials, progress=progress)
-        save(ds, out / f"{name}.nc")
+    for name in controllers:
+        final = out / f"{name}.nc"
+        if args.resume is not None and final.is_file():
+            progress(f"{name}: complete in {final}")
+            results[name] = load(final)
+            continue
+        ckpt = out / "checkpoints" / name
+        ds = run_trials(scenario, name, trials=trials, progress=progress, checkpoint=ckpt,
+                        resume=args.resume is not None)
+        save(ds, final)
+        for p in ckpt.glob("trial_*.nc"):  # the assembled file holds them now
+            p.unlink()
         results[name] = ds
     figs = write_all(results, out)
     progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
@@ -113,28 +147,18 @@ def _experiment(args: argparse.Namespace, scenario, compare_with_paper: bool) ->
     if compare_with_paper:
         text.append(paper_comparison(results))
     report = "\n\n".join(text)
-    (out / "summary.txt").write_text(report + "\n")
+    write_atomic(out / "summary.txt", (report + "\n").encode())
     print(report)
     progress("done")
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiment import SCENARIOS, Scenario
-
-    if not args.scenario:
-        sc = Scenario.paper()
-    elif args.scenario in SCENARIOS:
-        sc = Scenario.named(args.scenario)
-    else:
-        sc = Scenario.from_toml(args.scenario)
-    return _experiment(args, sc, compare_with_paper=True)
+    return _experiment(args, compare_with_paper=True)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .experiment import Scenario
-
-    return _experiment(args, Scenario.from_toml(args.scenario), compare_with_paper=False)
+    return _experiment(args, compare_with_paper=False)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -166,7 +190,7 @@ def _parser() -> argparse.ArgumentParser:
         ("run", _cmd_run, "run a scenario file: results, figures, table"),
     ):
         sp = sub.add_parser(name, help=helptext)
-        sp.add_argument("--scenario", required=(name == "run"), metavar="FILE",
+        sp.add_argument("--scenario", metavar="FILE",
                         help="scenario TOML" + (" or a registered name (paper, paper_1khz); "
                                                 "default: paper" if name == "reproduce" else ""))
         sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
@@ -174,6 +198,8 @@ def _parser() -> argparse.ArgumentParser:
                         default=["ilbc", "iilsmc", "pd", "ilbc_practical"], metavar="NAME",
                         help="controllers to run (default: ilbc iilsmc pd ilbc_practical)")
         sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
+        sp.add_argument("--resume", metavar="DIR", default=None,
+                        help="continue an interrupted run from its output folder")
         sp.set_defaults(func=func)
 
     return p

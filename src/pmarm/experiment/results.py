@@ -4,7 +4,8 @@ Dims ``trial``, ``time``, ``channel`` (``scara1, scara2, pma1 .. pma4N``). Varia
 
 * per trial and sample: ``q``, ``qd`` (measured), ``x_ref``, ``x_ref_d`` (reconstructed reference
   ``x_g`` and its derivative), ``u`` (command held over the next step), ``blf`` (``V_1``);
-* per trial: ``status`` ("ok" or the failure message), ``n_valid`` (samples simulated);
+* per trial: ``status`` ("ok" or the failure message), ``n_valid`` (samples simulated), and
+  the mask ``valid (trial, time)``; samples after a trial ended early are 0, never NaN;
 * shared: ``x_c`` (desired trajectory before reconstruction), ``psi``, and the outer loop
   ``x_d``, ``x_e``, ``x_r``, ``F_int``.
 
@@ -24,7 +25,7 @@ import xarray as xr
 from .._io import write_atomic
 from .scenario import Scenario
 
-__all__ = ["trial_dataset", "metrics", "save", "load", "channel_names"]
+__all__ = ["trial_dataset", "metrics", "masked", "save", "load", "channel_names"]
 
 
 def channel_names(n: int) -> list[str]:
@@ -51,6 +52,8 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
             "blf": (("trial", "time"), stack["blf"], {"long_name": "barrier V1 (Eq. 54)"}),
             "status": ("trial", np.array([r.status for r in records], dtype=object)),
             "n_valid": ("trial", np.array([r.n_valid for r in records], dtype=np.int64)),
+            "valid": (("trial", "time"), np.arange(len(reference.t))[None, :]
+                      < np.array([r.n_valid for r in records])[:, None]),
             "x_c": (("time", "channel"), reference.xc, {"long_name": "desired trajectory x_c"}),
             "psi": ("time", psi, {"long_name": "bound psi(t)"}),
             "x_d": ("time", reference.x_d, {"long_name": "command x_d (Eq. 92)", "units": "m"}),
@@ -72,6 +75,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
 def metrics(ds: xr.Dataset) -> xr.Dataset:
     """Per-trial figures: max/RMS ``|s1|`` on ``[rho, T]`` for PMAs (m) and SCARA (rad)
     separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``."""
+    ds = masked(ds)
     s1 = ds["x_ref"] - ds["q"]
     after = ds["time"] >= ds.attrs["rho"] - 1e-12
     out = {}
@@ -90,12 +94,23 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
     return xr.Dataset(out)
 
 
+def masked(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with the measured and commanded samples after each trial's end set to NaN (for
+    statistics and plots; the saved arrays hold zeros there)."""
+    out = ds.copy()
+    valid = ds["valid"].astype(bool)
+    for name in ("q", "qd", "u", "blf"):
+        out[name] = ds[name].where(valid)
+    return out
+
+
 def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write ``ds`` as netCDF (atomic). Python objects in the attributes are left out."""
     path = Path(path)
     clean = ds.copy()
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
     clean["status"] = clean["status"].astype(str)
+    clean["valid"] = clean["valid"].astype(np.int8)  # netCDF3 has no boolean type
     data = clean.to_netcdf(None, engine="scipy")
     write_atomic(path, bytes(data))
     return path
@@ -107,4 +122,6 @@ def load(path: str | os.PathLike) -> xr.Dataset:
     if not p.is_file():
         raise ValueError(f"results file {str(p)!r} does not exist")
     with xr.open_dataset(p, engine="scipy") as ds:
-        return ds.load()
+        out = ds.load()
+    out["valid"] = out["valid"].astype(bool)
+    return out

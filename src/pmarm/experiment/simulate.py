@@ -10,7 +10,9 @@ ends early with a status message, never with silent NaNs:
 * ``non-finite state/command at t=... on channel j``; ``input beyond u_max at t=...``;
 * ``plant failed at t=...: <error>``.
 
-Samples after the end keep NaN and the number of valid samples is recorded.
+Arrays hold no NaN: samples after the end are 0 and ``n_valid`` (the dataset's ``valid`` mask)
+says which are real; ``u`` at the last valid sample repeats the command in force (the last one
+applied); ``blf`` is ``inf`` at a sample outside the barrier's domain.
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ __all__ = ["TrialRecord", "simulate_trial"]
 @dataclass
 class TrialRecord:
     """Arrays of one trial on the sample grid: ``q, qd, x_ref, x_ref_d, u (T, n)``,
-    ``blf (T,)``; ``status`` ("ok" or the failure message) and ``n_valid`` samples."""
+    ``blf (T,)``; ``status`` ("ok" or the failure message) and ``n_valid`` samples (the rest are
+    zero-filled)."""
 
     q: np.ndarray
     qd: np.ndarray
@@ -48,7 +51,7 @@ def _channel(j: int) -> str:
 
 
 def simulate_trial(plant, controller: Controller, memory: Memory, reference: Reference,
-                   scenario: Scenario, *, progress=None) -> tuple[TrialRecord, Memory]:
+                   scenario: Scenario) -> tuple[TrialRecord, Memory]:
     """Run one trial; returns its record and the memory for the next trial."""
     sc = scenario
     n_samples = len(reference.t)
@@ -60,14 +63,14 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     bound = sc.barrier.build()
     psi = bound(reference.t)
     psid = bound.derivative(reference.t)
-    rec = TrialRecord(*(np.full((n_samples, n), np.nan) for _ in range(4)),
-                      u=np.full((n_samples, n), np.nan), blf=np.full(n_samples, np.nan),
+    rec = TrialRecord(*(np.zeros((n_samples, n)) for _ in range(5)), blf=np.zeros(n_samples),
                       status="ok", n_valid=0)
     rec.x_ref[:] = xg
     rec.x_ref_d[:] = xgd
     state = controller.start(memory, n_samples, sc.dt)
     dt = sc.dt
     status = "ok"
+    applied = 0
     for k in range(n_samples):
         t = float(reference.t[k])
         q, qd = plant.state()
@@ -102,12 +105,13 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                       f"{_channel(big)} (u_max = {sc.u_max})")
             break
         rec.u[k] = u
+        applied = k + 1
         try:
             plant.step(u, dt)
         except Exception as exc:  # a plant reports its own failure: keep the partial trial
             status = f"plant failed at t={t:.4f} s: {exc}"
             break
-        if progress is not None and k % 500 == 0:
-            progress(k, n_samples)
+    if 0 < applied < rec.n_valid:
+        rec.u[applied: rec.n_valid] = rec.u[applied - 1]  # the command still in force
     rec.status = status
     return rec, controller.finish(memory, state)

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -15,6 +16,7 @@ from ..control import make_controller
 from ..control.base import Controller, Memory
 from ..plants.analytic import AnalyticPlant
 from ..plants.base import Plant
+from .checkpoint import Checkpoint
 from .reference import build_reference
 from .results import trial_dataset
 from .scenario import Scenario
@@ -38,13 +40,17 @@ def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Pl
 def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                plant: str | Plant | None = None, trials: int | None = None, *,
                memory: Memory | None = None,
-               progress: Callable[[str], None] | None = None) -> xr.Dataset:
+               progress: Callable[[str], None] | None = None,
+               checkpoint: str | os.PathLike | None = None, resume: bool = False) -> xr.Dataset:
     """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
 
     ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``) or an object of the
     controller protocol. ``plant``: ``None`` or ``"analytic"`` for the scenario's plant, or any
     object of the plant protocol (then the scenario's disturbance phase option does not apply).
-    ``memory``: start from a saved iteration memory instead of zero.
+    ``memory``: start from a saved iteration memory instead of zero. ``checkpoint``: a folder
+    that receives, after every trial, that trial's record, the memory and the generator state
+    (:mod:`.checkpoint`); with ``resume=True`` the run continues from what the folder holds and
+    the result is bit-identical to an uninterrupted run.
     The final iteration memory is in ``ds.attrs["memory"]`` (a :class:`Memory`; it is not
     written to netCDF -- save it with ``Memory.save``).
     """
@@ -75,11 +81,27 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         fixed_plant = plant
     reference = build_reference(scenario)
     mem = Memory() if memory is None else memory
-    records = []
-    for k in range(int(trials)):
+    records: list = []
+    start = 0
+    ckpt = None
+    if checkpoint is not None:
+        import tomli_w
+
+        ckpt = Checkpoint(checkpoint, tomli_w.dumps(scenario.to_dict()), name)
+        saved = ckpt.load() if resume else None
+        if saved is not None:
+            start, mem, rng_state, records = saved
+            rng.bit_generator.state = rng_state
+            if progress is not None and start:
+                progress(f"{name}: resuming after trial {start}/{trials} from {checkpoint}")
+    elif resume:
+        raise ValueError("resume=True needs a checkpoint folder")
+    for k in range(start, int(trials)):
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
         rec, mem = simulate_trial(p, ctrl, mem, reference, scenario)
         records.append(rec)
+        if ckpt is not None:
+            ckpt.save(k, rec, mem, rng)
         if progress is not None:
             progress(f"{name}: trial {k + 1}/{trials}: {rec.status}")
     ds = trial_dataset(scenario, name, reference, records)

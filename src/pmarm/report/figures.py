@@ -24,7 +24,9 @@ _LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
 
 
 def _last(ds: xr.Dataset) -> xr.Dataset:
-    return ds.isel(trial=-1)
+    from ..experiment.results import masked
+
+    return masked(ds).isel(trial=-1)
 
 
 def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:

@@ -1,0 +1,93 @@
+"""Checkpoints of the iteration loop: nothing is lost when a run is interrupted.
+
+After every trial ``k`` a folder receives, each file written atomically (temporary file, fsync,
+rename):
+
+1. ``trial_<k>.nc``: that trial's record (netCDF);
+2. ``state.npz``: the iteration memory (learned parameters and adaptive estimates), the random
+   generator's state, the number of trials done, and the scenario and controller it belongs to.
+
+``state.npz`` is written last, so it never points at a trial file that is not complete. A run
+killed at any moment resumes from the last complete trial; a trial that was being written is
+simply run again (from the same memory and generator state, so it comes out identical).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .._io import write_atomic
+from ..control.base import Memory
+from .simulate import TrialRecord
+
+__all__ = ["Checkpoint"]
+
+_FIELDS = ("q", "qd", "x_ref", "x_ref_d", "u", "blf")
+
+
+class Checkpoint:
+    """Checkpoint folder of one controller's trials."""
+
+    def __init__(self, folder: str | Path, scenario_toml: str, controller: str):
+        self.folder = Path(folder)
+        self.scenario_toml = scenario_toml
+        self.controller = controller
+
+    def _trial_path(self, k: int) -> Path:
+        return self.folder / f"trial_{k:04d}.nc"
+
+    def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
+        dims = ("time", "channel")
+        ds = xr.Dataset(
+            {name: (dims if name != "blf" else ("time",), getattr(record, name))
+             for name in _FIELDS},
+            attrs={"status": record.status, "n_valid": record.n_valid},
+        )
+        write_atomic(self._trial_path(k), bytes(ds.to_netcdf(None, engine="scipy")))
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            next_trial=np.array(k + 1),
+            memory_trials=np.array(memory.trials),
+            rng=np.array(json.dumps(rng.bit_generator.state)),
+            scenario=np.array(self.scenario_toml),
+            controller=np.array(self.controller),
+            **{f"mem_{name}": v for name, v in memory.arrays.items()},
+        )
+        write_atomic(self.folder / "state.npz", buf.getvalue())
+
+    def load(self) -> tuple[int, Memory, dict, list[TrialRecord]] | None:
+        """``(next_trial, memory, rng_state, records)``, or None when nothing was saved yet."""
+        for stale in self.folder.glob(".*.tmp"):  # a write interrupted before its rename
+            stale.unlink()
+        path = self.folder / "state.npz"
+        if not path.is_file():
+            return None
+        with np.load(path) as z:
+            if str(z["scenario"]) != self.scenario_toml or str(z["controller"]) != self.controller:
+                raise ValueError(
+                    f"checkpoint {str(self.folder)!r} belongs to another run (controller "
+                    f"{str(z['controller'])!r} or another scenario); resume it with its own "
+                    f"scenario.toml, or use a fresh output folder"
+                )
+            next_trial = int(z["next_trial"])
+            memory = Memory({k[4:]: z[k].copy() for k in z.files if k.startswith("mem_")},
+                            int(z["memory_trials"]))
+            rng_state = json.loads(str(z["rng"]))
+        records = []
+        for k in range(next_trial):
+            p = self._trial_path(k)
+            if not p.is_file():
+                raise ValueError(f"checkpoint {str(self.folder)!r} lacks {p.name}; it cannot be "
+                                 f"resumed")
+            with xr.open_dataset(p, engine="scipy") as ds:
+                ds = ds.load()
+            records.append(TrialRecord(*(ds[name].values for name in _FIELDS),
+                                       status=str(ds.attrs["status"]),
+                                       n_valid=int(ds.attrs["n_valid"])))
+        return next_trial, memory, rng_state, records
