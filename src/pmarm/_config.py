@@ -88,6 +88,11 @@ class Config:
 
     def replace(self, **changes: Any):
         """A copy with some fields changed (validated again)."""
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - names)
+        if unknown:
+            raise ValueError(f"unknown setting {unknown[0]!s} of {type(self).__name__}: allowed "
+                             f"keys are {', '.join(sorted(names))}")
         return dataclasses.replace(self, **changes)
 
 

@@ -183,3 +183,16 @@ def test_psi_guard_never_evaluates_the_log_outside_its_domain():
     blf = ds["blf"].values[0, :n]
     assert np.all(np.isfinite(blf[:-1])) and np.isinf(blf[-1])
     assert int(metrics(ds)["psi_violations"][0]) == 1  # exactly the sample that ended it
+
+
+def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):
+    sc = Scenario.paper().replace(T=0.6, trials=2)
+    run_trials(sc, "ilbc", trials=1, checkpoint=tmp_path)
+    with pytest.raises(ValueError, match="belongs to another run"):
+        run_trials(sc.replace(seed=5), "ilbc", checkpoint=tmp_path, resume=True)
+    with pytest.raises(ValueError, match="belongs to another run"):
+        run_trials(sc, "iilsmc", checkpoint=tmp_path, resume=True)
+    (tmp_path / ".trial_0001.nc.abc.tmp").write_bytes(b"half a file")
+    ds = run_trials(sc, "ilbc", checkpoint=tmp_path, resume=True)
+    assert list(ds["trial"].values) == [0, 1]
+    assert not list(tmp_path.glob(".*.tmp"))

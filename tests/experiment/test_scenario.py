@@ -88,3 +88,29 @@ def test_results_round_trip_through_netcdf(tmp_path):
     np.testing.assert_array_equal(back["q"].values, ds["q"].values)
     assert Scenario.from_dict(__import__("tomllib").loads(back.attrs["scenario"])) == \
         Scenario.paper().replace(T=0.6, trials=2)
+
+
+def test_public_entry_points_reject_bad_arguments(tmp_path):
+    from pmarm import AnalyticPlant, Memory, run_trials
+
+    sc = Scenario.paper().replace(T=0.6, trials=1)
+    with pytest.raises(ValueError, match="unknown setting Tend of Scenario"):
+        sc.replace(Tend=1.0)
+    with pytest.raises(ValueError, match="scenario must be a pmarm.Scenario"):
+        run_trials({"T": 1.0})
+    with pytest.raises(ValueError, match="has no start"):
+        run_trials(sc, controller=object())
+    with pytest.raises(ValueError, match="memory must be a pmarm Memory"):
+        run_trials(sc, "ilbc", memory={"zeta": 0})
+    with pytest.raises(ValueError, match="plant.n must be 10"):
+        run_trials(sc, "ilbc", plant=type("P", (), {"n": 4, "reset": lambda *a: None,
+                                                     "step": lambda *a: None,
+                                                     "state": lambda *a: None})())
+    with pytest.raises(ValueError, match="params must be a pmarm AnalyticParams"):
+        AnalyticPlant(params={"gravity": 9.81})
+    with pytest.raises(ValueError, match="memory file .* cannot be read"):
+        Memory.load(tmp_path / "none.npz")
+    with pytest.raises(ValueError, match="resume=True needs a checkpoint folder"):
+        run_trials(sc, "ilbc", resume=True)
+    with pytest.raises(ValueError, match="results file .* does not exist"):
+        load(tmp_path / "none.nc")

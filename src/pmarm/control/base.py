@@ -52,7 +52,12 @@ class Memory:
 
     @classmethod
     def load(cls, path) -> Memory:
-        with np.load(path) as z:
+        """Load a memory written by :meth:`save`."""
+        try:
+            z = np.load(path)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"memory file {str(path)!r} cannot be read: {exc}") from None
+        with z:
             arrays = {k: z[k].copy() for k in z.files if k != "__trials__"}
             return cls(arrays, int(z["__trials__"]))
 

@@ -64,6 +64,11 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         name = controller
         ctrl = make_controller(controller, scenario)
     else:
+        for attr in ("start", "step", "finish"):
+            if not callable(getattr(controller, attr, None)):
+                raise ValueError(f"controller must be a registered name or implement the "
+                                 f"controller protocol; {type(controller).__name__} has no "
+                                 f"{attr}()")
         ctrl = controller
         name = getattr(controller, "name", type(controller).__name__)
     rng = np.random.default_rng(scenario.seed)
@@ -80,6 +85,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                              f"{getattr(plant, 'n', None)!r}")
         fixed_plant = plant
     reference = build_reference(scenario)
+    if memory is not None and not isinstance(memory, Memory):
+        raise ValueError(f"memory must be a pmarm Memory or None, got {type(memory).__name__}")
     mem = Memory() if memory is None else memory
     records: list = []
     start = 0

@@ -130,6 +130,12 @@ class AnalyticPlant:
         if not isinstance(self.arm, Arm):
             raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
         self.params = AnalyticParams() if params is None else params
+        for name, value, cls in (("params", self.params, AnalyticParams),
+                                 ("disturbance", disturbance, Disturbance),
+                                 ("tip_force", tip_force, TipForce)):
+            if value is not None and not isinstance(value, cls):
+                raise ValueError(f"{name} must be a pmarm {cls.__name__} or None, got "
+                                 f"{type(value).__name__}")
         self.disturbance = disturbance
         self.tip_force = tip_force
         self.physics_dt = check_positive("physics_dt", physics_dt)
