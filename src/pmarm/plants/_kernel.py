@@ -83,6 +83,21 @@ def _section(tx, ty, L, R, p, J):
 
 
 @njit(cache=True, inline="always")
+def _mat3(A, B, out):
+    """``out = A @ B`` for 3x3 arrays (explicit loops: no BLAS call for tiny matrices)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True, inline="always")
+def _affine3(p0, A, v, out):
+    """``out = p0 + A @ v`` for a 3x3 ``A``."""
+    for i in range(3):
+        out[i] = p0[i] + A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2]
+
+
+@njit(cache=True, inline="always")
 def _rotate_rows(R, J, r0, scale, out):
     """``out[i, k] = scale * sum_j R[i, j] J[r0 + j, k]`` for a 3x3 ``R`` (no slicing copies)."""
     for i in range(3):
@@ -145,15 +160,17 @@ def bodies(x, d, conn, com, a1, a2):
         tx, ty, L = x[2 + 3 * i], x[3 + 3 * i], x[4 + 3 * i]
         _section(tx, ty, L, Rl, pl, Jl)
         _section(0.5 * tx, 0.5 * ty, 0.5 * L, Rm, pm, Jm)
-        Rt = Rb @ Rl
-        pt = pb + Rb @ pl
+        Rt = np.empty((3, 3))
+        _mat3(Rb, Rl, Rt)
+        pt = np.empty(3)
+        _affine3(pb, Rb, pl, pt)
         tops[i] = pt
         _rotate_rows(Rb, Jl, 0, 1.0, vcol[i])
         _rotate_rows(Rb, Jl, 3, 1.0, wcol[i])
         # mid-slice point mass: d(p_mid)/dq_i = 0.5 * Jm[:3] (chain rule through kappa q)
         bm = 2 + 2 * i
-        pos[bm] = pb + Rb @ pm
-        rot[bm] = Rb @ Rm
+        _affine3(pb, Rb, pm, pos[bm])
+        _mat3(Rb, Rm, rot[bm])
         tmp = np.empty((3, 3))
         _rotate_rows(Rb, Jm, 0, 0.5, tmp)
         Jv[bm, :, 2 + 3 * i: 5 + 3 * i] = tmp
@@ -242,18 +259,61 @@ def terms_x(x, xd, d, conn, com, a1, a2, mass, inertia, g):
         eps = 1e-6 / speed
         _, _, Jvp, Jwp, _, _ = bodies(x + eps * xd, d, conn, com, a1, a2)
         _, _, Jvm, Jwm, _, _ = bodies(x - eps * xd, d, conn, com, a1, a2)
+    Iw = np.empty((3, 3))
+    av = np.empty(3)
+    aw = np.empty(3)
+    w = np.empty(3)
+    Iww = np.empty(3)
+    torque = np.empty(3)
     for b in range(nb):
-        Iw = rot[b] @ np.diag(inertia[b]) @ rot[b].T
-        M += mass[b] * (Jv[b].T @ Jv[b]) + Jw[b].T @ Iw @ Jw[b]
-        G += mass[b] * g * Jv[b, 1, :]
+        m = mass[b]
+        R = rot[b]
+        In = inertia[b]
+        spins = In[0] != 0.0 or In[1] != 0.0 or In[2] != 0.0
+        if spins:
+            for i in range(3):
+                for j in range(3):
+                    Iw[i, j] = (R[i, 0] * In[0] * R[j, 0] + R[i, 1] * In[1] * R[j, 1]
+                                + R[i, 2] * In[2] * R[j, 2])
+        # M += m Jv^T Jv + Jw^T Iw Jw  (symmetric: upper triangle, mirrored)
+        for i in range(nx):
+            for j in range(i, nx):
+                acc = m * (Jv[b, 0, i] * Jv[b, 0, j] + Jv[b, 1, i] * Jv[b, 1, j]
+                           + Jv[b, 2, i] * Jv[b, 2, j])
+                if spins:
+                    for k in range(3):
+                        if Jw[b, k, i] != 0.0:
+                            acc += Jw[b, k, i] * (Iw[k, 0] * Jw[b, 0, j] + Iw[k, 1] * Jw[b, 1, j]
+                                                  + Iw[k, 2] * Jw[b, 2, j])
+                M[i, j] += acc
+                if i != j:
+                    M[j, i] += acc
+            G[i] += m * g * Jv[b, 1, i]
         if speed > 0.0:
-            av = ((Jvp[b] - Jvm[b]) @ xd) / (2.0 * eps)
-            aw = ((Jwp[b] - Jwm[b]) @ xd) / (2.0 * eps)
-            w = Jw[b] @ xd
-            Iww = Iw @ w
-            gyro = np.array([w[1] * Iww[2] - w[2] * Iww[1], w[2] * Iww[0] - w[0] * Iww[2],
-                             w[0] * Iww[1] - w[1] * Iww[0]])
-            h += mass[b] * (Jv[b].T @ av) + Jw[b].T @ (Iw @ aw + gyro)
+            for k in range(3):
+                a_v = 0.0
+                a_w = 0.0
+                w_k = 0.0
+                for c in range(nx):
+                    a_v += (Jvp[b, k, c] - Jvm[b, k, c]) * xd[c]
+                    a_w += (Jwp[b, k, c] - Jwm[b, k, c]) * xd[c]
+                    w_k += Jw[b, k, c] * xd[c]
+                av[k] = a_v / (2.0 * eps)
+                aw[k] = a_w / (2.0 * eps)
+                w[k] = w_k
+            if spins:
+                for k in range(3):
+                    Iww[k] = Iw[k, 0] * w[0] + Iw[k, 1] * w[1] + Iw[k, 2] * w[2]
+                torque[0] = w[1] * Iww[2] - w[2] * Iww[1]
+                torque[1] = w[2] * Iww[0] - w[0] * Iww[2]
+                torque[2] = w[0] * Iww[1] - w[1] * Iww[0]
+                for k in range(3):
+                    torque[k] += Iw[k, 0] * aw[0] + Iw[k, 1] * aw[1] + Iw[k, 2] * aw[2]
+            for c in range(nx):
+                hc = m * (Jv[b, 0, c] * av[0] + Jv[b, 1, c] * av[1] + Jv[b, 2, c] * av[2])
+                if spins:
+                    hc += Jw[b, 0, c] * torque[0] + Jw[b, 1, c] * torque[1] + Jw[b, 2, c] * torque[2]
+                h[c] += hc
     return M, h, G, tip, Jtip
 
 
