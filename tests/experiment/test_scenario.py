@@ -114,3 +114,12 @@ def test_public_entry_points_reject_bad_arguments(tmp_path):
         run_trials(sc, "ilbc", resume=True)
     with pytest.raises(ValueError, match="results file .* does not exist"):
         load(tmp_path / "none.nc")
+
+
+def test_results_functions_reject_other_objects(tmp_path):
+    from pmarm import metrics
+
+    with pytest.raises(ValueError, match="ds must be a results dataset"):
+        metrics({"q": 1})
+    with pytest.raises(ValueError, match="ds must be a results dataset"):
+        save([1, 2], tmp_path / "x.nc")

@@ -94,10 +94,18 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
     return xr.Dataset(out)
 
 
+def _check_results(ds: object) -> xr.Dataset:
+    needed = ("q", "x_ref", "u", "psi", "valid", "status")
+    if not isinstance(ds, xr.Dataset) or any(v not in ds for v in needed):
+        raise ValueError(f"ds must be a results dataset from run_trials or load (variables "
+                         f"{', '.join(needed)}), got {type(ds).__name__}")
+    return ds
+
+
 def masked(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` with the measured and commanded samples after each trial's end set to NaN (for
     statistics and plots; the saved arrays hold zeros there)."""
-    out = ds.copy()
+    out = _check_results(ds).copy()
     valid = ds["valid"].astype(bool)
     for name in ("q", "qd", "u", "blf"):
         out[name] = ds[name].where(valid)
@@ -107,7 +115,7 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
 def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write ``ds`` as netCDF (atomic). Python objects in the attributes are left out."""
     path = Path(path)
-    clean = ds.copy()
+    clean = _check_results(ds).copy()
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
     clean["status"] = clean["status"].astype(str)
     clean["valid"] = clean["valid"].astype(np.int8)  # netCDF3 has no boolean type
