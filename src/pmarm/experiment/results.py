@@ -33,8 +33,6 @@ def channel_names(n: int) -> list[str]:
 
 
 def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Dataset:
-    import tomli_w
-
     from .. import __version__
 
     ch = channel_names(sc.n)
@@ -64,7 +62,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
         },
         coords={"trial": np.arange(len(records)), "time": reference.t, "channel": ch,
                 "group": ("channel", ["scara"] * 2 + ["pma"] * (sc.n - 2))},
-        attrs={"controller": controller, "scenario": tomli_w.dumps(sc.to_dict()),
+        attrs={"controller": controller, "scenario": sc.toml(),
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "pmarm_version": __version__},
     )

@@ -321,11 +321,15 @@ class Scenario(Config):
             raise ValueError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
         return cls.from_dict(data)
 
-    def to_toml(self, path: str | os.PathLike) -> None:
-        """Write atomically (temporary file, fsync, rename)."""
+    def toml(self) -> str:
+        """The scenario as TOML text (every setting, so it reloads to an equal scenario)."""
         import tomli_w
 
-        write_atomic(Path(path), tomli_w.dumps(self.to_dict()).encode())
+        return tomli_w.dumps(self.to_dict())
+
+    def to_toml(self, path: str | os.PathLike) -> None:
+        """Write atomically (temporary file, fsync, rename)."""
+        write_atomic(Path(path), self.toml().encode())
 
     def arm_model(self) -> Arm:
         return self.arm.build()

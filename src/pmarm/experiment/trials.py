@@ -44,8 +44,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                checkpoint: str | os.PathLike | None = None, resume: bool = False) -> xr.Dataset:
     """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
 
-    ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``) or an object of the
-    controller protocol. ``plant``: ``None`` or ``"analytic"`` for the scenario's plant, or any
+    ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``, ``"ilbc_practical"``)
+    or an object of the controller protocol. ``plant``: ``None`` or ``"analytic"`` for the scenario's plant, or any
     object of the plant protocol (then the scenario's disturbance phase option does not apply).
     ``memory``: start from a saved iteration memory instead of zero. ``checkpoint``: a folder
     that receives, after every trial, that trial's record, the memory and the generator state
@@ -92,12 +92,13 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     start = 0
     ckpt = None
     if checkpoint is not None:
-        import tomli_w
-
-        ckpt = Checkpoint(checkpoint, tomli_w.dumps(scenario.to_dict()), name)
+        ckpt = Checkpoint(checkpoint, scenario.toml(), name)
         saved = ckpt.load() if resume else None
         if saved is not None:
             start, mem, rng_state, records = saved
+            if start > trials:
+                raise ValueError(f"checkpoint {str(checkpoint)!r} already holds {start} trials, "
+                                 f"more than the {trials} asked for")
             rng.bit_generator.state = rng_state
             if progress is not None and start:
                 progress(f"{name}: resuming after trial {start}/{trials} from {checkpoint}")
