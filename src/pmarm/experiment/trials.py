@@ -45,8 +45,9 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
 
     ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``, ``"ilbc_practical"``)
-    or an object of the controller protocol. ``plant``: ``None`` or ``"analytic"`` for the scenario's plant, or any
-    object of the plant protocol (then the scenario's disturbance phase option does not apply).
+    or an object of the controller protocol. ``plant``: ``None`` or ``"analytic"`` for the
+    scenario's plant, or any object of the plant protocol (then the scenario's disturbance
+    phase option does not apply).
     ``memory``: start from a saved iteration memory instead of zero. ``checkpoint``: a folder
     that receives, after every trial, that trial's record, the memory and the generator state
     (:mod:`.checkpoint`); with ``resume=True`` the run continues from what the folder holds and
