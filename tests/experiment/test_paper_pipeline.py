@@ -118,3 +118,21 @@ def test_cartesian_mode_follows_the_impedance_corrected_tip_path():
     np.testing.assert_allclose(ref.x_r, ref.x_d - ref.x_e)
     ds = run_trials(sc.replace(trials=1), "ilbc")
     assert ds["status"].values[0] == "ok"
+
+
+@pytest.mark.parametrize("n_sections", [1, 3])
+def test_other_arms_run_the_same_pipeline(n_sections, tmp_path):
+    from pmarm.experiment import save
+    from pmarm.report.figures import write_all
+
+    sc = Scenario.paper().replace(T=0.6, trials=2).with_sections(n_sections)
+    assert sc.n == 2 + 4 * n_sections and sc.arm_model().n_sections == n_sections
+    results = {}
+    for name in ("ilbc", "ilbc_practical", "iilsmc", "pd"):
+        ds = run_trials(sc, name)
+        assert ds.sizes["channel"] == sc.n
+        if name != "pd":
+            assert list(ds["status"].values) == ["ok", "ok"], name
+        results[name] = ds
+    save(results["ilbc"], tmp_path / "ilbc.nc")
+    assert len(write_all(results, tmp_path)) == 8

@@ -299,6 +299,29 @@ class Scenario(Config):
         (for ``"ilbc_practical"``, docs/learning.md)."""
         return cls(name="paper_1khz", dt=1e-3, physics_dt=5e-4, trials=30)
 
+    def with_sections(self, n_sections: int) -> Scenario:
+        """The same scenario on an arm of ``n_sections`` identical sections.
+
+        Every per-channel setting keeps its two SCARA entries and repeats the first section's
+        four PMA entries for each section (so Eq. (96)'s pattern repeats along the arm).
+        """
+        if isinstance(n_sections, bool) or not isinstance(n_sections, int) or n_sections < 1:
+            raise ValueError(f"n_sections must be a whole number >= 1, got {n_sections!r}")
+
+        def resize(values: tuple) -> tuple:
+            return tuple(values[:2]) + tuple(values[2:6]) * n_sections
+
+        r, c, p = self.reference, self.iilsmc, self.practical
+        return self.replace(
+            arm=self.arm.replace(n_sections=n_sections),
+            q0=resize(self.q0), qd0=resize(self.qd0),
+            reference=r.replace(offset=resize(r.offset), amplitude=resize(r.amplitude),
+                                omega=resize(r.omega)),
+            iilsmc=c.replace(c1=resize(c.c1), gamma=resize(c.gamma), k1=resize(c.k1)),
+            pd=self.pd.replace(P=resize(self.pd.P), D=resize(self.pd.D)),
+            practical=p.replace(L=resize(p.L)),
+        )
+
     @classmethod
     def named(cls, name: str) -> Scenario:
         """A registered scenario by name (see :data:`SCENARIOS`)."""

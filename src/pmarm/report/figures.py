@@ -66,13 +66,14 @@ def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
               [f"pma{j}" for j in range(5, 9)])
     titles = ("(a) SCARA (rad)", "(b) PMA 1-4 (m)", "(c) PMA 5-8 (m)")
     for ax, chans, title in zip(axes, groups, titles, strict=True):
-        for ch in chans:
-            if ch in s1["channel"]:
-                ax.plot(t, s1.sel(channel=ch), label=ch, lw=1)
+        present = [c for c in chans if c in s1["channel"]]
+        for ch in present:
+            ax.plot(t, s1.sel(channel=ch), label=ch, lw=1)
         ax.plot(t, ds["psi"], "k--", lw=0.8, label=r"$\pm\psi$")
         ax.plot(t, -ds["psi"], "k--", lw=0.8)
-        lim = float(np.nanmax(np.abs(s1.sel(channel=[c for c in chans if c in s1["channel"]]))))
-        ax.set_ylim(-1.5 * lim, 1.5 * lim)
+        lim = float(np.nanmax(np.abs(s1.sel(channel=present)))) if present else 0.0
+        if np.isfinite(lim) and lim > 0:
+            ax.set_ylim(-1.5 * lim, 1.5 * lim)
         ax.set(xlabel="t (s)", title=title)
         ax.legend(fontsize=7)
     fig.suptitle("Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$")
@@ -108,11 +109,12 @@ def fig16_inputs(results: dict[str, xr.Dataset]) -> plt.Figure:
     for ax, chans, title in zip(axes, ([f"pma{j}" for j in range(1, 5)],
                                        [f"pma{j}" for j in range(5, 9)]),
                                 ("(a) PMA 1-4", "(b) PMA 5-8"), strict=True):
-        for ch in chans:
-            if ch in ds["channel"]:
-                ax.plot(ds["time"], ds["u"].sel(channel=ch), label=ch, lw=1)
+        present = [ch for ch in chans if ch in ds["channel"]]
+        for ch in present:
+            ax.plot(ds["time"], ds["u"].sel(channel=ch), label=ch, lw=1)
         ax.set(xlabel="t (s)", ylabel="u (N)", title=title)
-        ax.legend(fontsize=7)
+        if present:
+            ax.legend(fontsize=7)
     fig.suptitle("Fig. 16 - input of each PMA")
     fig.tight_layout()
     return fig
