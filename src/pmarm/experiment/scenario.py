@@ -208,7 +208,8 @@ class Scenario(Config):
     seed: int = param(0, check="count0")
     reconstruction: str = param("minimal", check=None,
                                 choices=("minimal", "gentle", "as_printed"))
-    plant: str = param("analytic", check=None, choices=("analytic",))
+    plant: str = param("analytic", check=None, choices=("analytic", "mujoco"))
+    mujoco_disks: int = param(10, check="count", doc="disks per section of the MuJoCo model")
     arm: ArmConfig = param(ArmConfig(), check=None)
     analytic: AnalyticParams = param(AnalyticParams(), check=None)
     q0: tuple = param((0.0, 0.0) + (0.19,) * _PMA8)

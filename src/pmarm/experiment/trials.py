@@ -27,11 +27,16 @@ __all__ = ["run_trials", "make_plant"]
 
 def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Plant:
     """The scenario's plant (``scenario.plant``), with a per-trial disturbance phase if asked."""
-    if scenario.plant != "analytic":  # pragma: no cover - guarded by the Scenario's choices
-        raise ValueError(f"unknown plant {scenario.plant!r}; known: analytic")
     phase = 0.0
     if scenario.disturbance.random_phase and rng is not None:
         phase = float(rng.uniform(0.0, 2 * np.pi))
+    if scenario.plant == "mujoco":
+        from ..plants.mujoco import MujocoPlant
+
+        return MujocoPlant(scenario.arm_model(), scenario.analytic,
+                           disturbance=scenario.disturbance, tip_force=scenario.force,
+                           disturbance_phase=phase, n_disks=scenario.mujoco_disks,
+                           physics_dt=scenario.physics_dt)
     return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
                          tip_force=scenario.force, physics_dt=scenario.physics_dt,
                          disturbance_phase=phase)
@@ -73,10 +78,15 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         ctrl = controller
         name = getattr(controller, "name", type(controller).__name__)
     rng = np.random.default_rng(scenario.seed)
-    if plant is None or plant == "analytic":
+    if isinstance(plant, str) and plant in ("analytic", "mujoco"):
+        if plant != scenario.plant:
+            scenario = scenario.replace(plant=plant)
+        plant = None
+    if plant is None:
         fixed_plant = None
     elif isinstance(plant, str):
-        raise ValueError(f"unknown plant {plant!r}; known: analytic (or pass a plant object)")
+        raise ValueError(f"unknown plant {plant!r}; known: analytic, mujoco (or pass a plant "
+                         f"object)")
     else:
         for attr in ("reset", "step", "state"):
             if not callable(getattr(plant, attr, None)):

@@ -1,0 +1,236 @@
+"""MuJoCo plant: the physics-engine stand-in for the paper's ANSYS/ADAMS co-simulation.
+
+The MJCF model is generated from the :class:`~pmarm.Arm` geometry and :class:`AnalyticParams`
+(no hand-edited XML): the 2-DOF SCARA base (hinges about world ``Y``, gravity along ``-Y``), and
+per section ``n_disks`` rigid disks, each joined to its parent by two bending hinges and an
+axial slide whose stiffness and damping scale with ``n_disks`` (a chain of ``N`` equal springs
+has the stiffness of one spring ``N`` times softer). The first and last disks sit half a segment
+from the plates, so the discrete chain reproduces the constant-curvature arc to micrometres.
+Every PMA is a spatial tendon through sites at radius ``d`` on every disk, with its own
+elasticity (``pma_stiffness`` about ``pma_rest_length``) and damping, driven by a two-way force
+actuator (MuJoCo's built-in muscle only pulls). Integrator ``implicitfast``.
+
+``MujocoPlant`` implements the plant protocol: ``state()`` returns the SCARA angles and the 4N
+tendon lengths with their velocities; ``step(u, dt)`` applies SCARA torques and PMA forces for
+``dt`` using an integer number of physics steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validate import as_float_array, check_finite, check_last_axis, check_positive
+from ..kinematics import Arm
+from .analytic import AnalyticParams, Disturbance, TipForce
+
+__all__ = ["mjcf", "MujocoPlant"]
+
+
+def _fmt(*v: float) -> str:
+    return " ".join(f"{x:.9g}" for x in v)
+
+
+def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float = 5e-4,
+         bend_stiffness: float = 2.0, axial_stiffness: float = 2000.0,
+         joint_damping: float = 0.05) -> str:
+    """MJCF text of the SCARA base carrying ``arm``.
+
+    ``bend_stiffness`` (N m/rad) and ``axial_stiffness`` (N/m) are the stiffness of a whole
+    section against bending and stretching, distributed over its ``n_disks`` joints; the PMA
+    tendons add their own elasticity on top.
+    """
+    if not isinstance(arm, Arm):
+        raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
+    if isinstance(n_disks, bool) or not isinstance(n_disks, int) or n_disks < 2:
+        raise ValueError(f"n_disks must be a whole number >= 2, got {n_disks!r}")
+    p = params
+    ms = p.mass_scale
+    a1, a2 = p.scara_link_lengths
+    m1, m2 = (ms * m for m in p.scara_link_masses)
+    N = n_disks
+    kb, ka = bend_stiffness * N, axial_stiffness * N
+    damp_b, damp_a = joint_damping * N, 10 * joint_damping * N
+
+    def sites(prefix: str, d: float) -> str:
+        out = ""
+        for j in range(4):
+            pos = _fmt(d * np.cos(j * np.pi / 2), d * np.sin(j * np.pi / 2), 0)
+            out += f'<site name="{prefix}_p{j}" pos="{pos}" size="0.003"/>'
+        return out
+
+    def joint(name: str, kind: str, axis: str, k: float, c: float) -> str:
+        return (f'<joint name="{name}" type="{kind}" axis="{axis}" stiffness="{_fmt(k)}" '
+                f'damping="{_fmt(c)}"/>')
+
+    def section(i: int, s) -> str:
+        L0 = s.nominal
+        h = L0 / N
+        disk_mass = ms * p.section_mass / N
+        # built from the top plate down, so each disk wraps the next one
+        conn = arm.connectors[i] if i < arm.n_sections - 1 else 0.0
+        top_mass = ms * p.plate_mass
+        r = p.plate_radius
+        nxt = ""
+        if i < arm.n_sections - 1:
+            nxt = (f'<body name="s{i + 1}_base" pos="0 0 {_fmt(conn)}">'
+                   f'{sites(f"s{i + 1}_base", arm.sections[i + 1].d)}'
+                   f'{section(i + 1, arm.sections[i + 1])}</body>')
+        inner = (f'<body name="s{i}_top" pos="0 0 {_fmt(h / 2)}">{sites(f"s{i}_top", s.d)}'
+                 f'<geom type="cylinder" size="{_fmt(r, 0.003)}" pos="0 0 {_fmt(conn / 2)}" '
+                 f'mass="{_fmt(top_mass)}" rgba=".6 .6 .7 1"/>{nxt}</body>')
+        for k in range(N, 0, -1):
+            off = h / 2 if k == 1 else h
+            inner = (f'<body name="s{i}_d{k}" pos="0 0 {_fmt(off)}">'
+                     + joint(f"s{i}_d{k}_bx", "hinge", "1 0 0", kb, damp_b)
+                     + joint(f"s{i}_d{k}_by", "hinge", "0 1 0", kb, damp_b)
+                     + joint(f"s{i}_d{k}_sz", "slide", "0 0 1", ka, damp_a)
+                     + f'<geom type="cylinder" size="{_fmt(s.d + 0.008, 0.002)}" '
+                     f'mass="{_fmt(disk_mass)}" rgba=".9 .5 .2 1"/>{sites(f"s{i}_d{k}", s.d)}'
+                     f'{inner}</body>')
+        return inner
+
+    arm_xml = (f'<body name="s0_base" pos="{_fmt(a2, 0, 0)}" euler="90 0 0">'
+               f'{sites("s0_base", arm.sections[0].d)}{section(0, arm.sections[0])}</body>')
+    tendons = ""
+    actuators = ('<motor name="scara1" joint="scara1" gear="1"/>'
+                 '<motor name="scara2" joint="scara2" gear="1"/>')
+    for i in range(arm.n_sections):
+        for j in range(4):
+            path = ([f"s{i}_base_p{j}"] + [f"s{i}_d{k}_p{j}" for k in range(1, N + 1)]
+                    + [f"s{i}_top_p{j}"])
+            tendons += (f'<spatial name="pma{4 * i + j + 1}" stiffness="{_fmt(p.pma_stiffness)}" '
+                        f'springlength="{_fmt(p.pma_rest_length)}" damping="{_fmt(p.pma_damping)}">'
+                        + "".join(f'<site site="{sname}"/>' for sname in path) + '</spatial>')
+            actuators += (f'<general name="pma{4 * i + j + 1}" tendon="pma{4 * i + j + 1}" '
+                          f'gainprm="1" biasprm="0 0 0"/>')
+    rotor = ms * p.scara_rotor_inertia
+    return f'''<mujoco model="pmarm">
+<compiler angle="degree"/>
+<option timestep="{_fmt(timestep)}" gravity="0 {_fmt(-p.gravity)} 0" integrator="implicitfast"/>
+<worldbody>
+<light pos="0 1 1" dir="0 -1 -1"/>
+<body name="link1">
+<joint name="scara1" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" armature="{_fmt(rotor)}"/>
+<geom type="capsule" fromto="0 0 0 {_fmt(a1)} 0 0" size="0.02" mass="{_fmt(m1)}"/>
+<body name="link2" pos="{_fmt(a1)} 0 0">
+<joint name="scara2" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" armature="{_fmt(rotor)}"/>
+<geom type="capsule" fromto="0 0 0 {_fmt(a2)} 0 0" size="0.02" mass="{_fmt(m2)}"/>
+{arm_xml}
+</body>
+</body>
+</worldbody>
+<tendon>{tendons}</tendon>
+<actuator>{actuators}</actuator>
+</mujoco>'''
+
+
+class MujocoPlant:
+    """The MuJoCo model behind the :class:`~pmarm.plants.Plant` protocol.
+
+    ``n_disks`` disks per section; ``physics_dt`` is MuJoCo's timestep (``step(u, dt)`` needs
+    ``dt`` to be an integer multiple of it). ``reset(q0, qd0)`` places every section on the PCC
+    arc of its PMA lengths (to first order in the per-disk angle) at rest.
+    """
+
+    def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
+                 disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
+                 disturbance_phase: float = 0.0, n_disks: int = 10, physics_dt: float = 5e-4,
+                 **stiffness):
+        try:
+            import mujoco
+        except ImportError:  # pragma: no cover - depends on the environment
+            raise ValueError("the MuJoCo plant needs the mujoco package: "
+                             "pip install 'pmarm[mujoco]'") from None
+        self._mj = mujoco
+        self.arm = Arm.paper() if arm is None else arm
+        self.params = AnalyticParams() if params is None else params
+        self.physics_dt = check_positive("physics_dt", physics_dt)
+        self.n_disks = n_disks
+        self.xml = mjcf(self.arm, self.params, n_disks=n_disks, timestep=physics_dt, **stiffness)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.n = 2 + self.arm.n_pma
+        self._dist = (disturbance.values(self.n, disturbance_phase) if disturbance is not None
+                      else None)
+        self._force = tip_force if tip_force is not None and tip_force.on_plant else None
+        self._tip = self.model.body(f"s{self.arm.n_sections - 1}_top").id
+        self._t = 0.0
+
+    def _vector(self, name, v):
+        arr = check_finite(name, as_float_array(name, v))
+        check_last_axis(name, arr, self.n, "SCARA angles then PMA lengths")
+        if arr.ndim != 1:
+            raise ValueError(f"{name} must be a vector of shape ({self.n},), got {arr.shape}")
+        return arr
+
+    def reset(self, q0, qd0) -> None:
+        q0 = self._vector("q0", q0)
+        qd0 = self._vector("qd0", qd0)
+        m, d = self.model, self.data
+        self._mj.mj_resetData(m, d)
+        d.qpos[0:2] = q0[:2]
+        d.qvel[0:2] = qd0[:2]
+        q = self.arm.arc(q0[2:])
+        N = self.n_disks
+        for i, s in enumerate(self.arm.sections):
+            tx, ty, L = q[i]
+            for k in range(1, N + 1):
+                base = 2 + 3 * (i * N + (k - 1))
+                d.qpos[base] = -ty / N  # rotation vector (-theta_y, theta_x, 0) split evenly
+                d.qpos[base + 1] = tx / N
+                d.qpos[base + 2] = (L - s.nominal) / N
+        self._mj.mj_forward(m, d)
+        if np.any(qd0[2:]):
+            J = np.asarray(d.ten_J).reshape(self.arm.n_pma, m.nv)[:, 2:]
+            d.qvel[2:] = np.linalg.pinv(J) @ qd0[2:]
+            self._mj.mj_forward(m, d)
+        self._t = 0.0
+
+    def step(self, u, dt: float) -> None:
+        u = self._vector("u", u)
+        dt = check_positive("dt", dt)
+        ratio = dt / self.physics_dt
+        n_sub = int(round(ratio))
+        if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * max(1.0, ratio):
+            raise ValueError(f"dt must be an integer multiple of the physics step "
+                             f"{self.physics_dt!r} s, got dt = {dt!r} s ({ratio:.6g} steps)")
+        h = self.physics_dt
+        for k in range(n_sub):
+            t = self._t + k * h
+            ctrl = u
+            if self._dist is not None:  # the lumped disturbance d(t) on every channel (Eq. 33)
+                v = self._dist
+                ctrl = u - (v[0] + v[1] * t + v[2] * np.sin(v[3] * t + v[4]))
+            self.data.ctrl[:] = ctrl
+            if self._force is not None:  # the environment pushes back on the tip (Eq. 32)
+                self.data.xfrc_applied[self._tip, :3] = -self._force(t) * self._force.unit()
+            self._mj.mj_step(self.model, self.data)
+        self._t += dt
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        q = np.concatenate([d.qpos[:2], d.ten_length])
+        qd = np.concatenate([d.qvel[:2], d.ten_velocity])
+        return q, qd
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    def plate_frames(self) -> np.ndarray:
+        """World frames of every section's top plate: (N, 4, 4)."""
+        out = np.zeros((self.arm.n_sections, 4, 4))
+        for i in range(self.arm.n_sections):
+            b = self.data.body(f"s{i}_top")
+            out[i, :3, :3] = b.xmat.reshape(3, 3)
+            out[i, :3, 3] = b.xpos
+            out[i, 3, 3] = 1.0
+        return out
+
+    def arm_base_frame(self) -> np.ndarray:
+        """World frame of the arm base (the SCARA flange): (4, 4)."""
+        b = self.data.body("s0_base")
+        T = np.eye(4)
+        T[:3, :3] = b.xmat.reshape(3, 3)
+        T[:3, 3] = b.xpos
+        return T
