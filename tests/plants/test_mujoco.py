@@ -91,3 +91,21 @@ def test_model_is_generated_from_the_geometry():
         mjcf(Arm.paper(), AnalyticParams(), n_disks=1)
     with pytest.raises(ValueError, match="integer multiple of the physics step"):
         MujocoPlant(physics_dt=5e-4).step(np.zeros(10), 7e-4)
+
+
+def test_contact_force_closes_the_impedance_loop_online(tmp_path):
+    """The measured tip force drives x_e through the impedance filter at every step."""
+    from pmarm.control import ImpedanceFilter
+
+    sc = Scenario.contact_demo().replace(T=2.0, trials=2)
+    ds = run_trials(sc, "ilbc_practical", checkpoint=tmp_path)
+    assert list(ds["status"].values) == ["ok", "ok"]
+    F = ds["F_measured"].values[0]
+    assert F[0] == 0.0 and F.max() > 1.0  # the tip reached the surface and pressed on it
+    r = sc.reference
+    x_e = ImpedanceFilter(r.H, r.B, r.K, sc.dt).run(r.F_id - F)[:, 0]
+    np.testing.assert_allclose(ds["x_r_measured"].values[0], -x_e, atol=1e-15)
+    again = run_trials(sc, "ilbc_practical", checkpoint=tmp_path, resume=True)
+    np.testing.assert_array_equal(again["F_measured"].values, ds["F_measured"].values)
+    with pytest.raises(ValueError, match="contact.enabled needs plant"):
+        sc.replace(plant="analytic")

@@ -48,6 +48,9 @@ class Checkpoint:
              for name in _FIELDS},
             attrs={"status": record.status, "n_valid": record.n_valid},
         )
+        if record.force is not None:
+            ds["force"] = ("time", record.force)
+            ds["x_r"] = ("time", record.x_r)
         write_atomic(self._trial_path(k), bytes(ds.to_netcdf(None, engine="scipy")))
         buf = io.BytesIO()
         np.savez(
@@ -89,5 +92,7 @@ class Checkpoint:
                 ds = ds.load()
             records.append(TrialRecord(*(ds[name].values for name in _FIELDS),
                                        status=str(ds.attrs["status"]),
-                                       n_valid=int(ds.attrs["n_valid"])))
+                                       n_valid=int(ds.attrs["n_valid"]),
+                                       force=ds["force"].values if "force" in ds else None,
+                                       x_r=ds["x_r"].values if "x_r" in ds else None))
         return next_trial, memory, rng_state, records

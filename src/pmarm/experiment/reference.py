@@ -23,7 +23,8 @@ __all__ = ["Reference", "build_reference"]
 @dataclass(frozen=True)
 class Reference:
     """Arrays over the sample grid ``t (T,)``: ``xc, xcd, xcdd (T, n)`` desired joint-space
-    trajectory and derivatives; Cartesian ``x_d, x_e, x_r, F_int (T,)``."""
+    trajectory and derivatives; Cartesian ``x_d, x_e, x_r, F_int (T,)``; ``x_d_derivs (2, T)``
+    the first two derivatives of ``x_d`` (for the online outer loop of contact scenarios)."""
 
     t: np.ndarray
     xc: np.ndarray
@@ -33,6 +34,7 @@ class Reference:
     x_e: np.ndarray
     x_r: np.ndarray
     F_int: np.ndarray
+    x_d_derivs: np.ndarray
 
 
 def _command(sc: Scenario, t: np.ndarray) -> np.ndarray:
@@ -74,4 +76,4 @@ def build_reference(sc: Scenario) -> Reference:
             lengths[i] = guess
         spline = CubicSpline(t_ik, lengths, axis=0)
         xc[:, 2:], xcd[:, 2:], xcdd[:, 2:] = spline(t), spline(t, 1), spline(t, 2)
-    return Reference(t, xc, xcd, xcdd, xd[0], imp[:, 0], x_r[0], F)
+    return Reference(t, xc, xcd, xcdd, xd[0], imp[:, 0], x_r[0], F, xd[1:])

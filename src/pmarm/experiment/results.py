@@ -66,6 +66,11 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "pmarm_version": __version__},
     )
+    if records and records[0].force is not None:
+        ds["F_measured"] = (("trial", "time"), np.stack([r.force for r in records]),
+                            {"long_name": "measured contact force F_int", "units": "N"})
+        ds["x_r_measured"] = (("trial", "time"), np.stack([r.x_r for r in records]),
+                              {"long_name": "online x_r = x_d - x_e", "units": "m"})
     ds["time"].attrs["units"] = "s"
     return ds
 

@@ -28,7 +28,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "ArmConfig", "ReferenceConfig", "BarrierConfig", "ILBCConfig", "IILSMCConfig", "PDConfig",
-    "PracticalConfig",
+    "PracticalConfig", "ContactConfig",
     "Scenario", "SCENARIOS",
 ]
 
@@ -91,6 +91,20 @@ class ReferenceConfig(Config):
                                  f"{len(getattr(self, name))}")
         if not np.linalg.norm(self.axis) > 0:
             raise ValueError(f"axis must be a non-zero vector, got {self.axis!r}")
+
+
+@dataclass(frozen=True)
+class ContactConfig(Config):
+    """A compliant surface under the tip (MuJoCo plant): the measured contact force is the
+    ``F_int`` of the impedance outer loop (Eqs. (47)-(49)), closed online at every control
+    step. The tip is commanded along the arm axis by ``x_r = x_d - x_e`` (``x`` counted away
+    from the surface, as in Remark 8), mapped to PMA lengths by the minimum-norm inverse of the
+    axial row of the arm Jacobian at ``x_c(0)``."""
+
+    enabled: bool = param(False, check=None)
+    gap: float = param(0.0, doc="surface distance below the straight mid-range tip (m)")
+    stiffness: float = param(2000.0, check="positive", doc="contact stiffness (N/m)")
+    damping: float = param(20.0, check="nonneg", doc="contact damping (N s/m)")
 
 
 @dataclass(frozen=True)
@@ -210,6 +224,7 @@ class Scenario(Config):
                                 choices=("minimal", "gentle", "as_printed"))
     plant: str = param("analytic", check=None, choices=("analytic", "mujoco"))
     mujoco_disks: int = param(10, check="count", doc="disks per section of the MuJoCo model")
+    contact: ContactConfig = param(ContactConfig(), check=None)
     arm: ArmConfig = param(ArmConfig(), check=None)
     analytic: AnalyticParams = param(AnalyticParams(), check=None)
     q0: tuple = param((0.0, 0.0) + (0.19,) * _PMA8)
@@ -274,6 +289,9 @@ class Scenario(Config):
                 f"barrier.psi0 must exceed the initial tracking error ||x_c(0) - q0|| = {e0:.4g} "
                 f"(the barrier starts outside its domain), got psi0={self.barrier.psi0}"
             )
+        if self.contact.enabled and self.plant != "mujoco":
+            raise ValueError(f"contact.enabled needs plant = \"mujoco\" (a measured contact "
+                             f"force), got plant = {self.plant!r}")
         sup = self.barrier.build().sup_log_rate()
         for name, cfg in (("ilbc", self.ilbc), ("practical", self.practical)):
             if getattr(cfg, "variant", "corrected") == "corrected" and cfg.Q1 < sup * (1 - 1e-12):
@@ -324,6 +342,20 @@ class Scenario(Config):
         )
 
     @classmethod
+    def contact_demo(cls) -> Scenario:
+        """The arm held straight above a compliant surface on the MuJoCo plant, pressing with
+        the ideal static balance force ``F_id = 3 N`` through the online impedance loop."""
+        base = cls()
+        n = base.n
+        return base.replace(
+            name="contact", plant="mujoco", trials=1,
+            reference=base.reference.replace(amplitude=(0.0,) * n, xd_a0=0.0, xd_a1=0.0,
+                                             xd_b1=0.0),
+            force=base.force.replace(on_plant=False),
+            contact=ContactConfig(enabled=True),
+        )
+
+    @classmethod
     def named(cls, name: str) -> Scenario:
         """A registered scenario by name (see :data:`SCENARIOS`)."""
         try:
@@ -359,4 +391,5 @@ class Scenario(Config):
         return self.arm.build()
 
 
-SCENARIOS = {"paper": Scenario.paper, "paper_1khz": Scenario.paper_1khz}
+SCENARIOS = {"paper": Scenario.paper, "paper_1khz": Scenario.paper_1khz,
+             "contact": Scenario.contact_demo}

@@ -23,7 +23,8 @@ import numpy as np
 
 from ..control.barrier import blf
 from ..control.base import Controller, Memory, RefSample
-from ..control.reconstruction import reconstruct
+from ..control.impedance import ImpedanceFilter
+from ..control.reconstruction import gammas, reconstruct
 from .reference import Reference
 from .scenario import Scenario
 
@@ -44,6 +45,8 @@ class TrialRecord:
     blf: np.ndarray
     status: str
     n_valid: int
+    force: np.ndarray | None = None  # measured F_int (contact scenarios)
+    x_r: np.ndarray | None = None  # the online x_r = x_d - x_e (contact scenarios)
 
 
 def _channel(j: int) -> str:
@@ -58,13 +61,19 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     n = sc.n
     plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
     x1_0, x2_0 = plant.state()
-    xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
-                                x1_0, x2_0, sc.rho, sc.reconstruction)
+    online = _OnlineOuterLoop(sc, reference, x1_0, x2_0) if sc.contact.enabled else None
+    if online is None:
+        xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
+                                    x1_0, x2_0, sc.rho, sc.reconstruction)
+    else:
+        xg, xgd, xgdd = (np.zeros((n_samples, n)) for _ in range(3))
     bound = sc.barrier.build()
     psi = bound(reference.t)
     psid = bound.derivative(reference.t)
     rec = TrialRecord(*(np.zeros((n_samples, n)) for _ in range(5)), blf=np.zeros(n_samples),
                       status="ok", n_valid=0)
+    if online is not None:
+        rec.force, rec.x_r = np.zeros(n_samples), np.zeros(n_samples)
     rec.x_ref[:] = xg
     rec.x_ref_d[:] = xgd
     state = controller.start(memory, n_samples, sc.dt)
@@ -80,6 +89,10 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             break
         rec.q[k], rec.qd[k] = q, qd
         rec.n_valid = k + 1
+        if online is not None:  # outer loop on the measured force (Eqs. (47)-(49))
+            rec.force[k] = plant.contact_force()
+            xg[k], xgd[k], xgdd[k], rec.x_r[k] = online.sample(k, rec.force[k])
+            rec.x_ref[k], rec.x_ref_d[k] = xg[k], xgd[k]
         s1 = xg[k] - q
         rec.blf[k] = blf(s1, psi[k])
         worst = int(np.argmax(np.abs(s1)))
@@ -115,3 +128,44 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         rec.u[applied: rec.n_valid] = rec.u[applied - 1]  # the command still in force
     rec.status = status
     return rec, controller.finish(memory, state)
+
+
+class _OnlineOuterLoop:
+    """Impedance filter on the measured contact force, IK along the arm axis, reconstruction.
+
+    ``x_e`` follows the measured ``F_int`` through the exact ZOH filter; ``x_r = x_d - x_e``;
+    the PMA references move by ``-x_r`` along the arm axis through ``g``, the minimum-norm
+    inverse of the axial row of the arm Jacobian at ``x_c(0)`` (exact for a straight arm);
+    Eq. (50) is applied sample by sample with the trial's measured initial state.
+    """
+
+    def __init__(self, sc: Scenario, reference: Reference, x1_0, x2_0):
+        r = sc.reference
+        self.F_id = r.F_id
+        self.filter = ImpedanceFilter(r.H, r.B, r.K, sc.dt)
+        self.ref = reference
+        arm = sc.arm_model()
+        row = arm.jacobian(reference.xc[0, 2:])[2]  # d(tip z)/dl in the arm base frame
+        self.g = np.concatenate([[0.0, 0.0], row / (row @ row)])
+        self.G = gammas(reference.t, sc.rho, sc.reconstruction)
+        self.x1_0, self.x2_0 = np.asarray(x1_0, float), np.asarray(x2_0, float)
+        self.e0 = self.e0d = None
+
+    def sample(self, k: int, force: float):
+        f_err = self.F_id - force
+        z = self.filter.step(f_err)
+        xe, xed = z
+        xedd = self.filter.A[1] @ z + self.filter.b[1] * f_err
+        ref = self.ref
+        xr = ref.x_d[k] - xe
+        xrd = ref.x_d_derivs[0, k] - xed
+        xrdd = ref.x_d_derivs[1, k] - xedd
+        xc = ref.xc[k] - self.g * xr
+        xcd = ref.xcd[k] - self.g * xrd
+        xcdd = ref.xcdd[k] - self.g * xrdd
+        if self.e0 is None:
+            self.e0, self.e0d = xc - self.x1_0, xcd - self.x2_0
+        G = self.G[:, :, k]
+        return (xc - G[0, 0] * self.e0 - G[1, 0] * self.e0d,
+                xcd - G[0, 1] * self.e0 - G[1, 1] * self.e0d,
+                xcdd - G[0, 2] * self.e0 - G[1, 2] * self.e0d, xr)

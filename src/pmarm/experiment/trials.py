@@ -36,7 +36,9 @@ def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Pl
         return MujocoPlant(scenario.arm_model(), scenario.analytic,
                            disturbance=scenario.disturbance, tip_force=scenario.force,
                            disturbance_phase=phase, n_disks=scenario.mujoco_disks,
-                           physics_dt=scenario.physics_dt)
+                           physics_dt=scenario.physics_dt,
+                           surface=((c.gap, c.stiffness, c.damping) if (c := scenario.contact).enabled
+                                    else None))
     return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
                          tip_force=scenario.force, physics_dt=scenario.physics_dt,
                          disturbance_phase=phase)

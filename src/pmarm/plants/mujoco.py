@@ -32,12 +32,15 @@ def _fmt(*v: float) -> str:
 
 def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float = 5e-4,
          bend_stiffness: float = 2.0, axial_stiffness: float = 2000.0,
-         joint_damping: float = 0.05) -> str:
+         joint_damping: float = 0.05, surface: tuple[float, float, float] | None = None) -> str:
     """MJCF text of the SCARA base carrying ``arm``.
 
     ``bend_stiffness`` (N m/rad) and ``axial_stiffness`` (N/m) are the stiffness of a whole
     section against bending and stretching, distributed over its ``n_disks`` joints; the PMA
-    tendons add their own elasticity on top.
+    tendons add their own elasticity on top. ``surface = (gap, stiffness, damping)`` adds a
+    horizontal compliant surface below the straight mid-range arm, ``gap`` metres beneath a
+    sphere (``tip``, radius 1 cm) on the last top plate, with contact stiffness (N/m) and
+    damping (N s/m); only the tip touches it.
     """
     if not isinstance(arm, Arm):
         raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
@@ -75,9 +78,13 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
             nxt = (f'<body name="s{i + 1}_base" pos="0 0 {_fmt(conn)}">'
                    f'{sites(f"s{i + 1}_base", arm.sections[i + 1].d)}'
                    f'{section(i + 1, arm.sections[i + 1])}</body>')
+        tip = ""
+        if surface is not None and i == arm.n_sections - 1:
+            tip = ('<geom name="tip" type="sphere" size="0.01" mass="0" contype="1" '
+                   'conaffinity="1" rgba=".2 .2 .2 1"/>')
         inner = (f'<body name="s{i}_top" pos="0 0 {_fmt(h / 2)}">{sites(f"s{i}_top", s.d)}'
                  f'<geom type="cylinder" size="{_fmt(r, 0.003)}" pos="0 0 {_fmt(conn / 2)}" '
-                 f'mass="{_fmt(top_mass)}" rgba=".6 .6 .7 1"/>{nxt}</body>')
+                 f'mass="{_fmt(top_mass)}" rgba=".6 .6 .7 1"/>{tip}{nxt}</body>')
         for k in range(N, 0, -1):
             off = h / 2 if k == 1 else h
             inner = (f'<body name="s{i}_d{k}" pos="0 0 {_fmt(off)}">'
@@ -104,11 +111,20 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
             actuators += (f'<general name="pma{4 * i + j + 1}" tendon="pma{4 * i + j + 1}" '
                           f'gainprm="1" biasprm="0 0 0"/>')
     rotor = ms * p.scara_rotor_inertia
+    floor = ""
+    if surface is not None:
+        gap, k_c, c_c = surface
+        reach = sum(s.nominal for s in arm.sections) + sum(arm.connectors)
+        top = -reach - 0.01 - gap
+        floor = (f'<geom name="surface" type="box" size="1 0.01 1" pos="{_fmt(a1 + a2, top - 0.01, 0)}" '
+                 f'contype="1" conaffinity="1" solref="{_fmt(-k_c, -c_c)}" rgba=".4 .6 .4 1"/>')
     return f'''<mujoco model="pmarm">
 <compiler angle="degree"/>
+<default><geom contype="0" conaffinity="0"/></default>
 <option timestep="{_fmt(timestep)}" gravity="0 {_fmt(-p.gravity)} 0" integrator="implicitfast"/>
 <worldbody>
 <light pos="0 1 1" dir="0 -1 -1"/>
+{floor}
 <body name="link1">
 <joint name="scara1" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" armature="{_fmt(rotor)}"/>
 <geom type="capsule" fromto="0 0 0 {_fmt(a1)} 0 0" size="0.02" mass="{_fmt(m1)}"/>
@@ -135,7 +151,7 @@ class MujocoPlant:
     def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
                  disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
                  disturbance_phase: float = 0.0, n_disks: int = 10, physics_dt: float = 5e-4,
-                 **stiffness):
+                 surface: tuple[float, float, float] | None = None, **stiffness):
         try:
             import mujoco
         except ImportError:  # pragma: no cover - depends on the environment
@@ -146,7 +162,8 @@ class MujocoPlant:
         self.params = AnalyticParams() if params is None else params
         self.physics_dt = check_positive("physics_dt", physics_dt)
         self.n_disks = n_disks
-        self.xml = mjcf(self.arm, self.params, n_disks=n_disks, timestep=physics_dt, **stiffness)
+        self.xml = mjcf(self.arm, self.params, n_disks=n_disks, timestep=physics_dt,
+                        surface=surface, **stiffness)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.n = 2 + self.arm.n_pma
@@ -154,6 +171,8 @@ class MujocoPlant:
                       else None)
         self._force = tip_force if tip_force is not None and tip_force.on_plant else None
         self._tip = self.model.body(f"s{self.arm.n_sections - 1}_top").id
+        self._tip_geom = self.model.geom("tip").id if surface is not None else -1
+        self._f6 = np.zeros(6)
         self._t = 0.0
 
     def _vector(self, name, v):
@@ -216,6 +235,19 @@ class MujocoPlant:
     @property
     def time(self) -> float:
         return self._t
+
+    def contact_force(self) -> float:
+        """Normal force (N) between the tip and the surface now; 0 without a surface."""
+        if self._tip_geom < 0:
+            return 0.0
+        m, d = self.model, self.data
+        total = 0.0
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if self._tip_geom in (c.geom1, c.geom2):
+                self._mj.mj_contactForce(m, d, i, self._f6)
+                total += self._f6[0]
+        return float(total)
 
     def plate_frames(self) -> np.ndarray:
         """World frames of every section's top plate: (N, 4, 4)."""
