@@ -39,8 +39,9 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
     section against bending and stretching, distributed over its ``n_disks`` joints; the PMA
     tendons add their own elasticity on top. ``surface = (gap, stiffness, damping)`` adds a
     horizontal compliant surface below the straight mid-range arm, ``gap`` metres beneath a
-    sphere (``tip``, radius 1 cm) on the last top plate, with contact stiffness (N/m) and
-    damping (N s/m); only the tip touches it.
+    sphere (``tip``, radius 1 cm) on the last top plate: a light pad on a vertical spring of
+    that stiffness (N/m) and damping (N s/m), with a near-rigid contact; only the tip touches
+    it.
     """
     if not isinstance(arm, Arm):
         raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
@@ -113,18 +114,22 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
     rotor = ms * p.scara_rotor_inertia
     floor = ""
     if surface is not None:
+        # a light pad on a spring: the contact itself is near-rigid, the pad's spring sets the
+        # environment stiffness (and damping) the tip feels
         gap, k_c, c_c = surface
         reach = sum(s.nominal for s in arm.sections) + sum(arm.connectors)
         top = -reach - 0.01 - gap
-        floor = (f'<geom name="surface" type="box" size="1 0.01 1" pos="{_fmt(a1 + a2, top - 0.01, 0)}" '
-                 f'contype="1" conaffinity="1" solref="{_fmt(-k_c, -c_c)}" rgba=".4 .6 .4 1"/>')
+        floor = (f'<body name="pad" pos="{_fmt(a1 + a2, top - 0.005, 0)}">'
+                 f'<joint name="pad" type="slide" axis="0 1 0" stiffness="{_fmt(k_c)}" '
+                 f'damping="{_fmt(c_c)}"/>'
+                 f'<geom name="surface" type="box" size="0.3 0.005 0.3" mass="0.05" '
+                 f'contype="1" conaffinity="1" solref="0.002 1" rgba=".4 .6 .4 1"/></body>')
     return f'''<mujoco model="pmarm">
 <compiler angle="degree"/>
 <default><geom contype="0" conaffinity="0"/></default>
 <option timestep="{_fmt(timestep)}" gravity="0 {_fmt(-p.gravity)} 0" integrator="implicitfast"/>
 <worldbody>
 <light pos="0 1 1" dir="0 -1 -1"/>
-{floor}
 <body name="link1">
 <joint name="scara1" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" armature="{_fmt(rotor)}"/>
 <geom type="capsule" fromto="0 0 0 {_fmt(a1)} 0 0" size="0.02" mass="{_fmt(m1)}"/>
@@ -134,6 +139,7 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
 {arm_xml}
 </body>
 </body>
+{floor}
 </worldbody>
 <tendon>{tendons}</tendon>
 <actuator>{actuators}</actuator>
