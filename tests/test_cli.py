@@ -61,3 +61,14 @@ def test_run_writes_results_figures_and_table(tmp_path, capsys):
     for name in ("ilbc.nc", "iilsmc.nc", "pd.nc", "scenario.toml", "summary.txt",
                  "fig11_reconstruction.png", "fig13_errors.png", "fig17_comparison.png"):
         assert (out / name).is_file(), name
+
+
+def test_reproduce_on_the_mujoco_plant(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    path = tmp_path / "short.toml"
+    path.write_text("T = 0.6\ntrials = 1\n")
+    out = tmp_path / "out"
+    assert main(["run", "--scenario", str(path), "--plant", "mujoco", "--controllers", "ilbc",
+                 "--out", str(out)]) == 0
+    assert 'plant = "mujoco"' in (out / "scenario.toml").read_text()
+    assert "ilbc" in capsys.readouterr().out

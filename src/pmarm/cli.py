@@ -108,6 +108,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             scenario = Scenario.named(args.scenario)
         else:
             scenario = Scenario.from_toml(args.scenario)
+        if args.plant is not None:
+            scenario = scenario.replace(plant=args.plant)
         controllers, trials = args.controllers, args.trials
         for name in controllers:
             if name not in CONTROLLERS:
@@ -191,13 +193,16 @@ def _parser() -> argparse.ArgumentParser:
     ):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", metavar="FILE",
-                        help="scenario TOML" + (" or a registered name (paper, paper_1khz); "
+                        help="scenario TOML" + (" or a registered name (paper, paper_1khz, "
+                                                "contact); "
                                                 "default: paper" if name == "reproduce" else ""))
         sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
         sp.add_argument("--controllers", nargs="+",
                         default=["ilbc", "iilsmc", "pd", "ilbc_practical"], metavar="NAME",
                         help="controllers to run (default: ilbc iilsmc pd ilbc_practical)")
         sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
+        sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
+                        help="plant to run on (default: the scenario's)")
         sp.add_argument("--resume", metavar="DIR", default=None,
                         help="continue an interrupted run from its output folder")
         sp.set_defaults(func=func)

@@ -97,7 +97,7 @@ def test_contact_force_closes_the_impedance_loop_online(tmp_path):
     """The measured tip force drives x_e through the impedance filter at every step."""
     from pmarm.control import ImpedanceFilter
 
-    sc = Scenario.contact_demo().replace(T=2.0, trials=2)
+    sc = Scenario.contact_demo().replace(T=2.0, trials=2)  # short: the mechanism only
     ds = run_trials(sc, "ilbc_practical", checkpoint=tmp_path)
     assert list(ds["status"].values) == ["ok", "ok"]
     F = ds["F_measured"].values[0]
@@ -109,3 +109,16 @@ def test_contact_force_closes_the_impedance_loop_online(tmp_path):
     np.testing.assert_array_equal(again["F_measured"].values, ds["F_measured"].values)
     with pytest.raises(ValueError, match="contact.enabled needs plant"):
         sc.replace(plant="analytic")
+
+
+def test_contact_demo_holds_the_force_near_f_id():
+    """After the transient (t >= 3 s) of the fifth trial, |F - F_id| < 0.2 N everywhere."""
+    sc = Scenario.contact_demo().replace(trials=5)
+    ds = run_trials(sc, "ilbc_practical")
+    assert list(ds["status"].values) == ["ok"] * 5
+    late = ds["time"].values >= 3.0
+    dev = np.abs(ds["F_measured"].values[:, late] - sc.reference.F_id).max(axis=1)
+    assert dev[-1] < 0.2
+    assert dev[-1] < dev[0]  # learning over trials improves the force too
+    s1 = (ds["x_ref"] - ds["q"]).values
+    assert np.all(np.linalg.norm(s1, axis=-1) < ds["psi"].values)

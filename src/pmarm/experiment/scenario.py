@@ -343,16 +343,22 @@ class Scenario(Config):
 
     @classmethod
     def contact_demo(cls) -> Scenario:
-        """The arm held straight above a compliant surface on the MuJoCo plant, pressing with
-        the ideal static balance force ``F_id = 3 N`` through the online impedance loop."""
+        """The arm held straight above a compliant surface (5000 N/m) on the MuJoCo plant,
+        pressing with the ideal static balance force ``F_id = 3 N`` through the online
+        impedance loop, 8 trials of ``"ilbc_practical"``.
+
+        The switching term ``k3 tanh(s2/eps)`` is off (``practical.k3 = 0``): against the
+        contact it chatters at a third of the sampling rate (about 1 N at 333 Hz).
+        """
         base = cls()
         n = base.n
         return base.replace(
-            name="contact", plant="mujoco", trials=1,
+            name="contact", plant="mujoco", trials=8,
             reference=base.reference.replace(amplitude=(0.0,) * n, xd_a0=0.0, xd_a1=0.0,
                                              xd_b1=0.0),
             force=base.force.replace(on_plant=False),
-            contact=ContactConfig(enabled=True),
+            contact=ContactConfig(enabled=True, stiffness=5000.0),
+            practical=base.practical.replace(k3=0.0),
         )
 
     @classmethod

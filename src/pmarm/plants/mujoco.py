@@ -123,7 +123,8 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
                  f'<joint name="pad" type="slide" axis="0 1 0" stiffness="{_fmt(k_c)}" '
                  f'damping="{_fmt(c_c)}"/>'
                  f'<geom name="surface" type="box" size="0.3 0.005 0.3" mass="0.05" '
-                 f'contype="1" conaffinity="1" solref="0.002 1" rgba=".4 .6 .4 1"/></body>')
+                 f'contype="1" conaffinity="1" condim="1" solref="0.002 1" rgba=".4 .6 .4 1"/>'
+                 '</body>')
     return f'''<mujoco model="pmarm">
 <compiler angle="degree"/>
 <default><geom contype="0" conaffinity="0"/></default>
