@@ -163,6 +163,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return _experiment(args, compare_with_paper=False)
 
 
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .experiment import load
+    from .report.animation import animate
+
+    ds = load(args.results)
+    paths = animate(ds, args.out, trial=args.trial, fps=args.fps)
+    print(f"wrote {len(paths) - 1} frames and {paths[-1]}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="pmarm",
@@ -207,6 +217,12 @@ def _parser() -> argparse.ArgumentParser:
                         help="continue an interrupted run from its output folder")
         sp.set_defaults(func=func)
 
+    an = sub.add_parser("animate", help="render a saved trial to PNG frames and a GIF (MuJoCo)")
+    an.add_argument("results", metavar="RESULTS.nc", help="a results file of run/reproduce")
+    an.add_argument("--trial", type=int, default=-1, help="trial to render (default: last)")
+    an.add_argument("--fps", type=float, default=15.0, help="frames per simulated second")
+    an.add_argument("--out", default="animation", metavar="DIR", help="output folder")
+    an.set_defaults(func=_cmd_animate)
     return p
 
 

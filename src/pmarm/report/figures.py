@@ -84,7 +84,10 @@ def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
 def fig14_force(results: dict[str, xr.Dataset]) -> plt.Figure:
     ds = next(iter(results.values()))
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(ds["time"], ds["F_int"], label="$F_{int}$")
+    if "F_measured" in ds:  # contact scenario: the force measured at the tip, last trial
+        ax.plot(ds["time"], _last(ds)["F_measured"], label="$F_{int}$ measured (last trial)")
+    else:
+        ax.plot(ds["time"], ds["F_int"], label="$F_{int}$")
     ax.axhline(ds.attrs["F_id"], color="tab:red", ls="--", label="$F_{id}$")
     ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 14 - ISBF and interaction force")
     ax.legend()

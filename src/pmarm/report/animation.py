@@ -1,0 +1,109 @@
+"""Animation of a saved trial (like the paper's Fig. 18), rendered offscreen with MuJoCo.
+
+The frames replay the recorded SCARA angles and PMA lengths on the MuJoCo model of the
+scenario's arm (each section placed on the PCC arc of its lengths); nothing is simulated again.
+Offscreen rendering needs an OpenGL backend chosen with ``MUJOCO_GL`` before MuJoCo is imported:
+``egl`` (a GPU driver) or ``osmesa`` (CPU; Debian package ``libosmesa6``). Without one,
+:func:`animate` raises a ValueError that says so.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .._io import write_atomic
+
+__all__ = ["animate"]
+
+_NO_GL = ("offscreen rendering needs an OpenGL backend: set MUJOCO_GL=egl (with a GPU driver) "
+          "or MUJOCO_GL=osmesa (CPU, Debian package libosmesa6) before running; MuJoCo said: ")
+
+
+def _camera_xml(model_xml: str) -> str:
+    # a fixed side camera for the Y-up world: looks along -Z, image x = world X, y = world Y
+    cam = ('<camera name="side" pos="0.3 -0.25 1.4" xyaxes="1 0 0 0 1 0" fovy="45"/>'
+           '<light pos="0.3 0.5 1.5" dir="0 -0.3 -1" diffuse=".8 .8 .8"/>')
+    sky = ('<asset><texture type="skybox" builtin="gradient" rgb1=".85 .88 .92" rgb2=".35 .4 .45" '
+           'width="64" height="64"/></asset>')
+    return model_xml.replace("<worldbody>", sky + "<worldbody>" + cam, 1)
+
+
+def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15.0,
+            size: tuple[int, int] = (480, 360)) -> list[Path]:
+    """Render ``trial`` of a results dataset to ``out/frame_XXXX.png`` and ``out/trial.gif``.
+
+    Returns the paths written. ``fps`` frames per simulated second.
+    """
+    from ..experiment.results import masked
+    from ..experiment.scenario import Scenario
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
+        raise ValueError("ds must be a results dataset written by pmarm (with its scenario)")
+    if not fps > 0:
+        raise ValueError(f"fps must be > 0, got {fps!r}")
+    n_trials = ds.sizes["trial"]
+    if not -n_trials <= trial < n_trials:
+        raise ValueError(f"trial must be in [{-n_trials}, {n_trials - 1}], got {trial}")
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        from PIL import Image
+    except ImportError as exc:
+        raise ValueError(f"animation needs the render extra: pip install 'pmarm[render]' "
+                         f"({exc})") from None
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise ValueError(f"animation needs the render extra: pip install 'pmarm[render]' "
+                         f"({exc})") from None
+    except Exception as exc:  # MuJoCo refuses the MUJOCO_GL setting at import
+        raise ValueError(_NO_GL + " ".join(str(exc).split())) from None
+    from ..plants.mujoco import MujocoPlant
+
+    sc = Scenario.from_dict(tomllib.loads(ds.attrs["scenario"]))
+    c = sc.contact
+    plant = MujocoPlant(sc.arm_model(), sc.analytic, n_disks=sc.mujoco_disks,
+                        physics_dt=sc.physics_dt,
+                        surface=(c.gap, c.stiffness, c.damping) if c.enabled else None)
+    model = mujoco.MjModel.from_xml_string(_camera_xml(plant.xml))
+    plant.model, plant.data = model, mujoco.MjData(model)
+    width, height = size
+    try:
+        renderer = mujoco.Renderer(model, height, width)
+    except Exception as exc:  # the backend could not make a context
+        raise ValueError(_NO_GL + " ".join(str(exc).split())) from None
+    d = masked(ds).isel(trial=trial)
+    n_valid = int(d["n_valid"])
+    t = d["time"].values[:n_valid]
+    step = max(int(round(1.0 / (fps * float(ds.attrs["dt"])))), 1)
+    out = Path(out)
+    paths, frames = [], []
+    q_all = d["q"].values
+    for k in range(0, n_valid, step):
+        q = q_all[k]
+        plant.reset(q, np.zeros_like(q))
+        renderer.update_scene(plant.data, camera="side")
+        img = renderer.render()
+        buf = io.BytesIO()
+        frame = Image.fromarray(img)
+        frame.save(buf, format="png")
+        path = out / f"frame_{len(frames):04d}.png"
+        write_atomic(path, buf.getvalue())
+        paths.append(path)
+        frames.append(frame)
+    renderer.close()
+    buf = io.BytesIO()
+    frames[0].save(buf, format="gif", save_all=True, append_images=frames[1:],
+                   duration=int(1000 / fps), loop=0)
+    gif = out / "trial.gif"
+    write_atomic(gif, buf.getvalue())
+    return paths + [gif] if len(t) else paths
