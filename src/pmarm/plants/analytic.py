@@ -26,9 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param
-from .._validate import as_float_array, check_finite, check_last_axis, check_positive
+from .._validate import check_positive
 from ..kinematics import Arm
 from . import _kernel
+from .base import channel_vector, substeps
 
 __all__ = ["AnalyticParams", "Disturbance", "TipForce", "AnalyticPlant"]
 
@@ -185,16 +186,9 @@ class AnalyticPlant:
 
     def step(self, u: np.ndarray, dt: float) -> None:
         u = self._vector("u", u)
-        dt = check_positive("dt", dt)
-        ratio = dt / self.physics_dt
-        n_sub = int(round(ratio))
-        if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * max(1.0, ratio):
-            raise ValueError(
-                f"dt must be an integer multiple of the physics step {self.physics_dt!r} s, got "
-                f"dt = {dt!r} s ({ratio:.6g} physics steps)"
-            )
+        n_sub = substeps(dt, self.physics_dt)
         self._q, self._qd = _kernel.rk4(self._t, self._q, self._qd, u, dt, n_sub, *self._args())
-        self._t += dt
+        self._t += float(dt)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self._q.copy(), self._qd.copy()
@@ -208,12 +202,8 @@ class AnalyticPlant:
         return (self._P, self._Tm, self._d, self._conn, self._com, self._a1, self._a2, self._mass,
                 self._inertia, self.params.gravity, self._dist, self._force)
 
-    def _vector(self, name: str, v: object) -> np.ndarray:
-        arr = check_finite(name, as_float_array(name, v))
-        check_last_axis(name, arr, self.n, "SCARA angles then PMA lengths")
-        if arr.ndim != 1:
-            raise ValueError(f"{name} must be a vector of shape ({self.n},), got {arr.shape}")
-        return arr
+    def _vector(self, name, v) -> np.ndarray:
+        return channel_vector(name, v, self.n)
 
     def _x(self, q):
         return self._Tm @ self._vector("q", q)

@@ -15,7 +15,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Plant"]
+from .._validate import as_float_array, check_finite, check_last_axis, check_positive
+
+__all__ = ["Plant", "substeps", "channel_vector"]
 
 
 @runtime_checkable
@@ -32,3 +34,24 @@ class Plant(Protocol):
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured ``(q, qd)``, each of shape ``(n,)``."""
+
+
+def substeps(dt: object, physics_dt: float) -> int:
+    """Number of physics steps in a control step ``dt``; refuses a ``dt`` that is not an
+    integer multiple of ``physics_dt`` (a control step must hold whole physics steps)."""
+    dt = check_positive("dt", dt)
+    ratio = dt / physics_dt
+    n_sub = int(round(ratio))
+    if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"dt must be an integer multiple of the physics step {physics_dt!r} s, "
+                         f"got dt = {dt!r} s ({ratio:.6g} physics steps)")
+    return n_sub
+
+
+def channel_vector(name: str, value: object, n: int) -> np.ndarray:
+    """``value`` as a finite vector of the plant's ``n`` channels, or a ValueError naming it."""
+    arr = check_finite(name, as_float_array(name, value))
+    check_last_axis(name, arr, n, "SCARA angles then PMA lengths")
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a vector of shape ({n},), got {arr.shape}")
+    return arr

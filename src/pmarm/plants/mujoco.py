@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import as_float_array, check_finite, check_last_axis, check_positive
+from .._validate import check_positive
 from ..kinematics import Arm
 from .analytic import AnalyticParams, Disturbance, TipForce
+from .base import channel_vector, substeps
 
 __all__ = ["mjcf", "MujocoPlant"]
 
@@ -182,12 +183,8 @@ class MujocoPlant:
         self._f6 = np.zeros(6)
         self._t = 0.0
 
-    def _vector(self, name, v):
-        arr = check_finite(name, as_float_array(name, v))
-        check_last_axis(name, arr, self.n, "SCARA angles then PMA lengths")
-        if arr.ndim != 1:
-            raise ValueError(f"{name} must be a vector of shape ({self.n},), got {arr.shape}")
-        return arr
+    def _vector(self, name, v) -> np.ndarray:
+        return channel_vector(name, v, self.n)
 
     def reset(self, q0, qd0) -> None:
         q0 = self._vector("q0", q0)
@@ -214,12 +211,7 @@ class MujocoPlant:
 
     def step(self, u, dt: float) -> None:
         u = self._vector("u", u)
-        dt = check_positive("dt", dt)
-        ratio = dt / self.physics_dt
-        n_sub = int(round(ratio))
-        if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * max(1.0, ratio):
-            raise ValueError(f"dt must be an integer multiple of the physics step "
-                             f"{self.physics_dt!r} s, got dt = {dt!r} s ({ratio:.6g} steps)")
+        n_sub = substeps(dt, self.physics_dt)
         h = self.physics_dt
         for k in range(n_sub):
             t = self._t + k * h
@@ -231,7 +223,7 @@ class MujocoPlant:
             if self._force is not None:  # the environment pushes back on the tip (Eq. 32)
                 self.data.xfrc_applied[self._tip, :3] = -self._force(t) * self._force.unit()
             self._mj.mj_step(self.model, self.data)
-        self._t += dt
+        self._t += float(dt)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.data
