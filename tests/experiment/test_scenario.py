@@ -86,8 +86,8 @@ def test_results_round_trip_through_netcdf(tmp_path):
     import numpy as np
 
     np.testing.assert_array_equal(back["q"].values, ds["q"].values)
-    assert Scenario.from_dict(__import__("tomllib").loads(back.attrs["scenario"])) == \
-        Scenario.paper().replace(T=0.6, trials=2)
+    assert Scenario.from_toml_text(back.attrs["scenario"]) == Scenario.paper().replace(T=0.6,
+                                                                                     trials=2)
 
 
 def test_public_entry_points_reject_bad_arguments(tmp_path):

@@ -21,7 +21,20 @@ import numpy as np
 from .base import RefSample, switch
 from .learning import LearningController
 
-__all__ = ["ILBC"]
+__all__ = ["ILBC", "backstep", "barrier_feedback"]
+
+
+def backstep(ref: RefSample, x1, x2, k1: float, sQ: float):
+    """``s1, D, z1, s2`` of Eqs. (56)-(58); ``sQ = +Q1`` is ERRATA C1, ``-Q1`` as printed."""
+    s1 = ref.xg - x1
+    D = ref.psi * ref.psi - s1 @ s1
+    z1 = ref.xgd + (k1 * D + sQ) * s1
+    return s1, D, z1, z1 - x2
+
+
+def barrier_feedback(s1, D, s2, k2: float, k3: float, switching: str, eps: float):
+    """The feedback part of Eq. (64): ``s1 / D + k2 s2 + k3 sw(s2)``."""
+    return s1 / D + k2 * s2 + k3 * switch(s2, switching, eps)
 
 
 class ILBC(LearningController):
@@ -35,13 +48,9 @@ class ILBC(LearningController):
 
     def regressor(self, t, x1, x2, ref: RefSample):
         c = self.cfg
-        s1 = ref.xg - x1
-        D = ref.psi * ref.psi - s1 @ s1
+        s1, D, z1, s2 = backstep(ref, x1, x2, c.k1, self.sQ)
         s1d = ref.xgd - x2
-        z1 = ref.xgd + (c.k1 * D + self.sQ) * s1
-        s2 = z1 - x2
         Dd = 2.0 * ref.psi * ref.psid - 2.0 * (s1 @ s1d)
         z1d = ref.xgdd + c.k1 * (Dd * s1 + D * s1d) + self.sQ * s1d
         phi = np.concatenate([z1d, z1, (1.0,)])
-        u_fb = s1 / D + c.k2 * s2 + c.k3 * switch(s2, c.switching, c.eps)
-        return phi, s2, u_fb
+        return phi, s2, barrier_feedback(s1, D, s2, c.k2, c.k3, c.switching, c.eps)

@@ -44,6 +44,10 @@ class ImpedanceFilter:
         self.state = self.Ad @ self.state + self.bd * force_error
         return out
 
+    def acceleration(self, state: np.ndarray, force_error: float) -> float:
+        """``x_e''`` from the filter equation at ``state = (x_e, x_e')``."""
+        return float(self.A[1] @ state + self.b[1] * force_error)
+
     def run(self, force_error: np.ndarray) -> np.ndarray:
         """Offline: ``force_error (T,) -> (T, 3)`` columns ``x_e, x_e', x_e''``."""
         self.reset()
@@ -51,5 +55,5 @@ class ImpedanceFilter:
         for k, f in enumerate(np.asarray(force_error, float)):
             z = self.step(f)
             out[k, :2] = z
-            out[k, 2] = self.A[1] @ z + self.b[1] * f
+            out[k, 2] = self.acceleration(z, f)
         return out

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.signal import butter, filtfilt
 
 from .base import Memory, RefSample
+from .ilbc import backstep, barrier_feedback
 
 __all__ = ["PracticalILBC"]
 
@@ -67,10 +68,8 @@ class PracticalILBC:
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         c = self.cfg
-        s1 = ref.xg - x1
-        D = ref.psi * ref.psi - s1 @ s1
-        s2 = ref.xgd + (c.k1 * D + c.Q1) * s1 - x2
-        u_fb = s1 / D + c.k2 * s2 + c.k3 * np.tanh(s2 / c.eps)
+        s1, D, _, s2 = backstep(ref, x1, x2, c.k1, c.Q1)
+        u_fb = barrier_feedback(s1, D, s2, c.k2, c.k3, "tanh", c.eps)
         u = st.u_ff[k] + st.dhat + u_fb
         st.s2[k] = s2
         st.u_fb[k] = u_fb

@@ -377,10 +377,15 @@ class Scenario(Config):
             text = p.read_text()
         except OSError as exc:
             raise ValueError(f"scenario file {str(p)!r} cannot be read: {exc.strerror}") from None
+        return cls.from_toml_text(text, f"scenario file {str(p)!r}")
+
+    @classmethod
+    def from_toml_text(cls, text: str, what: str = "scenario text") -> Scenario:
+        """Parse TOML text (as :meth:`toml` writes it, or partial) into a scenario."""
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+            raise ValueError(f"{what} is not valid TOML: {exc}") from None
         return cls.from_dict(data)
 
     def toml(self) -> str:

@@ -155,7 +155,7 @@ class _OnlineOuterLoop:
         f_err = self.F_id - force
         z = self.filter.step(f_err)
         xe, xed = z
-        xedd = self.filter.A[1] @ z + self.filter.b[1] * f_err
+        xedd = self.filter.acceleration(z, f_err)
         ref = self.ref
         xr = ref.x_d[k] - xe
         xrd = ref.x_d_derivs[0, k] - xed

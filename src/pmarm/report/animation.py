@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -43,10 +42,6 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
     from ..experiment.results import masked
     from ..experiment.scenario import Scenario
 
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
     if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
         raise ValueError("ds must be a results dataset written by pmarm (with its scenario)")
     if not fps > 0:
@@ -69,7 +64,7 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
         raise ValueError(_NO_GL + " ".join(str(exc).split())) from None
     from ..plants.mujoco import MujocoPlant
 
-    sc = Scenario.from_dict(tomllib.loads(ds.attrs["scenario"]))
+    sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
     c = sc.contact
     plant = MujocoPlant(sc.arm_model(), sc.analytic, n_disks=sc.mujoco_disks,
                         physics_dt=sc.physics_dt,
@@ -83,7 +78,6 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
         raise ValueError(_NO_GL + " ".join(str(exc).split())) from None
     d = masked(ds).isel(trial=trial)
     n_valid = int(d["n_valid"])
-    t = d["time"].values[:n_valid]
     step = max(int(round(1.0 / (fps * float(ds.attrs["dt"])))), 1)
     out = Path(out)
     paths, frames = [], []
@@ -106,4 +100,4 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
                    duration=int(1000 / fps), loop=0)
     gif = out / "trial.gif"
     write_atomic(gif, buf.getvalue())
-    return paths + [gif] if len(t) else paths
+    return paths + [gif]
