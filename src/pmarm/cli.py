@@ -163,6 +163,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return _experiment(args, compare_with_paper=False)
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from .experiment.sweep import Sweep, run_sweep
+
+    sweep = Sweep.from_toml(args.spec)
+    if args.controller is not None:
+        sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
+    scheduler = "inprocess" if args.inprocess else args.scheduler
+    n = len(sweep.cases)
+    where = ("in this process" if scheduler == "inprocess" else
+             f"on {scheduler}" if scheduler else "on an embedded Dask LocalCluster")
+    print(f"pmarm sweep: {n} cases x {sweep.trials} trials of {sweep.controller!r} {where}",
+          file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers, batch_size=args.batch,
+                   out=args.out, progress=not args.quiet)
+    wall = time.perf_counter() - t0
+    total = n * sweep.trials
+    ok = int((ds["status"].values == "ok").sum())
+    print(f"{total} trials in {wall:.1f} s ({total / wall:.1f} trials/s); {ok} ok, "
+          f"{total - ok} ended early; wrote {Path(args.out) / 'sweep.nc'}")
+    return 0
+
+
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .experiment import load
     from .report.animation import animate
@@ -216,6 +242,22 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--resume", metavar="DIR", default=None,
                         help="continue an interrupted run from its output folder")
         sp.set_defaults(func=func)
+
+    sw = sub.add_parser("sweep", help="run many cases (gains, disturbances, seeds) of a scenario "
+                                      "on Dask; one labelled dataset")
+    sw.add_argument("spec", metavar="SWEEP.toml", help="sweep file (see pmarm.experiment.sweep)")
+    sw.add_argument("--out", default="sweep", metavar="DIR",
+                    help="output folder: sweep.nc, and parts/ for resuming (default: sweep)")
+    sw.add_argument("--controller", default=None, help="override the file's controller")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a Dask scheduler, e.g. tcp://host:8786 (default: an embedded "
+                         "LocalCluster)")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="LocalCluster worker processes (default: one per core)")
+    sw.add_argument("--batch", type=int, default=None, help="cases per task (default: auto)")
+    sw.add_argument("--inprocess", action="store_true", help="run here, without Dask")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=_cmd_sweep)
 
     an = sub.add_parser("animate", help="render a saved trial to PNG frames and a GIF (MuJoCo)")
     an.add_argument("results", metavar="RESULTS.nc", help="a results file of run/reproduce")

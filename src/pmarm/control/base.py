@@ -14,6 +14,7 @@ A controller has no hidden state. Per trial::
 from __future__ import annotations
 
 import io
+import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
@@ -21,7 +22,7 @@ import numpy as np
 
 from .._io import write_atomic
 
-__all__ = ["RefSample", "Memory", "Controller", "switch"]
+__all__ = ["RefSample", "Memory", "Controller", "switch", "dot"]
 
 
 class RefSample(NamedTuple):
@@ -77,5 +78,18 @@ class Controller(Protocol):
 
 
 def switch(s: np.ndarray, kind: str, eps: float) -> np.ndarray:
-    """``sgn(s)`` or the boundary layer ``tanh(s / eps)`` (ERRATA C7)."""
-    return np.sign(s) if kind == "sign" else np.tanh(s / eps)
+    """``sgn(s)`` or the boundary layer ``tanh(s / eps)`` (ERRATA C7).
+
+    ``tanh`` is the C library's (``math.tanh``), as in the compiled kernels: numpy's own
+    vectorised ``tanh`` can differ in the last bit, and the closed loop of the paper's
+    scenario amplifies such differences (docs/performance.md).
+    """
+    if kind == "sign":
+        return np.sign(s)
+    return np.array([math.tanh(x) for x in np.asarray(s, float) / eps])
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``a . b`` summed pairwise (``np.sum``), an order the compiled kernels reproduce bit for
+    bit (a BLAS ``@`` sums in its own order)."""
+    return float(np.sum(a * b))

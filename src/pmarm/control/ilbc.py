@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import RefSample, switch
+from . import _kernels
+from .base import RefSample, dot, switch
 from .learning import LearningController
 
 __all__ = ["ILBC", "backstep", "barrier_feedback"]
@@ -27,7 +28,7 @@ __all__ = ["ILBC", "backstep", "barrier_feedback"]
 def backstep(ref: RefSample, x1, x2, k1: float, sQ: float):
     """``s1, D, z1, s2`` of Eqs. (56)-(58); ``sQ = +Q1`` is ERRATA C1, ``-Q1`` as printed."""
     s1 = ref.xg - x1
-    D = ref.psi * ref.psi - s1 @ s1
+    D = ref.psi * ref.psi - dot(s1, s1)
     z1 = ref.xgd + (k1 * D + sQ) * s1
     return s1, D, z1, z1 - x2
 
@@ -50,7 +51,13 @@ class ILBC(LearningController):
         c = self.cfg
         s1, D, z1, s2 = backstep(ref, x1, x2, c.k1, self.sQ)
         s1d = ref.xgd - x2
-        Dd = 2.0 * ref.psi * ref.psid - 2.0 * (s1 @ s1d)
+        Dd = 2.0 * ref.psi * ref.psid - 2.0 * dot(s1, s1d)
         z1d = ref.xgdd + c.k1 * (Dd * s1 + D * s1d) + self.sQ * s1d
         phi = np.concatenate([z1d, z1, (1.0,)])
         return phi, s2, barrier_feedback(s1, D, s2, c.k2, c.k3, c.switching, c.eps)
+
+    def kernel_params(self):
+        c = self.cfg
+        p = np.array([c.k1, self.sQ, c.k2, c.k3, c.eps, c.switching == "sign", self.rate, self.lead],
+                     float)
+        return _kernels.ILBC, p, self.gamma[None, :]

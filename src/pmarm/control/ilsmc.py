@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
 from .base import RefSample, switch
 from .learning import LearningController
 
@@ -34,3 +35,10 @@ class IILSMC(LearningController):
         phi = np.concatenate([self.c1 * e2 + ref.xgdd, self.c1 * e1 + ref.xgd, (1.0,)])
         u_fb = self.k1 * s + c.k2 * switch(s, c.switching, c.eps)
         return phi, s, u_fb
+
+    def kernel_params(self):
+        c = self.cfg
+        p = np.array([c.k2, c.eps, c.switching == "sign", self.rate, self.lead], float)
+        v = np.stack([np.broadcast_to(self.c1, (self.n,)), np.broadcast_to(self.k1, (self.n,)),
+                      self.gamma])
+        return _kernels.IILSMC, p, v

@@ -75,9 +75,21 @@ class LearningController:
         else:
             st.zeta[k] = st.zeta_prev[k] + self.rate * np.outer(phi, s)
             zeta = st.zeta[k]
-        u = zeta.T @ phi + st.dhat + u_fb
+        # zeta^T Phi, each channel summed pairwise over Phi (the kernels' order, bit for bit)
+        u = np.multiply(zeta.T, phi, order="C").sum(axis=1) + st.dhat + u_fb
         st.dhat = st.dhat + st.dt * self.gamma * s
         return u, st
+
+    def kernel_params(self):  # pragma: no cover - abstract
+        """``(kind, p, v)`` of :mod:`._kernels` for this law."""
+        raise NotImplementedError
+
+    def kernel(self, st: LearningState):
+        """Arguments of :func:`._kernels.control_step` bound to this trial's state (the kernel
+        updates ``st`` in place, as :meth:`step` would)."""
+        kind, p, v = self.kernel_params()
+        ph = np.zeros((1, 1))
+        return (kind, p, v, st.zeta_prev, st.zeta, st.dhat, st.phi_last, ph, ph, ph)
 
     def finish(self, memory: Memory, st: LearningState) -> Memory:
         return Memory({"zeta": st.zeta, "dhat": st.dhat}, memory.trials + 1)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
 from .base import Memory, RefSample
 
 __all__ = ["PD"]
@@ -14,6 +15,7 @@ class PD:
     uses_barrier = False
 
     def __init__(self, n: int, cfg):
+        self.n = int(n)
         self.P = np.asarray(cfg.P, float)
         self.D = np.asarray(cfg.D, float)
 
@@ -22,6 +24,12 @@ class PD:
 
     def step(self, k, t, x1, x2, ref: RefSample, state):
         return self.P * (ref.xg - x1) + self.D * (ref.xgd - x2), state
+
+    def kernel(self, state):
+        """Arguments of :func:`._kernels.control_step` (PD has no state)."""
+        ph3, ph2 = np.zeros((1, 1, 1)), np.zeros((1, 1))
+        v = np.stack([np.broadcast_to(self.P, (self.n,)), np.broadcast_to(self.D, (self.n,))])
+        return (_kernels.PD, np.zeros(1), v, ph3, ph3, np.zeros(self.n), np.zeros(1), ph2, ph2, ph2)
 
     def finish(self, memory: Memory, state) -> Memory:
         return Memory({}, memory.trials + 1)

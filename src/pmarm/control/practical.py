@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, filtfilt
 
+from . import _kernels
 from .base import Memory, RefSample
 from .ilbc import backstep, barrier_feedback
 
@@ -76,6 +77,17 @@ class PracticalILBC:
         st.dhat = st.dhat + st.dt * self.gamma * s2
         st.steps = k + 1
         return u, st
+
+    def kernel(self, st: _State):
+        """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
+        c = self.cfg
+        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma], float)
+        ph3 = np.zeros((1, 1, 1))
+        return (_kernels.PRACTICAL, p, np.zeros((1, 1)), ph3, ph3, st.dhat, np.zeros(1), st.s2,
+                st.u_fb, st.u_ff)
+
+    def kernel_done(self, st: _State, steps: int) -> None:
+        st.steps = int(steps)
 
     @staticmethod
     def _lead(x: np.ndarray) -> np.ndarray:

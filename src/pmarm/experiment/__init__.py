@@ -2,6 +2,8 @@
 
 from .results import load, metrics, save
 from .scenario import SCENARIOS, Scenario
+from .sweep import Sweep, apply_settings, load_sweep, make_cases, run_sweep
 from .trials import make_plant, run_trials
 
-__all__ = ["Scenario", "SCENARIOS", "run_trials", "make_plant", "metrics", "save", "load"]
+__all__ = ["Scenario", "SCENARIOS", "run_trials", "make_plant", "metrics", "save", "load",
+           "Sweep", "run_sweep", "make_cases", "apply_settings", "load_sweep"]

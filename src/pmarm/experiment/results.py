@@ -97,6 +97,27 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
     return xr.Dataset(out)
 
 
+def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
+    """The figures of :func:`metrics` for one :class:`~.simulate.TrialRecord`, without building
+    a dataset (sweeps compute them for thousands of trials)."""
+    t = reference.t
+    nv = rec.n_valid
+    s1 = rec.x_ref[:nv] - rec.q[:nv]
+    after = t[:nv] >= sc.rho - 1e-12
+    out: dict[str, float] = {}
+    for group, cols in (("pma", slice(2, None)), ("scara", slice(0, 2))):
+        ea = np.abs(s1[after, cols])
+        out[f"max_s1_{group}"] = float(ea.max()) if ea.size else np.nan
+        out[f"rms_s1_{group}"] = float(np.sqrt(np.mean(ea**2))) if ea.size else np.nan
+        out[f"final_s1_{group}"] = (float(np.abs(s1[-1, cols]).max()) if nv == len(t)
+                                    else np.nan)
+        out[f"max_u_{group}"] = float(np.abs(rec.u[:nv, cols]).max()) if nv else np.nan
+    psi = sc.barrier.build()(t[:nv])
+    out["psi_violations"] = int(np.count_nonzero((s1**2).sum(axis=1) >= psi**2))
+    out["n_valid"] = int(nv)
+    return out
+
+
 def _check_results(ds: object) -> xr.Dataset:
     needed = ("q", "x_ref", "u", "psi", "valid", "status")
     if not isinstance(ds, xr.Dataset) or any(v not in ds for v in needed):

@@ -53,9 +53,25 @@ def _channel(j: int) -> str:
     return f"SCARA joint {j + 1}" if j < 2 else f"PMA {j - 1}"
 
 
+ENGINES = ("auto", "compiled", "reference")
+
+
 def simulate_trial(plant, controller: Controller, memory: Memory, reference: Reference,
-                   scenario: Scenario) -> tuple[TrialRecord, Memory]:
-    """Run one trial; returns its record and the memory for the next trial."""
+                   scenario: Scenario, *, engine: str = "auto") -> tuple[TrialRecord, Memory]:
+    """Run one trial; returns its record and the memory for the next trial.
+
+    ``engine``: ``"reference"`` runs the loop below in Python (any plant, any controller);
+    ``"compiled"`` runs it in one numba loop (:mod:`._compiled`: analytic plant, registered
+    controllers, offline outer loop) and gives the same record to round-off; ``"auto"`` takes
+    the compiled loop where it applies.
+    """
+    from . import _compiled
+
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    why_not = _compiled.supports(plant, controller, scenario)
+    if engine == "compiled" and why_not is not None:
+        raise ValueError(f"engine='compiled' cannot run this trial: {why_not}")
     sc = scenario
     n_samples = len(reference.t)
     n = sc.n
@@ -77,6 +93,10 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     rec.x_ref[:] = xg
     rec.x_ref_d[:] = xgd
     state = controller.start(memory, n_samples, sc.dt)
+    if engine != "reference" and why_not is None:
+        _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
+                               rec)
+        return rec, controller.finish(memory, state)
     dt = sc.dt
     status = "ok"
     applied = 0
@@ -100,7 +120,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             status = (f"diverged at t={t:.4f} s: |s1| = {abs(s1[worst]):.3g} on "
                       f"{_channel(worst)} exceeds divergence_bound = {sc.divergence_bound}")
             break
-        if controller.uses_barrier and not s1 @ s1 < psi[k] ** 2:
+        if controller.uses_barrier and not float(np.sum(s1 * s1)) < psi[k] ** 2:
             status = (f"psi reached at t={t:.4f} s: ||s1|| = {np.linalg.norm(s1):.4g} >= "
                       f"psi = {psi[k]:.4g}")
             break

@@ -20,7 +20,7 @@ from .checkpoint import Checkpoint
 from .reference import build_reference
 from .results import trial_dataset
 from .scenario import Scenario
-from .simulate import simulate_trial
+from .simulate import ENGINES, simulate_trial
 
 __all__ = ["run_trials", "make_plant"]
 
@@ -48,7 +48,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                plant: str | Plant | None = None, trials: int | None = None, *,
                memory: Memory | None = None,
                progress: Callable[[str], None] | None = None,
-               checkpoint: str | os.PathLike | None = None, resume: bool = False) -> xr.Dataset:
+               checkpoint: str | os.PathLike | None = None, resume: bool = False,
+               engine: str = "auto") -> xr.Dataset:
     """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
 
     ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``, ``"ilbc_practical"``)
@@ -59,11 +60,16 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     that receives, after every trial, that trial's record, the memory and the generator state
     (:mod:`.checkpoint`); with ``resume=True`` the run continues from what the folder holds and
     the result is bit-identical to an uninterrupted run.
+    ``engine``: ``"auto"`` (default) runs each trial in the compiled loop where it applies
+    (analytic plant, registered controller, offline outer loop), ``"reference"`` in the Python
+    loop, ``"compiled"`` insists on the compiled loop (see :func:`.simulate.simulate_trial`).
     The final iteration memory is in ``ds.attrs["memory"]`` (a :class:`Memory`; it is not
     written to netCDF -- save it with ``Memory.save``).
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if trials is None:
         trials = scenario.trials
     if isinstance(trials, bool) or not isinstance(trials, int | np.integer) or trials < 1:
@@ -119,7 +125,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         raise ValueError("resume=True needs a checkpoint folder")
     for k in range(start, int(trials)):
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
-        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario)
+        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine)
         records.append(rec)
         if ckpt is not None:
             ckpt.save(k, rec, mem, rng)

@@ -18,6 +18,7 @@ plus connector, COM offset along the plate normal).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -80,6 +81,9 @@ def _section(tx, ty, L, R, p, J):
     J[3, 1] = -(1.0 - f3 * tx * tx)
     J[4, 1] = f3 * tx * ty
     J[5, 1] = f2 * tx
+    J[3, 2] = 0.0  # the length does not turn the plate
+    J[4, 2] = 0.0
+    J[5, 2] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -88,13 +92,6 @@ def _mat3(A, B, out):
     for i in range(3):
         for j in range(3):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-
-
-@njit(cache=True, inline="always")
-def _affine3(p0, A, v, out):
-    """``out = p0 + A @ v`` for a 3x3 ``A``."""
-    for i in range(3):
-        out[i] = p0[i] + A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2]
 
 
 @njit(cache=True, inline="always")
@@ -108,178 +105,290 @@ def _rotate_rows(R, J, r0, scale, out):
             out[i, k] = scale * acc
 
 
-@njit(cache=True)
-def bodies(x, d, conn, com, a1, a2):
-    """Kinematics of every body.
+# ---------------------------------------------------------------- small vector algebra (tuples)
+@njit(cache=True, inline="always")
+def _cr(a, b):
+    """``a x b`` for 3-vectors (tuples or arrays) -> tuple."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
-    ``x (2 + 3N,)`` -> ``pos (nb, 3)`` COM positions, ``rot (nb, 3, 3)`` orientations,
-    ``Jv (nb, 3, nx)`` and ``Jw (nb, 3, nx)`` world-frame Jacobians w.r.t. ``x``, and
-    ``tip (3,)``, ``Jtip (3, nx)``: the top-plate origin of the last section and its Jacobian.
-    ``nb = 2 + 2N``. ``conn[i]`` joins section i and i+1; ``com[i]`` is the top body's COM
+
+@njit(cache=True, inline="always")
+def _mv(R, v):
+    """``R @ v`` for a 3x3 array and a 3-vector -> tuple."""
+    return (R[0, 0] * v[0] + R[0, 1] * v[1] + R[0, 2] * v[2],
+            R[1, 0] * v[0] + R[1, 1] * v[1] + R[1, 2] * v[2],
+            R[2, 0] * v[0] + R[2, 1] * v[1] + R[2, 2] * v[2])
+
+
+@njit(cache=True, inline="always")
+def _jv(J, r0, v):
+    """``J[r0:r0 + 3] @ v`` for a (6, 3) section Jacobian -> tuple."""
+    return (J[r0, 0] * v[0] + J[r0, 1] * v[1] + J[r0, 2] * v[2],
+            J[r0 + 1, 0] * v[0] + J[r0 + 1, 1] * v[1] + J[r0 + 1, 2] * v[2],
+            J[r0 + 2, 0] * v[0] + J[r0 + 2, 1] * v[1] + J[r0 + 2, 2] * v[2])
+
+
+@njit(cache=True, inline="always")
+def _add(a, b, s=1.0):
+    """``a + s b`` -> tuple."""
+    return (a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2])
+
+
+@njit(cache=True, inline="always")
+def _carry(a, al, w, r):
+    """Velocity-product acceleration of a point ``r`` away on a frame with origin acceleration
+    ``a``, angular acceleration ``al`` and angular velocity ``w``: ``a + al x r + w x (w x r)``."""
+    return _add(_add(a, _cr(al, r)), _cr(w, _cr(w, r)))
+
+
+@njit(cache=True, inline="always")
+def _put(out, v):
+    out[0] = v[0]
+    out[1] = v[1]
+    out[2] = v[2]
+
+
+@njit(cache=True)
+def _section_bias(tx, ty, L, v, out, J1, J2, R, p):
+    """``out (6,) = (d/ds J(q + s v))|_0 v`` of one section: a central difference of the local
+    Jacobian with step ``1e-6 / max|v|`` (error ~1e-10 relative); ``J1, J2, R, p`` scratch."""
+    speed = max(abs(v[0]), max(abs(v[1]), abs(v[2])))
+    if speed == 0.0:
+        out[:] = 0.0
+        return
+    e = 1e-6 / speed
+    _section(tx + e * v[0], ty + e * v[1], L + e * v[2], R, p, J1)
+    _section(tx - e * v[0], ty - e * v[1], L - e * v[2], R, p, J2)
+    for r in range(6):
+        out[r] = ((J1[r, 0] - J2[r, 0]) * v[0] + (J1[r, 1] - J2[r, 1]) * v[1]
+                  + (J1[r, 2] - J2[r, 2]) * v[2]) / (2.0 * e)
+
+
+#: Preallocated arrays of one plant evaluation (:func:`make_work`); no allocation per step.
+Work = namedtuple("Work", "pos rot Jv Jw av aw w tops vcol wcol tip Jtip Jl Jm J1 J2 Rl Rm Rs Rf pl "
+                          "pm ps beta x xd M h G fx MT Mq rhs")
+
+
+@njit(cache=True)
+def make_work(n_sec, n_q):
+    """Work arrays for an arm of ``n_sec`` sections and ``n_q`` plant coordinates."""
+    nx = 2 + 3 * n_sec
+    nb = 2 + 2 * n_sec
+    return Work(np.zeros((nb, 3)), np.zeros((nb, 3, 3)), np.zeros((nb, 3, nx)),
+                np.zeros((nb, 3, nx)), np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)),
+                np.zeros((n_sec, 3)), np.zeros((n_sec, 3, 3)), np.zeros((n_sec, 3, 3)),
+                np.zeros(3), np.zeros((3, nx)), np.zeros((6, 3)), np.zeros((6, 3)),
+                np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((3, 3)), np.zeros((3, 3)),
+                np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3),
+                np.zeros(6),
+                np.zeros(nx), np.zeros(nx), np.zeros((nx, nx)), np.zeros(nx), np.zeros(nx),
+                np.zeros(nx), np.zeros((nx, n_q)), np.zeros((n_q, n_q)), np.zeros(n_q))
+
+
+@njit(cache=True)
+def chain_into(x, xd, n, conn, com, a1, a2, work):
+    """Kinematics and velocity-product accelerations of every body, written into ``work``.
+
+    ``x, xd (2 + 3N,)`` -> ``pos (nb, 3)`` COM positions, ``rot (nb, 3, 3)`` orientations,
+    ``Jv, Jw (nb, 3, nx)`` world-frame Jacobians w.r.t. ``x``, ``av, aw (nb, 3)`` the linear and
+    angular accelerations at ``x'' = 0`` (``Jv' xd``, ``Jw' xd``), ``w (nb, 3)`` angular
+    velocities, and ``tip (3,)``, ``Jtip (3, nx)``: the top-plate origin of the last section.
+    ``nb = 2 + 2N``; ``conn[i]`` joins section i and i+1; ``com[i]`` is the top body's COM
     offset along the plate normal.
+
+    The accelerations follow the chain outwards: a frame with angular velocity ``w``, angular
+    acceleration ``al`` and origin acceleration ``a`` carries a section whose top sits at
+    ``r = R p_l(q)``; with ``v_rel = R J_v q'`` and ``w_rel = R J_w q'``,
+    ``a_top = a + al x r + w x (w x r) + 2 w x v_rel + R J_v' q'`` and
+    ``al_top = al + w x w_rel + R J_w' q'``.
     """
-    n = d.shape[0]
-    nx = 2 + 3 * n
     nb = 2 + 2 * n
-    pos = np.zeros((nb, 3))
-    rot = np.zeros((nb, 3, 3))
-    Jv = np.zeros((nb, 3, nx))
-    Jw = np.zeros((nb, 3, nx))
+    pos, rot, Jv, Jw, av, aw, w = work.pos, work.rot, work.Jv, work.Jw, work.av, work.aw, work.w
+    tops, vcol, wcol, Jtip = work.tops, work.vcol, work.wcol, work.Jtip
+    Jl, Jm, Rl, Rm, pl, pm = work.Jl, work.Jm, work.Rl, work.Rm, work.pl, work.pm
+    J1, J2, Rs, ps, beta = work.J1, work.J2, work.Rs, work.ps, work.beta
+    Jv[:] = 0.0
+    Jw[:] = 0.0
+    aw[0] = 0.0
+    aw[1] = 0.0
+    rot[0] = 0.0
+    rot[1] = 0.0
+    w[0] = 0.0
+    w[1] = 0.0
+    Jtip[:] = 0.0
     c1, s1 = math.cos(x[0]), math.sin(x[0])
     c12, s12 = math.cos(x[0] + x[1]), math.sin(x[0] + x[1])
+    w1, w12 = xd[0], xd[0] + xd[1]
     # R_y(a) = [[c, 0, s], [0, 1, 0], [-s, 0, c]]; link directions R_y(a) e_x = (c, 0, -s)
-    o2 = np.array([a1 * c1, 0.0, -a1 * s1])
-    fl = o2 + a2 * np.array([c12, 0.0, -s12])
-    for b, (cc, ss) in enumerate(((c1, s1), (c12, s12))):
+    o2 = (a1 * c1, 0.0, -a1 * s1)
+    e2 = (c12, 0.0, -s12)
+    fl = _add(o2, e2, a2)
+    for b in range(2):
+        cc, ss = (c1, s1) if b == 0 else (c12, s12)
         rot[b, 0, 0] = cc
         rot[b, 0, 2] = ss
         rot[b, 1, 1] = 1.0
         rot[b, 2, 0] = -ss
         rot[b, 2, 2] = cc
-    pos[0] = 0.5 * a1 * np.array([c1, 0.0, -s1])
-    pos[1] = o2 + 0.5 * a2 * np.array([c12, 0.0, -s12])
-    # flange orientation: R_y(theta12) R_x(+90 deg): arm z -> world -Y
-    Rb = np.zeros((3, 3))
+    _put(pos[0], (0.5 * o2[0], 0.0, 0.5 * o2[2]))
+    _put(pos[1], _add(o2, e2, 0.5 * a2))
+    # about the vertical axes: w x (w x r) = -w^2 r_horizontal (r_y = 0 here)
+    _put(av[0], (-w1 * w1 * pos[0, 0], 0.0, -w1 * w1 * pos[0, 2]))
+    _put(av[1], _add((-w1 * w1 * o2[0], 0.0, -w1 * w1 * o2[2]), e2, -w12 * w12 * 0.5 * a2))
+    w[0, 1] = w1
+    w[1, 1] = w12
+    # flange frame: R_y(theta12) R_x(+90 deg): arm z -> world -Y
+    Rb = work.Rf
+    Rb[:] = 0.0
     Rb[0, 0] = c12
     Rb[0, 1] = s12
     Rb[1, 2] = -1.0
     Rb[2, 0] = -s12
     Rb[2, 1] = c12
-    pb = fl.copy()
-    # per-section world quantities
-    Rl = np.zeros((3, 3))
-    pl = np.zeros(3)
-    Jl = np.zeros((6, 3))
-    Jm = np.zeros((6, 3))
-    Rm = np.zeros((3, 3))
-    pm = np.zeros(3)
-    tops = np.zeros((n, 3))
-    vcol = np.zeros((n, 3, 3))  # world velocity of top origin per unit q_i (columns)
-    wcol = np.zeros((n, 3, 3))  # world angular velocity per unit q_i
+    pb = fl
+    ab = _add((-w1 * w1 * o2[0], 0.0, -w1 * w1 * o2[2]), e2, -w12 * w12 * a2)
+    wb = (0.0, w12, 0.0)
+    alb = (0.0, 0.0, 0.0)
     for i in range(n):
         tx, ty, L = x[2 + 3 * i], x[3 + 3 * i], x[4 + 3 * i]
+        vs = (xd[2 + 3 * i], xd[3 + 3 * i], xd[4 + 3 * i])
+        vh = (0.5 * vs[0], 0.5 * vs[1], 0.5 * vs[2])
         _section(tx, ty, L, Rl, pl, Jl)
         _section(0.5 * tx, 0.5 * ty, 0.5 * L, Rm, pm, Jm)
-        Rt = np.empty((3, 3))
+        bm = 2 + 2 * i
+        bt = 3 + 2 * i
+        Rt = rot[bt]
         _mat3(Rb, Rl, Rt)
-        pt = np.empty(3)
-        _affine3(pb, Rb, pl, pt)
-        tops[i] = pt
+        _mat3(Rb, Rm, rot[bm])
+        pt = _add(pb, _mv(Rb, pl))
+        _put(tops[i], pt)
         _rotate_rows(Rb, Jl, 0, 1.0, vcol[i])
         _rotate_rows(Rb, Jl, 3, 1.0, wcol[i])
-        # mid-slice point mass: d(p_mid)/dq_i = 0.5 * Jm[:3] (chain rule through kappa q)
-        bm = 2 + 2 * i
-        _affine3(pb, Rb, pm, pos[bm])
-        _mat3(Rb, Rm, rot[bm])
-        tmp = np.empty((3, 3))
-        _rotate_rows(Rb, Jm, 0, 0.5, tmp)
-        Jv[bm, :, 2 + 3 * i: 5 + 3 * i] = tmp
-        _rotate_rows(Rb, Jm, 3, 0.5, tmp)
-        Jw[bm, :, 2 + 3 * i: 5 + 3 * i] = tmp
-        # top body
-        bt = 3 + 2 * i
-        rot[bt] = Rt
-        pos[bt] = pt + com[i] * Rt[:, 2]
-        # next base
+        # mid-slice point mass: p_mid(q) = p(q / 2), so d(p_mid)/dq_i = 0.5 Jm[:3] and its
+        # velocity-product term is d/dt(0.5 J(q/2) q') = (dJ(q/2)[q'/2]) q'/2
+        rm = _mv(Rb, pm)
+        _put(pos[bm], _add(pb, rm))
+        for r in range(3):
+            for k in range(3):
+                Jv[bm, r, 2 + 3 * i + k] = 0.5 * (Rb[r, 0] * Jm[0, k] + Rb[r, 1] * Jm[1, k]
+                                                  + Rb[r, 2] * Jm[2, k])
+                Jw[bm, r, 2 + 3 * i + k] = 0.5 * (Rb[r, 0] * Jm[3, k] + Rb[r, 1] * Jm[4, k]
+                                                  + Rb[r, 2] * Jm[5, k])
+        vrel = _mv(Rb, _jv(Jm, 0, vh))
+        wrel = _mv(Rb, _jv(Jm, 3, vh))
+        _section_bias(0.5 * tx, 0.5 * ty, 0.5 * L, vh, beta, J1, J2, Rs, ps)
+        _put(av[bm], _add(_add(_carry(ab, alb, wb, rm), _cr(wb, vrel), 2.0),
+                          _mv(Rb, (beta[0], beta[1], beta[2]))))
+        _put(aw[bm], _add(_add(alb, _cr(wb, wrel)), _mv(Rb, (beta[3], beta[4], beta[5]))))
+        _put(w[bm], _add(wb, wrel))
+        # top plate frame
+        _section_bias(tx, ty, L, vs, beta, J1, J2, Rs, ps)
+        r = _mv(Rb, pl)
+        vrel = _mv(Rb, _jv(Jl, 0, vs))
+        wrel = _mv(Rb, _jv(Jl, 3, vs))
+        at = _add(_add(_carry(ab, alb, wb, r), _cr(wb, vrel), 2.0),
+                  _mv(Rb, (beta[0], beta[1], beta[2])))
+        alt = _add(_add(alb, _cr(wb, wrel)), _mv(Rb, (beta[3], beta[4], beta[5])))
+        wt = _add(wb, wrel)
+        # top body (plate + connector): COM com[i] along the plate normal
+        zt = (Rt[0, 2], Rt[1, 2], Rt[2, 2])
+        rc = (com[i] * zt[0], com[i] * zt[1], com[i] * zt[2])
+        _put(pos[bt], _add(pt, rc))
+        _put(av[bt], _carry(at, alt, wt, rc))
+        _put(aw[bt], alt)
+        _put(w[bt], wt)
+        # next base: the connector's far end
+        rn = (conn[i] * zt[0], conn[i] * zt[1], conn[i] * zt[2])
+        ab = _carry(at, alt, wt, rn)
+        alb = alt
+        wb = wt
         Rb = Rt
-        pb = pt + conn[i] * Rt[:, 2]
-    tip = tops[n - 1].copy()
-    Jtip = np.zeros((3, nx))
+        pb = _add(pt, rn)
+    _put(work.tip, tops[n - 1])
+    tip = work.tip
     # fill Jacobian columns of the sections preceding / owning each body
     for b in range(2, nb):
         sec = (b - 2) // 2
         is_top = (b - 2) % 2 == 1
         last = sec if is_top else sec - 1
         for i in range(last + 1):
-            r = pos[b] - tops[i]
+            r = _add(pos[b], tops[i], -1.0)
             for k in range(3):
-                w = wcol[i, :, k]
-                v = vcol[i, :, k]
                 col = 2 + 3 * i + k
-                Jv[b, 0, col] = v[0] + w[1] * r[2] - w[2] * r[1]
-                Jv[b, 1, col] = v[1] + w[2] * r[0] - w[0] * r[2]
-                Jv[b, 2, col] = v[2] + w[0] * r[1] - w[1] * r[0]
-                Jw[b, :, col] = w
+                wx, wy, wz = wcol[i, 0, k], wcol[i, 1, k], wcol[i, 2, k]
+                Jv[b, 0, col] = vcol[i, 0, k] + wy * r[2] - wz * r[1]
+                Jv[b, 1, col] = vcol[i, 1, k] + wz * r[0] - wx * r[2]
+                Jv[b, 2, col] = vcol[i, 2, k] + wx * r[1] - wy * r[0]
+                Jw[b, 0, col] = wx
+                Jw[b, 1, col] = wy
+                Jw[b, 2, col] = wz
     for i in range(n):
-        r = tip - tops[i]
+        r = _add(tip, tops[i], -1.0)
         for k in range(3):
-            w = wcol[i, :, k]
-            v = vcol[i, :, k]
             col = 2 + 3 * i + k
-            Jtip[0, col] = v[0] + w[1] * r[2] - w[2] * r[1]
-            Jtip[1, col] = v[1] + w[2] * r[0] - w[0] * r[2]
-            Jtip[2, col] = v[2] + w[0] * r[1] - w[1] * r[0]
+            wx, wy, wz = wcol[i, 0, k], wcol[i, 1, k], wcol[i, 2, k]
+            Jtip[0, col] = vcol[i, 0, k] + wy * r[2] - wz * r[1]
+            Jtip[1, col] = vcol[i, 1, k] + wz * r[0] - wx * r[2]
+            Jtip[2, col] = vcol[i, 2, k] + wx * r[1] - wy * r[0]
     # SCARA joints: axis Y through the origin (joint 1) and through o2 (joint 2)
     for b in range(nb):
         Jv[b, 0, 0] = pos[b, 2]
         Jv[b, 2, 0] = -pos[b, 0]
         Jw[b, 1, 0] = 1.0
         if b >= 1:
-            r2 = pos[b] - o2
-            Jv[b, 0, 1] = r2[2]
-            Jv[b, 2, 1] = -r2[0]
+            Jv[b, 0, 1] = pos[b, 2] - o2[2]
+            Jv[b, 2, 1] = -(pos[b, 0] - o2[0])
             Jw[b, 1, 1] = 1.0
     Jtip[0, 0] = tip[2]
     Jtip[2, 0] = -tip[0]
     Jtip[0, 1] = tip[2] - o2[2]
     Jtip[2, 1] = -(tip[0] - o2[0])
-    return pos, rot, Jv, Jw, tip, Jtip
 
 
 @njit(cache=True)
-def mass_matrix_x(x, d, conn, com, a1, a2, mass, inertia):
-    """``M_x (nx, nx)`` in kernel coordinates: sum of m Jv^T Jv + Jw^T (R I R^T) Jw."""
-    pos, rot, Jv, Jw, tip, Jtip = bodies(x, d, conn, com, a1, a2)
-    nx = x.shape[0]
-    M = np.zeros((nx, nx))
-    for b in range(pos.shape[0]):
-        Iw = rot[b] @ np.diag(inertia[b]) @ rot[b].T
-        M += mass[b] * (Jv[b].T @ Jv[b]) + Jw[b].T @ Iw @ Jw[b]
-    return M
+def chain(x, xd, n, conn, com, a1, a2):
+    """:func:`chain_into` with fresh arrays: ``pos, rot, Jv, Jw, av, aw, w, tip, Jtip``."""
+    work = make_work(n, 2 + 4 * n)
+    chain_into(x, xd, n, conn, com, a1, a2, work)
+    return (work.pos, work.rot, work.Jv, work.Jw, work.av, work.aw, work.w, work.tip, work.Jtip)
 
 
 @njit(cache=True)
-def terms_x(x, xd, d, conn, com, a1, a2, mass, inertia, g):
-    """Mass matrix, bias ``h = C(x, xd) xd``, gravity gradient, tip point and its Jacobian.
+def terms_into(x, xd, n, conn, com, a1, a2, mass, inertia, g, work):
+    """Mass matrix ``work.M``, bias ``work.h = C(x, xd) xd`` and gravity gradient ``work.G``.
 
-    ``h`` follows from the Newton-Euler form ``sum_b Jv^T m (dJv xd) + Jw^T (I_w dJw xd +
-    w x I_w w)``; ``dJ xd`` is the directional derivative of the Jacobians along ``xd`` by a
-    central difference (step 1e-6 / |xd|, error ~1e-12 relative).
+    ``M = sum_b m Jv^T Jv + Jw^T I_w Jw`` and the Newton-Euler bias
+    ``h = sum_b Jv^T m (Jv' xd) + Jw^T (I_w Jw' xd + w x I_w w)`` with the velocity-product
+    accelerations of :func:`chain_into` (whose outputs, tip included, stay in ``work``).
     """
-    pos, rot, Jv, Jw, tip, Jtip = bodies(x, d, conn, com, a1, a2)
+    chain_into(x, xd, n, conn, com, a1, a2, work)
+    Jv, Jw, av, aw, w, rot = work.Jv, work.Jw, work.av, work.aw, work.w, work.rot
     nx = x.shape[0]
-    nb = pos.shape[0]
-    M = np.zeros((nx, nx))
-    h = np.zeros(nx)
-    G = np.zeros(nx)
-    speed = 0.0
-    for k in range(nx):
-        speed = max(speed, abs(xd[k]))
-    if speed > 0.0:
-        eps = 1e-6 / speed
-        _, _, Jvp, Jwp, _, _ = bodies(x + eps * xd, d, conn, com, a1, a2)
-        _, _, Jvm, Jwm, _, _ = bodies(x - eps * xd, d, conn, com, a1, a2)
-    Iw = np.empty((3, 3))
-    av = np.empty(3)
-    aw = np.empty(3)
-    w = np.empty(3)
-    Iww = np.empty(3)
-    torque = np.empty(3)
-    for b in range(nb):
+    M, h, G = work.M, work.h, work.G
+    M[:] = 0.0
+    h[:] = 0.0
+    G[:] = 0.0
+    Iw = work.Rm  # scratch 3x3
+    for b in range(2 + 2 * n):
         m = mass[b]
         R = rot[b]
         In = inertia[b]
         spins = In[0] != 0.0 or In[1] != 0.0 or In[2] != 0.0
+        torque = (0.0, 0.0, 0.0)
         if spins:
             for i in range(3):
                 for j in range(3):
                     Iw[i, j] = (R[i, 0] * In[0] * R[j, 0] + R[i, 1] * In[1] * R[j, 1]
                                 + R[i, 2] * In[2] * R[j, 2])
+            torque = _add(_cr(w[b], _mv(Iw, w[b])), _mv(Iw, aw[b]))
         # M += m Jv^T Jv + Jw^T Iw Jw  (symmetric: upper triangle, mirrored)
         for i in range(nx):
+            vi0, vi1, vi2 = Jv[b, 0, i], Jv[b, 1, i], Jv[b, 2, i]
+            if (vi0 == 0.0 and vi1 == 0.0 and vi2 == 0.0 and Jw[b, 0, i] == 0.0
+                    and Jw[b, 1, i] == 0.0 and Jw[b, 2, i] == 0.0):
+                continue  # a coordinate outboard of this body does not move it
             for j in range(i, nx):
-                acc = m * (Jv[b, 0, i] * Jv[b, 0, j] + Jv[b, 1, i] * Jv[b, 1, j]
-                           + Jv[b, 2, i] * Jv[b, 2, j])
+                acc = m * (vi0 * Jv[b, 0, j] + vi1 * Jv[b, 1, j] + vi2 * Jv[b, 2, j])
                 if spins:
                     for k in range(3):
                         if Jw[b, k, i] != 0.0:
@@ -288,39 +397,31 @@ def terms_x(x, xd, d, conn, com, a1, a2, mass, inertia, g):
                 M[i, j] += acc
                 if i != j:
                     M[j, i] += acc
-            G[i] += m * g * Jv[b, 1, i]
-        if speed > 0.0:
-            for k in range(3):
-                a_v = 0.0
-                a_w = 0.0
-                w_k = 0.0
-                for c in range(nx):
-                    a_v += (Jvp[b, k, c] - Jvm[b, k, c]) * xd[c]
-                    a_w += (Jwp[b, k, c] - Jwm[b, k, c]) * xd[c]
-                    w_k += Jw[b, k, c] * xd[c]
-                av[k] = a_v / (2.0 * eps)
-                aw[k] = a_w / (2.0 * eps)
-                w[k] = w_k
+            G[i] += m * g * vi1
+            hc = m * (vi0 * av[b, 0] + vi1 * av[b, 1] + vi2 * av[b, 2])
             if spins:
-                for k in range(3):
-                    Iww[k] = Iw[k, 0] * w[0] + Iw[k, 1] * w[1] + Iw[k, 2] * w[2]
-                torque[0] = w[1] * Iww[2] - w[2] * Iww[1]
-                torque[1] = w[2] * Iww[0] - w[0] * Iww[2]
-                torque[2] = w[0] * Iww[1] - w[1] * Iww[0]
-                for k in range(3):
-                    torque[k] += Iw[k, 0] * aw[0] + Iw[k, 1] * aw[1] + Iw[k, 2] * aw[2]
-            for c in range(nx):
-                hc = m * (Jv[b, 0, c] * av[0] + Jv[b, 1, c] * av[1] + Jv[b, 2, c] * av[2])
-                if spins:
-                    hc += Jw[b, 0, c] * torque[0] + Jw[b, 1, c] * torque[1] + Jw[b, 2, c] * torque[2]
-                h[c] += hc
-    return M, h, G, tip, Jtip
+                hc += Jw[b, 0, i] * torque[0] + Jw[b, 1, i] * torque[1] + Jw[b, 2, i] * torque[2]
+            h[i] += hc
 
 
 @njit(cache=True)
-def potential_x(x, d, conn, com, a1, a2, mass, g):
+def terms_x(x, xd, n, conn, com, a1, a2, mass, inertia, g):
+    """:func:`terms_into` with fresh arrays: ``M, h, G, tip, Jtip``."""
+    work = make_work(n, 2 + 4 * n)
+    terms_into(x, xd, n, conn, com, a1, a2, mass, inertia, g, work)
+    return work.M, work.h, work.G, work.tip, work.Jtip
+
+
+@njit(cache=True)
+def mass_matrix_x(x, n, conn, com, a1, a2, mass, inertia):
+    """``M_x (nx, nx)`` in kernel coordinates."""
+    return terms_x(x, np.zeros_like(x), n, conn, com, a1, a2, mass, inertia, 0.0)[0]
+
+
+@njit(cache=True)
+def potential_x(x, n, conn, com, a1, a2, mass, g):
     """Gravitational potential ``sum_b m_b g y_b`` (J)."""
-    pos, _, _, _, _, _ = bodies(x, d, conn, com, a1, a2)
+    pos = chain(x, np.zeros_like(x), n, conn, com, a1, a2)[0]
     V = 0.0
     for b in range(pos.shape[0]):
         V += mass[b] * g * pos[b, 1]
@@ -328,24 +429,96 @@ def potential_x(x, d, conn, com, a1, a2, mass, g):
 
 
 @njit(cache=True)
-def accel(t, q, qd, u, P, Tm, d, conn, com, a1, a2, mass, inertia, g, dist, force):
-    """Generalised acceleration of the plant in PMA-length coordinates.
+def _cholesky_solve(A, b, y):
+    """Solve ``A y = b`` for a symmetric positive definite ``A`` (its lower triangle is
+    overwritten by the Cholesky factor). Returns False when a pivot is not positive."""
+    n = b.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if not s > 0.0:
+            return False
+        ljj = math.sqrt(s)
+        A[j, j] = ljj
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / ljj
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * y[k]
+        y[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * y[k]
+        y[i] = s / A[i, i]
+    return True
 
-    ``q = [theta_1, theta_2, l_1..l_4N]``; ``Tm`` maps them to kernel coordinates (``x = Tm q``).
-    ``P = [m_axial, k_pma, l_rest, c_pma, b_scara, J_rotor]``.
-    ``dist (5, n)`` rows: offset, slope, amplitude, angular frequency and phase of the lumped
-    disturbance ``d(t) = c0 + c1 t + a sin(w t + phi)`` per channel.
-    ``force (7,)``: mean, amplitude, angular frequency of ``F_int(t)``, the unit direction ``e``
-    along which the tip pushes on the environment (which pushes back with ``-F_int e``), and a
-    flag (1 = on). Equation: ``M qdd = u - C qd - G - D qd - d(t) + J_tip^T (-F_int e)``
-    (Eqs. (32)-(33)).
+
+#: Constant data of one analytic plant, in the order the kernels take it.
+Model = namedtuple("Model", "P Tm n_sec conn com a1 a2 mass inertia g dist force")
+
+
+@njit(cache=True)
+def accel_into(t, q, qd, u, model, work, out):
+    """Generalised acceleration of the plant in PMA-length coordinates, into ``out``.
+
+    ``q = [theta_1, theta_2, l_1..l_4N]``; ``model.Tm`` maps them to kernel coordinates
+    (``x = Tm q``). ``model.P = [m_axial, k_pma, l_rest, c_pma, b_scara, J_rotor]``.
+    ``model.dist (5, n)`` rows: offset, slope, amplitude, angular frequency and phase of the
+    lumped disturbance ``d(t) = c0 + c1 t + a sin(w t + phi)`` per channel.
+    ``model.force (7,)``: mean, amplitude, angular frequency of ``F_int(t)``, the unit direction
+    ``e`` along which the tip pushes on the environment (which pushes back with ``-F_int e``),
+    and a flag (1 = on). Equation: ``M qdd = u - C qd - G - D qd - d(t) + J_tip^T (-F_int e)``
+    (Eqs. (32)-(33)). Returns False when ``M`` is not numerically positive definite.
     """
-    x = Tm @ q
-    xd = Tm @ qd
-    M, h, G, tip, Jtip = terms_x(x, xd, d, conn, com, a1, a2, mass, inertia, g)
+    P, Tm, dist, force = model.P, model.Tm, model.dist, model.force
     n = q.shape[0]
-    Mq = Tm.T @ M @ Tm
-    rhs = u - Tm.T @ (h + G)
+    nx = Tm.shape[0]
+    x, xd = work.x, work.xd
+    for i in range(nx):
+        s = 0.0
+        sd = 0.0
+        for j in range(n):
+            if Tm[i, j] != 0.0:
+                s += Tm[i, j] * q[j]
+                sd += Tm[i, j] * qd[j]
+        x[i] = s
+        xd[i] = sd
+    terms_into(x, xd, model.n_sec, model.conn, model.com, model.a1, model.a2, model.mass,
+               model.inertia, model.g, work)
+    M, h, G, Jtip = work.M, work.h, work.G, work.Jtip
+    # generalised force on x: -(h + G) + Jtip^T (-F_int e)
+    fx = work.fx
+    f = 0.0
+    if force[6] != 0.0:
+        f = force[0] + force[1] * math.sin(force[2] * t)
+    for i in range(nx):
+        fx[i] = -(h[i] + G[i]) - f * (Jtip[0, i] * force[3] + Jtip[1, i] * force[4]
+                                      + Jtip[2, i] * force[5])
+    # Mq = Tm^T M Tm (Tm is sparse: at most four entries per row)
+    MT, Mq, rhs = work.MT, work.Mq, work.rhs
+    MT[:] = 0.0
+    Mq[:] = 0.0
+    for i in range(nx):
+        for k in range(nx):
+            mik = M[i, k]
+            for j in range(n):
+                if Tm[k, j] != 0.0:
+                    MT[i, j] += mik * Tm[k, j]
+    for i in range(n):
+        rhs[i] = u[i]
+    for k in range(nx):
+        for i in range(n):
+            tki = Tm[k, i]
+            if tki != 0.0:
+                rhs[i] += tki * fx[k]
+                for j in range(n):
+                    Mq[i, j] += tki * MT[k, j]
     for j in range(2, n):
         Mq[j, j] += P[0]
         rhs[j] -= P[1] * (q[j] - P[2]) + P[3] * qd[j]
@@ -355,34 +528,55 @@ def accel(t, q, qd, u, P, Tm, d, conn, com, a1, a2, mass, inertia, g, dist, forc
     rhs[1] -= P[4] * qd[1]
     for j in range(n):
         rhs[j] -= dist[0, j] + dist[1, j] * t + dist[2, j] * math.sin(dist[3, j] * t + dist[4, j])
-    if force[6] != 0.0:
-        f = force[0] + force[1] * math.sin(force[2] * t)
-        fe = -f * force[3:6]
-        rhs += Tm.T @ (Jtip.T @ fe)
-    return np.linalg.solve(Mq, rhs)
+    return _cholesky_solve(Mq, rhs, out)
 
 
 @njit(cache=True)
-def rk4(t, q, qd, u, dt, n_sub, P, Tm, d, conn, com, a1, a2, mass, inertia, g, dist, force):
-    """``n_sub`` classical Runge-Kutta steps of ``dt / n_sub`` with ``u`` held (zero-order hold)."""
+def accel(t, q, qd, u, model):
+    """:func:`accel_into` with fresh arrays: ``(qdd, ok)``."""
+    out = np.zeros(q.shape[0])
+    ok = accel_into(t, q, qd, u, model, make_work(model.n_sec, q.shape[0]), out)
+    return out, ok
+
+
+@njit(cache=True)
+def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
+    """``n_sub`` classical Runge-Kutta steps of ``dt / n_sub`` with ``u`` held (zero-order
+    hold), updating ``q`` and ``qd`` in place; ``scratch (7, n)``. Returns False (``q, qd`` at
+    the last good substep) when the mass matrix stopped being positive definite on the way."""
     h = dt / n_sub
+    n = q.shape[0]
+    k1, k2, k3, k4, qs, v2, v3 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
+                                  scratch[5], scratch[6])
+    for _ in range(n_sub):
+        ok = accel_into(t, q, qd, u, model, work, k1)
+        for j in range(n):
+            qs[j] = q[j] + 0.5 * h * qd[j]
+            v2[j] = qd[j] + 0.5 * h * k1[j]
+        ok &= accel_into(t + 0.5 * h, qs, v2, u, model, work, k2)
+        for j in range(n):
+            qs[j] = q[j] + 0.5 * h * v2[j]
+            v3[j] = qd[j] + 0.5 * h * k2[j]
+        ok &= accel_into(t + 0.5 * h, qs, v3, u, model, work, k3)
+        for j in range(n):
+            qs[j] = q[j] + h * v3[j]
+            v2[j] = qd[j] + 2.0 * v2[j] + 2.0 * v3[j]  # qd + 2 v2 + 2 v3
+            v3[j] = qd[j] + h * k3[j]  # v4
+        ok &= accel_into(t + h, qs, v3, u, model, work, k4)
+        if not ok:
+            return False
+        for j in range(n):
+            q[j] += (h / 6.0) * (v2[j] + v3[j])
+            qd[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        t += h
+    return True
+
+
+@njit(cache=True)
+def rk4(t, q, qd, u, dt, n_sub, model):
+    """:func:`rk4_into` on copies: ``(q, qd, ok)``."""
+    n = q.shape[0]
     q = q.copy()
     qd = qd.copy()
-    for _ in range(n_sub):
-        k1v = accel(t, q, qd, u, P, Tm, d, conn, com, a1, a2, mass, inertia, g, dist, force)
-        q2 = q + 0.5 * h * qd
-        v2 = qd + 0.5 * h * k1v
-        k2v = accel(t + 0.5 * h, q2, v2, u, P, Tm, d, conn, com, a1, a2, mass, inertia, g,
-                    dist, force)
-        q3 = q + 0.5 * h * v2
-        v3 = qd + 0.5 * h * k2v
-        k3v = accel(t + 0.5 * h, q3, v3, u, P, Tm, d, conn, com, a1, a2, mass, inertia, g,
-                    dist, force)
-        q4 = q + h * v3
-        v4 = qd + h * k3v
-        k4v = accel(t + h, q4, v4, u, P, Tm, d, conn, com, a1, a2, mass, inertia, g,
-                    dist, force)
-        q = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd = qd + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-        t += h
-    return q, qd
+    ok = rk4_into(t, q, qd, u, dt, n_sub, model, make_work(model.n_sec, n), np.empty((7, n)))
+    return q, qd, ok

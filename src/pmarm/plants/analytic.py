@@ -144,7 +144,7 @@ class AnalyticPlant:
         arm = self.arm
         N = arm.n_sections
         self.n = 2 + arm.n_pma
-        self._d = np.array([s.d for s in arm.sections])
+        self._n_sec = N
         self._conn = np.array(list(arm.connectors) + [0.0])
         self._com = 0.5 * self._conn
         a1, a2 = p.scara_link_lengths
@@ -174,6 +174,7 @@ class AnalyticPlant:
                                     e[0], e[1], e[2], 1.0])
         else:
             self._force = np.zeros(7)
+        self._model = None
         self._t = 0.0
         self._q = np.concatenate([[0.0, 0.0], arm.neutral()])
         self._qd = np.zeros(self.n)
@@ -187,7 +188,11 @@ class AnalyticPlant:
     def step(self, u: np.ndarray, dt: float) -> None:
         u = self._vector("u", u)
         n_sub = substeps(dt, self.physics_dt)
-        self._q, self._qd = _kernel.rk4(self._t, self._q, self._qd, u, dt, n_sub, *self._args())
+        q, qd, ok = _kernel.rk4(self._t, self._q, self._qd, u, dt, n_sub, self.kernel_model)
+        if not ok:
+            raise FloatingPointError(f"the mass matrix is not positive definite near t = "
+                                     f"{self._t:.4f} s (state left of the physical range)")
+        self._q, self._qd = q, qd
         self._t += float(dt)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -199,8 +204,17 @@ class AnalyticPlant:
 
     # -------------------------------------------------------------- model terms (analysis)
     def _args(self):
-        return (self._P, self._Tm, self._d, self._conn, self._com, self._a1, self._a2, self._mass,
+        return (self._P, self._Tm, self._n_sec, self._conn, self._com, self._a1, self._a2, self._mass,
                 self._inertia, self.params.gravity, self._dist, self._force)
+
+    @property
+    def kernel_model(self) -> _kernel.Model:
+        """The plant's constant data for the compiled kernels (:mod:`pmarm.plants._kernel`)."""
+        if self._model is None:
+            P, Tm, n_sec, conn, com, a1, a2, mass, inertia, g, dist, force = self._args()
+            self._model = _kernel.Model(P, Tm, int(n_sec), conn, com, float(a1), float(a2), mass,
+                                        inertia, float(g), dist, force)
+        return self._model
 
     def _vector(self, name, v) -> np.ndarray:
         return channel_vector(name, v, self.n)
@@ -210,7 +224,7 @@ class AnalyticPlant:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
-        Mx = _kernel.mass_matrix_x(self._x(q), self._d, self._conn, self._com, self._a1, self._a2,
+        Mx = _kernel.mass_matrix_x(self._x(q), self._n_sec, self._conn, self._com, self._a1, self._a2,
                                    self._mass, self._inertia)
         extra = np.diag([self._P[5]] * 2 + [self._P[0]] * (self.n - 2))
         return self._Tm.T @ Mx @ self._Tm + extra
@@ -218,7 +232,7 @@ class AnalyticPlant:
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``C(q, qd) qd`` (n,), as used by the simulation."""
         x, xd = self._x(q), self._Tm @ self._vector("qd", qd)
-        _, h, _, _, _ = _kernel.terms_x(x, xd, self._d, self._conn, self._com, self._a1, self._a2,
+        _, h, _, _, _ = _kernel.terms_x(x, xd, self._n_sec, self._conn, self._com, self._a1, self._a2,
                                         self._mass, self._inertia, self.params.gravity)
         return self._Tm.T @ h
 
@@ -242,7 +256,7 @@ class AnalyticPlant:
     def potential(self, q: np.ndarray) -> float:
         """``V(q)``: gravity plus PMA springs (J)."""
         q = self._vector("q", q)
-        Vg = _kernel.potential_x(self._Tm @ q, self._d, self._conn, self._com, self._a1, self._a2,
+        Vg = _kernel.potential_x(self._Tm @ q, self._n_sec, self._conn, self._com, self._a1, self._a2,
                                  self._mass, self.params.gravity)
         k, l0 = self._P[1], self._P[2]
         return float(Vg + 0.5 * k * np.sum((q[2:] - l0) ** 2))
@@ -250,7 +264,7 @@ class AnalyticPlant:
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q) = dV/dq`` (n,)."""
         x = self._x(q)
-        _, _, Gx, _, _ = _kernel.terms_x(x, np.zeros_like(x), self._d, self._conn, self._com,
+        _, _, Gx, _, _ = _kernel.terms_x(x, np.zeros_like(x), self._n_sec, self._conn, self._com,
                                          self._a1, self._a2, self._mass, self._inertia,
                                          self.params.gravity)
         G = self._Tm.T @ Gx
@@ -264,13 +278,16 @@ class AnalyticPlant:
 
     def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``q''`` at time ``t`` for input ``u`` (same terms as :meth:`step`)."""
-        return _kernel.accel(float(t), self._vector("q", q), self._vector("qd", qd),
-                             self._vector("u", u), *self._args())
+        a, ok = _kernel.accel(float(t), self._vector("q", q), self._vector("qd", qd),
+                              self._vector("u", u), self.kernel_model)
+        if not ok:
+            raise FloatingPointError("the mass matrix is not positive definite at this q")
+        return a
 
     def tip_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World tip position (3,) and its Jacobian w.r.t. ``q`` (3, n)."""
         x = self._x(q)
-        _, _, _, tip, Jtip = _kernel.terms_x(x, np.zeros_like(x), self._d, self._conn, self._com,
+        _, _, _, tip, Jtip = _kernel.terms_x(x, np.zeros_like(x), self._n_sec, self._conn, self._com,
                                              self._a1, self._a2, self._mass, self._inertia,
                                              self.params.gravity)
         return tip, Jtip @ self._Tm

@@ -1,0 +1,223 @@
+"""Compiled control laws (numba): the same equations as the Python controllers, one sample each.
+
+The Python classes (:mod:`.ilbc`, :mod:`.ilsmc`, :mod:`.pd`, :mod:`.practical`) are the readable
+reference; these kernels run inside the compiled trial loop (:mod:`pmarm.experiment._compiled`).
+``tests/experiment/test_compiled.py`` checks the two paths agree to round-off.
+
+One entry point, :func:`control_step`, takes the controller ``kind`` and its data as a fixed set of
+arrays (unused ones are 1-element placeholders), so one compiled loop serves every controller:
+
+* ``p`` scalar gains, ``v (rows, n)`` per-channel gains (layouts in :data:`LAYOUT`);
+* ``Zp, Z (samples, 2n + 1, n)``: learned parameters of the previous / current trial;
+* ``dhat (n,)`` adaptive estimate, ``phi_last (2n + 1,)`` the regressor at the previous sample;
+* ``R1, R2 (samples, n)`` per-sample records (``s2`` and ``u_fb`` of ``ilbc_practical``) and
+  ``UFF (samples, n)`` its learned feedforward.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+PD, ILBC, IILSMC, PRACTICAL = 0, 1, 2, 3
+
+#: What ``p`` and ``v`` hold for each kind.
+LAYOUT = {
+    PD: ("", "P D"),
+    ILBC: ("k1 sQ k2 k3 eps sign varsigma lead", "gamma"),
+    IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
+    PRACTICAL: ("k1 Q1 k2 k3 eps gamma", ""),
+}
+
+
+@njit(cache=True, inline="always")
+def _sw(s, sign, eps):
+    """``sgn(s)`` or ``tanh(s / eps)`` (ERRATA C7)."""
+    if sign:
+        return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    return math.tanh(s / eps)
+
+
+@njit(cache=True)
+def _block(a, lo, n):
+    """numpy's pairwise-sum leaf (``n <= 128``): 8 running sums, then the rest in order."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, inline="always")
+def _split(n):
+    n2 = n // 2
+    return n2 - n2 % 8
+
+
+# numpy's recursion, one function per level (numba's cache cannot hold recursive functions)
+@njit(cache=True)
+def _pw1(a, lo, n):
+    if n <= 128:
+        return _block(a, lo, n)
+    n2 = _split(n)
+    return _block(a, lo, n2) + _block(a, lo + n2, n - n2)
+
+
+@njit(cache=True)
+def _pw2(a, lo, n):
+    if n <= 128:
+        return _block(a, lo, n)
+    n2 = _split(n)
+    return _pw1(a, lo, n2) + _pw1(a, lo + n2, n - n2)
+
+
+@njit(cache=True)
+def _pw3(a, lo, n):
+    if n <= 128:
+        return _block(a, lo, n)
+    n2 = _split(n)
+    return _pw2(a, lo, n2) + _pw2(a, lo + n2, n - n2)
+
+
+@njit(cache=True)
+def _pw4(a, lo, n):
+    if n <= 128:
+        return _block(a, lo, n)
+    n2 = _split(n)
+    return _pw3(a, lo, n2) + _pw3(a, lo + n2, n - n2)
+
+
+@njit(cache=True)
+def _pw5(a, lo, n):
+    if n <= 128:
+        return _block(a, lo, n)
+    n2 = _split(n)
+    return _pw4(a, lo, n2) + _pw4(a, lo + n2, n - n2)
+
+
+@njit(cache=True)
+def psum(a, lo, n):
+    """``sum(a[lo:lo + n])`` in numpy's pairwise order (``np.sum`` of a contiguous float64
+    vector) for ``n <= 1024``, so a kernel reproduces the Python controllers bit for bit."""
+    if n > 1024:
+        raise ValueError("psum supports at most 1024 terms")
+    return _pw5(a, lo, n)
+
+
+@njit(cache=True)
+def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, Zp, Z, dhat, phi_last, u):
+    """Eqs. (65)-(66) and ``u = zeta^T Phi + d_hat + u_fb`` (see :mod:`.learning`)."""
+    n = s.shape[0]
+    m = phi.shape[0]
+    if lead:
+        if k > 0:
+            for a in range(m):
+                for j in range(n):
+                    Z[k - 1, a, j] = Zp[k - 1, a, j] + rate * (phi_last[a] * s[j])
+        zeta = Zp[k]
+        for a in range(m):
+            phi_last[a] = phi[a]
+    else:
+        for a in range(m):
+            for j in range(n):
+                Z[k, a, j] = Zp[k, a, j] + rate * (phi[a] * s[j])
+        zeta = Z[k]
+    prod = np.empty(m)
+    for j in range(n):
+        for a in range(m):
+            prod[a] = zeta[a, j] * phi[a]
+        u[j] = psum(prod, 0, m) + dhat[j] + u_fb[j]
+        dhat[j] = dhat[j] + dt * gamma[j] * s[j]
+
+
+@njit(cache=True)
+def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dhat, phi_last,
+                 R1, R2, UFF, u):
+    """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place); the
+    controller's state arrays are updated as its Python ``step()`` would."""
+    n = x1.shape[0]
+    if kind == PD:  # Eq. (97)
+        for j in range(n):
+            u[j] = v[0, j] * (xg[j] - x1[j]) + v[1, j] * (xgd[j] - x2[j])
+        return
+    if kind == IILSMC:  # Eq. (98), ERRATA C8
+        k2, eps, sign, rate, lead = p[0], p[1], p[2] != 0.0, p[3], p[4] != 0.0
+        phi = np.empty(2 * n + 1)
+        s = np.empty(n)
+        u_fb = np.empty(n)
+        for j in range(n):
+            e1 = xg[j] - x1[j]
+            e2 = xgd[j] - x2[j]
+            c1 = v[0, j]
+            s[j] = c1 * e1 + e2
+            phi[j] = c1 * e2 + xgdd[j]
+            phi[n + j] = c1 * e1 + xgd[j]
+            u_fb[j] = v[1, j] * s[j] + k2 * _sw(s[j], sign, eps)
+        phi[2 * n] = 1.0
+        _learn(k, phi, s, u_fb, rate, lead, v[2], dt, Zp, Z, dhat, phi_last, u)
+        return
+    # barrier backstepping, Eqs. (56)-(58) with ERRATA C1 (sQ = +Q1)
+    k1, sQ, k2, k3, eps = p[0], p[1], p[2], p[3], p[4]
+    s1 = np.empty(n)
+    prod = np.empty(n)
+    for j in range(n):
+        s1[j] = xg[j] - x1[j]
+        prod[j] = s1[j] * s1[j]
+    D = psi * psi - psum(prod, 0, n)
+    gain = k1 * D + sQ
+    s2 = np.empty(n)
+    u_fb = np.empty(n)
+    z1 = np.empty(n)
+    sign = kind == ILBC and p[5] != 0.0
+    for j in range(n):
+        z1[j] = xgd[j] + gain * s1[j]
+        s2[j] = z1[j] - x2[j]
+        u_fb[j] = s1[j] / D + k2 * s2[j] + k3 * _sw(s2[j], sign, eps)  # feedback of Eq. (64)
+    if kind == PRACTICAL:  # docs/learning.md
+        gam = p[5]
+        for j in range(n):
+            u[j] = UFF[k, j] + dhat[j] + u_fb[j]
+            R1[k, j] = s2[j]
+            R2[k, j] = u_fb[j]
+            dhat[j] = dhat[j] + dt * gam * s2[j]
+        return
+    # ILBC: Phi = [z1'; z1; 1] (Eq. (63)), z1' from measured x2
+    rate, lead = p[6], p[7] != 0.0
+    for j in range(n):
+        prod[j] = s1[j] * (xgd[j] - x2[j])
+    Dd = 2.0 * psi * psid - 2.0 * psum(prod, 0, n)
+    phi = np.empty(2 * n + 1)
+    for j in range(n):
+        s1d = xgd[j] - x2[j]
+        phi[j] = xgdd[j] + k1 * (Dd * s1[j] + D * s1d) + sQ * s1d
+        phi[n + j] = z1[j]
+    phi[2 * n] = 1.0
+    _learn(k, phi, s2, u_fb, rate, lead, v[0], dt, Zp, Z, dhat, phi_last, u)
+
+
+def placeholder3() -> np.ndarray:
+    return np.zeros((1, 1, 1))
+
+
+def placeholder2() -> np.ndarray:
+    return np.zeros((1, 1))

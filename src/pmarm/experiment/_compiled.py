@@ -1,0 +1,160 @@
+"""The compiled trial loop: controller step + analytic plant step + recording in one numba loop.
+
+:func:`pmarm.experiment.simulate.simulate_trial` is the readable reference: it calls the
+controller's Python ``step()`` and the plant's ``step()`` at every sample. This module runs the
+same loop -- the same guards in the same order, the same control laws
+(:mod:`pmarm.control._kernels`), the same RK4 kernel of the analytic plant -- without leaving
+compiled code, and gives back the same :class:`TrialRecord`. It applies when the plant is an
+:class:`~pmarm.plants.AnalyticPlant`, the controller provides ``kernel(state)`` and the outer loop
+is offline (no contact scenario); ``simulate_trial(engine="auto")`` picks it then.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..control._kernels import control_step, psum
+from ..plants import _kernel
+from ..plants.analytic import AnalyticPlant
+
+__all__ = ["supports", "run_compiled"]
+
+OK, BAD_STATE, DIVERGED, PSI, BAD_COMMAND, U_MAX, PLANT = range(7)
+
+
+def supports(plant, controller, scenario) -> str | None:
+    """``None`` when the compiled loop can run this trial, else the reason it cannot."""
+    if type(plant) is not AnalyticPlant:
+        return f"the plant is a {type(plant).__name__}, not an AnalyticPlant"
+    if not callable(getattr(controller, "kernel", None)):
+        return f"controller {getattr(controller, 'name', type(controller).__name__)!r} has no kernel()"
+    if scenario.contact.enabled:
+        return "the contact scenario runs its outer loop online"
+    return None
+
+
+@njit(cache=True, nogil=True)
+def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF, t_grid, xg, xgd, xgdd, psi, psid,
+               q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, rec_q, rec_qd, rec_u,
+               rec_blf):
+    """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
+    steps, plant_t)`` (see :func:`_message`)."""
+    n_samples = t_grid.shape[0]
+    n = q0.shape[0]
+    q = q0.copy()
+    qd = qd0.copy()
+    work = _kernel.make_work(model.n_sec, n)
+    scratch = np.empty((7, n))
+    u = np.zeros(n)
+    s1 = np.empty(n)
+    prod = np.empty(n)
+    code, k_end, chan, a, b = OK, n_samples - 1, -1, 0.0, 0.0
+    n_valid = 0
+    applied = 0
+    steps = 0
+    t_plant = 0.0
+    for k in range(n_samples):
+        k_end = k
+        for j in range(n):
+            if not (math.isfinite(q[j]) and math.isfinite(qd[j])):
+                code, chan = BAD_STATE, j
+                break
+        if code != OK:
+            break
+        for j in range(n):
+            rec_q[k, j] = q[j]
+            rec_qd[k, j] = qd[j]
+        n_valid = k + 1
+        worst = 0
+        for j in range(n):
+            s1[j] = xg[k, j] - q[j]
+            prod[j] = s1[j] * s1[j]
+            if abs(s1[j]) > abs(s1[worst]):
+                worst = j
+        ss = psum(prod, 0, n)
+        psi2 = psi[k] * psi[k]
+        D = psi2 - ss
+        rec_blf[k] = 0.5 * math.log(psi2 / D) if D > 0.0 else np.inf
+        if abs(s1[worst]) > div_bound:
+            code, chan, a = DIVERGED, worst, abs(s1[worst])
+            break
+        if uses_barrier and not ss < psi2:
+            code, a, b = PSI, math.sqrt(ss), psi[k]
+            break
+        if k == n_samples - 1:
+            break
+        control_step(kind, k, q, qd, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp, Z,
+                     dhat, phi_last, R1, R2, UFF, u)
+        steps += 1
+        big = 0
+        for j in range(n):
+            if not math.isfinite(u[j]):
+                code, chan = BAD_COMMAND, j
+                break
+            if abs(u[j]) > abs(u[big]):
+                big = j
+        if code != OK:
+            break
+        if abs(u[big]) > u_max:
+            code, chan, a = U_MAX, big, abs(u[big])
+            break
+        for j in range(n):
+            rec_u[k, j] = u[j]
+        applied = k + 1
+        if not _kernel.rk4_into(t_plant, q, qd, u, dt, n_sub, model, work, scratch):
+            code = PLANT
+            break
+        t_plant += dt
+    return code, k_end, chan, a, b, n_valid, applied, steps, t_plant, q, qd
+
+
+def _channel(j: int) -> str:
+    return f"SCARA joint {j + 1}" if j < 2 else f"PMA {j - 1}"
+
+
+def _message(code, t, chan, a, b, scenario, plant_t) -> str:
+    """The status strings of the reference loop (:mod:`.simulate`)."""
+    if code == OK:
+        return "ok"
+    if code == BAD_STATE:
+        return f"non-finite state at t={t:.4f} s on {_channel(chan)}"
+    if code == DIVERGED:
+        return (f"diverged at t={t:.4f} s: |s1| = {a:.3g} on {_channel(chan)} exceeds "
+                f"divergence_bound = {scenario.divergence_bound}")
+    if code == PSI:
+        return f"psi reached at t={t:.4f} s: ||s1|| = {a:.4g} >= psi = {b:.4g}"
+    if code == BAD_COMMAND:
+        return f"non-finite command at t={t:.4f} s on {_channel(chan)}"
+    if code == U_MAX:
+        return (f"input beyond u_max at t={t:.4f} s: |u| = {a:.3g} on {_channel(chan)} "
+                f"(u_max = {scenario.u_max})")
+    return (f"plant failed at t={t:.4f} s: the mass matrix is not positive definite near t = "
+            f"{plant_t:.4f} s (state left of the physical range)")
+
+
+def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
+                 scenario, rec) -> None:
+    """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``."""
+    from ..plants.base import substeps
+
+    sc = scenario
+    kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF = controller.kernel(state)
+    q0, qd0 = plant.state()
+    c = np.ascontiguousarray
+    out = trial_loop(kind, c(p, float), c(v, float), c(Zp), c(Z), dhat, phi_last, R1, R2, c(UFF),
+                     c(t_grid, float), c(xg), c(xgd), c(xgdd), c(psi, float), c(psid, float),
+                     q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
+                     plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),
+                     bool(controller.uses_barrier), rec.q, rec.qd, rec.u, rec.blf)
+    code, k_end, chan, a, b, n_valid, applied, steps, plant_t, q, qd = out
+    done = getattr(controller, "kernel_done", None)
+    if done is not None:
+        done(state, steps)
+    plant._q, plant._qd, plant._t = q, qd, plant_t  # the plant where the loop left it
+    rec.n_valid = int(n_valid)
+    rec.status = _message(code, float(t_grid[k_end]), chan, a, b, sc, plant_t)
+    if 0 < applied < rec.n_valid:
+        rec.u[applied: rec.n_valid] = rec.u[applied - 1]  # the command still in force

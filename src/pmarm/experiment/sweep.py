@@ -1,0 +1,417 @@
+"""Sweeps: many cases (gains, disturbances, seeds) of one scenario, as one labelled dataset.
+
+A *case* is the base scenario with some settings changed, named by dotted paths
+(``{"ilbc.k2": 30.0, "disturbance.amplitude": 0.5, "seed": 3}``). Each case runs ``trials``
+trials of one controller (the learning carries from trial to trial within a case) on the
+compiled loop (:mod:`._compiled`) where it applies. Cases are grouped into batches; a batch is
+one task for `Dask <https://docs.dask.org>`_: an embedded ``LocalCluster`` (one single-threaded
+worker process per core) by default, or the user's cluster at ``scheduler="tcp://host:port"``.
+``scheduler="inprocess"`` runs the batches in this process, without Dask.
+
+The result has dims ``(case, trial)``: the per-trial figures of :func:`.results.metrics`, the
+status, and one coordinate on ``case`` per swept setting. With ``out`` every finished batch
+is written at once (atomically) under ``out/parts/``; a rerun with the same sweep skips what is
+there, so an interrupted sweep resumes.
+
+Sweep files (TOML)::
+
+    scenario = "paper"          # a preset name or a scenario TOML file
+    controller = "ilbc"
+    trials = 1
+    [base]                       # changes for every case
+    T = 1.0
+    [grid]                       # every combination of these values
+    "ilbc.k2" = [10.0, 20.0, 40.0]
+    [sample]                     # and/or: `cases` random draws, uniform in [low, high]
+    cases = 100
+    seed = 0
+    "disturbance.amplitude" = [0.0, 1.0]
+    [seeds]                      # repeat every case with these scenario seeds
+    values = [0, 1, 2]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .._config import Config
+from .._io import write_atomic
+from .scenario import Scenario
+
+__all__ = ["Sweep", "apply_settings", "run_sweep", "load_sweep"]
+
+_METRICS = ("max_s1_pma", "rms_s1_pma", "final_s1_pma", "max_u_pma", "max_s1_scara",
+            "rms_s1_scara", "final_s1_scara", "max_u_scara")
+
+
+def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenario:
+    """``scenario`` with dotted-path settings changed, e.g. ``{"ilbc.k2": 30.0}``.
+
+    A number given for a per-channel tuple setting (``"pd.P": 50.0``) fills every channel.
+    Unknown paths and bad values raise a ValueError naming the path.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
+    out = scenario
+    for path, value in settings.items():
+        if not isinstance(path, str) or not path:
+            raise ValueError(f"a setting must be named by a dotted path, got {path!r}")
+        out = _set(out, path.split("."), value, path)
+    return out
+
+
+def _set(cfg: Config, parts: list[str], value, path: str) -> Config:
+    names = {f.name: f for f in fields(cfg)}
+    head = parts[0]
+    if head not in names:
+        raise ValueError(f"unknown setting {path!r}: {type(cfg).__name__} has no {head!r} "
+                         f"(known: {', '.join(sorted(names))})")
+    current = getattr(cfg, head)
+    if len(parts) > 1:
+        if not isinstance(current, Config):
+            raise ValueError(f"unknown setting {path!r}: {head!r} has no sub-settings")
+        return cfg.replace(**{head: _set(current, parts[1:], value, path)})
+    if isinstance(current, Config):
+        raise ValueError(f"setting {path!r} is a group; name one of its fields")
+    if isinstance(current, tuple) and isinstance(value, int | float) and not isinstance(value, bool):
+        value = (float(value),) * len(current)
+    elif isinstance(value, list):
+        value = tuple(value)
+    try:
+        data = cfg.to_dict()
+        data[head] = list(value) if isinstance(value, tuple) else value
+        return type(cfg).from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"setting {path!r} = {value!r}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A base scenario, a controller, and the list of cases (dicts of dotted settings)."""
+
+    scenario: Scenario
+    controller: str
+    cases: tuple
+    trials: int = 1
+
+    def __post_init__(self):
+        from ..control import CONTROLLERS
+
+        if not isinstance(self.scenario, Scenario):
+            raise ValueError(f"scenario must be a pmarm.Scenario, got "
+                             f"{type(self.scenario).__name__}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {self.controller!r}; known: "
+                             f"{', '.join(CONTROLLERS)}")
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ValueError(f"trials must be a whole number >= 1, got {self.trials!r}")
+        if len(self.cases) == 0:
+            raise ValueError("a sweep needs at least one case")
+        keys = set(self.cases[0])
+        for i, case in enumerate(self.cases):
+            if not isinstance(case, Mapping) or set(case) != keys:
+                raise ValueError(f"case {i} must set the same settings as case 0 "
+                                 f"({', '.join(sorted(keys))}), got {case!r}")
+        for case in self.cases[:1] + self.cases[-1:]:  # fail early on bad paths
+            apply_settings(self.scenario, case)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Sweep:
+        """Read a sweep file (format in the module docstring)."""
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise ValueError(f"sweep file {str(path)!r} cannot be read: {exc.strerror}") from None
+        return cls.from_toml_text(text, base_dir=Path(path).parent, name=str(path))
+
+    @classmethod
+    def from_toml_text(cls, text: str, *, base_dir: Path = Path("."), name: str = "<text>") -> Sweep:
+        from .scenario import SCENARIOS, tomllib
+
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"sweep file {name!r} is not valid TOML: {exc}") from None
+        allowed = {"scenario", "controller", "trials", "base", "grid", "sample", "seeds"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ValueError(f"sweep file {name!r}: unknown key {unknown[0]!r} (allowed: "
+                             f"{', '.join(sorted(allowed))})")
+        sc_name = data.get("scenario", "paper")
+        if not isinstance(sc_name, str):
+            raise ValueError(f"sweep file {name!r}: scenario must be a preset name or a file, "
+                             f"got {sc_name!r}")
+        if sc_name in SCENARIOS:
+            scenario = SCENARIOS[sc_name]()
+        else:
+            scenario = Scenario.from_toml(base_dir / sc_name)
+        scenario = apply_settings(scenario, _table(data, "base", name))
+        cases = make_cases(grid=_table(data, "grid", name), sample=_table(data, "sample", name),
+                           seeds=_table(data, "seeds", name).get("values"))
+        return cls(scenario, data.get("controller", "ilbc"), tuple(cases), data.get("trials", 1))
+
+    def key(self) -> str:
+        """A hash of everything that decides the results (for resuming)."""
+        blob = json.dumps([self.scenario.toml(), self.controller, self.trials,
+                           [sorted(c.items()) for c in self.cases]], default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _table(data, key, name) -> dict:
+    t = data.get(key, {})
+    if not isinstance(t, dict):
+        raise ValueError(f"sweep file {name!r}: [{key}] must be a table, got {t!r}")
+    return dict(t)
+
+
+def make_cases(grid: Mapping | None = None, sample: Mapping | None = None,
+               seeds: Sequence[int] | None = None) -> list[dict]:
+    """Cases from a full-factorial ``grid`` (path -> list of values), ``sample`` (``cases``
+    random draws, ``seed``, and path -> ``[low, high]`` uniform ranges) and a list of scenario
+    ``seeds`` that repeats every case."""
+    grid = dict(grid or {})
+    sample = dict(sample or {})
+    for path, values in grid.items():
+        if not isinstance(values, list | tuple) or len(values) == 0:
+            raise ValueError(f"grid {path!r} must be a non-empty list of values, got {values!r}")
+    cases = [dict(zip(grid, combo, strict=True))
+             for combo in itertools.product(*grid.values())] or [{}]
+    if sample:
+        n = sample.pop("cases", None)
+        seed = sample.pop("seed", 0)
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"sample.cases must be a whole number >= 1, got {n!r}")
+        rng = np.random.default_rng(seed)
+        draws = []
+        for path, rng_ in sample.items():
+            if (not isinstance(rng_, list | tuple) or len(rng_) != 2
+                    or not all(isinstance(x, int | float) for x in rng_) or not rng_[0] <= rng_[1]):
+                raise ValueError(f"sample {path!r} must be [low, high] with low <= high, got {rng_!r}")
+        for _ in range(n):
+            draws.append({p: float(rng.uniform(lo, hi)) for p, (lo, hi) in sample.items()})
+        cases = [{**c, **d} for c in cases for d in draws]
+    if seeds is not None:
+        if not isinstance(seeds, list | tuple) or not all(
+                isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
+            raise ValueError(f"seeds.values must be a list of whole numbers >= 0, got {seeds!r}")
+        cases = [{**c, "seed": s} for c in cases for s in seeds]
+    return cases
+
+
+# ---------------------------------------------------------------------------------- one batch
+def run_batch(scenario: Scenario, controller: str, cases: Sequence[Mapping], trials: int,
+              engine: str = "auto") -> dict[str, np.ndarray]:
+    """Run ``cases`` in this process; arrays of shape ``(len(cases), trials)`` per figure."""
+    from ..control import make_controller
+    from ..control.base import Memory
+    from .reference import build_reference
+    from .results import record_metrics
+    from .simulate import simulate_trial
+    from .trials import make_plant
+
+    out = {m: np.full((len(cases), trials), np.nan) for m in _METRICS}
+    out["psi_violations"] = np.zeros((len(cases), trials), np.int64)
+    out["n_valid"] = np.zeros((len(cases), trials), np.int64)
+    status = np.empty((len(cases), trials), dtype=object)
+    references: dict = {}
+    for i, case in enumerate(cases):
+        sc = apply_settings(scenario, case)
+        key = (sc.reference, sc.arm, sc.T, sc.dt, sc.force)
+        if key not in references:
+            references[key] = build_reference(sc)
+        ref = references[key]
+        ctrl = make_controller(controller, sc)
+        rng = np.random.default_rng(sc.seed)
+        mem = Memory()
+        for k in range(trials):
+            rec, mem = simulate_trial(make_plant(sc, rng), ctrl, mem, ref, sc, engine=engine)
+            for name, value in record_metrics(sc, ref, rec).items():
+                if name in out:
+                    out[name][i, k] = value
+            status[i, k] = rec.status
+    out["status"] = status
+    return out
+
+
+# ---------------------------------------------------------------------------------- the sweep
+def _parts_dir(out: Path, sweep: Sweep) -> Path:
+    return out / "parts" / sweep.key()
+
+
+def _save_part(path: Path, part: dict) -> None:
+    buf = io.BytesIO()
+    arrays = {k: (v.astype(str) if k == "status" else v) for k, v in part.items()}
+    np.savez(buf, **arrays)
+    write_atomic(path, buf.getvalue())
+
+
+def _load_part(path: Path) -> dict | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            part = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError):
+        return None  # a damaged part is simply run again
+    part["status"] = part["status"].astype(object)
+    return part
+
+
+class _Bar:
+    """A one-line text progress bar on stderr: completed trials, rate, time left."""
+
+    def __init__(self, total: int, stream=None, width: int = 30):
+        self.total, self.done, self.width = total, 0, width
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = time.perf_counter()
+
+    def update(self, n: int) -> None:
+        self.done += n
+        el = time.perf_counter() - self.t0
+        rate = self.done / el if el > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        fill = int(self.width * self.done / max(self.total, 1))
+        self.stream.write(f"\rsweep [{'#' * fill}{'.' * (self.width - fill)}] {self.done}/"
+                          f"{self.total} trials, {rate:.1f} trials/s, "
+                          f"{'?' if math.isinf(left) else f'{left:.0f}'} s left ")
+        if self.done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | None = None,
+              batch_size: int | None = None, out: str | os.PathLike | None = None,
+              progress: bool | Callable[[int], None] = False, engine: str = "auto") -> xr.Dataset:
+    """Run every case of ``sweep``; returns the ``(case, trial)`` dataset (and writes it to
+    ``out/sweep.nc`` when ``out`` is given).
+
+    ``scheduler``: ``None`` starts an embedded ``dask.distributed.LocalCluster`` with
+    ``n_workers`` single-threaded worker processes (default: one per core); an address
+    (``"tcp://host:8786"``) uses that cluster; ``"inprocess"`` runs here without Dask.
+    ``batch_size``: cases per task (default: about four tasks per worker).
+    ``progress``: True for a text bar on stderr, or a callable given the trials just finished.
+    """
+    if not isinstance(sweep, Sweep):
+        raise ValueError(f"sweep must be a pmarm Sweep, got {type(sweep).__name__}")
+    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int)
+                                  or n_workers < 1):
+        raise ValueError(f"n_workers must be a whole number >= 1, got {n_workers!r}")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ValueError(f"scheduler must be None, 'inprocess' or an address, got {scheduler!r}")
+    n_cases = len(sweep.cases)
+    workers = n_workers or os.cpu_count() or 1
+    if batch_size is None:
+        batch_size = max(1, math.ceil(n_cases / (4 * workers)))
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ValueError(f"batch_size must be a whole number >= 1, got {batch_size!r}")
+    batches = [(i, sweep.cases[i: i + batch_size]) for i in range(0, n_cases, batch_size)]
+    parts: dict[int, dict] = {}
+    pdir = None
+    if out is not None:
+        pdir = _parts_dir(Path(out), sweep)
+        pdir.mkdir(parents=True, exist_ok=True)
+        for start, _ in batches:
+            part = _load_part(pdir / f"batch_{start:07d}.npz")
+            if part is not None:
+                parts[start] = part
+    todo = [(s, c) for s, c in batches if s not in parts]
+    bar = _Bar(n_cases * sweep.trials) if progress is True else None
+    report = (bar.update if bar is not None else progress) if progress else None
+    if report is not None and parts:
+        report(sum(len(p["status"]) for p in parts.values()) * sweep.trials)
+
+    def done(start, part):
+        parts[start] = part
+        if pdir is not None:
+            _save_part(pdir / f"batch_{start:07d}.npz", part)
+        if report is not None:
+            report(len(part["status"]) * sweep.trials)
+
+    if todo and scheduler == "inprocess":
+        for start, cases in todo:
+            done(start, run_batch(sweep.scenario, sweep.controller, cases, sweep.trials, engine))
+    elif todo:
+        _run_dask(sweep, todo, scheduler, workers, engine, done)
+    result = _assemble(sweep, [parts[s] for s, _ in batches])
+    if out is not None:
+        from .results import save
+
+        save(result, Path(out) / "sweep.nc")
+    return result
+
+
+def _warm_up(sweep: Sweep, engine: str) -> None:
+    """Compile (or load from cache) the kernels once, before the workers all do it at once."""
+    sc = apply_settings(sweep.scenario, sweep.cases[0])
+    short = sc.replace(T=sc.dt * (math.ceil(sc.rho / sc.dt) + 2), trials=1)
+    run_batch(short, sweep.controller, [{}], 1, engine)
+
+
+def _run_dask(sweep, todo, scheduler, workers, engine, done) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:  # pragma: no cover - the [sweep] extra is missing
+        raise ValueError("a Dask sweep needs dask.distributed: pip install 'pmarm[sweep]' "
+                         "(or use scheduler='inprocess')") from None
+    _warm_up(sweep, engine)
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise ValueError(f"scheduler {scheduler!r} cannot be reached: {exc}") from None
+    try:
+        sc = client.scatter(sweep.scenario, broadcast=True)
+        futures = {client.submit(run_batch, sc, sweep.controller, list(cases), sweep.trials,
+                                 engine, pure=False): start for start, cases in todo}
+        for fut in as_completed(futures):
+            done(futures[fut], fut.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
+    from .. import __version__
+
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    dims = ("case", "trial")
+    data = {k: (dims, v) for k, v in cat.items() if k != "status"}
+    data["status"] = (dims, cat["status"].astype(str).astype(object))
+    coords = {"case": np.arange(len(sweep.cases)), "trial": np.arange(sweep.trials)}
+    for path in sweep.cases[0]:
+        values = [c[path] for c in sweep.cases]
+        coords[path] = ("case", np.asarray(values) if not isinstance(values[0], tuple | list)
+                        else np.asarray([str(v) for v in values]))
+    ds = xr.Dataset(data, coords=coords,
+                    attrs={"controller": sweep.controller, "scenario": sweep.scenario.toml(),
+                           "trials": sweep.trials, "settings": json.dumps(list(sweep.cases[0])),
+                           "pmarm_version": __version__})
+    for name in ("max_s1_pma", "rms_s1_pma", "final_s1_pma"):
+        ds[name].attrs["units"] = "m"
+    for name in ("max_s1_scara", "rms_s1_scara", "final_s1_scara"):
+        ds[name].attrs["units"] = "rad"
+    return ds
+
+
+def load_sweep(path: str | os.PathLike) -> xr.Dataset:
+    """Read a sweep dataset written by :func:`run_sweep`."""
+    from .results import load
+
+    return load(path)
