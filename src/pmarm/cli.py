@@ -79,6 +79,7 @@ def _cmd_ik(args: argparse.Namespace) -> int:
 
 def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     import time
+    from concurrent.futures import ThreadPoolExecutor
     from pathlib import Path
 
     from ._io import write_atomic
@@ -87,6 +88,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     from .report.figures import write_all
     from .report.table import paper_comparison, trial_table
 
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     if args.resume is not None:
         if args.scenario is not None:
             raise ValueError("--resume continues the run saved in its folder (its scenario.toml); "
@@ -129,20 +132,25 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
 
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
              f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}")
-    results = {}
-    for name in controllers:
+    def one(name: str):
         final = out / f"{name}.nc"
         if args.resume is not None and final.is_file():
             progress(f"{name}: complete in {final}")
-            results[name] = load(final)
-            continue
+            return load(final)
         ckpt = out / "checkpoints" / name
         ds = run_trials(scenario, name, trials=trials, progress=progress, checkpoint=ckpt,
                         resume=args.resume is not None)
         save(ds, final)
-        for p in ckpt.glob("trial_*.nc"):  # the assembled file holds them now
+        for p in ckpt.glob("trial_*.npz"):  # the assembled file holds them now
             p.unlink()
-        results[name] = ds
+        return ds
+
+    # controllers run side by side: the compiled trial loop releases the GIL, so threads share
+    # the cores (one per controller by default: a short run never waits behind a long one)
+    jobs = args.jobs or len(controllers)
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = {name: pool.submit(one, name) for name in controllers}
+        results = {name: futures[name].result() for name in controllers}
     figs = write_all(results, out)
     progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
     text = [trial_table(name, ds) for name, ds in results.items()]
@@ -241,6 +249,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="plant to run on (default: the scenario's)")
         sp.add_argument("--resume", metavar="DIR", default=None,
                         help="continue an interrupted run from its output folder")
+        sp.add_argument("--jobs", type=int, default=None,
+                        help="controllers run side by side (default: all of them)")
         sp.set_defaults(func=func)
 
     sw = sub.add_parser("sweep", help="run many cases (gains, disturbances, seeds) of a scenario "

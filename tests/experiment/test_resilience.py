@@ -192,7 +192,7 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):
         run_trials(sc.replace(seed=5), "ilbc", checkpoint=tmp_path, resume=True)
     with pytest.raises(ValueError, match="belongs to another run"):
         run_trials(sc, "iilsmc", checkpoint=tmp_path, resume=True)
-    (tmp_path / ".trial_0001.nc.abc.tmp").write_bytes(b"half a file")
+    (tmp_path / ".trial_0001.npz.abc.tmp").write_bytes(b"half a file")
     ds = run_trials(sc, "ilbc", checkpoint=tmp_path, resume=True)
     assert list(ds["trial"].values) == [0, 1]
     assert not list(tmp_path.glob(".*.tmp"))

@@ -158,3 +158,16 @@ def test_bad_input_is_a_value_error_naming_the_argument(call, match):
 def test_bad_geometry(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_compiled_batched_fk_matches_numpy():
+    from pmarm.kinematics import forward_batch
+
+    rng = np.random.default_rng(11)
+    for arm in (Arm.paper(), Arm(sections=Arm.paper().sections[:1] * 3, connectors=(0.05, 0.02))):
+        lengths = rng.uniform(0.17, 0.26, (500, arm.n_pma))
+        lengths[:5] = 0.2  # straight sections
+        np.testing.assert_allclose(forward_batch(arm, lengths), arm.forward(lengths), atol=1e-13)
+        assert forward_batch(arm, lengths[0]).shape == (4, 4)
+        with pytest.raises(ValueError, match="lengths"):
+            forward_batch(arm, lengths[:, :3])

@@ -218,3 +218,21 @@ def test_arc_parameters_are_the_papers():
 def test_bad_input_names_the_argument(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_scalar_section_bias_matches_differences_of_the_numpy_jacobian():
+    """The closed-form ``dJ[v] v`` of the compiled kernels (straight, tiny and large bends)."""
+    from pmarm.kinematics._scalar import _section_bias
+
+    rng = np.random.default_rng(5)
+    for scale in (0.0, 1e-9, 1e-3, 0.09, 0.11, 0.5, 2.0):
+        for _ in range(50):
+            q = np.array([*rng.normal(0.0, scale, 2), rng.uniform(0.15, 0.3)])
+            v = rng.normal(0.0, 1.0, 3)
+            out = np.zeros(6)
+            _section_bias(q[0], q[1], q[2], v, out)
+            h = 1e-5
+            d1 = (pcc.section_jacobian(q + h * v) - pcc.section_jacobian(q - h * v)) / (2 * h)
+            d2 = (pcc.section_jacobian(q + 2 * h * v) - pcc.section_jacobian(q - 2 * h * v)) / (4 * h)
+            ref = ((4 * d1 - d2) / 3) @ v
+            assert np.abs(out - ref).max() <= 1e-8 * max(np.abs(ref).max(), 1.0)

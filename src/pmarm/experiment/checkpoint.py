@@ -3,7 +3,7 @@
 After every trial ``k`` a folder receives, each file written atomically (temporary file, fsync,
 rename):
 
-1. ``trial_<k>.nc``: that trial's record (netCDF);
+1. ``trial_<k>.npz``: that trial's record (numpy arrays; the assembled results are netCDF);
 2. ``state.npz``: the iteration memory (learned parameters and adaptive estimates), the random
    generator's state, the number of trials done, and the scenario and controller it belongs to.
 
@@ -19,7 +19,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from .._io import write_atomic
 from ..control.base import Memory
@@ -39,19 +38,15 @@ class Checkpoint:
         self.controller = controller
 
     def _trial_path(self, k: int) -> Path:
-        return self.folder / f"trial_{k:04d}.nc"
+        return self.folder / f"trial_{k:04d}.npz"
 
     def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
-        dims = ("time", "channel")
-        ds = xr.Dataset(
-            {name: (dims if name != "blf" else ("time",), getattr(record, name))
-             for name in _FIELDS},
-            attrs={"status": record.status, "n_valid": record.n_valid},
-        )
+        arrays = {name: getattr(record, name) for name in _FIELDS}
         if record.force is not None:
-            ds["force"] = ("time", record.force)
-            ds["x_r"] = ("time", record.x_r)
-        write_atomic(self._trial_path(k), bytes(ds.to_netcdf(None, engine="scipy")))
+            arrays["force"], arrays["x_r"] = record.force, record.x_r
+        buf = io.BytesIO()
+        np.savez(buf, status=np.array(record.status), n_valid=np.array(record.n_valid), **arrays)
+        write_atomic(self._trial_path(k), buf.getvalue())
         buf = io.BytesIO()
         np.savez(
             buf,
@@ -88,11 +83,9 @@ class Checkpoint:
             if not p.is_file():
                 raise ValueError(f"checkpoint {str(self.folder)!r} lacks {p.name}; it cannot be "
                                  f"resumed")
-            with xr.open_dataset(p, engine="scipy") as ds:
-                ds = ds.load()
-            records.append(TrialRecord(*(ds[name].values for name in _FIELDS),
-                                       status=str(ds.attrs["status"]),
-                                       n_valid=int(ds.attrs["n_valid"]),
-                                       force=ds["force"].values if "force" in ds else None,
-                                       x_r=ds["x_r"].values if "x_r" in ds else None))
+            with np.load(p) as z:
+                records.append(TrialRecord(*(z[name] for name in _FIELDS),
+                                           status=str(z["status"]), n_valid=int(z["n_valid"]),
+                                           force=z["force"] if "force" in z.files else None,
+                                           x_r=z["x_r"] if "x_r" in z.files else None))
         return next_trial, memory, rng_state, records

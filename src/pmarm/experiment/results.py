@@ -75,46 +75,60 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     return ds
 
 
+def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
+    """The per-trial figures from ``s1, u (trial, time, channel)``, the ``valid (trial, time)``
+    mask, the window ``after (time,)`` = ``t >= rho``, channel ``group`` names and ``psi``."""
+    window = valid & after[None, :]
+
+    def reduce(x, mask, how):
+        n = mask.sum(axis=(1, 2))
+        if how == "max":
+            r = np.where(mask, x, -np.inf).max(axis=(1, 2))
+        else:
+            r = np.sqrt(np.where(mask, x * x, 0.0).sum(axis=(1, 2)) / np.maximum(n, 1))
+        return np.where(n > 0, r, np.nan)
+
+    out = {}
+    for name in ("pma", "scara"):
+        cols = group == name
+        e = np.abs(s1[:, :, cols])
+        m = np.broadcast_to(window[:, :, None], e.shape)
+        out[f"max_s1_{name}"] = reduce(e, m, "max")
+        out[f"rms_s1_{name}"] = reduce(e, m, "rms")
+        out[f"final_s1_{name}"] = np.where(valid[:, -1], e[:, -1].max(axis=-1), np.nan)
+        mu = np.broadcast_to(valid[:, :, None], e.shape)
+        out[f"max_u_{name}"] = reduce(np.abs(u[:, :, cols]), mu, "max")
+    norm2 = (s1 * s1).sum(axis=-1)
+    out["psi_violations"] = ((norm2 >= psi**2) & valid).sum(axis=1)
+    return out
+
+
 def metrics(ds: xr.Dataset) -> xr.Dataset:
     """Per-trial figures: max/RMS ``|s1|`` on ``[rho, T]`` for PMAs (m) and SCARA (rad)
-    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``."""
-    ds = masked(ds)
-    s1 = ds["x_ref"] - ds["q"]
-    after = ds["time"] >= ds.attrs["rho"] - 1e-12
-    out = {}
-    for group, unit in (("pma", "m"), ("scara", "rad")):
-        e = s1.where(ds["group"] == group, drop=True)
-        ea = np.abs(e.where(after, drop=True))
-        out[f"max_s1_{group}"] = ea.max(("time", "channel"), skipna=True).assign_attrs(units=unit)
-        out[f"rms_s1_{group}"] = np.sqrt((ea**2).mean(("time", "channel"), skipna=True))
-        out[f"final_s1_{group}"] = np.abs(e.isel(time=-1)).max("channel", skipna=False)
-        uu = np.abs(ds["u"].where(ds["group"] == group, drop=True))
-        out[f"max_u_{group}"] = uu.max(("time", "channel"), skipna=True)
-    norm2 = (s1**2).sum("channel", skipna=False)
-    viol = (norm2 >= ds["psi"] ** 2).sum("time")
-    out["psi_violations"] = viol
+    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``.
+    Only the valid samples of each trial count; a figure with no sample is NaN."""
+    ds = _check_results(ds)
+    figs = _figures(ds["x_ref"].values - ds["q"].values, ds["u"].values,
+                    ds["valid"].values.astype(bool),
+                    ds["time"].values >= ds.attrs["rho"] - 1e-12, np.asarray(ds["group"].values),
+                    ds["psi"].values)
+    out = {k: ("trial", v) for k, v in figs.items()}
+    out["max_s1_pma"] += ({"units": "m"},)
+    out["max_s1_scara"] += ({"units": "rad"},)
     out["status"] = ds["status"]
-    return xr.Dataset(out)
+    return xr.Dataset(out, coords={"trial": ds["trial"].values})
 
 
 def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
     """The figures of :func:`metrics` for one :class:`~.simulate.TrialRecord`, without building
     a dataset (sweeps compute them for thousands of trials)."""
     t = reference.t
-    nv = rec.n_valid
-    s1 = rec.x_ref[:nv] - rec.q[:nv]
-    after = t[:nv] >= sc.rho - 1e-12
-    out: dict[str, float] = {}
-    for group, cols in (("pma", slice(2, None)), ("scara", slice(0, 2))):
-        ea = np.abs(s1[after, cols])
-        out[f"max_s1_{group}"] = float(ea.max()) if ea.size else np.nan
-        out[f"rms_s1_{group}"] = float(np.sqrt(np.mean(ea**2))) if ea.size else np.nan
-        out[f"final_s1_{group}"] = (float(np.abs(s1[-1, cols]).max()) if nv == len(t)
-                                    else np.nan)
-        out[f"max_u_{group}"] = float(np.abs(rec.u[:nv, cols]).max()) if nv else np.nan
-    psi = sc.barrier.build()(t[:nv])
-    out["psi_violations"] = int(np.count_nonzero((s1**2).sum(axis=1) >= psi**2))
-    out["n_valid"] = int(nv)
+    group = np.array(["scara"] * 2 + ["pma"] * (sc.n - 2))
+    valid = (np.arange(len(t)) < rec.n_valid)[None, :]
+    figs = _figures((rec.x_ref - rec.q)[None], rec.u[None], valid, t >= sc.rho - 1e-12, group,
+                    sc.barrier.build()(t))
+    out = {k: v[0].item() for k, v in figs.items()}
+    out["n_valid"] = int(rec.n_valid)
     return out
 
 

@@ -51,7 +51,7 @@ from .._config import Config
 from .._io import write_atomic
 from .scenario import Scenario
 
-__all__ = ["Sweep", "apply_settings", "run_sweep", "load_sweep"]
+__all__ = ["Sweep", "apply_settings", "make_cases", "run_sweep", "save_sweep", "load_sweep"]
 
 _METRICS = ("max_s1_pma", "rms_s1_pma", "final_s1_pma", "max_u_pma", "max_s1_scara",
             "rms_s1_scara", "final_s1_scara", "max_u_scara")
@@ -345,9 +345,7 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | No
         _run_dask(sweep, todo, scheduler, workers, engine, done)
     result = _assemble(sweep, [parts[s] for s, _ in batches])
     if out is not None:
-        from .results import save
-
-        save(result, Path(out) / "sweep.nc")
+        save_sweep(result, Path(out) / "sweep.nc")
     return result
 
 
@@ -410,8 +408,23 @@ def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
     return ds
 
 
-def load_sweep(path: str | os.PathLike) -> xr.Dataset:
-    """Read a sweep dataset written by :func:`run_sweep`."""
-    from .results import load
+def save_sweep(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write a sweep dataset as netCDF (atomic)."""
+    if not isinstance(ds, xr.Dataset) or "status" not in ds or "case" not in ds.dims:
+        raise ValueError(f"ds must be a sweep dataset from run_sweep, got {type(ds).__name__}")
+    clean = ds.copy()
+    clean["status"] = clean["status"].astype(str)
+    path = Path(path)
+    write_atomic(path, bytes(clean.to_netcdf(None, engine="scipy")))
+    return path
 
-    return load(path)
+
+def load_sweep(path: str | os.PathLike) -> xr.Dataset:
+    """Read a sweep dataset written by :func:`run_sweep` (fully into memory)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"sweep file {str(p)!r} does not exist")
+    with xr.open_dataset(p, engine="scipy") as ds:
+        out = ds.load()
+    out["status"] = out["status"].astype(object)
+    return out

@@ -3,8 +3,13 @@
 The generalised coordinates of the kernel are ``x = [theta_1, theta_2, q_1, ..., q_N]``: the two
 SCARA joint angles and the exponential arc coordinates ``q_i = (theta_x, theta_y, L)`` of every
 section (see :mod:`pmarm.kinematics.pcc`). The plant maps them to PMA lengths with the constant
-matrix ``dq/dl``. The section formulas repeat those of :mod:`pmarm.kinematics.pcc` in scalar
-form; ``tests/plants`` checks the two agree.
+matrix ``dq/dl``. The section formulas are those of :mod:`pmarm.kinematics._scalar` (the
+scalar form of :mod:`pmarm.kinematics.pcc`); ``tests/plants`` checks the plant against the
+kinematics and its own energy and Christoffel identities.
+
+Evaluation uses preallocated :data:`Work` arrays (no allocation per step) and the velocity
+products of the Newton-Euler bias are propagated along the chain (:func:`chain_into`) with the
+closed-form section term of :func:`pmarm.kinematics._scalar._section_bias`.
 
 World frame: ``Y`` up, gravity along ``-Y`` (Sec. 5). The SCARA joints turn about ``Y``; its links
 lie in the horizontal ``XZ`` plane; the arm hangs from the flange with its base ``z`` along
@@ -23,67 +28,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-_SERIES_BELOW = 0.1
-
-
-@njit(cache=True, inline="always")
-def _even(t2):
-    t = math.sqrt(t2)
-    if t < _SERIES_BELOW:
-        f1 = 1.0 + t2 * (-1 / 6 + t2 * (1 / 120 + t2 * (-1 / 5040 + t2 * (1 / 362880))))
-        f2 = 0.5 + t2 * (-1 / 24 + t2 * (1 / 720 + t2 * (-1 / 40320 + t2 * (1 / 3628800))))
-        f3 = 1 / 6 + t2 * (-1 / 120 + t2 * (1 / 5040 + t2 * (-1 / 362880 + t2 / 39916800)))
-        g1 = -1 / 3 + t2 * (1 / 30 + t2 * (-1 / 840 + t2 * (1 / 45360 - t2 / 3991680)))
-        g2 = -1 / 12 + t2 * (1 / 180 + t2 * (-1 / 6720 + t2 * (1 / 453600 - t2 / 47900160)))
-    else:
-        s, c = math.sin(t), math.cos(t)
-        f1 = s / t
-        f2 = (1.0 - c) / t2
-        f3 = (1.0 - f1) / t2
-        g1 = (c - f1) / t2
-        g2 = (f1 - 2.0 * f2) / t2
-    return f1, f2, f3, g1, g2
-
-
-@njit(cache=True)
-def _section(tx, ty, L, R, p, J):
-    """Local transform (R 3x3, p 3) and Jacobian J (6x3) of one section, written in place."""
-    t2 = tx * tx + ty * ty
-    f1, f2, f3, g1, g2 = _even(t2)
-    R[0, 0] = 1.0 - f2 * tx * tx
-    R[0, 1] = -f2 * tx * ty
-    R[0, 2] = f1 * tx
-    R[1, 0] = -f2 * tx * ty
-    R[1, 1] = 1.0 - f2 * ty * ty
-    R[1, 2] = f1 * ty
-    R[2, 0] = -f1 * tx
-    R[2, 1] = -f1 * ty
-    R[2, 2] = 1.0 - f2 * t2
-    p[0] = L * f2 * tx
-    p[1] = L * f2 * ty
-    p[2] = L * f1
-    J[0, 0] = L * (f2 + g2 * tx * tx)
-    J[1, 0] = L * g2 * tx * ty
-    J[2, 0] = L * g1 * tx
-    J[0, 1] = L * g2 * tx * ty
-    J[1, 1] = L * (f2 + g2 * ty * ty)
-    J[2, 1] = L * g1 * ty
-    J[0, 2] = f2 * tx
-    J[1, 2] = f2 * ty
-    J[2, 2] = f1
-    # omega = J_l(w) dw/dq, w = (-ty, tx, 0); W = [w]x, J_l = I + f2 W + f3 W^2
-    # columns of J_l: dw/dtx = e_y -> J_l[:, 1]; dw/dty = -e_x -> -J_l[:, 0]
-    # W = [[0, 0, tx], [0, 0, ty], [-tx, -ty, 0]]; W^2 = [[-tx^2, -tx ty, 0], [-tx ty, -ty^2, 0],
-    # [0, 0, -t2]]
-    J[3, 0] = -f3 * tx * ty
-    J[4, 0] = 1.0 - f3 * ty * ty
-    J[5, 0] = -f2 * ty
-    J[3, 1] = -(1.0 - f3 * tx * tx)
-    J[4, 1] = f3 * tx * ty
-    J[5, 1] = f2 * tx
-    J[3, 2] = 0.0  # the length does not turn the plate
-    J[4, 2] = 0.0
-    J[5, 2] = 0.0
+from ..kinematics._scalar import _section, _section_bias
 
 
 @njit(cache=True, inline="always")
@@ -148,25 +93,9 @@ def _put(out, v):
     out[2] = v[2]
 
 
-@njit(cache=True)
-def _section_bias(tx, ty, L, v, out, J1, J2, R, p):
-    """``out (6,) = (d/ds J(q + s v))|_0 v`` of one section: a central difference of the local
-    Jacobian with step ``1e-6 / max|v|`` (error ~1e-10 relative); ``J1, J2, R, p`` scratch."""
-    speed = max(abs(v[0]), max(abs(v[1]), abs(v[2])))
-    if speed == 0.0:
-        out[:] = 0.0
-        return
-    e = 1e-6 / speed
-    _section(tx + e * v[0], ty + e * v[1], L + e * v[2], R, p, J1)
-    _section(tx - e * v[0], ty - e * v[1], L - e * v[2], R, p, J2)
-    for r in range(6):
-        out[r] = ((J1[r, 0] - J2[r, 0]) * v[0] + (J1[r, 1] - J2[r, 1]) * v[1]
-                  + (J1[r, 2] - J2[r, 2]) * v[2]) / (2.0 * e)
-
-
 #: Preallocated arrays of one plant evaluation (:func:`make_work`); no allocation per step.
-Work = namedtuple("Work", "pos rot Jv Jw av aw w tops vcol wcol tip Jtip Jl Jm J1 J2 Rl Rm Rs Rf pl "
-                          "pm ps beta x xd M h G fx MT Mq rhs")
+Work = namedtuple("Work", "pos rot Jv Jw av aw w tops vcol wcol tip Jtip Jl Jm Rl Rm Rf pl pm beta "
+                          "x xd M h G fx MT Mq rhs")
 
 
 @njit(cache=True)
@@ -178,11 +107,10 @@ def make_work(n_sec, n_q):
                 np.zeros((nb, 3, nx)), np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)),
                 np.zeros((n_sec, 3)), np.zeros((n_sec, 3, 3)), np.zeros((n_sec, 3, 3)),
                 np.zeros(3), np.zeros((3, nx)), np.zeros((6, 3)), np.zeros((6, 3)),
-                np.zeros((6, 3)), np.zeros((6, 3)), np.zeros((3, 3)), np.zeros((3, 3)),
-                np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3),
-                np.zeros(6),
-                np.zeros(nx), np.zeros(nx), np.zeros((nx, nx)), np.zeros(nx), np.zeros(nx),
-                np.zeros(nx), np.zeros((nx, n_q)), np.zeros((n_q, n_q)), np.zeros(n_q))
+                np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros(3),
+                np.zeros(6), np.zeros(nx), np.zeros(nx), np.zeros((nx, nx)), np.zeros(nx),
+                np.zeros(nx), np.zeros(nx), np.zeros((nx, n_q)), np.zeros((n_q, n_q)),
+                np.zeros(n_q))
 
 
 @njit(cache=True)
@@ -206,7 +134,7 @@ def chain_into(x, xd, n, conn, com, a1, a2, work):
     pos, rot, Jv, Jw, av, aw, w = work.pos, work.rot, work.Jv, work.Jw, work.av, work.aw, work.w
     tops, vcol, wcol, Jtip = work.tops, work.vcol, work.wcol, work.Jtip
     Jl, Jm, Rl, Rm, pl, pm = work.Jl, work.Jm, work.Rl, work.Rm, work.pl, work.pm
-    J1, J2, Rs, ps, beta = work.J1, work.J2, work.Rs, work.ps, work.beta
+    beta = work.beta
     Jv[:] = 0.0
     Jw[:] = 0.0
     aw[0] = 0.0
@@ -276,13 +204,13 @@ def chain_into(x, xd, n, conn, com, a1, a2, work):
                                                   + Rb[r, 2] * Jm[5, k])
         vrel = _mv(Rb, _jv(Jm, 0, vh))
         wrel = _mv(Rb, _jv(Jm, 3, vh))
-        _section_bias(0.5 * tx, 0.5 * ty, 0.5 * L, vh, beta, J1, J2, Rs, ps)
+        _section_bias(0.5 * tx, 0.5 * ty, 0.5 * L, vh, beta)
         _put(av[bm], _add(_add(_carry(ab, alb, wb, rm), _cr(wb, vrel), 2.0),
                           _mv(Rb, (beta[0], beta[1], beta[2]))))
         _put(aw[bm], _add(_add(alb, _cr(wb, wrel)), _mv(Rb, (beta[3], beta[4], beta[5]))))
         _put(w[bm], _add(wb, wrel))
         # top plate frame
-        _section_bias(tx, ty, L, vs, beta, J1, J2, Rs, ps)
+        _section_bias(tx, ty, L, vs, beta)
         r = _mv(Rb, pl)
         vrel = _mv(Rb, _jv(Jl, 0, vs))
         wrel = _mv(Rb, _jv(Jl, 3, vs))
@@ -459,7 +387,9 @@ def _cholesky_solve(A, b, y):
     return True
 
 
-#: Constant data of one analytic plant, in the order the kernels take it.
+#: Constant data of one analytic plant, in the order the kernels take it. ``Tm`` maps plant to
+#: kernel coordinates and is block diagonal: ``I_2`` for the SCARA angles, then per section the
+#: (3, 4) map from its four PMA lengths to its arc coordinates (:func:`accel_into` relies on it).
 Model = namedtuple("Model", "P Tm n_sec conn com a1 a2 mass inertia g dist force")
 
 
@@ -500,25 +430,32 @@ def accel_into(t, q, qd, u, model, work, out):
     for i in range(nx):
         fx[i] = -(h[i] + G[i]) - f * (Jtip[0, i] * force[3] + Jtip[1, i] * force[4]
                                       + Jtip[2, i] * force[5])
-    # Mq = Tm^T M Tm (Tm is sparse: at most four entries per row)
+    # Mq = Tm^T M Tm; Tm = blockdiag(I_2, A_1, .., A_N), A_i (3, 4) per section
     MT, Mq, rhs = work.MT, work.Mq, work.rhs
-    MT[:] = 0.0
-    Mq[:] = 0.0
-    for i in range(nx):
-        for k in range(nx):
-            mik = M[i, k]
-            for j in range(n):
-                if Tm[k, j] != 0.0:
-                    MT[i, j] += mik * Tm[k, j]
     for i in range(n):
         rhs[i] = u[i]
-    for k in range(nx):
-        for i in range(n):
-            tki = Tm[k, i]
-            if tki != 0.0:
-                rhs[i] += tki * fx[k]
-                for j in range(n):
-                    Mq[i, j] += tki * MT[k, j]
+    MT[:, 0] = M[:, 0]
+    MT[:, 1] = M[:, 1]
+    rhs[0] += fx[0]
+    rhs[1] += fx[1]
+    for s in range(model.n_sec):
+        r0 = 2 + 3 * s
+        c0 = 2 + 4 * s
+        for j in range(4):
+            a0, a1_, a2_ = Tm[r0, c0 + j], Tm[r0 + 1, c0 + j], Tm[r0 + 2, c0 + j]
+            for i in range(nx):
+                MT[i, c0 + j] = M[i, r0] * a0 + M[i, r0 + 1] * a1_ + M[i, r0 + 2] * a2_
+            rhs[c0 + j] += fx[r0] * a0 + fx[r0 + 1] * a1_ + fx[r0 + 2] * a2_
+    for j in range(n):
+        Mq[0, j] = MT[0, j]
+        Mq[1, j] = MT[1, j]
+    for s in range(model.n_sec):
+        r0 = 2 + 3 * s
+        c0 = 2 + 4 * s
+        for i in range(4):
+            a0, a1_, a2_ = Tm[r0, c0 + i], Tm[r0 + 1, c0 + i], Tm[r0 + 2, c0 + i]
+            for j in range(n):
+                Mq[c0 + i, j] = a0 * MT[r0, j] + a1_ * MT[r0 + 1, j] + a2_ * MT[r0 + 2, j]
     for j in range(2, n):
         Mq[j, j] += P[0]
         rhs[j] -= P[1] * (q[j] - P[2]) + P[3] * qd[j]

@@ -26,7 +26,7 @@ _LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
 def _last(ds: xr.Dataset) -> xr.Dataset:
     from ..experiment.results import masked
 
-    return masked(ds).isel(trial=-1)
+    return masked(ds.isel(trial=[-1])).isel(trial=0)  # mask one trial, not all of them
 
 
 def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:
