@@ -139,7 +139,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             return load(final)
         ckpt = out / "checkpoints" / name
         ds = run_trials(scenario, name, trials=trials, progress=progress, checkpoint=ckpt,
-                        resume=args.resume is not None)
+                        resume=args.resume is not None, engine=args.engine)
         save(ds, final)
         for p in ckpt.glob("trial_*.npz"):  # the assembled file holds them now
             p.unlink()
@@ -249,6 +249,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="plant to run on (default: the scenario's)")
         sp.add_argument("--resume", metavar="DIR", default=None,
                         help="continue an interrupted run from its output folder")
+        sp.add_argument("--engine", choices=["auto", "compiled", "reference"], default="auto",
+                        help="trial loop: compiled where it applies (auto), or the Python "
+                             "reference loop")
         sp.add_argument("--jobs", type=int, default=None,
                         help="controllers run side by side (default: all of them)")
         sp.set_defaults(func=func)

@@ -170,14 +170,12 @@ FIGURES = {
 }
 
 
-def write_all(results: dict[str, xr.Dataset], out: str | Path) -> list[Path]:
-    """Save every figure as ``out/<name>.png`` (atomic); returns the paths."""
+def _write(results: dict[str, xr.Dataset], out: Path, names: list[str]) -> list[Path]:
     import io
 
-    out = Path(out)
     paths = []
-    for name, make in FIGURES.items():
-        fig = make(results)
+    for name in names:
+        fig = FIGURES[name](results)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)
         plt.close(fig)
@@ -185,3 +183,38 @@ def write_all(results: dict[str, xr.Dataset], out: str | Path) -> list[Path]:
         write_atomic(path, buf.getvalue())
         paths.append(path)
     return paths
+
+
+def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None = None
+              ) -> list[Path]:
+    """Save every figure as ``out/<name>.png`` (atomic); returns the paths.
+
+    ``jobs`` processes draw them side by side (default: one per core, where the platform can
+    fork: the children see ``results`` without copying or re-importing anything).
+    """
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    out = Path(out)
+    names = list(FIGURES)
+    jobs = min(len(names), jobs or os.cpu_count() or 1)
+    if jobs <= 1 or "fork" not in mp.get_all_start_methods():
+        return _write(results, out, names)
+    global _FORKED
+    chunks = [names[i::jobs] for i in range(jobs)]
+    _FORKED = results  # inherited by the forked children, never pickled
+    try:
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+            done = list(pool.map(_write_forked, [out] * jobs, chunks))
+    finally:
+        _FORKED = None
+    by_name = {p.stem: p for paths in done for p in paths}
+    return [by_name[name] for name in names]
+
+
+_FORKED: dict | None = None
+
+
+def _write_forked(out: Path, names: list[str]) -> list[Path]:
+    return _write(_FORKED, out, names)
