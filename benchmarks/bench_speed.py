@@ -13,7 +13,8 @@ Run: ``python benchmarks/bench_speed.py [--quick]`` (prints figures; nothing is 
 * batched FK: numpy ``Arm.forward`` and the compiled ``forward_batch``;
 * ``pmarm reproduce``: wall time of the command, compiled and ``--engine reference``, and the
   first-run compilation (empty numba cache);
-* sweep: 1,000 short trials, in one process and on an embedded Dask LocalCluster.
+* sweep: 1,000 short trials, in one process and on an embedded Dask LocalCluster (threads,
+  then processes).
 """
 
 from __future__ import annotations
@@ -208,11 +209,14 @@ def sweep() -> None:
     t0 = time.perf_counter()
     run_sweep(sw, scheduler="inprocess")
     one = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    run_sweep(sw)  # embedded LocalCluster, one worker process per core
-    dask = time.perf_counter() - t0
-    print(f"single process: {one:6.1f} s = {n / one:6.1f} trials/s | LocalCluster "
-          f"({os.cpu_count()} workers, start-up included): {dask:6.1f} s = {n / dask:6.1f} trials/s")
+    print(f"single process, no Dask: {one:6.1f} s = {n / one:6.1f} trials/s")
+    for processes in (False, True):
+        t0 = time.perf_counter()
+        run_sweep(sw, processes=processes)  # embedded LocalCluster, one worker per core
+        dask = time.perf_counter() - t0
+        kind = "worker processes" if processes else "worker threads"
+        print(f"LocalCluster, {os.cpu_count()} {kind} (start-up included): {dask:6.1f} s = "
+              f"{n / dask:6.1f} trials/s")
 
 
 def main() -> None:

@@ -188,7 +188,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
           file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers, batch_size=args.batch,
-                   out=args.out, progress=not args.quiet)
+                   processes=args.processes, out=args.out, progress=not args.quiet)
     wall = time.perf_counter() - t0
     total = n * sweep.trials
     ok = int((ds["status"].values == "ok").sum())
@@ -266,7 +266,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="a Dask scheduler, e.g. tcp://host:8786 (default: an embedded "
                          "LocalCluster)")
     sw.add_argument("--workers", type=int, default=None,
-                    help="LocalCluster worker processes (default: one per core)")
+                    help="LocalCluster workers (default: one per core)")
+    sw.add_argument("--processes", action="store_true",
+                    help="LocalCluster worker processes instead of threads")
     sw.add_argument("--batch", type=int, default=None, help="cases per task (default: auto)")
     sw.add_argument("--inprocess", action="store_true", help="run here, without Dask")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")

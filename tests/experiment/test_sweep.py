@@ -129,3 +129,10 @@ def test_cli_sweep(tmp_path, capsys):
     assert main(["sweep", str(spec), "--inprocess"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pd.nope" in err[0]
+
+
+def test_embedded_thread_cluster_matches_inprocess(small_sweep, inprocess):
+    pytest.importorskip("dask.distributed")
+    ds = run_sweep(small_sweep, n_workers=2)  # the default: a LocalCluster of worker threads
+    for name in inprocess.data_vars:
+        np.testing.assert_array_equal(ds[name].values, inprocess[name].values)

@@ -4,8 +4,9 @@ A *case* is the base scenario with some settings changed, named by dotted paths
 (``{"ilbc.k2": 30.0, "disturbance.amplitude": 0.5, "seed": 3}``). Each case runs ``trials``
 trials of one controller (the learning carries from trial to trial within a case) on the
 compiled loop (:mod:`._compiled`) where it applies. Cases are grouped into batches; a batch is
-one task for `Dask <https://docs.dask.org>`_: an embedded ``LocalCluster`` (one single-threaded
-worker process per core) by default, or the user's cluster at ``scheduler="tcp://host:port"``.
+one task for `Dask <https://docs.dask.org>`_: an embedded ``LocalCluster`` (worker threads, one
+per core, or worker processes) by default, or the user's cluster at
+``scheduler="tcp://host:port"``.
 ``scheduler="inprocess"`` runs the batches in this process, without Dask.
 
 The result has dims ``(case, trial)``: the per-trial figures of :func:`.results.metrics`, the
@@ -291,13 +292,16 @@ class _Bar:
 
 
 def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | None = None,
-              batch_size: int | None = None, out: str | os.PathLike | None = None,
+              processes: bool = False, batch_size: int | None = None,
+              out: str | os.PathLike | None = None,
               progress: bool | Callable[[int], None] = False, engine: str = "auto") -> xr.Dataset:
     """Run every case of ``sweep``; returns the ``(case, trial)`` dataset (and writes it to
     ``out/sweep.nc`` when ``out`` is given).
 
     ``scheduler``: ``None`` starts an embedded ``dask.distributed.LocalCluster`` with
-    ``n_workers`` single-threaded worker processes (default: one per core); an address
+    ``n_workers`` (default: one per core) worker threads in this process -- the compiled trial
+    loop releases the GIL, so they use every core without the start-up of worker processes --
+    or, with ``processes=True``, as many single-threaded worker processes; an address
     (``"tcp://host:8786"``) uses that cluster; ``"inprocess"`` runs here without Dask.
     ``batch_size``: cases per task (default: about four tasks per worker).
     ``progress``: True for a text bar on stderr, or a callable given the trials just finished.
@@ -342,7 +346,7 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | No
         for start, cases in todo:
             done(start, run_batch(sweep.scenario, sweep.controller, cases, sweep.trials, engine))
     elif todo:
-        _run_dask(sweep, todo, scheduler, workers, engine, done)
+        _run_dask(sweep, todo, scheduler, workers, processes, engine, done)
     result = _assemble(sweep, [parts[s] for s, _ in batches])
     if out is not None:
         save_sweep(result, Path(out) / "sweep.nc")
@@ -356,7 +360,7 @@ def _warm_up(sweep: Sweep, engine: str) -> None:
     run_batch(short, sweep.controller, [{}], 1, engine)
 
 
-def _run_dask(sweep, todo, scheduler, workers, engine, done) -> None:
+def _run_dask(sweep, todo, scheduler, workers, processes, engine, done) -> None:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover - the [sweep] extra is missing
@@ -365,8 +369,12 @@ def _run_dask(sweep, todo, scheduler, workers, engine, done) -> None:
     _warm_up(sweep, engine)
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        if processes:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        else:
+            cluster = LocalCluster(n_workers=1, threads_per_worker=workers, processes=False,
+                                   dashboard_address=None)
         client = Client(cluster)
     else:
         try:
