@@ -3,8 +3,9 @@
 Run: ``python benchmarks/bench_control.py`` (prints figures; nothing is asserted).
 Measures, on the paper scenario, the Python-callable ``step()`` of each controller (median and
 p99 over every sample of one trial, reference path in numpy), the analytic plant's ``step()``
-at the scenario's control step, the wall time of one full trial per controller, and the wall
-time per trial of ``ilbc_practical`` on ``Scenario.paper_1khz()``.
+at the scenario's control step, the wall time of one full trial per controller (the compiled
+loop, as ``run_trials`` picks it), and the wall time per trial of ``ilbc_practical`` on
+``Scenario.paper_1khz()``. ``bench_speed.py`` sets each figure beside its reference.
 """
 
 from __future__ import annotations

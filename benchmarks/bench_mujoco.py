@@ -1,14 +1,16 @@
 """MuJoCo plant speed: microseconds per physics step and real-time factor for 5, 10, 20 disks.
 
 Run: ``python benchmarks/bench_mujoco.py`` (needs ``pip install 'pmarm[mujoco]'``; prints
-figures, asserts nothing). "with controller" runs one paper-scenario trial of the proposed
-controller (Python ``step()`` at 0.5 ms) on the plant.
+figures, asserts nothing). Beside pmarm's ``plant.step()`` it prints the bare ``mj_step`` of the
+same model (the engine's own cost). "with controller" runs one paper-scenario trial of the
+proposed controller (Python ``step()`` at 0.5 ms; the compiled loop is for the analytic plant).
 """
 
 from __future__ import annotations
 
 import time
 
+import mujoco
 import numpy as np
 
 from pmarm import Scenario, run_trials
@@ -28,6 +30,11 @@ def main() -> None:
         us = wall / steps * 1e6
         print(f"{n_disks:>3} disks/section: {us:6.1f} us per physics step, real-time factor "
               f"{5e-4 * steps / wall:5.1f} (plant alone)")
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(plant.model, plant.data)  # the engine alone, no pmarm wrapper
+        raw = (time.perf_counter() - t0) / steps * 1e6
+        print(f"{'':>3}                  bare mujoco.mj_step: {raw:6.1f} us per physics step")
         t0 = time.perf_counter()
         run_trials(sc.replace(plant="mujoco", mujoco_disks=n_disks), "ilbc", trials=1)
         wall = time.perf_counter() - t0

@@ -85,8 +85,6 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     from ._io import write_atomic
     from .control import CONTROLLERS
     from .experiment import SCENARIOS, Scenario, load, run_trials, save
-    from .report.figures import write_all
-    from .report.table import paper_comparison, trial_table
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
@@ -150,6 +148,9 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     jobs = args.jobs or len(controllers)
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = {name: pool.submit(one, name) for name in controllers}
+        from .report.figures import write_all  # matplotlib loads while the trials run
+        from .report.table import paper_comparison, trial_table
+
         results = {name: futures[name].result() for name in controllers}
     figs = write_all(results, out)
     progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")

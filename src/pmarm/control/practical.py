@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
 from . import _kernels
 from .base import Memory, RefSample
@@ -99,6 +98,8 @@ class PracticalILBC:
         return out
 
     def _lowpass(self, x: np.ndarray, f: float, dt: float) -> np.ndarray:
+        from scipy.signal import butter, filtfilt  # imported on first use (0.5 s)
+
         b, a = butter(2, f, fs=1.0 / dt)
         return filtfilt(b, a, x, axis=0)
 
