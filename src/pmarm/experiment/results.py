@@ -150,24 +150,40 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
     return out
 
 
-def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write ``ds`` as netCDF (atomic). Python objects in the attributes are left out."""
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write ``ds`` as netCDF (atomic): ``status`` as text, booleans as int8 (netCDF3 has none),
+    Python objects in the attributes left out."""
     path = Path(path)
-    clean = _check_results(ds).copy()
+    clean = ds.copy()
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
-    clean["status"] = clean["status"].astype(str)
-    clean["valid"] = clean["valid"].astype(np.int8)  # netCDF3 has no boolean type
-    data = clean.to_netcdf(None, engine="scipy")
-    write_atomic(path, bytes(data))
+    for name, var in clean.data_vars.items():
+        if name == "status":
+            clean[name] = var.astype(str)
+        elif var.dtype == bool:
+            clean[name] = var.astype(np.int8)
+    write_atomic(path, bytes(clean.to_netcdf(None, engine="scipy")))
     return path
+
+
+def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
+    """Read a file of :func:`write_netcdf` fully into memory (``what`` names it in errors)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{what} file {str(p)!r} does not exist")
+    with xr.open_dataset(p, engine="scipy") as ds:
+        out = ds.load()
+    if "status" in out:
+        out["status"] = out["status"].astype(object)
+    return out
+
+
+def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write a results dataset as netCDF (atomic)."""
+    return write_netcdf(_check_results(ds), path)
 
 
 def load(path: str | os.PathLike) -> xr.Dataset:
     """Read a dataset written by :func:`save` (fully into memory)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"results file {str(p)!r} does not exist")
-    with xr.open_dataset(p, engine="scipy") as ds:
-        out = ds.load()
+    out = read_netcdf(path, "results")
     out["valid"] = out["valid"].astype(bool)
     return out

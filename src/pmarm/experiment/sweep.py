@@ -418,21 +418,15 @@ def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
 
 def save_sweep(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write a sweep dataset as netCDF (atomic)."""
+    from .results import write_netcdf
+
     if not isinstance(ds, xr.Dataset) or "status" not in ds or "case" not in ds.dims:
         raise ValueError(f"ds must be a sweep dataset from run_sweep, got {type(ds).__name__}")
-    clean = ds.copy()
-    clean["status"] = clean["status"].astype(str)
-    path = Path(path)
-    write_atomic(path, bytes(clean.to_netcdf(None, engine="scipy")))
-    return path
+    return write_netcdf(ds, path)
 
 
 def load_sweep(path: str | os.PathLike) -> xr.Dataset:
     """Read a sweep dataset written by :func:`run_sweep` (fully into memory)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"sweep file {str(p)!r} does not exist")
-    with xr.open_dataset(p, engine="scipy") as ds:
-        out = ds.load()
-    out["status"] = out["status"].astype(object)
-    return out
+    from .results import read_netcdf
+
+    return read_netcdf(path, "sweep")
