@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
+from numba import vectorize
 
 from .._io import write_atomic
 
@@ -86,7 +87,13 @@ def switch(s: np.ndarray, kind: str, eps: float) -> np.ndarray:
     """
     if kind == "sign":
         return np.sign(s)
-    return np.array([math.tanh(x) for x in np.asarray(s, float) / eps])
+    return tanh_c(np.asarray(s, float) / eps)
+
+
+@vectorize(["float64(float64)"], cache=True)
+def tanh_c(x):
+    """``tanh`` of the C library as a numpy ufunc (what compiled code calls)."""
+    return math.tanh(x)
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> float:
