@@ -40,6 +40,20 @@ def main() -> None:
         wall = time.perf_counter() - t0
         print(f"{'':>3}                  with the proposed controller: {sc.T} s trial in "
               f"{wall:.2f} s, real-time factor {sc.T / wall:.2f}")
+    print("sections (10 disks each): us per physics step, plant.step() | bare mj_step")
+    for n in (1, 2, 4, 8):
+        s = Scenario.paper().with_sections(n)
+        plant = MujocoPlant(s.arm_model(), s.analytic, n_disks=10, physics_dt=5e-4)
+        plant.reset(np.asarray(s.q0), np.asarray(s.qd0))
+        t0 = time.perf_counter()
+        for _ in range(200):
+            plant.step(np.zeros(s.n), 5e-3)
+        wrapped = (time.perf_counter() - t0) / 2000 * 1e6
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            mujoco.mj_step(plant.model, plant.data)
+        raw = (time.perf_counter() - t0) / 2000 * 1e6
+        print(f"{n:>8}: {wrapped:7.1f} us | {raw:7.1f} us (real-time factor {500 / wrapped:.1f})")
 
 
 if __name__ == "__main__":

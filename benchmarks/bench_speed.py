@@ -62,15 +62,18 @@ def _pct(x):
     return f"median {np.median(x):7.2f} us, p99 {np.percentile(x, 99):7.2f} us"
 
 
-def controller_latency(sc: Scenario) -> None:
-    print(f"\n## Controller step, paper scenario (dt = {sc.dt} s), along a recorded ilbc trial")
+def controller_latency(sc: Scenario, names=NAMES, title: str | None = None) -> None:
+    if title is None:
+        title = f"\n## Controller step, paper scenario (dt = {sc.dt} s), along a recorded ilbc trial"
+    if title:
+        print(title)
     ds = run_trials(sc, "ilbc", trials=1)
     q, qd, xg, xgd = (np.ascontiguousarray(ds[v].values[0]) for v in ("q", "qd", "x_ref", "x_ref_d"))
     xgdd = np.ascontiguousarray(np.gradient(xgd, sc.dt, axis=0))
     psi = ds["psi"].values
     psid = np.gradient(psi, sc.dt)
     n = len(psi) - 1
-    for name in NAMES:
+    for name in names:
         ctrl = make_controller(name, sc)
         st = ctrl.start(Memory(), n + 1, sc.dt)
         ref_t = np.empty(n)
@@ -90,8 +93,8 @@ def controller_latency(sc: Scenario) -> None:
             t0 = time.perf_counter()
             _control_block(*args, q, qd, xg, xgd, xgdd, psi, psid, sc.dt, k0, k0 + 100, u)
             blocks.append((time.perf_counter() - t0) / 100)
-        print(f"{name:>15}  Python step() {_pct(ref_t * 1e6)}  |  compiled loop "
-              f"{_pct(np.array(blocks) * 1e6)}")
+        print(f"{name + f' ({sc.arm.n_sections} sec.)':>24}  Python step() {_pct(ref_t * 1e6)}  |  "
+              f"compiled loop {_pct(np.array(blocks) * 1e6)}")
 
 
 def _interpreted_plant_step(sections: int, steps: int) -> float:
@@ -139,6 +142,9 @@ def scaling() -> None:
     for n in (1, 2, 4, 8):
         interp, py, loop = plant_step(n)
         print(f"{n:>8} | {interp:>12.0f} us | {py:>12.1f} us | {loop:>8.1f} us")
+    print("\n## Proposed-controller step against the number of sections (1 s trials)")
+    for n in (1, 2, 4, 8):
+        controller_latency(Scenario.paper().with_sections(n).replace(T=1.0), ("ilbc",), title="")
     print("\n## One trial of the proposed controller (ilbc) against the number of sections and steps")
     print("sections | T (s) | steps | Python reference loop | compiled loop | us per step (compiled)")
     for n in (1, 2, 4, 8):
