@@ -37,6 +37,10 @@ def test_make_cases_refuses_bad_specs(kwargs, match):
 def test_apply_settings_by_dotted_path():
     sc = apply_settings(SHORT, {"ilbc.k2": 30.0, "pd.P": 50.0, "seed": 4, "T": 1.0})
     assert sc.ilbc.k2 == 30.0 and sc.pd.P == (50.0,) * sc.n and sc.seed == 4 and sc.T == 1.0
+    three = apply_settings(SHORT, {"arm.n_sections": 3, "pd.P": 5.0})
+    assert three.n == 14 and three.pd.P == (5.0,) * 14
+    with pytest.raises(ValueError, match="arm.n_sections"):
+        apply_settings(SHORT, {"arm.n_sections": 0})
     for bad, match in (({"ilbc.nope": 1.0}, "unknown setting 'ilbc.nope'"),
                        ({"T.x": 1.0}, "has no sub-settings"),
                        ({"ilbc": 1.0}, "is a group"),

@@ -61,12 +61,19 @@ _METRICS = ("max_s1_pma", "rms_s1_pma", "final_s1_pma", "max_u_pma", "max_s1_sca
 def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenario:
     """``scenario`` with dotted-path settings changed, e.g. ``{"ilbc.k2": 30.0}``.
 
-    A number given for a per-channel tuple setting (``"pd.P": 50.0``) fills every channel.
-    Unknown paths and bad values raise a ValueError naming the path.
+    A number given for a per-channel tuple setting (``"pd.P": 50.0``) fills every channel;
+    ``"arm.n_sections"`` resizes every per-channel setting with :meth:`Scenario.with_sections`
+    (applied first). Unknown paths and bad values raise a ValueError naming the path.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
     out = scenario
+    settings = dict(settings)
+    if "arm.n_sections" in settings:
+        n = settings.pop("arm.n_sections")
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ValueError(f"setting 'arm.n_sections' must be a whole number >= 1, got {n!r}")
+        out = out.with_sections(int(n))
     for path, value in settings.items():
         if not isinstance(path, str) or not path:
             raise ValueError(f"a setting must be named by a dotted path, got {path!r}")
