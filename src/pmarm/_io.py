@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_atomic"]
+__all__ = ["write_atomic", "write_npz"]
 
 
 def write_atomic(path: str | os.PathLike, data: bytes) -> None:
@@ -27,3 +28,12 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_npz(path: str | os.PathLike, **arrays) -> None:
+    """``np.savez`` of ``arrays`` to ``path``, written atomically (:func:`write_atomic`)."""
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    write_atomic(path, buf.getvalue())

@@ -216,8 +216,10 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
 
 
 def placeholder3() -> np.ndarray:
+    """A stand-in for an unused ``Zp``/``Z`` argument of :func:`control_step`."""
     return np.zeros((1, 1, 1))
 
 
 def placeholder2() -> np.ndarray:
+    """A stand-in for an unused ``v``, ``R1``, ``R2`` or ``UFF`` argument."""
     return np.zeros((1, 1))

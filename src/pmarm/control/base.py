@@ -13,7 +13,6 @@ A controller has no hidden state. Per trial::
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
@@ -21,7 +20,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 from numba import vectorize
 
-from .._io import write_atomic
+from .._io import write_npz
 
 __all__ = ["RefSample", "Memory", "Controller", "switch", "dot"]
 
@@ -48,9 +47,7 @@ class Memory:
 
     def save(self, path) -> None:
         """Save to ``.npz`` (atomic)."""
-        buf = io.BytesIO()
-        np.savez(buf, __trials__=np.array(self.trials), **self.arrays)
-        write_atomic(path, buf.getvalue())
+        write_npz(path, __trials__=np.array(self.trials), **self.arrays)
 
     @classmethod
     def load(cls, path) -> Memory:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernels
 from .base import Memory, RefSample
 
 __all__ = ["LearningState", "LearningController"]
@@ -88,7 +89,7 @@ class LearningController:
         """Arguments of :func:`._kernels.control_step` bound to this trial's state (the kernel
         updates ``st`` in place, as :meth:`step` would)."""
         kind, p, v = self.kernel_params()
-        ph = np.zeros((1, 1))
+        ph = _kernels.placeholder2()
         return (kind, p, v, st.zeta_prev, st.zeta, st.dhat, st.phi_last, ph, ph, ph)
 
     def finish(self, memory: Memory, st: LearningState) -> Memory:

@@ -81,9 +81,9 @@ class PracticalILBC:
         """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
         c = self.cfg
         p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma], float)
-        ph3 = np.zeros((1, 1, 1))
-        return (_kernels.PRACTICAL, p, np.zeros((1, 1)), ph3, ph3, st.dhat, np.zeros(1), st.s2,
-                st.u_fb, st.u_ff)
+        ph3 = _kernels.placeholder3()
+        return (_kernels.PRACTICAL, p, _kernels.placeholder2(), ph3, ph3, st.dhat, np.zeros(1),
+                st.s2, st.u_fb, st.u_ff)
 
     def kernel_done(self, st: _State, steps: int) -> None:
         st.steps = int(steps)

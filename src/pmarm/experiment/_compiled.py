@@ -18,7 +18,9 @@ from numba import njit
 
 from ..control._kernels import control_step, psum
 from ..plants import _kernel
-from ..plants.analytic import AnalyticPlant
+from ..plants.analytic import AnalyticPlant, not_positive_definite
+from ..plants.base import substeps
+from .simulate import finish_record, status_message
 
 __all__ = ["supports", "run_compiled"]
 
@@ -41,7 +43,7 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF, t_grid, xg, xgd, 
                q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, rec_q, rec_qd, rec_u,
                rec_blf):
     """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
-    steps, plant_t)`` (see :func:`_message`)."""
+    steps, plant_t, q, qd)``; the codes are those of :data:`_KINDS`."""
     n_samples = t_grid.shape[0]
     n = q0.shape[0]
     q = q0.copy()
@@ -111,40 +113,18 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF, t_grid, xg, xgd, 
     return code, k_end, chan, a, b, n_valid, applied, steps, t_plant, q, qd
 
 
-def _channel(j: int) -> str:
-    return f"SCARA joint {j + 1}" if j < 2 else f"PMA {j - 1}"
-
-
-def _message(code, t, chan, a, b, scenario, plant_t) -> str:
-    """The status strings of the reference loop (:mod:`.simulate`)."""
-    if code == OK:
-        return "ok"
-    if code == BAD_STATE:
-        return f"non-finite state at t={t:.4f} s on {_channel(chan)}"
-    if code == DIVERGED:
-        return (f"diverged at t={t:.4f} s: |s1| = {a:.3g} on {_channel(chan)} exceeds "
-                f"divergence_bound = {scenario.divergence_bound}")
-    if code == PSI:
-        return f"psi reached at t={t:.4f} s: ||s1|| = {a:.4g} >= psi = {b:.4g}"
-    if code == BAD_COMMAND:
-        return f"non-finite command at t={t:.4f} s on {_channel(chan)}"
-    if code == U_MAX:
-        return (f"input beyond u_max at t={t:.4f} s: |u| = {a:.3g} on {_channel(chan)} "
-                f"(u_max = {scenario.u_max})")
-    return (f"plant failed at t={t:.4f} s: the mass matrix is not positive definite near t = "
-            f"{plant_t:.4f} s (state left of the physical range)")
+#: ``status_message`` kinds of the loop's result codes (``OK`` has none)
+_KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant")
 
 
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
                  scenario, rec) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``."""
-    from ..plants.base import substeps
-
     sc = scenario
     kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF = controller.kernel(state)
     q0, qd0 = plant.state()
     c = np.ascontiguousarray
-    out = trial_loop(kind, c(p, float), c(v, float), c(Zp), c(Z), dhat, phi_last, R1, R2, c(UFF),
+    out = trial_loop(kind, c(p, float), c(v, float), c(Zp), Z, dhat, phi_last, R1, R2, c(UFF),
                      c(t_grid, float), c(xg), c(xgd), c(xgdd), c(psi, float), c(psid, float),
                      q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
                      plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),
@@ -155,6 +135,7 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
         done(state, steps)
     plant._q, plant._qd, plant._t = q, qd, plant_t  # the plant where the loop left it
     rec.n_valid = int(n_valid)
-    rec.status = _message(code, float(t_grid[k_end]), chan, a, b, sc, plant_t)
-    if 0 < applied < rec.n_valid:
-        rec.u[applied: rec.n_valid] = rec.u[applied - 1]  # the command still in force
+    status = "ok" if code == OK else status_message(
+        _KINDS[code], float(t_grid[k_end]), sc, channel=chan, value=a, psi=b,
+        error=not_positive_definite(plant_t))
+    finish_record(rec, int(applied), status)

@@ -14,13 +14,12 @@ simply run again (from the same memory and generator state, so it comes out iden
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 
-from .._io import write_atomic
+from .._io import write_npz
 from ..control.base import Memory
 from .simulate import TrialRecord
 
@@ -44,12 +43,10 @@ class Checkpoint:
         arrays = {name: getattr(record, name) for name in _FIELDS}
         if record.force is not None:
             arrays["force"], arrays["x_r"] = record.force, record.x_r
-        buf = io.BytesIO()
-        np.savez(buf, status=np.array(record.status), n_valid=np.array(record.n_valid), **arrays)
-        write_atomic(self._trial_path(k), buf.getvalue())
-        buf = io.BytesIO()
-        np.savez(
-            buf,
+        write_npz(self._trial_path(k), status=np.array(record.status),
+                  n_valid=np.array(record.n_valid), **arrays)
+        write_npz(
+            self.folder / "state.npz",
             next_trial=np.array(k + 1),
             memory_trials=np.array(memory.trials),
             rng=np.array(json.dumps(rng.bit_generator.state)),
@@ -57,7 +54,6 @@ class Checkpoint:
             controller=np.array(self.controller),
             **{f"mem_{name}": v for name, v in memory.arrays.items()},
         )
-        write_atomic(self.folder / "state.npz", buf.getvalue())
 
     def load(self) -> tuple[int, Memory, dict, list[TrialRecord]] | None:
         """``(next_trial, memory, rng_state, records)``, or None when nothing was saved yet."""

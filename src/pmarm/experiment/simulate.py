@@ -53,7 +53,36 @@ def _channel(j: int) -> str:
     return f"SCARA joint {j + 1}" if j < 2 else f"PMA {j - 1}"
 
 
+def status_message(kind: str, t: float, sc: Scenario, *, channel: int = -1, value: float = 0.0,
+                   psi: float = 0.0, error: str = "") -> str:
+    """The status of a trial that ended at ``t`` (shared by the Python and the compiled loop).
+
+    ``kind``: ``"bad state"``, ``"diverged"``, ``"psi"``, ``"bad command"``, ``"u_max"`` or
+    ``"plant"``; ``value`` is ``|s1|``, ``||s1||`` or ``|u|`` as the kind needs.
+    """
+    at = f"at t={t:.4f} s"
+    if kind == "bad state":
+        return f"non-finite state {at} on {_channel(channel)}"
+    if kind == "diverged":
+        return (f"diverged {at}: |s1| = {value:.3g} on {_channel(channel)} exceeds "
+                f"divergence_bound = {sc.divergence_bound}")
+    if kind == "psi":
+        return f"psi reached {at}: ||s1|| = {value:.4g} >= psi = {psi:.4g}"
+    if kind == "bad command":
+        return f"non-finite command {at} on {_channel(channel)}"
+    if kind == "u_max":
+        return (f"input beyond u_max {at}: |u| = {value:.3g} on {_channel(channel)} "
+                f"(u_max = {sc.u_max})")
+    return f"plant failed {at}: {error}"
+
+
 ENGINES = ("auto", "compiled", "reference")
+
+
+def check_engine(engine: object) -> str:
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    return engine
 
 
 def simulate_trial(plant, controller: Controller, memory: Memory, reference: Reference,
@@ -67,8 +96,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     """
     from . import _compiled
 
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    check_engine(engine)
     why_not = _compiled.supports(plant, controller, scenario)
     if engine == "compiled" and why_not is not None:
         raise ValueError(f"engine='compiled' cannot run this trial: {why_not}")
@@ -105,7 +133,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         q, qd = plant.state()
         bad = ~(np.isfinite(q) & np.isfinite(qd))
         if bad.any():
-            status = f"non-finite state at t={t:.4f} s on {_channel(int(np.argmax(bad)))}"
+            status = status_message("bad state", t, sc, channel=int(np.argmax(bad)))
             break
         rec.q[k], rec.qd[k] = q, qd
         rec.n_valid = k + 1
@@ -117,12 +145,10 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         rec.blf[k] = blf(s1, psi[k])
         worst = int(np.argmax(np.abs(s1)))
         if abs(s1[worst]) > sc.divergence_bound:
-            status = (f"diverged at t={t:.4f} s: |s1| = {abs(s1[worst]):.3g} on "
-                      f"{_channel(worst)} exceeds divergence_bound = {sc.divergence_bound}")
+            status = status_message("diverged", t, sc, channel=worst, value=abs(s1[worst]))
             break
         if controller.uses_barrier and not float(np.sum(s1 * s1)) < psi[k] ** 2:
-            status = (f"psi reached at t={t:.4f} s: ||s1|| = {np.linalg.norm(s1):.4g} >= "
-                      f"psi = {psi[k]:.4g}")
+            status = status_message("psi", t, sc, value=float(np.linalg.norm(s1)), psi=psi[k])
             break
         if k == n_samples - 1:
             break
@@ -130,24 +156,29 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                                    state)
         bad = ~np.isfinite(u)
         if bad.any():
-            status = f"non-finite command at t={t:.4f} s on {_channel(int(np.argmax(bad)))}"
+            status = status_message("bad command", t, sc, channel=int(np.argmax(bad)))
             break
         big = int(np.argmax(np.abs(u)))
         if abs(u[big]) > sc.u_max:
-            status = (f"input beyond u_max at t={t:.4f} s: |u| = {abs(u[big]):.3g} on "
-                      f"{_channel(big)} (u_max = {sc.u_max})")
+            status = status_message("u_max", t, sc, channel=big, value=abs(u[big]))
             break
         rec.u[k] = u
         applied = k + 1
         try:
             plant.step(u, dt)
         except Exception as exc:  # a plant reports its own failure: keep the partial trial
-            status = f"plant failed at t={t:.4f} s: {exc}"
+            status = status_message("plant", t, sc, error=str(exc))
             break
-    if 0 < applied < rec.n_valid:
-        rec.u[applied: rec.n_valid] = rec.u[applied - 1]  # the command still in force
-    rec.status = status
+    finish_record(rec, applied, status)
     return rec, controller.finish(memory, state)
+
+
+def finish_record(rec: TrialRecord, applied: int, status: str) -> None:
+    """Close a trial's record: ``u`` at the valid samples after the last applied command holds
+    that command (the one still in force), and the status."""
+    if 0 < applied < rec.n_valid:
+        rec.u[applied: rec.n_valid] = rec.u[applied - 1]
+    rec.status = status
 
 
 class _OnlineOuterLoop:

@@ -34,7 +34,6 @@ Sweep files (TOML)::
 from __future__ import annotations
 
 import hashlib
-import io
 import itertools
 import json
 import math
@@ -49,8 +48,14 @@ import numpy as np
 import xarray as xr
 
 from .._config import Config
-from .._io import write_atomic
-from .scenario import Scenario
+from .._io import write_npz
+from ..control import CONTROLLERS, make_controller
+from ..control.base import Memory
+from .reference import build_reference
+from .results import read_netcdf, record_metrics, write_netcdf
+from .scenario import SCENARIOS, Scenario, tomllib
+from .simulate import simulate_trial
+from .trials import make_plant
 
 __all__ = ["Sweep", "apply_settings", "make_cases", "run_sweep", "save_sweep", "load_sweep"]
 
@@ -116,8 +121,6 @@ class Sweep:
     trials: int = 1
 
     def __post_init__(self):
-        from ..control import CONTROLLERS
-
         if not isinstance(self.scenario, Scenario):
             raise ValueError(f"scenario must be a pmarm.Scenario, got "
                              f"{type(self.scenario).__name__}")
@@ -147,8 +150,6 @@ class Sweep:
 
     @classmethod
     def from_toml_text(cls, text: str, *, base_dir: Path = Path("."), name: str = "<text>") -> Sweep:
-        from .scenario import SCENARIOS, tomllib
-
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -223,13 +224,6 @@ def make_cases(grid: Mapping | None = None, sample: Mapping | None = None,
 def run_batch(scenario: Scenario, controller: str, cases: Sequence[Mapping], trials: int,
               engine: str = "auto") -> dict[str, np.ndarray]:
     """Run ``cases`` in this process; arrays of shape ``(len(cases), trials)`` per figure."""
-    from ..control import make_controller
-    from ..control.base import Memory
-    from .reference import build_reference
-    from .results import record_metrics
-    from .simulate import simulate_trial
-    from .trials import make_plant
-
     out = {m: np.full((len(cases), trials), np.nan) for m in _METRICS}
     out["psi_violations"] = np.zeros((len(cases), trials), np.int64)
     out["n_valid"] = np.zeros((len(cases), trials), np.int64)
@@ -260,10 +254,7 @@ def _parts_dir(out: Path, sweep: Sweep) -> Path:
 
 
 def _save_part(path: Path, part: dict) -> None:
-    buf = io.BytesIO()
-    arrays = {k: (v.astype(str) if k == "status" else v) for k, v in part.items()}
-    np.savez(buf, **arrays)
-    write_atomic(path, buf.getvalue())
+    write_npz(path, **{k: (v.astype(str) if k == "status" else v) for k, v in part.items()})
 
 
 def _load_part(path: Path) -> dict | None:
@@ -425,8 +416,6 @@ def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
 
 def save_sweep(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write a sweep dataset as netCDF (atomic)."""
-    from .results import write_netcdf
-
     if not isinstance(ds, xr.Dataset) or "status" not in ds or "case" not in ds.dims:
         raise ValueError(f"ds must be a sweep dataset from run_sweep, got {type(ds).__name__}")
     return write_netcdf(ds, path)
@@ -434,6 +423,4 @@ def save_sweep(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 
 def load_sweep(path: str | os.PathLike) -> xr.Dataset:
     """Read a sweep dataset written by :func:`run_sweep` (fully into memory)."""
-    from .results import read_netcdf
-
     return read_netcdf(path, "sweep")

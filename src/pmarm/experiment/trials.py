@@ -20,7 +20,7 @@ from .checkpoint import Checkpoint
 from .reference import build_reference
 from .results import trial_dataset
 from .scenario import Scenario
-from .simulate import ENGINES, simulate_trial
+from .simulate import check_engine, simulate_trial
 
 __all__ = ["run_trials", "make_plant"]
 
@@ -68,8 +68,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    check_engine(engine)
     if trials is None:
         trials = scenario.trials
     if isinstance(trials, bool) or not isinstance(trials, int | np.integer) or trials < 1:

@@ -341,12 +341,6 @@ def terms_x(x, xd, n, conn, com, a1, a2, mass, inertia, g):
 
 
 @njit(cache=True)
-def mass_matrix_x(x, n, conn, com, a1, a2, mass, inertia):
-    """``M_x (nx, nx)`` in kernel coordinates."""
-    return terms_x(x, np.zeros_like(x), n, conn, com, a1, a2, mass, inertia, 0.0)[0]
-
-
-@njit(cache=True)
 def potential_x(x, n, conn, com, a1, a2, mass, g):
     """Gravitational potential ``sum_b m_b g y_b`` (J)."""
     pos = chain(x, np.zeros_like(x), n, conn, com, a1, a2)[0]

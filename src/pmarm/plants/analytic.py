@@ -34,6 +34,12 @@ from .base import channel_vector, substeps
 __all__ = ["AnalyticParams", "Disturbance", "TipForce", "AnalyticPlant"]
 
 
+def not_positive_definite(t: float) -> str:
+    """Why a step starting at ``t`` failed (also reported by the compiled trial loop)."""
+    return (f"the mass matrix is not positive definite near t = {t:.4f} s (state left of the "
+            f"physical range)")
+
+
 @dataclass(frozen=True)
 class AnalyticParams(Config):
     """Physical parameters of the analytic plant (SI units). Not stated in the paper (S3)."""
@@ -144,7 +150,6 @@ class AnalyticPlant:
         arm = self.arm
         N = arm.n_sections
         self.n = 2 + arm.n_pma
-        self._n_sec = N
         self._conn = np.array(list(arm.connectors) + [0.0])
         self._com = 0.5 * self._conn
         a1, a2 = p.scara_link_lengths
@@ -174,7 +179,9 @@ class AnalyticPlant:
                                     e[0], e[1], e[2], 1.0])
         else:
             self._force = np.zeros(7)
-        self._model = None
+        self._model = _kernel.Model(self._P, self._Tm, int(N), self._conn, self._com, self._a1,
+                                    self._a2, self._mass, self._inertia, float(p.gravity),
+                                    self._dist, self._force)
         self._t = 0.0
         self._q = np.concatenate([[0.0, 0.0], arm.neutral()])
         self._qd = np.zeros(self.n)
@@ -190,8 +197,7 @@ class AnalyticPlant:
         n_sub = substeps(dt, self.physics_dt)
         q, qd, ok = _kernel.rk4(self._t, self._q, self._qd, u, dt, n_sub, self.kernel_model)
         if not ok:
-            raise FloatingPointError(f"the mass matrix is not positive definite near t = "
-                                     f"{self._t:.4f} s (state left of the physical range)")
+            raise FloatingPointError(not_positive_definite(self._t))
         self._q, self._qd = q, qd
         self._t += float(dt)
 
@@ -203,18 +209,16 @@ class AnalyticPlant:
         return self._t
 
     # -------------------------------------------------------------- model terms (analysis)
-    def _args(self):
-        return (self._P, self._Tm, self._n_sec, self._conn, self._com, self._a1, self._a2, self._mass,
-                self._inertia, self.params.gravity, self._dist, self._force)
-
     @property
     def kernel_model(self) -> _kernel.Model:
         """The plant's constant data for the compiled kernels (:mod:`pmarm.plants._kernel`)."""
-        if self._model is None:
-            P, Tm, n_sec, conn, com, a1, a2, mass, inertia, g, dist, force = self._args()
-            self._model = _kernel.Model(P, Tm, int(n_sec), conn, com, float(a1), float(a2), mass,
-                                        inertia, float(g), dist, force)
         return self._model
+
+    def _terms(self, x: np.ndarray, xd: np.ndarray | None = None):
+        """``M, h, G, tip, Jtip`` in kernel coordinates (``xd`` default: at rest)."""
+        m = self._model
+        return _kernel.terms_x(x, np.zeros_like(x) if xd is None else xd, m.n_sec, m.conn, m.com,
+                               m.a1, m.a2, m.mass, m.inertia, m.g)
 
     def _vector(self, name, v) -> np.ndarray:
         return channel_vector(name, v, self.n)
@@ -224,17 +228,14 @@ class AnalyticPlant:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
-        Mx = _kernel.mass_matrix_x(self._x(q), self._n_sec, self._conn, self._com, self._a1, self._a2,
-                                   self._mass, self._inertia)
+        Mx = self._terms(self._x(q))[0]
         extra = np.diag([self._P[5]] * 2 + [self._P[0]] * (self.n - 2))
         return self._Tm.T @ Mx @ self._Tm + extra
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``C(q, qd) qd`` (n,), as used by the simulation."""
         x, xd = self._x(q), self._Tm @ self._vector("qd", qd)
-        _, h, _, _, _ = _kernel.terms_x(x, xd, self._n_sec, self._conn, self._com, self._a1, self._a2,
-                                        self._mass, self._inertia, self.params.gravity)
-        return self._Tm.T @ h
+        return self._Tm.T @ self._terms(x, xd)[1]
 
     def mass_matrix_derivatives(self, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
         """``dM/dq_k`` by central differences: (n, n, n), last axis ``k``."""
@@ -256,18 +257,15 @@ class AnalyticPlant:
     def potential(self, q: np.ndarray) -> float:
         """``V(q)``: gravity plus PMA springs (J)."""
         q = self._vector("q", q)
-        Vg = _kernel.potential_x(self._Tm @ q, self._n_sec, self._conn, self._com, self._a1, self._a2,
-                                 self._mass, self.params.gravity)
+        m = self._model
+        Vg = _kernel.potential_x(self._Tm @ q, m.n_sec, m.conn, m.com, m.a1, m.a2, m.mass, m.g)
         k, l0 = self._P[1], self._P[2]
         return float(Vg + 0.5 * k * np.sum((q[2:] - l0) ** 2))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q) = dV/dq`` (n,)."""
         x = self._x(q)
-        _, _, Gx, _, _ = _kernel.terms_x(x, np.zeros_like(x), self._n_sec, self._conn, self._com,
-                                         self._a1, self._a2, self._mass, self._inertia,
-                                         self.params.gravity)
-        G = self._Tm.T @ Gx
+        G = self._Tm.T @ self._terms(x)[2]
         G[2:] += self._P[1] * (np.asarray(q, float)[2:] - self._P[2])
         return G
 
@@ -287,7 +285,5 @@ class AnalyticPlant:
     def tip_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World tip position (3,) and its Jacobian w.r.t. ``q`` (3, n)."""
         x = self._x(q)
-        _, _, _, tip, Jtip = _kernel.terms_x(x, np.zeros_like(x), self._n_sec, self._conn, self._com,
-                                             self._a1, self._a2, self._mass, self._inertia,
-                                             self.params.gravity)
+        _, _, _, tip, Jtip = self._terms(x)
         return tip, Jtip @ self._Tm

@@ -29,6 +29,11 @@ def _last(ds: xr.Dataset) -> xr.Dataset:
     return masked(ds.isel(trial=[-1])).isel(trial=0)  # mask one trial, not all of them
 
 
+def _proposed(results: dict[str, xr.Dataset]) -> xr.Dataset:
+    """The proposed controller's results, or the first ones when it did not run."""
+    return results.get("ilbc", next(iter(results.values())))
+
+
 def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:
     ds = _last(next(iter(results.values())))
     fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -44,7 +49,7 @@ def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:
 
 
 def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
-    ds = _last(results.get("ilbc", next(iter(results.values()))))
+    ds = _last(_proposed(results))
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
     t = ds["time"]
     for ax, ch, unit in zip(axes, ("scara1", "pma1", "pma3"), ("rad", "m", "m"), strict=True):
@@ -58,7 +63,7 @@ def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
 
 
 def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
-    ds = _last(results.get("ilbc", next(iter(results.values()))))
+    ds = _last(_proposed(results))
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
     t = ds["time"]
     s1 = ds["x_ref"] - ds["q"]
@@ -107,7 +112,7 @@ def fig15_impedance(results: dict[str, xr.Dataset]) -> plt.Figure:
 
 
 def fig16_inputs(results: dict[str, xr.Dataset]) -> plt.Figure:
-    ds = _last(results.get("ilbc", next(iter(results.values()))))
+    ds = _last(_proposed(results))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
     for ax, chans, title in zip(axes, ([f"pma{j}" for j in range(1, 5)],
                                        [f"pma{j}" for j in range(5, 9)]),
