@@ -58,6 +58,8 @@ def test_sweep_refuses_bad_input():
         Sweep(SHORT, "ilbc", ({"ilbc.k2": 1.0}, {"ilbc.k1": 1.0}))
     with pytest.raises(ValueError, match="unknown setting"):
         Sweep(SHORT, "ilbc", ({"ilbc.kk": 1.0},))
+    with pytest.raises(ValueError, match="case 1: setting 'ilbc.k2'"):
+        Sweep(SHORT, "ilbc", ({"ilbc.k2": 1.0}, {"ilbc.k2": -1.0}, {"ilbc.k2": 2.0}))
     with pytest.raises(ValueError, match="unknown key 'bogus'"):
         Sweep.from_toml_text('bogus = 1\n')
     with pytest.raises(ValueError, match="not valid TOML"):

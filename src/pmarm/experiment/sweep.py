@@ -136,8 +136,11 @@ class Sweep:
             if not isinstance(case, Mapping) or set(case) != keys:
                 raise ValueError(f"case {i} must set the same settings as case 0 "
                                  f"({', '.join(sorted(keys))}), got {case!r}")
-        for case in self.cases[:1] + self.cases[-1:]:  # fail early on bad paths
-            apply_settings(self.scenario, case)
+        for i, case in enumerate(self.cases):  # every case is valid before any runs
+            try:
+                apply_settings(self.scenario, case)
+            except ValueError as exc:
+                raise ValueError(f"case {i}: {exc}") from None
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> Sweep:
