@@ -5,6 +5,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pmarm import Arm
+from pmarm.control.practical import elongation
+from pmarm.experiment.scenario import ArmConfig
 from pmarm.plants import AnalyticParams, AnalyticPlant, Disturbance, TipForce
 
 
@@ -120,6 +122,41 @@ def test_gravity_stretches_a_hanging_arm_and_a_pushing_tip_compresses_it():
                          tip_force=TipForce(mean=5.0, amplitude=0.0))
     a = push.acceleration(0.0, q, np.zeros(10), np.zeros(10))
     assert np.all(a[2:] < 0)
+
+
+def _static_stiffness(plant, q, force):
+    """``d(G - J^T f)/dq`` by central differences, ``f = (0, force, 0)`` on the tip."""
+    def load(x):
+        _, J = plant.tip_jacobian(x)
+        return plant.gravity(x) - J.T @ np.array([0.0, force, 0.0])
+
+    h = 1e-6
+    cols = [(load(q + h * e) - load(q - h * e)) / (2 * h) for e in np.eye(q.size)]
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("n_sections", [1, 2, 3])
+def test_elongation_stiffness_is_the_pma_stiffness_whatever_the_load(n_sections):
+    """A section's four PMAs lengthening together (the elongation that ``ilbc_practical``'s
+    ``k_axial`` learns, ``E`` of :func:`pmarm.control.practical.elongation`) meet the springs
+    alone, ``E K E = k E``: gravity and a tip force of fixed direction do work linear in it, in
+    any configuration. Bending is softened by a pushing tip until it is negative on two or more
+    sections (docs/learning.md)."""
+    arm = ArmConfig(n_sections=n_sections).build()
+    plant = AnalyticPlant(arm=arm, params=AnalyticParams(pma_stiffness=450.0))
+    straight = np.concatenate([[0.0, 0.0], arm.neutral()])
+    bent = random_state(np.random.default_rng(n_sections), arm)[0]
+    for q in (straight, bent):
+        for force in (0.0, 9.0):
+            K = _static_stiffness(plant, q, force)
+            for i in range(n_sections):
+                v = np.zeros(q.size)
+                v[2 + 4 * i:6 + 4 * i] = 1.0
+                np.testing.assert_allclose(elongation(K @ v), 450.0 * v, atol=1e-4)
+                if q is straight:  # and there it is an eigenvector
+                    np.testing.assert_allclose(K @ v, 450.0 * v, atol=1e-4)
+    bend = np.linalg.eigvalsh(_static_stiffness(plant, straight, 9.0)[2:, 2:])
+    assert (bend.min() < 0) == (n_sections >= 2)
 
 
 def test_disturbance_of_table_2_enters_with_a_minus_sign():

@@ -10,8 +10,8 @@ arrays (unused ones are 1-element placeholders), so one compiled loop serves eve
 * ``p`` scalar gains, ``v (rows, n)`` per-channel gains (layouts in :data:`LAYOUT`);
 * ``Zp, Z (samples, 2n + 1, n)``: learned parameters of the previous / current trial;
 * ``dhat (n,)`` adaptive estimate, ``phi_last (2n + 1,)`` the regressor at the previous sample;
-* ``R1, R2 (samples, n)`` per-sample records (``s2`` and ``u_fb`` of ``ilbc_practical``) and
-  ``UFF (samples, n)`` its learned feedforward.
+* ``R (3, samples, n)`` per-sample records (``s1``, ``s2`` and ``u_fb`` of ``ilbc_practical``)
+  and ``UFF (samples, n)`` its learned feedforward.
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, Zp, Z, dhat, phi_last, u):
 
 @njit(cache=True)
 def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dhat, phi_last,
-                 R1, R2, UFF, u):
+                 R, UFF, u):
     """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place); the
     controller's state arrays are updated as its Python ``step()`` would."""
     n = x1.shape[0]
@@ -197,8 +197,9 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
         gam = p[5]
         for j in range(n):
             u[j] = UFF[k, j] + dhat[j] + u_fb[j]
-            R1[k, j] = s2[j]
-            R2[k, j] = u_fb[j]
+            R[0, k, j] = s1[j]
+            R[1, k, j] = s2[j]
+            R[2, k, j] = u_fb[j]
             dhat[j] = dhat[j] + dt * gam * s2[j]
         return
     # ILBC: Phi = [z1'; z1; 1] (Eq. (63)), z1' from measured x2
@@ -216,10 +217,10 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
 
 
 def placeholder3() -> np.ndarray:
-    """A stand-in for an unused ``Zp``/``Z`` argument of :func:`control_step`."""
+    """A stand-in for an unused ``Zp``, ``Z`` or ``R`` argument of :func:`control_step`."""
     return np.zeros((1, 1, 1))
 
 
 def placeholder2() -> np.ndarray:
-    """A stand-in for an unused ``v``, ``R1``, ``R2`` or ``UFF`` argument."""
+    """A stand-in for an unused ``v`` or ``UFF`` argument."""
     return np.zeros((1, 1))

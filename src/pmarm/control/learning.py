@@ -89,8 +89,8 @@ class LearningController:
         """Arguments of :func:`._kernels.control_step` bound to this trial's state (the kernel
         updates ``st`` in place, as :meth:`step` would)."""
         kind, p, v = self.kernel_params()
-        ph = _kernels.placeholder2()
-        return (kind, p, v, st.zeta_prev, st.zeta, st.dhat, st.phi_last, ph, ph, ph)
+        return (kind, p, v, st.zeta_prev, st.zeta, st.dhat, st.phi_last,
+                _kernels.placeholder3(), _kernels.placeholder2())
 
     def finish(self, memory: Memory, st: LearningState) -> Memory:
         return Memory({"zeta": st.zeta, "dhat": st.dhat}, memory.trials + 1)

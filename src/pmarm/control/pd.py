@@ -29,7 +29,7 @@ class PD:
         """Arguments of :func:`._kernels.control_step` (PD has no state)."""
         ph3, ph2 = _kernels.placeholder3(), _kernels.placeholder2()
         v = np.stack([np.broadcast_to(self.P, (self.n,)), np.broadcast_to(self.D, (self.n,))])
-        return (_kernels.PD, np.zeros(1), v, ph3, ph3, np.zeros(self.n), np.zeros(1), ph2, ph2, ph2)
+        return (_kernels.PD, np.zeros(1), v, ph3, ph3, np.zeros(self.n), np.zeros(1), ph3, ph2)
 
     def finish(self, memory: Memory, state) -> Memory:
         return Memory({}, memory.trials + 1)

@@ -11,16 +11,21 @@ learning moved *between* trials. Per trial ``k`` at samples ``t_n = n dt``:
 
 and after the trial, with a one-sample lead (the loop has relative degree one under the hold):
 
-    u_ff,k+1(t_n) = Q_fL[ u_ff,k(t_n) + L o s2_k(t_{n+1}) ] + Q_fB[ beta u_fb,k(t_{n+1}) ]
+    u_ff,k+1(t_n) = Q_fL[ u_ff,k(t_n) + L o s2_k(t_{n+1}) ]
+                    + Q_fB[ beta u_fb,k(t_{n+1}) + k_axial E s1_k(t_{n+1}) ]
 
 ``Q_f`` is a zero-phase (forward-backward) Butterworth low-pass of order 2 at ``f`` Hz along
-time, per channel; ``u_ff,0 = 0``. In the paper's notation this is
-``zeta_{k+1} = zeta_k + Phi_d e_k^T / ||Phi_d||^2`` with ``Phi_d = [x_g''; x_g'; 1]`` and
-``e_k`` the bracketed update, so ``zeta^T Phi_d = u_ff`` exactly.
+time, per channel; ``u_ff,0 = 0``. ``E`` maps the PMA errors of each section to their mean (the
+section's elongation) on each of its four PMAs and the SCARA errors to 0: in PMA-length
+coordinates the elongation mode's static stiffness is the PMAs' own axial stiffness ``k``,
+whatever the load, so ``k_axial ~ k`` learns it in about one trial (docs/learning.md). In the
+paper's notation this is ``zeta_{k+1} = zeta_k + Phi_d e_k^T / ||Phi_d||^2`` with
+``Phi_d = [x_g''; x_g'; 1]`` and ``e_k`` the bracketed update, so ``zeta^T Phi_d = u_ff``
+exactly.
 
 Convergence needs every ``L_j < 2 k2``: the backstepping Lyapunov function makes the map from
-feedforward error to ``s2`` output-passive with gain ``k2``. A trial that ends early (a guard
-fired) teaches nothing: the memory is kept as it was.
+feedforward error to ``s2`` output-passive with gain ``k2``; and ``k_axial < 2 k``. A trial that
+ends early (a guard fired) teaches nothing: the memory is kept as it was.
 """
 
 from __future__ import annotations
@@ -33,17 +38,41 @@ from . import _kernels
 from .base import Memory, RefSample
 from .ilbc import backstep, barrier_feedback
 
-__all__ = ["PracticalILBC"]
+__all__ = ["PracticalILBC", "elongation"]
+
+
+def elongation(s1: np.ndarray) -> np.ndarray:
+    """``E s1``: each section's mean PMA error on its four PMAs, 0 on the SCARA joints.
+
+    ``s1 (..., 2 + 4N) -> (..., 2 + 4N)``.
+    """
+    s1 = np.asarray(s1, float)
+    out = np.zeros_like(s1)
+    pma = s1[..., 2:]
+    mean = pma.reshape(pma.shape[:-1] + (-1, 4)).mean(axis=-1)
+    out[..., 2:] = np.repeat(mean, 4, axis=-1)
+    return out
 
 
 @dataclass
 class _State:
     u_ff: np.ndarray
-    s2: np.ndarray
-    u_fb: np.ndarray
+    rec: np.ndarray  # (3, samples, n): s1, s2, u_fb at every sample
     dhat: np.ndarray
     dt: float
     steps: int = 0
+
+    @property
+    def s1(self) -> np.ndarray:
+        return self.rec[0]
+
+    @property
+    def s2(self) -> np.ndarray:
+        return self.rec[1]
+
+    @property
+    def u_fb(self) -> np.ndarray:
+        return self.rec[2]
 
 
 class PracticalILBC:
@@ -52,6 +81,9 @@ class PracticalILBC:
 
     def __init__(self, n: int, cfg):
         self.n = int(n)
+        if self.n < 6 or (self.n - 2) % 4:
+            raise ValueError(f"n must be 2 SCARA joints + 4 PMAs per section (6, 10, 14, ...), "
+                             f"got {n!r}")
         self.cfg = cfg
         self.L = np.asarray(cfg.L, float)
         self.gamma = float(cfg.gamma)
@@ -63,14 +95,14 @@ class PracticalILBC:
         elif u_ff.shape != (n_samples, self.n):
             raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
                              f"{(n_samples, self.n)} (same T, dt and channels)")
-        return _State(u_ff, np.zeros((n_samples, self.n)), np.zeros((n_samples, self.n)),
-                      np.zeros(self.n), float(dt))
+        return _State(u_ff, np.zeros((3, n_samples, self.n)), np.zeros(self.n), float(dt))
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         c = self.cfg
         s1, D, _, s2 = backstep(ref, x1, x2, c.k1, c.Q1)
         u_fb = barrier_feedback(s1, D, s2, c.k2, c.k3, "tanh", c.eps)
         u = st.u_ff[k] + st.dhat + u_fb
+        st.s1[k] = s1
         st.s2[k] = s2
         st.u_fb[k] = u_fb
         st.dhat = st.dhat + st.dt * self.gamma * s2
@@ -83,7 +115,7 @@ class PracticalILBC:
         p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma], float)
         ph3 = _kernels.placeholder3()
         return (_kernels.PRACTICAL, p, _kernels.placeholder2(), ph3, ph3, st.dhat, np.zeros(1),
-                st.s2, st.u_fb, st.u_ff)
+                st.rec, st.u_ff)
 
     def kernel_done(self, st: _State, steps: int) -> None:
         st.steps = int(steps)
@@ -107,8 +139,8 @@ class PracticalILBC:
         n_samples = st.u_ff.shape[0]
         if st.steps < n_samples - 1:  # the trial ended early: learn nothing from it
             return Memory({"u_ff": st.u_ff}, memory.trials + 1)
-        lead_s2, lead_fb = self._lead(st.s2), self._lead(st.u_fb)
+        s1, s2, u_fb = (self._lead(r) for r in st.rec)
         c = self.cfg
-        u_ff = (self._lowpass(st.u_ff + self.L * lead_s2, c.f_learn, st.dt)
-                + self._lowpass(c.beta * lead_fb, c.f_feedback, st.dt))
+        u_ff = (self._lowpass(st.u_ff + self.L * s2, c.f_learn, st.dt)
+                + self._lowpass(c.beta * u_fb + c.k_axial * elongation(s1), c.f_feedback, st.dt))
         return Memory({"u_ff": u_ff}, memory.trials + 1)

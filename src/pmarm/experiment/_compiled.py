@@ -39,7 +39,7 @@ def supports(plant, controller, scenario) -> str | None:
 
 
 @njit(cache=True, nogil=True)
-def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF, t_grid, xg, xgd, xgdd, psi, psid,
+def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd, psi, psid,
                q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, rec_q, rec_qd, rec_u,
                rec_blf):
     """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
@@ -89,7 +89,7 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF, t_grid, xg, xgd, 
         if k == n_samples - 1:
             break
         control_step(kind, k, q, qd, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp, Z,
-                     dhat, phi_last, R1, R2, UFF, u)
+                     dhat, phi_last, R, UFF, u)
         steps += 1
         big = 0
         for j in range(n):
@@ -121,10 +121,10 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
                  scenario, rec) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``."""
     sc = scenario
-    kind, p, v, Zp, Z, dhat, phi_last, R1, R2, UFF = controller.kernel(state)
+    kind, p, v, Zp, Z, dhat, phi_last, R, UFF = controller.kernel(state)
     q0, qd0 = plant.state()
     c = np.ascontiguousarray
-    out = trial_loop(kind, c(p, float), c(v, float), c(Zp), Z, dhat, phi_last, R1, R2, c(UFF),
+    out = trial_loop(kind, c(p, float), c(v, float), c(Zp), Z, dhat, phi_last, R, c(UFF),
                      c(t_grid, float), c(xg), c(xgd), c(xgdd), c(psi, float), c(psid, float),
                      q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
                      plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),

@@ -171,8 +171,10 @@ class PracticalConfig(Config):
     """ILBC with learning between trials (``"ilbc_practical"``, docs/learning.md).
 
     Backstepping gains as Table 2; ``L`` the learning gain per channel (must stay below
-    ``2 k2``), ``beta`` the share of the feedback force folded into the feedforward, ``f_learn``
-    and ``f_feedback`` the cut-offs (Hz) of the zero-phase filters on the two parts of the update.
+    ``2 k2``), ``beta`` the share of the feedback force folded into the feedforward, ``k_axial``
+    the gain on each section's elongation error (a nominal axial stiffness of one PMA; below
+    twice the plant's), ``f_learn`` and ``f_feedback`` the cut-offs (Hz) of the zero-phase
+    filters on the two parts of the update.
     """
 
     k1: float = param(10.0, check="positive")
@@ -183,6 +185,8 @@ class PracticalConfig(Config):
     eps: float = param(1e-3, check="positive")
     L: tuple = param((10.0, 10.0) + (30.0,) * _PMA8, check="nonneg")
     beta: float = param(0.5, check="nonneg")
+    k_axial: float = param(500.0, check="nonneg",
+                           doc="N/m per PMA; 0 learns the elongation from s2 and beta alone")
     f_learn: float = param(20.0, check="positive", doc="Hz")
     f_feedback: float = param(1.0, check="positive", doc="Hz")
 
@@ -299,6 +303,13 @@ class Scenario(Config):
                     f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
+        k_pma, k_ax = self.analytic.pma_stiffness, self.practical.k_axial
+        if k_ax > 0 and not k_ax < 2 * k_pma:
+            raise ValueError(
+                f"practical.k_axial must be < 2*analytic.pma_stiffness = {2 * k_pma:g} N/m, got "
+                f"{k_ax:g}: the elongation update overshoots the PMAs' own axial stiffness by "
+                f"more than the error it corrects and diverges (docs/learning.md)"
+            )
         nyquist = 0.5 / self.dt
         for name in ("f_learn", "f_feedback"):
             f = getattr(self.practical, name)
