@@ -359,7 +359,11 @@ class Scenario(Config):
         impedance loop, 8 trials of ``"ilbc_practical"``.
 
         The switching term ``k3 tanh(s2/eps)`` is off (``practical.k3 = 0``): against the
-        contact it chatters at a third of the sampling rate (about 1 N at 333 Hz).
+        contact it chatters at a third of the sampling rate (about 1 N at 333 Hz). So is the
+        elongation term (``practical.k_axial = 0``): it assumes a reference that repeats, but
+        here the reference follows the measured force, and the stretch learned in the free
+        trial 0 presses the pad from t = 0.2 s in trial 1; the reference then retracts and the
+        peak PMA error stayed at 21-26 mm in trials 4-8 (without it: 27 mm -> 2 mm by trial 8).
         """
         base = cls()
         n = base.n
@@ -369,7 +373,7 @@ class Scenario(Config):
                                              xd_b1=0.0),
             force=base.force.replace(on_plant=False),
             contact=ContactConfig(enabled=True, stiffness=5000.0),
-            practical=base.practical.replace(k3=0.0),
+            practical=base.practical.replace(k3=0.0, k_axial=0.0),
         )
 
     @classmethod
