@@ -74,6 +74,8 @@ def test_learning_gain_must_stay_below_twice_k2():
     sc = Scenario.paper_1khz()
     with pytest.raises(ValueError, match=r"L\[2\] must be < 2\*k2 = 40, got 40"):
         sc.replace(practical=sc.practical.replace(L=(10.0, 10.0) + (40.0,) * 8))
+    with pytest.raises(ValueError, match=r"beta must be < 2, got 2: .* 1 - beta per trial"):
+        sc.replace(practical=sc.practical.replace(beta=2.0))
     with pytest.raises(ValueError, match="f_learn must be below the Nyquist frequency"):
         sc.replace(practical=sc.practical.replace(f_learn=600.0))
 

@@ -191,6 +191,12 @@ class PracticalConfig(Config):
     f_feedback: float = param(1.0, check="positive", doc="Hz")
 
     def _check(self) -> None:
+        if not self.beta < 2:
+            raise ValueError(
+                f"beta must be < 2, got {self.beta:g}: where the feedback dominates the loop's "
+                f"static stiffness (late in the trial) the folded feedback scales the error by "
+                f"1 - beta per trial (docs/learning.md)"
+            )
         for j, v in enumerate(self.L):
             if not v < 2 * self.k2:
                 raise ValueError(
