@@ -16,6 +16,11 @@ def random_state(rng, arm, speed=0.1):
     return q, rng.normal(0.0, speed, q.size)
 
 
+def central_difference(f, q, h=1e-6):
+    """``d f / d q`` by central differences, one column per coordinate (a vector for scalar f)."""
+    return np.stack([(f(q + h * e) - f(q - h * e)) / (2 * h) for e in np.eye(q.size)], axis=-1)
+
+
 @pytest.fixture(scope="module")
 def conservative():
     return AnalyticPlant(params=AnalyticParams(pma_damping=0.0, scara_damping=0.0))
@@ -38,9 +43,7 @@ def test_tip_jacobian_matches_finite_differences(conservative):
     rng = np.random.default_rng(1)
     q, _ = random_state(rng, Arm.paper())
     _, J = conservative.tip_jacobian(q)
-    h = 1e-6
-    fd = np.stack([(conservative.tip_jacobian(q + h * e)[0] - conservative.tip_jacobian(q - h * e)[0])
-                   / (2 * h) for e in np.eye(10)], axis=1)
+    fd = central_difference(lambda x: conservative.tip_jacobian(x)[0], q)
     np.testing.assert_allclose(J, fd, atol=1e-8)
 
 
@@ -87,9 +90,7 @@ def test_gravity_is_the_gradient_of_the_potential(conservative):
     rng = np.random.default_rng(5)
     for _ in range(10):
         q, _ = random_state(rng, Arm.paper())
-        h = 1e-6
-        fd = np.array([(conservative.potential(q + h * e) - conservative.potential(q - h * e))
-                       / (2 * h) for e in np.eye(10)])
+        fd = central_difference(conservative.potential, q)
         G = conservative.gravity(q)
         assert np.abs(G - fd).max() <= 1e-6 * np.abs(G).max()
 
@@ -125,14 +126,12 @@ def test_gravity_stretches_a_hanging_arm_and_a_pushing_tip_compresses_it():
 
 
 def _static_stiffness(plant, q, force):
-    """``d(G - J^T f)/dq`` by central differences, ``f = (0, force, 0)`` on the tip."""
+    """``d(G - J^T f)/dq``, ``f = (0, force, 0)`` on the tip."""
     def load(x):
         _, J = plant.tip_jacobian(x)
         return plant.gravity(x) - J.T @ np.array([0.0, force, 0.0])
 
-    h = 1e-6
-    cols = [(load(q + h * e) - load(q - h * e)) / (2 * h) for e in np.eye(q.size)]
-    return np.array(cols).T
+    return central_difference(load, q)
 
 
 @pytest.mark.parametrize("n_sections", [1, 2, 3])
