@@ -5,7 +5,7 @@ import pytest
 
 from pmarm import Scenario, metrics, run_trials
 from pmarm.control.base import Memory
-from pmarm.control.practical import PracticalILBC, elongation
+from pmarm.control.practical import S1, S2, PracticalILBC, elongation
 
 
 @pytest.fixture(scope="module")
@@ -25,9 +25,9 @@ def test_no_sample_reaches_psi_in_any_trial(nominal):
     assert list(nominal["status"].values) == ["ok"] * 21
 
 
-def test_error_at_trial_20_is_ten_times_lower(nominal):
+def test_error_at_trial_20_is_forty_times_lower(nominal):
     m = metrics(nominal)["max_s1_pma"].values
-    assert m[0] / m[20] >= 10.0
+    assert m[0] / m[20] >= 40.0
 
 
 def max_input(m):
@@ -43,31 +43,13 @@ def test_input_does_not_grow_after_trial_1(nominal):
 
 
 def test_without_the_elongation_term_the_input_grows():
-    """The measured reason for ``k_axial``: learning from s2 and the feedback alone lets trial 1
-    apply far less than the converged input."""
+    """The measured reason for the elongation term: learning from s2 and the feedback alone
+    lets trial 1 apply far less than the converged input."""
     sc = Scenario.paper_1khz()
-    ds = run_trials(sc.replace(practical=sc.practical.replace(k_axial=0.0)), "ilbc_practical",
-                    trials=8)
+    ds = run_trials(sc.replace(practical=sc.practical.replace(stiffness="fixed", k_axial=0.0)),
+                    "ilbc_practical", trials=8)
     u = max_input(metrics(ds))
     assert u[7] > 1.2 * u[1]
-
-
-@pytest.mark.parametrize("label, change", [
-    ("mass x0.8", {"analytic": {"mass_scale": 0.8}}),
-    ("mass x1.2", {"analytic": {"mass_scale": 1.2}}),
-    ("trial-varying disturbance",
-     {"disturbance": {"amplitude": 0.2, "frequency": 1.3, "random_phase": True}}),
-])
-def test_robustness(label, change):
-    base = Scenario.paper_1khz()
-    key, fields = next(iter(change.items()))
-    sc = base.replace(**{key: getattr(base, key).replace(**fields)})
-    ds = run_trials(sc, "ilbc_practical", trials=21)
-    m = metrics(ds)
-    assert int(m["psi_violations"].sum()) == 0, label
-    assert float(m["max_s1_pma"][0] / m["max_s1_pma"][20]) >= 10.0, label
-    u = max_input(m)
-    assert np.all(u[2:] <= 1.1 * u[1]), label
 
 
 def test_learning_gain_must_stay_below_twice_k2():
@@ -80,16 +62,25 @@ def test_learning_gain_must_stay_below_twice_k2():
         sc.replace(practical=sc.practical.replace(f_learn=600.0))
 
 
-def test_elongation_gain_must_stay_below_twice_the_pma_stiffness():
+def test_settings_are_checked_on_their_own_terms_never_against_the_plant():
+    """A controller setting is validated against other controller settings only: a fixed
+    stiffness far from ``analytic.pma_stiffness`` loads, on either plant."""
     sc = Scenario.paper_1khz()
-    with pytest.raises(ValueError, match=r"practical.k_axial must be < 2\*analytic.pma_stiffness "
-                                         r"= 1000 N/m, got 1000"):
-        sc.replace(practical=sc.practical.replace(k_axial=1000.0))
-    with pytest.raises(ValueError, match="k_axial"):
-        sc.replace(practical=sc.practical.replace(k_axial=-1.0))
-    soft = sc.replace(analytic=sc.analytic.replace(pma_stiffness=0.0),
-                      practical=sc.practical.replace(k_axial=0.0))
-    assert soft.practical.k_axial == 0.0
+    stiff = sc.practical.replace(stiffness="fixed", k_axial=5000.0)
+    assert sc.replace(analytic=sc.analytic.replace(pma_stiffness=10.0),
+                      practical=stiff).practical.k_axial == 5000.0
+    assert sc.replace(plant="mujoco", practical=stiff).plant == "mujoco"
+    for change, message in (
+            ({"k_axial": -1.0}, "k_axial must be a finite number >= 0, got -1.0"),
+            ({"k_bounds": (500.0, 100.0)}, r"k_bounds must be \[low, high\] with low < high"),
+            ({"k_bounds": (-1.0, 100.0)}, r"k_bounds\[0\] must be a finite number >= 0"),
+            ({"worse": 1.0}, "worse must be > 1"),
+            ({"shrink": 1.0}, r"shrink must be in \(0, 1\)"),
+            ({"shrink": 0.0}, "shrink must be a finite number > 0"),
+            ({"excitation": 0.0}, "excitation must be a finite number > 0"),
+            ({"stiffness": "guess"}, "stiffness must be one of 'identify', 'fixed'")):
+        with pytest.raises(ValueError, match=message):
+            sc.replace(practical=sc.practical.replace(**change))
 
 
 def test_elongation_is_the_mean_of_each_sections_pmas():
@@ -102,11 +93,11 @@ def test_update_learns_elongation_not_bending():
     """With only s1 recorded, the update is ``k_axial E s1`` (low-passed): a section's uniform
     stretch error is learned at k_axial, a bending error (zero mean per section) not at all."""
     sc = Scenario.paper_1khz()
-    ctl = PracticalILBC(sc.n, sc.practical)
+    ctl = PracticalILBC(sc.n, sc.practical.replace(stiffness="fixed", k_axial=500.0))
     for pattern, expect in (([1.0] * 4 + [0.0] * 4, [500.0] * 4 + [0.0] * 4),
                             ([1.0, -1.0, 1.0, -1.0, 2.0, 0.0, -2.0, 0.0], [0.0] * 8)):
         st = ctl.start(Memory({}, 0), 1001, 1e-3)
-        st.s1[:] = np.r_[0.0, 0.0, pattern] * 1e-3
+        st.rec[S1] = np.r_[0.0, 0.0, pattern] * 1e-3
         st.steps = 1000
         u_ff = ctl.finish(Memory({}, 0), st).arrays["u_ff"]
         np.testing.assert_allclose(u_ff[100:-100], np.tile(np.r_[0.0, 0.0, expect], (801, 1)) * 1e-3,
@@ -124,3 +115,114 @@ def test_an_aborted_trial_teaches_nothing():
     assert all(str(s).startswith("input beyond u_max") for s in ds["status"].values)
     np.testing.assert_array_equal(ds["q"].values[0], ds["q"].values[1])
     assert not np.any(ds.attrs["memory"].arrays["u_ff"])
+    assert list(ds["learning"].values) == ["kept the memory: the trial ended early"] * 2
+
+
+def _trial_state(ctl, memory, error, steps=1000, n_samples=1001):
+    """A finished trial's controller state with a recorded s1 pattern scaled by ``error``."""
+    st = ctl.start(memory, n_samples, 1e-3)
+    t = np.arange(n_samples)[:, None] * 1e-3
+    st.rec[S1] = error * np.sin(2 * t + np.arange(ctl.n)) * np.r_[0.1, 0.1, [1.0] * (ctl.n - 2)]
+    st.rec[S2] = 3 * st.rec[S1]
+    st.steps = steps
+    return st
+
+
+def test_safeguard_reverts_to_the_best_memory_with_a_smaller_step():
+    """The rule, sample by sample: a trial 1.5x worse than the best, or one that ended early,
+    is rejected; the next feedforward is the best trial's plus the step-scaled update that
+    trial taught, the step halving each time; a better trial becomes the new best."""
+    sc = Scenario.paper_1khz()
+    ctl = PracticalILBC(sc.n, sc.practical)
+    m0 = ctl.finish(Memory(), _trial_state(ctl, Memory(), 1e-2))
+    assert m0.info["learning"] == "learned" and float(m0.info["learning_step"]) == 1.0
+    taught = m0.arrays["u_ff"]  # trial 0 ran u_ff = 0, so this is its whole update
+    assert np.abs(taught).max() > 0.1
+    m1 = ctl.finish(m0, _trial_state(ctl, m0, 1.6e-2))  # 1.6x the best trial's peak
+    assert m1.info["learning"].startswith("reverted to trial 0: peak ||s1|| 1.60x")
+    assert float(m1.info["learning_step"]) == 0.5
+    np.testing.assert_allclose(m1.arrays["u_ff"], 0.5 * taught, rtol=0, atol=1e-12)
+    m2 = ctl.finish(m1, _trial_state(ctl, m1, 1e-2, steps=300))  # ended early
+    assert m2.info["learning"] == "reverted to trial 0: the trial ended early"
+    np.testing.assert_allclose(m2.arrays["u_ff"], 0.25 * taught, rtol=0, atol=1e-12)
+    m3 = ctl.finish(m2, _trial_state(ctl, m2, 1.4e-2))  # worse, but within 1.5x: learned
+    assert m3.info["learning"] == "learned" and float(m3.info["learning_step"]) == 0.25
+    assert int(m3.arrays["best_trial"]) == 0
+    m4 = ctl.finish(m3, _trial_state(ctl, m3, 0.5e-2))  # better: the new best
+    assert int(m4.arrays["best_trial"]) == 4 and float(m4.info["learning_step"]) == 0.25
+    off = PracticalILBC(sc.n, sc.practical.replace(safeguard=False))
+    m1_off = off.finish(m0, _trial_state(off, m0, 1.6e-2))
+    assert m1_off.info["learning"] == "learned" and float(m1_off.info["learning_step"]) == 1.0
+
+
+@pytest.fixture(scope="module")
+def wrong_fixed_stiffness():
+    """A given stiffness 10x the plant's (500 N/m on 50 N/m PMAs): the elongation update
+    overshoots, and each trial's error grows."""
+    sc = Scenario.paper_1khz()
+    sc = sc.replace(analytic=sc.analytic.replace(pma_stiffness=50.0),
+                    practical=sc.practical.replace(stiffness="fixed", k_axial=500.0))
+    return sc
+
+
+def test_without_the_safeguard_a_failing_trial_repeats(wrong_fixed_stiffness):
+    """The failure the safeguard exists for: once a trial reaches psi the memory stays as it
+    was, so every later trial fails the same way."""
+    sc = wrong_fixed_stiffness
+    ds = run_trials(sc.replace(practical=sc.practical.replace(safeguard=False)),
+                    "ilbc_practical", trials=6)
+    status = list(ds["status"].values)
+    assert status[:3] == ["ok"] * 3
+    assert all(s.startswith("psi reached") for s in status[3:]) and len(set(status[3:])) == 1
+
+
+def test_with_the_safeguard_the_same_plant_converges(wrong_fixed_stiffness):
+    """The worse trial is rejected, the next one differs (the best memory at half the step),
+    and learning goes on: >= 10x by trial 20, no trial aborted, no sample at psi."""
+    ds = run_trials(wrong_fixed_stiffness, "ilbc_practical", trials=21)
+    assert list(ds["status"].values) == ["ok"] * 21
+    learning = list(ds["learning"].values)
+    assert learning[0] == "learned" and learning[1].startswith("reverted to trial 0")
+    assert float(ds["learning_step"][0]) == 1.0 and float(ds["learning_step"][1]) == 0.5
+    assert not np.array_equal(ds["u"].values[2], ds["u"].values[1])
+    m = metrics(ds)
+    assert int(m["psi_violations"].sum()) == 0
+    assert m["max_s1_pma"].values[0] / m["max_s1_pma"].values[20] >= 10.0
+
+
+def test_a_first_guess_ten_times_too_high_is_caught_and_corrected():
+    """Identification seeded with 5000 N/m on the nominal 500 N/m plant: trial 1 overshoots
+    and is rejected; the pair (0, 1) already gives the true stiffness, which the reverted
+    update uses, and the run converges."""
+    sc = Scenario.paper_1khz()
+    ds = run_trials(sc.replace(practical=sc.practical.replace(k_axial=5000.0)),
+                    "ilbc_practical", trials=21)
+    assert list(ds["status"].values) == ["ok"] * 21
+    assert list(ds["k_axial_source"].values[:2]) == ["given", "pairs"]
+    np.testing.assert_allclose(ds["k_axial"].values[0], 5000.0)
+    np.testing.assert_allclose(ds["k_axial"].values[1:], 500.0, rtol=0.02)
+    assert ds["learning"].values[1].startswith("reverted to trial 0")
+    assert not np.array_equal(ds["u"].values[2], ds["u"].values[1])
+    m = metrics(ds)
+    assert int(m["psi_violations"].sum()) == 0
+    assert m["max_s1_pma"].values[0] / m["max_s1_pma"].values[20] >= 10.0
+
+
+def test_learning_record_is_saved_and_a_resumed_run_is_identical(tmp_path):
+    """The per-trial learning variables survive netCDF and a checkpoint resume bit for bit."""
+    from pmarm import load, save
+
+    sc = Scenario.paper_1khz().replace(T=1.0)
+    full = run_trials(sc, "ilbc_practical", trials=4)
+    run_trials(sc, "ilbc_practical", trials=2, checkpoint=tmp_path / "ck")
+    resumed = run_trials(sc, "ilbc_practical", trials=4, checkpoint=tmp_path / "ck", resume=True)
+    for name in ("q", "u", "k_axial", "learning_step", "peak_s1"):
+        np.testing.assert_array_equal(resumed[name].values, full[name].values, err_msg=name)
+    assert list(resumed["learning"].values) == list(full["learning"].values)
+    assert full["k_axial"].attrs["units"] == "N/m"
+    assert list(full["section"].values) == [1, 2]
+    save(full, tmp_path / "p.nc")
+    back = load(tmp_path / "p.nc")
+    np.testing.assert_array_equal(back["k_axial"].values, full["k_axial"].values)
+    assert list(back["learning"].values) == list(full["learning"].values)
+    assert list(back["k_axial_source"].values) == ["trial"] + ["pairs"] * 3

@@ -10,8 +10,8 @@ arrays (unused ones are 1-element placeholders), so one compiled loop serves eve
 * ``p`` scalar gains, ``v (rows, n)`` per-channel gains (layouts in :data:`LAYOUT`);
 * ``Zp, Z (samples, 2n + 1, n)``: learned parameters of the previous / current trial;
 * ``dhat (n,)`` adaptive estimate, ``phi_last (2n + 1,)`` the regressor at the previous sample;
-* ``R (3, samples, n)`` per-sample records (``s1``, ``s2`` and ``u_fb`` of ``ilbc_practical``)
-  and ``UFF (samples, n)`` its learned feedforward.
+* ``R (5, samples, n)`` per-sample records of ``ilbc_practical`` (``s1``, ``s2``, ``u_fb``, the
+  command ``u`` and the measured ``x1``) and ``UFF (samples, n)`` its learned feedforward.
 """
 
 from __future__ import annotations
@@ -200,6 +200,8 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
             R[0, k, j] = s1[j]
             R[1, k, j] = s2[j]
             R[2, k, j] = u_fb[j]
+            R[3, k, j] = u[j]
+            R[4, k, j] = x1[j]
             dhat[j] = dhat[j] + dt * gam * s2[j]
         return
     # ILBC: Phi = [z1'; z1; 1] (Eq. (63)), z1' from measured x2

@@ -37,13 +37,20 @@ class RefSample(NamedTuple):
 
 @dataclass
 class Memory:
-    """Iteration memory: named arrays carried from trial to trial (``trials`` done so far)."""
+    """Iteration memory: named arrays carried from trial to trial (``trials`` done so far).
+
+    ``info`` describes the update that produced this memory from the last trial (e.g. the
+    learning step and the stiffness estimate of ``ilbc_practical``): named arrays or strings
+    that the trial loop records per trial in the results. It is not part of the state: a
+    memory saved and loaded without it learns identically.
+    """
 
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     trials: int = 0
+    info: dict[str, Any] = field(default_factory=dict)
 
     def copy(self) -> Memory:
-        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials)
+        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials, dict(self.info))
 
     def save(self, path) -> None:
         """Save to ``.npz`` (atomic)."""

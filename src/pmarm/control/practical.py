@@ -9,23 +9,30 @@ learning moved *between* trials. Per trial ``k`` at samples ``t_n = n dt``:
     u_k(t_n) = u_ff,k(t_n) + d_hat_k(t_n) + u_fb(t_n)                        (held for dt)
     d_hat_k(t_{n+1}) = d_hat_k(t_n) + dt gamma s2(t_n),   d_hat_k(0) = 0       (Eq. (66))
 
-and after the trial, with a one-sample lead (the loop has relative degree one under the hold):
+and after the trial, with a one-sample lead (the loop has relative degree one under the hold),
+the update direction and a step ``lambda_k`` in (0, 1]:
 
-    u_ff,k+1(t_n) = Q_fL[ u_ff,k(t_n) + L o s2_k(t_{n+1}) ]
-                    + Q_fB[ beta u_fb,k(t_{n+1}) + k_axial E s1_k(t_{n+1}) ]
+    Delta_k(t_n) = Q_fL[ u_ff,k + L o s2_k(t_{n+1}) ] - u_ff,k
+                   + Q_fB[ beta u_fb,k(t_{n+1}) + K_hat E s1_k(t_{n+1}) ]
+    u_ff,k+1 = u_ff,k + lambda_k Delta_k
 
 ``Q_f`` is a zero-phase (forward-backward) Butterworth low-pass of order 2 at ``f`` Hz along
 time, per channel; ``u_ff,0 = 0``. ``E`` maps the PMA errors of each section to their mean (the
-section's elongation) on each of its four PMAs and the SCARA errors to 0: in PMA-length
-coordinates the elongation mode's static stiffness is the PMAs' own axial stiffness ``k``,
-whatever the load, so ``k_axial ~ k`` learns it in about one trial (docs/learning.md). In the
-paper's notation this is ``zeta_{k+1} = zeta_k + Phi_d e_k^T / ||Phi_d||^2`` with
-``Phi_d = [x_g''; x_g'; 1]`` and ``e_k`` the bracketed update, so ``zeta^T Phi_d = u_ff``
-exactly.
+section's elongation) on each of its four PMAs and the SCARA errors to 0; ``K_hat`` is each
+section's elongation stiffness, *identified from the run's own data* (:mod:`.identify`) unless
+it is given (``stiffness = "fixed"``). In the paper's notation this is
+``zeta_{k+1} = zeta_k + Phi_d e_k^T / ||Phi_d||^2`` with ``Phi_d = [x_g''; x_g'; 1]`` and
+``e_k`` the update, so ``zeta^T Phi_d = u_ff`` exactly.
+
+**Safeguard.** A trial that ended early (``psi`` reached, divergence, any guard) or whose peak
+``||s1||`` exceeds ``worse`` times the best complete trial's is *rejected*: the next trial starts
+again from the best trial's feedforward with the step multiplied by ``shrink``,
+``u_ff = u_ff,best + lambda Delta_best`` (``Delta_best`` with the current ``K_hat``), so it
+differs from the rejected one and a failing trial cannot repeat. The step never grows back.
 
 Convergence needs every ``L_j < 2 k2``: the backstepping Lyapunov function makes the map from
-feedforward error to ``s2`` output-passive with gain ``k2``; and ``k_axial < 2 k``. A trial that
-ends early (a guard fired) teaches nothing: the memory is kept as it was.
+feedforward error to ``s2`` output-passive with gain ``k2``; and ``0 < K_hat < 2 k`` for the
+elongation.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ import numpy as np
 
 from . import _kernels
 from .base import Memory, RefSample
+from .identify import StiffnessFit, lowpass, section_mean
 from .ilbc import backstep, barrier_feedback
 
 __all__ = ["PracticalILBC", "elongation"]
@@ -48,31 +56,21 @@ def elongation(s1: np.ndarray) -> np.ndarray:
     """
     s1 = np.asarray(s1, float)
     out = np.zeros_like(s1)
-    pma = s1[..., 2:]
-    mean = pma.reshape(pma.shape[:-1] + (-1, 4)).mean(axis=-1)
-    out[..., 2:] = np.repeat(mean, 4, axis=-1)
+    out[..., 2:] = np.repeat(section_mean(s1), 4, axis=-1)
     return out
+
+
+#: rows of the per-sample record ``_State.rec``
+S1, S2, U_FB, U, X1 = range(5)
 
 
 @dataclass
 class _State:
     u_ff: np.ndarray
-    rec: np.ndarray  # (3, samples, n): s1, s2, u_fb at every sample
+    rec: np.ndarray  # (5, samples, n): s1, s2, u_fb, u and x1 at every sample
     dhat: np.ndarray
     dt: float
     steps: int = 0
-
-    @property
-    def s1(self) -> np.ndarray:
-        return self.rec[0]
-
-    @property
-    def s2(self) -> np.ndarray:
-        return self.rec[1]
-
-    @property
-    def u_fb(self) -> np.ndarray:
-        return self.rec[2]
 
 
 class PracticalILBC:
@@ -85,8 +83,10 @@ class PracticalILBC:
             raise ValueError(f"n must be 2 SCARA joints + 4 PMAs per section (6, 10, 14, ...), "
                              f"got {n!r}")
         self.cfg = cfg
+        self.n_sections = (self.n - 2) // 4
         self.L = np.asarray(cfg.L, float)
         self.gamma = float(cfg.gamma)
+        self.fit = StiffnessFit(cfg.k_bounds, cfg.excitation)
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = memory.arrays.get("u_ff")
@@ -95,16 +95,14 @@ class PracticalILBC:
         elif u_ff.shape != (n_samples, self.n):
             raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
                              f"{(n_samples, self.n)} (same T, dt and channels)")
-        return _State(u_ff, np.zeros((3, n_samples, self.n)), np.zeros(self.n), float(dt))
+        return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt))
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         c = self.cfg
         s1, D, _, s2 = backstep(ref, x1, x2, c.k1, c.Q1)
         u_fb = barrier_feedback(s1, D, s2, c.k2, c.k3, "tanh", c.eps)
         u = st.u_ff[k] + st.dhat + u_fb
-        st.s1[k] = s1
-        st.s2[k] = s2
-        st.u_fb[k] = u_fb
+        st.rec[:, k] = s1, s2, u_fb, u, x1
         st.dhat = st.dhat + st.dt * self.gamma * s2
         st.steps = k + 1
         return u, st
@@ -129,18 +127,58 @@ class PracticalILBC:
         out[-2:] = x[-2]
         return out
 
-    def _lowpass(self, x: np.ndarray, f: float, dt: float) -> np.ndarray:
-        from scipy.signal import butter, filtfilt  # imported on first use (0.5 s)
+    def _on_pmas(self, k_sec: np.ndarray, es: np.ndarray) -> np.ndarray:
+        """``K_hat E s1`` from per-section stiffness ``(N,)`` and section errors ``(..., N)``."""
+        out = np.zeros(es.shape[:-1] + (self.n,))
+        out[..., 2:] = np.repeat(k_sec * es, 4, axis=-1)
+        return out
 
-        b, a = butter(2, f, fs=1.0 / dt)
-        return filtfilt(b, a, x, axis=0)
+    def _initial_stiffness(self) -> np.ndarray:
+        return np.full(self.n_sections, float(self.cfg.k_axial))
 
     def finish(self, memory: Memory, st: _State) -> Memory:
-        n_samples = st.u_ff.shape[0]
-        if st.steps < n_samples - 1:  # the trial ended early: learn nothing from it
-            return Memory({"u_ff": st.u_ff}, memory.trials + 1)
-        s1, s2, u_fb = (self._lead(r) for r in st.rec)
         c = self.cfg
-        u_ff = (self._lowpass(st.u_ff + self.L * s2, c.f_learn, st.dt)
-                + self._lowpass(c.beta * u_fb + c.k_axial * elongation(s1), c.f_feedback, st.dt))
-        return Memory({"u_ff": u_ff}, memory.trials + 1)
+        A = dict(memory.arrays)
+        n_samples = st.u_ff.shape[0]
+        trial = memory.trials
+        complete = st.steps >= n_samples - 1
+        step = float(A.get("step", 1.0))
+        k_hat = A.get("k_axial", self._initial_stiffness())
+        source = "fixed" if c.stiffness == "fixed" else "kept"
+        if complete and c.stiffness == "identify":
+            u_e = lowpass(section_mean(st.rec[U, :-1]), c.f_feedback, st.dt)
+            x_e = lowpass(section_mean(st.rec[X1, :-1]), c.f_feedback, st.dt)
+            k_hat, source = self.fit.update(A, k_hat, u_e, x_e, seeded=c.k_axial > 0)
+        A["k_axial"] = k_hat
+        peak = float(np.sqrt((st.rec[S1, : st.steps] ** 2).sum(axis=1).max())) if st.steps else 0.0
+        best = A.get("best_peak")
+        if not complete:
+            why = "the trial ended early"
+        elif c.safeguard and best is not None and peak > c.worse * float(best):
+            why = f"peak ||s1|| {peak / float(best):.2f}x the best trial's"
+        else:
+            why = ""
+        if why:  # rejected: learn nothing from this trial
+            if c.safeguard:
+                step *= c.shrink
+            if c.safeguard and best is not None:
+                delta = A["best_delta0"] + self._on_pmas(k_hat, A["best_es"])
+                A["u_ff"] = A["best_u_ff"] + step * delta
+                event = f"reverted to trial {int(A['best_trial'])}: {why}"
+            else:
+                A["u_ff"] = st.u_ff
+                event = f"kept the memory: {why}"
+        else:
+            s1, s2, u_fb = (self._lead(st.rec[r]) for r in (S1, S2, U_FB))
+            delta0 = (lowpass(st.u_ff + self.L * s2, c.f_learn, st.dt) - st.u_ff
+                      + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
+            es = lowpass(section_mean(s1), c.f_feedback, st.dt)
+            if best is None or peak < float(best):
+                A.update(best_u_ff=st.u_ff, best_delta0=delta0, best_es=es,
+                         best_peak=np.array(peak), best_trial=np.array(trial))
+            A["u_ff"] = st.u_ff + step * (delta0 + self._on_pmas(k_hat, es))
+            event = "learned"
+        A["step"] = np.array(step)
+        info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),
+                "k_axial_source": source, "learning": event, "peak_s1": np.array(peak)}
+        return Memory(A, trial + 1, info)

@@ -6,7 +6,13 @@ same loop -- the same guards in the same order, the same control laws
 (:mod:`pmarm.control._kernels`), the same RK4 kernel of the analytic plant -- without leaving
 compiled code, and gives back the same :class:`TrialRecord`. It applies when the plant is an
 :class:`~pmarm.plants.AnalyticPlant`, the controller provides ``kernel(state)`` and the outer loop
-is offline (no contact scenario); ``simulate_trial(engine="auto")`` picks it then.
+is offline (no contact scenario); ``simulate_trial(engine="auto")`` picks it then. The
+controller's per-sample records (``R``: the rows of ``ilbc_practical``'s ``_State.rec``) are
+written by :func:`~pmarm.control._kernels.control_step` inside the loop.
+
+numba caches :func:`trial_loop` with the kernels it calls compiled in; its cache is keyed on
+this file only, so a change to a kernel's arrays must come with a change here (or a cleared
+``__pycache__``), or a stale loop runs against the new arrays (docs/performance.md).
 """
 
 from __future__ import annotations

@@ -43,6 +43,8 @@ class Checkpoint:
         arrays = {name: getattr(record, name) for name in _FIELDS}
         if record.force is not None:
             arrays["force"], arrays["x_r"] = record.force, record.x_r
+        for name, value in (record.info or {}).items():
+            arrays[f"info_{name}"] = np.asarray(value)
         write_npz(self._trial_path(k), status=np.array(record.status),
                   n_valid=np.array(record.n_valid), **arrays)
         write_npz(
@@ -80,8 +82,15 @@ class Checkpoint:
                 raise ValueError(f"checkpoint {str(self.folder)!r} lacks {p.name}; it cannot be "
                                  f"resumed")
             with np.load(p) as z:
+                info = {k[5:]: _info_value(z[k]) for k in z.files if k.startswith("info_")}
                 records.append(TrialRecord(*(z[name] for name in _FIELDS),
                                            status=str(z["status"]), n_valid=int(z["n_valid"]),
                                            force=z["force"] if "force" in z.files else None,
-                                           x_r=z["x_r"] if "x_r" in z.files else None))
+                                           x_r=z["x_r"] if "x_r" in z.files else None,
+                                           info=info or None))
         return next_trial, memory, rng_state, records
+
+
+def _info_value(a: np.ndarray):
+    """A saved ``info`` entry as it was: text as ``str``, numbers as arrays."""
+    return str(a) if a.dtype.kind == "U" else a.copy()

@@ -66,6 +66,10 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "pmarm_version": __version__},
     )
+    for name, var in _info_variables(records).items():
+        ds[name] = var
+    if "section" in ds.dims:
+        ds = ds.assign_coords(section=np.arange(1, ds.sizes["section"] + 1))
     if records and records[0].force is not None:
         ds["F_measured"] = (("trial", "time"), np.stack([r.force for r in records]),
                             {"long_name": "measured contact force F_int", "units": "N"})
@@ -73,6 +77,41 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                               {"long_name": "online x_r = x_d - x_e", "units": "m"})
     ds["time"].attrs["units"] = "s"
     return ds
+
+
+#: descriptions of the per-trial learning diagnostics a controller reports (``Memory.info``)
+INFO_ATTRS = {
+    "learning": {"long_name": "what the update after the trial did"},
+    "learning_step": {"long_name": "learning step of the update after the trial"},
+    "k_axial": {"long_name": "elongation stiffness per section used in the update after the "
+                             "trial", "units": "N/m"},
+    "k_axial_source": {"long_name": "where k_axial came from (pairs of trials, the first trial, "
+                                    "given, kept, fixed)"},
+    "peak_s1": {"long_name": "peak ||s1|| of the trial (the safeguard's score)",
+                "units": "rad | m"},
+}
+
+
+def _info_variables(records) -> dict[str, tuple]:
+    """The per-trial ``info`` of the records as dataset variables: a number per trial over
+    ``trial``, a vector per trial over ``(trial, section)``, text as strings."""
+    infos = [r.info or {} for r in records]
+    out = {}
+    for name in sorted({k for info in infos for k in info}):
+        attrs = INFO_ATTRS.get(name, {})
+        values = [info.get(name) for info in infos]
+        if any(isinstance(v, str) for v in values if v is not None):
+            out[name] = ("trial", np.array(["" if v is None else str(v) for v in values],
+                                           dtype=object), attrs)
+            continue
+        arrays = [np.asarray(v, float) for v in values if v is not None]
+        shape = arrays[0].shape
+        if len(shape) > 1 or any(a.shape != shape for a in arrays):
+            continue  # not a per-trial number or vector: left out of the dataset
+        stack = np.stack([np.full(shape, np.nan) if v is None else np.asarray(v, float)
+                          for v in values])
+        out[name] = (("trial",) if not shape else ("trial", "section"), stack, attrs)
+    return out
 
 
 def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
@@ -157,7 +196,7 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     clean = ds.copy()
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
     for name, var in clean.data_vars.items():
-        if name == "status":
+        if var.dtype == object:
             clean[name] = var.astype(str)
         elif var.dtype == bool:
             clean[name] = var.astype(np.int8)
@@ -172,8 +211,9 @@ def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
         raise ValueError(f"{what} file {str(p)!r} does not exist")
     with xr.open_dataset(p, engine="scipy") as ds:
         out = ds.load()
-    if "status" in out:
-        out["status"] = out["status"].astype(object)
+    for name, var in out.data_vars.items():
+        if var.dtype.kind in "US":
+            out[name] = var.astype(object)
     return out
 
 

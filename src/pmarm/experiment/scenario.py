@@ -171,10 +171,19 @@ class PracticalConfig(Config):
     """ILBC with learning between trials (``"ilbc_practical"``, docs/learning.md).
 
     Backstepping gains as Table 2; ``L`` the learning gain per channel (must stay below
-    ``2 k2``), ``beta`` the share of the feedback force folded into the feedforward, ``k_axial``
-    the gain on each section's elongation error (a nominal axial stiffness of one PMA; below
-    twice the plant's), ``f_learn`` and ``f_feedback`` the cut-offs (Hz) of the zero-phase
-    filters on the two parts of the update.
+    ``2 k2``), ``beta`` the share of the feedback force folded into the feedforward,
+    ``f_learn`` and ``f_feedback`` the cut-offs (Hz) of the zero-phase filters on the two parts
+    of the update.
+
+    Each section's elongation stiffness ``K_hat`` (N/m per PMA): ``stiffness = "identify"``
+    (default) estimates it from the run's own data (:mod:`pmarm.control.identify`), seeded by
+    ``k_axial`` when that is > 0 and otherwise by the first trial's own data, within
+    ``k_bounds``, from section-mean length changes of at least ``excitation`` m (RMS);
+    ``"fixed"`` uses ``k_axial`` throughout (0 turns the term off).
+
+    The safeguard (``safeguard = true``) rejects a trial that ends early or whose peak
+    ``||s1||`` exceeds ``worse`` times the best trial's: the next trial starts from the best
+    trial's memory with the learning step multiplied by ``shrink``.
     """
 
     k1: float = param(10.0, check="positive")
@@ -185,10 +194,17 @@ class PracticalConfig(Config):
     eps: float = param(1e-3, check="positive")
     L: tuple = param((10.0, 10.0) + (30.0,) * _PMA8, check="nonneg")
     beta: float = param(0.5, check="nonneg")
-    k_axial: float = param(500.0, check="nonneg",
-                           doc="N/m per PMA; 0 learns the elongation from s2 and beta alone")
+    stiffness: str = param("identify", check=None, choices=("identify", "fixed"))
+    k_axial: float = param(0.0, check="nonneg",
+                           doc="N/m per PMA: the value used (fixed) or the first guess (identify; "
+                               "0 = from the first trial)")
+    k_bounds: tuple = param((0.0, 1e5), check="nonneg", length=2, doc="N/m")
+    excitation: float = param(1e-4, check="positive", doc="m")
     f_learn: float = param(20.0, check="positive", doc="Hz")
     f_feedback: float = param(1.0, check="positive", doc="Hz")
+    safeguard: bool = param(True, check=None)
+    worse: float = param(1.5, check="positive")
+    shrink: float = param(0.5, check="positive")
 
     def _check(self) -> None:
         if not self.beta < 2:
@@ -204,6 +220,16 @@ class PracticalConfig(Config):
                     f"converges only below twice the velocity gain k2 (the map from feedforward "
                     f"error to s2 is output-passive with gain k2; docs/learning.md)"
                 )
+        lo, hi = self.k_bounds
+        if not lo < hi:
+            raise ValueError(f"k_bounds must be [low, high] with low < high (N/m), got "
+                             f"{list(self.k_bounds)}")
+        if not self.worse > 1:
+            raise ValueError(f"worse must be > 1 (a trial is rejected when its peak error exceeds "
+                             f"worse times the best trial's), got {self.worse:g}")
+        if not self.shrink < 1:
+            raise ValueError(f"shrink must be in (0, 1) (the factor on the learning step after a "
+                             f"rejected trial), got {self.shrink:g}")
 
 
 @dataclass(frozen=True)
@@ -309,13 +335,6 @@ class Scenario(Config):
                     f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
-        k_pma, k_ax = self.analytic.pma_stiffness, self.practical.k_axial
-        if k_ax > 0 and not k_ax < 2 * k_pma:
-            raise ValueError(
-                f"practical.k_axial must be < 2*analytic.pma_stiffness = {2 * k_pma:g} N/m, got "
-                f"{k_ax:g}: the elongation update overshoots the PMAs' own axial stiffness by "
-                f"more than the error it corrects and diverges (docs/learning.md)"
-            )
         nyquist = 0.5 / self.dt
         for name in ("f_learn", "f_feedback"):
             f = getattr(self.practical, name)
@@ -366,10 +385,11 @@ class Scenario(Config):
 
         The switching term ``k3 tanh(s2/eps)`` is off (``practical.k3 = 0``): against the
         contact it chatters at a third of the sampling rate (about 1 N at 333 Hz). So is the
-        elongation term (``practical.k_axial = 0``): it assumes a reference that repeats, but
-        here the reference follows the measured force, and the stretch learned in the free
-        trial 0 presses the pad from t = 0.2 s in trial 1; the reference then retracts and the
-        peak PMA error stayed at 21-26 mm in trials 4-8 (without it: 27 mm -> 2 mm by trial 8).
+        elongation term (``practical.stiffness = "fixed"``, ``k_axial = 0``): it assumes a
+        reference that repeats, but here the reference follows the measured force, and the
+        stretch learned in the free trial 0 presses the pad from t = 0.2 s in trial 1; the
+        reference then retracts and the peak PMA error stayed at 21-26 mm in trials 4-8
+        (without it: 27 mm -> 2 mm by trial 8).
         """
         base = cls()
         n = base.n
@@ -379,7 +399,7 @@ class Scenario(Config):
                                              xd_b1=0.0),
             force=base.force.replace(on_plant=False),
             contact=ContactConfig(enabled=True, stiffness=5000.0),
-            practical=base.practical.replace(k3=0.0, k_axial=0.0),
+            practical=base.practical.replace(k3=0.0, stiffness="fixed", k_axial=0.0),
         )
 
     @classmethod

@@ -47,6 +47,7 @@ class TrialRecord:
     n_valid: int
     force: np.ndarray | None = None  # measured F_int (contact scenarios)
     x_r: np.ndarray | None = None  # the online x_r = x_d - x_e (contact scenarios)
+    info: dict | None = None  # the learning update after this trial (Memory.info)
 
 
 def _channel(j: int) -> str:
@@ -124,7 +125,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
                                rec)
-        return rec, controller.finish(memory, state)
+        return _finish_trial(rec, controller, memory, state)
     dt = sc.dt
     status = "ok"
     applied = 0
@@ -170,7 +171,17 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             status = status_message("plant", t, sc, error=str(exc))
             break
     finish_record(rec, applied, status)
-    return rec, controller.finish(memory, state)
+    return _finish_trial(rec, controller, memory, state)
+
+
+def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, state
+                  ) -> tuple[TrialRecord, Memory]:
+    """The controller's update after the trial; what it reports of it goes in the record."""
+    new = controller.finish(memory, state)
+    info = getattr(new, "info", None)
+    if info:
+        rec.info = dict(info)
+    return rec, new
 
 
 def finish_record(rec: TrialRecord, applied: int, status: str) -> None:

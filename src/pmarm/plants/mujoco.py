@@ -24,7 +24,10 @@ from ..kinematics import Arm
 from .analytic import AnalyticParams, Disturbance, TipForce
 from .base import channel_vector, substeps
 
-__all__ = ["mjcf", "MujocoPlant"]
+__all__ = ["mjcf", "MujocoPlant", "AXIAL_STIFFNESS"]
+
+#: default stiffness of a whole section against stretching (N/m), besides its PMA tendons
+AXIAL_STIFFNESS = 2000.0
 
 
 def _fmt(*v: float) -> str:
@@ -32,7 +35,7 @@ def _fmt(*v: float) -> str:
 
 
 def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float = 5e-4,
-         bend_stiffness: float = 2.0, axial_stiffness: float = 2000.0,
+         bend_stiffness: float = 2.0, axial_stiffness: float = AXIAL_STIFFNESS,
          joint_damping: float = 0.05, surface: tuple[float, float, float] | None = None) -> str:
     """MJCF text of the SCARA base carrying ``arm``.
 

@@ -147,17 +147,42 @@ def fig17_comparison(results: dict[str, xr.Dataset]) -> plt.Figure:
 
 
 def learning_curve(results: dict[str, xr.Dataset]) -> plt.Figure:
+    """Peak error per trial (PMA, SCARA); trials a safeguard rejected are ringed. Where a
+    controller identifies the elongation stiffness, a third panel shows the estimate per
+    section and the learning step."""
     from ..experiment.results import metrics
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    learners = {n: ds for n, ds in results.items() if "k_axial" in ds}
+    fig, axes = plt.subplots(1, 3 if learners else 2, figsize=(15 if learners else 10, 3.5))
+    ringed = False
     for name, ds in results.items():
         m = metrics(ds)
         k = m["trial"].values
-        axes[0].semilogy(k, m["max_s1_pma"], "o-", label=_LABEL.get(name, name))
-        axes[1].semilogy(k, m["max_s1_scara"], "o-", label=_LABEL.get(name, name))
+        for ax, var in zip(axes[:2], ("max_s1_pma", "max_s1_scara"), strict=True):
+            ax.semilogy(k, m[var], "o-", label=_LABEL.get(name, name))
+            if "learning" in ds:
+                bad = np.array([s != "learned" for s in ds["learning"].values])
+                if bad.any():
+                    ax.semilogy(k[bad], m[var].values[bad], "o", ms=11, mfc="none", color="red",
+                                label=None if ringed else "rejected by the safeguard")
+                    ringed = True
     axes[0].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (m)", title="PMA")
     axes[1].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (rad)", title="SCARA")
     axes[0].legend(fontsize=7)
+    if learners:
+        ax = axes[2]
+        step_ax = ax.twinx()
+        for name, ds in learners.items():
+            k = ds["trial"].values
+            for i, sec in enumerate(ds["section"].values):
+                ax.plot(k, ds["k_axial"].values[:, i], "o-", ms=3,
+                        label=f"{_LABEL.get(name, name)}: section {sec}")
+            step_ax.step(k, ds["learning_step"].values, "k--", where="post", lw=1)
+        step_ax.set(ylabel="learning step (dashed)", ylim=(0, 1.05))
+        ax.set(xlabel="trial", ylabel="N/m per PMA", title="elongation stiffness identified")
+        ax.legend(fontsize=7)
+    for ax in axes:
+        ax.xaxis.get_major_locator().set_params(integer=True)
     fig.suptitle("Learning curve")
     fig.tight_layout()
     return fig

@@ -1,0 +1,61 @@
+"""Learning on plants it was not tuned for: the robustness family of ``ilbc_practical``.
+
+Run: ``python benchmarks/bench_robustness.py [--trials 21] [--no-mujoco] [--controller NAME]``
+(prints a markdown table; nothing is asserted -- ``tests/control/test_robustness.py`` asserts the
+criteria). Every case runs the controller's default settings on ``Scenario.paper_1khz()`` with
+one change to the plant (:func:`pmarm.experiment.robustness_family`). Columns: peak PMA
+``|s1|`` on ``[rho, T]`` at trials 0, 10 and the last, their ratio, recorded samples with
+``||s1|| >= psi``, aborted trials, max ``|u|`` at trial 1 and the last, the estimated
+elongation stiffness per section against the plant's, the trials the safeguard rejected and the
+final learning step, and the wall time of the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from pmarm import run_trials
+from pmarm.experiment import learning_summary, robustness_family, shortfalls
+from pmarm.experiment.robustness import true_elongation_stiffness
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=21)
+    ap.add_argument("--controller", default="ilbc_practical")
+    ap.add_argument("--no-mujoco", action="store_true")
+    args = ap.parse_args()
+    last = args.trials - 1
+    at = (0, min(10, last), last)
+    print(f"{args.controller}, default settings, Scenario.paper_1khz(), {args.trials} trials\n")
+    print(f"| case | PMA, trial 0 | trial {at[1]} | trial {last} | reduction | samples at psi | "
+          f"aborted | max \\|u\\|: trial 1 -> {last} | K_hat / true (N/m) | rejected, final step "
+          f"| wall |")
+    print("|---" * 11 + "|")
+    failures = {}
+    for name, sc in robustness_family(mujoco=not args.no_mujoco).items():
+        t0 = time.perf_counter()
+        ds = run_trials(sc, args.controller, trials=args.trials)
+        wall = time.perf_counter() - t0
+        s = learning_summary(ds, at)
+        e = s["e"]
+        k = s["k_axial"]
+        k_text = ("-" if k is None else
+                  f"{', '.join(f'{v:.0f}' for v in k)} / {true_elongation_stiffness(sc):.0f}")
+        print(f"| {name} | {e[at[0]]:.2e} m | {e[at[1]]:.2e} m | {e[at[2]]:.2e} m | "
+              f"{s['factor']:.1f}x | {s['psi_samples']} | {s['aborted'] or 'none'} | "
+              f"{s['u'][1]:.1f} -> {s['u'][last]:.1f} N ({s['u_ratio']:.2f}) | {k_text} | "
+              f"{s['rejected'] or 'none'}, {s['step']:.3g} | {wall:.1f} s |", flush=True)
+        if shortfalls(s):
+            failures[name] = shortfalls(s)
+    print()
+    for name, why in failures.items():
+        print(f"{name}: {'; '.join(why)}")
+    if not failures:
+        print("every case: >= 10x, no sample at psi, no aborted trial after trial 2, "
+              "max |u| within 1.5x of trial 1")
+
+
+if __name__ == "__main__":
+    main()

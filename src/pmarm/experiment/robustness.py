@@ -1,0 +1,110 @@
+"""The robustness family: one scenario on plants it was not tuned for, and what learning did.
+
+:func:`robustness_family` perturbs the plant of a scenario one way at a time -- the PMAs' axial
+stiffness x0.15, x0.3, x3; every mass x0.5, x2; the PMA damping x0.3, x3; the lumped
+disturbance x3; a disturbance whose phase changes from trial to trial -- and adds the MuJoCo
+plant. Nothing of the controller changes between cases: that is the point.
+
+:func:`learning_summary` reduces a run to the figures docs/learning.md tabulates (peak PMA
+error on ``[rho, T]`` at chosen trials, samples at ``psi``, aborted trials, the input's growth,
+the stiffness estimates) and :func:`shortfalls` lists the learning criteria a run misses.
+:func:`true_elongation_stiffness` is what the plant is built with, for reporting only:
+controllers never see it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from .results import metrics
+from .scenario import Scenario
+
+__all__ = ["robustness_family", "learning_summary", "shortfalls", "true_elongation_stiffness"]
+
+
+def robustness_family(base: Scenario | None = None, *, mujoco: bool = True
+                      ) -> dict[str, Scenario]:
+    """``{case name: scenario}``: ``base`` (default ``Scenario.paper_1khz()``) and its plant
+    perturbed one way at a time; ``mujoco`` adds the physics-engine plant."""
+    b = Scenario.paper_1khz() if base is None else base
+    if not isinstance(b, Scenario):
+        raise ValueError(f"base must be a pmarm.Scenario or None, got {type(b).__name__}")
+    a, d = b.analytic, b.disturbance
+    cases = {"nominal": b}
+    for f in (0.15, 0.3, 3.0):
+        cases[f"PMA stiffness x{f:g}"] = b.replace(analytic=a.replace(
+            pma_stiffness=f * a.pma_stiffness))
+    for f in (0.5, 2.0):
+        cases[f"masses x{f:g}"] = b.replace(analytic=a.replace(mass_scale=f * a.mass_scale))
+    for f in (0.3, 3.0):
+        cases[f"PMA damping x{f:g}"] = b.replace(analytic=a.replace(
+            pma_damping=f * a.pma_damping))
+    cases["disturbance x3"] = b.replace(disturbance=d.replace(
+        offset=3 * d.offset, slope=3 * d.slope, amplitude=3 * d.amplitude))
+    cases["disturbance phase per trial"] = b.replace(disturbance=d.replace(
+        amplitude=0.2, frequency=1.3, random_phase=True))
+    if mujoco:
+        cases["MuJoCo plant"] = b.replace(plant="mujoco")
+    return cases
+
+
+def true_elongation_stiffness(sc: Scenario) -> float:
+    """The static stiffness of a section's elongation per PMA (N/m) that the scenario's plant
+    is built with: the PMA spring, plus on MuJoCo a quarter of each section's axial joint
+    (a section's slide shared by its four PMAs). For reporting only."""
+    k = sc.analytic.pma_stiffness
+    if sc.plant == "mujoco":
+        from ..plants.mujoco import AXIAL_STIFFNESS
+
+        k += AXIAL_STIFFNESS / 4
+    return float(k)
+
+
+def learning_summary(ds: xr.Dataset, at: tuple[int, ...] = (0, 10, 20)) -> dict:
+    """The learning figures of one run (``run_trials`` output): ``e`` the peak PMA ``|s1|`` on
+    ``[rho, T]`` at the trials ``at``, ``factor`` (first over last of them), ``psi_samples``,
+    ``aborted`` (trial numbers), ``u`` max ``|u|`` per trial, ``u_ratio`` (at ``at[-1]`` over
+    trial 1), ``rejected`` (trials the learner rejected), ``step`` (the last learning step) and
+    ``k_axial`` (the last stiffness estimate per section) where the controller reports them."""
+    m = metrics(ds)
+    n = ds.sizes["trial"]
+    bad = [k for k in at if not 0 <= k < n]
+    if bad:
+        raise ValueError(f"at must name trials of the run (0..{n - 1}), got {bad}")
+    e = m["max_s1_pma"].values
+    u = np.fmax(m["max_u_pma"].values, m["max_u_scara"].values)
+    out = {
+        "e": {k: float(e[k]) for k in at},
+        "factor": float(e[at[0]] / e[at[-1]]),
+        "psi_samples": int(m["psi_violations"].sum()),
+        "aborted": [k for k, s in enumerate(ds["status"].values) if s != "ok"],
+        "u": u,
+        "u_ratio": float(u[at[-1]] / u[1]) if n > 1 else float("nan"),
+        "rejected": [], "step": float("nan"), "k_axial": None,
+    }
+    if "learning" in ds:
+        out["rejected"] = [k for k, s in enumerate(ds["learning"].values) if s != "learned"]
+    if "learning_step" in ds:
+        out["step"] = float(ds["learning_step"].values[-1])
+    if "k_axial" in ds:
+        out["k_axial"] = ds["k_axial"].values[-1].copy()
+    return out
+
+
+def shortfalls(summary: dict, *, factor: float = 10.0, u_growth: float = 1.5,
+               abort_after: int = 2) -> list[str]:
+    """The learning criteria a :func:`learning_summary` misses (empty when it meets them all):
+    a reduction of at least ``factor``, no sample at ``psi``, no aborted trial after
+    ``abort_after``, max ``|u|`` of the last trial at most ``u_growth`` times trial 1's."""
+    out = []
+    if not summary["factor"] >= factor:
+        out.append(f"error reduced {summary['factor']:.3g}x, fewer than {factor:g}x")
+    if summary["psi_samples"]:
+        out.append(f"{summary['psi_samples']} samples at psi")
+    late = [k for k in summary["aborted"] if k > abort_after]
+    if late:
+        out.append(f"aborted trials after trial {abort_after}: {late}")
+    if not summary["u_ratio"] <= u_growth:
+        out.append(f"max |u| grew {summary['u_ratio']:.3g}x over trial 1 (limit {u_growth:g}x)")
+    return out

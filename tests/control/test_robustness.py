@@ -1,0 +1,55 @@
+"""``ilbc_practical`` with default settings on plants it was not tuned for (docs/learning.md).
+
+Each case of :func:`pmarm.experiment.robustness_family` changes one thing about the plant of
+``Scenario.paper_1khz()``; nothing of the controller changes. Over 21 trials every case must
+learn: the peak PMA error on ``[rho, T]`` at trial 20 at least 10x lower than at trial 0, no
+recorded sample with ``||s1|| >= psi``, no aborted trial after trial 2, max ``|u|`` of trial 20
+within 1.5x of trial 1's; and the identified elongation stiffness must match the plant's.
+"""
+
+import numpy as np
+import pytest
+
+from pmarm import run_trials
+from pmarm.experiment import learning_summary, robustness_family, shortfalls
+from pmarm.experiment.robustness import true_elongation_stiffness
+
+FAMILY = robustness_family()
+
+
+@pytest.mark.parametrize("case", list(FAMILY))
+def test_learning_converges_with_default_settings(case):
+    sc = FAMILY[case]
+    ds = run_trials(sc, "ilbc_practical", trials=21)
+    s = learning_summary(ds, (0, 10, 20))
+    assert shortfalls(s) == [], (case, s)
+    k = ds["k_axial"]
+    assert k.dims == ("trial", "section") and k.sizes["section"] == sc.arm.n_sections
+    np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=0.03,
+                               err_msg=case)
+    step = ds["learning_step"].values
+    assert step.shape == (21,) and np.all((step > 0) & (step <= 1))
+    assert np.all(np.diff(step) <= 0)  # the step never grows back
+
+
+def test_the_family_perturbs_one_thing_at_a_time():
+    base = FAMILY["nominal"]
+    assert FAMILY["PMA stiffness x0.15"].analytic.pma_stiffness == 0.15 * base.analytic.pma_stiffness
+    assert FAMILY["masses x2"].analytic.mass_scale == 2.0
+    assert FAMILY["disturbance x3"].disturbance.offset == 3 * base.disturbance.offset
+    assert FAMILY["disturbance phase per trial"].disturbance.random_phase
+    assert FAMILY["MuJoCo plant"].plant == "mujoco"
+    for name, sc in FAMILY.items():
+        assert sc.practical == base.practical, name  # the controller never changes
+    assert "MuJoCo plant" not in robustness_family(mujoco=False)
+    with pytest.raises(ValueError, match="base must be a pmarm.Scenario"):
+        robustness_family("paper")
+
+
+def test_shortfalls_name_each_missed_criterion():
+    s = {"factor": 4.0, "psi_samples": 3, "aborted": [1, 5], "u_ratio": 2.0}
+    why = shortfalls(s)
+    assert len(why) == 4
+    assert "4x, fewer than 10x" in why[0] and "3 samples at psi" in why[1]
+    assert "[5]" in why[2] and "2x over trial 1" in why[3]
+    assert shortfalls({"factor": 12.0, "psi_samples": 0, "aborted": [1, 2], "u_ratio": 1.2}) == []
