@@ -32,12 +32,11 @@ def test_a_pair_of_trials_cancels_the_force_it_does_not_know():
     k = np.array([75.0, 1500.0])
     f = exogenous()
     fit = StiffnessFit((0.0, 1e5), 1e-4)
-    arrays = {}
     x0, x1 = motion(0.02, 1), motion(0.01, 2)
-    first, src = fit.update(arrays, np.zeros(2), k * x0 + f, x0, seeded=False)
+    first, src, state = fit.update({}, np.zeros(2), k * x0 + f, x0, seeded=False)
     assert src == "trial"  # the first trial's own slope, biased by f
-    k_hat, src = fit.update(arrays, first, k * x1 + f, x1, seeded=False)
-    assert src == "pairs"
+    k_hat, src, state = fit.update(state, first, k * x1 + f, x1, seeded=False)
+    assert src == "pairs" and int(state["k_count"]) == len(T)
     np.testing.assert_allclose(k_hat, k, rtol=1e-9)
     num, den, count = pair_sums((k * (x1 - x0))[:10], (x1 - x0)[:10])
     np.testing.assert_allclose(num / den, k)
@@ -48,13 +47,12 @@ def test_pairs_accumulate_so_a_small_noisy_pair_hardly_moves_the_estimate():
     k = np.array([500.0, 500.0])
     f = exogenous()
     fit = StiffnessFit((0.0, 1e5), 1e-4)
-    arrays = {}
     x0, x1 = motion(0.02, 1), motion(0.01, 2)
-    fit.update(arrays, np.zeros(2), k * x0 + f, x0, seeded=False)
-    fit.update(arrays, np.zeros(2), k * x1 + f, x1, seeded=False)
+    _, _, state = fit.update({}, np.zeros(2), k * x0 + f, x0, seeded=False)
+    _, _, state = fit.update(state, np.zeros(2), k * x1 + f, x1, seeded=False)
     noise = np.random.default_rng(3).normal(scale=0.05, size=x1.shape)  # N, not explained by x
     x2 = x1 + 2e-4 * np.sin(2 * T)
-    k_hat, _ = fit.update(arrays, np.zeros(2), k * x2 + f + noise, x2, seeded=False)
+    k_hat, _, _ = fit.update(state, np.zeros(2), k * x2 + f + noise, x2, seeded=False)
     np.testing.assert_allclose(k_hat, k, rtol=2e-3)
 
 
@@ -67,29 +65,31 @@ def test_the_first_trial_slope_has_an_intercept():
 
 def test_too_little_motion_keeps_the_estimate_and_bounds_clip_it():
     fit = StiffnessFit((10.0, 1000.0), 1e-3)
-    arrays = {}
     still = 0.2 + 1e-5 * np.sin(T) * np.ones(2)
-    k_hat, src = fit.update(arrays, np.array([123.0, 45.0]), 300 * still, still, seeded=False)
+    k_hat, src, state = fit.update({}, np.array([123.0, 45.0]), 300 * still, still, seeded=False)
     assert src == "kept"
+    np.testing.assert_array_equal(k_hat, [123.0, 45.0])
+    k_hat, src, _ = fit.update(state, k_hat, 300 * still[::-1], still[::-1], seeded=False)
+    assert src == "kept"  # a pair that moved too little
     np.testing.assert_array_equal(k_hat, [123.0, 45.0])
     x0, x1 = motion(0.02, 1), motion(0.01, 2)
     fit = StiffnessFit((10.0, 1000.0), 1e-4)
-    arrays = {}
-    first, src = fit.update(arrays, np.array([7.0, 7.0]), 5000 * x0, x0, seeded=True)
+    first, src, state = fit.update({}, np.array([700.0, 700.0]), 5000 * x0, x0, seeded=True)
     assert src == "given"
-    np.testing.assert_array_equal(first, [7.0, 7.0])  # a given first value is used as is
-    k_hat, _ = fit.update(arrays, first, 5000 * x1 - 2 * x1, x1, seeded=True)
-    np.testing.assert_allclose(k_hat, [1000.0, 1000.0])  # clipped to the upper bound
-    k_hat, _ = fit.update({}, np.zeros(2), -50 * x0, x0, seeded=False)
-    np.testing.assert_allclose(k_hat, [10.0, 10.0])  # clipped to the lower bound
+    np.testing.assert_array_equal(first, [700.0, 700.0])  # a given first value is used as is
+    k_hat, src, _ = fit.update(state, first, 5000 * x1 - 2 * x1, x1, seeded=True)
+    np.testing.assert_allclose(k_hat, [1000.0, 1000.0])
+    assert src == "pairs (clipped to k_bounds)"
+    k_hat, src, _ = fit.update({}, np.zeros(2), -50 * x0, x0, seeded=False)
+    np.testing.assert_allclose(k_hat, [10.0, 10.0])
+    assert src == "trial (clipped to k_bounds)"
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_the_estimate_follows_the_sign_of_the_data(sign):
     """A wrong sign in the fit (a plausible bug) would flip this."""
     fit = StiffnessFit((-1e5, 1e5), 1e-4)
-    arrays = {}
     x0, x1 = motion(0.02, 1), motion(0.01, 2)
-    fit.update(arrays, np.zeros(2), sign * 400 * x0, x0, seeded=False)
-    k_hat, _ = fit.update(arrays, np.zeros(2), sign * 400 * x1, x1, seeded=False)
+    _, _, state = fit.update({}, np.zeros(2), sign * 400 * x0, x0, seeded=False)
+    k_hat, _, _ = fit.update(state, np.zeros(2), sign * 400 * x1, x1, seeded=False)
     np.testing.assert_allclose(k_hat, sign * 400.0)

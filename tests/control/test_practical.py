@@ -78,6 +78,9 @@ def test_settings_are_checked_on_their_own_terms_never_against_the_plant():
             ({"shrink": 1.0}, r"shrink must be in \(0, 1\)"),
             ({"shrink": 0.0}, "shrink must be a finite number > 0"),
             ({"excitation": 0.0}, "excitation must be a finite number > 0"),
+            ({"k_axial": 1e9}, r"k_axial \(the first guess of the identified stiffness\) must lie "
+                               r"in k_bounds = \[0.0, 100000.0\] N/m, got 1e\+09"),
+            ({"regrow": -1}, "regrow must be a whole number >= 0"),
             ({"stiffness": "guess"}, "stiffness must be one of 'identify', 'fixed'")):
         with pytest.raises(ValueError, match=message):
             sc.replace(practical=sc.practical.replace(**change))
@@ -225,4 +228,74 @@ def test_learning_record_is_saved_and_a_resumed_run_is_identical(tmp_path):
     back = load(tmp_path / "p.nc")
     np.testing.assert_array_equal(back["k_axial"].values, full["k_axial"].values)
     assert list(back["learning"].values) == list(full["learning"].values)
-    assert list(back["k_axial_source"].values) == ["trial"] + ["pairs"] * 3
+    assert [s.split(" (")[0] for s in back["k_axial_source"].values] == ["trial"] + ["pairs"] * 3
+    assert list(back["k_axial_source"].values) == list(full["k_axial_source"].values)
+
+
+class _FailsOnItsLastStep:
+    """The analytic plant behind the protocol, failing on the last step of every trial."""
+
+    def __init__(self, sc):
+        from pmarm.experiment import make_plant
+
+        self.plant, self.last, self.n = make_plant(sc), sc.n_steps, sc.n
+
+    def reset(self, q0, qd0):
+        self.plant.reset(q0, qd0)
+        self.k = 0
+
+    def step(self, u, dt):
+        self.k += 1
+        if self.k == self.last:
+            raise RuntimeError("valve fault")
+        self.plant.step(u, dt)
+
+    def state(self):
+        return self.plant.state()
+
+
+def test_a_trial_that_fails_on_its_last_step_teaches_nothing():
+    """Completeness is the trial's status, not the number of steps the controller took."""
+    sc = Scenario.paper_1khz().replace(T=1.0)
+    ds = run_trials(sc, "ilbc_practical", plant=_FailsOnItsLastStep(sc), trials=2)
+    assert all(s.startswith("plant failed at t=0.9990 s: valve fault") for s in ds["status"].values)
+    assert list(ds["learning"].values) == ["kept the memory: the trial ended early"] * 2
+    assert list(ds["k_axial_source"].values) == ["kept"] * 2
+    assert list(ds["learning_step"].values) == [1.0, 1.0]
+    assert not np.any(ds.attrs["memory"].arrays["u_ff"])
+
+
+def test_a_fixed_stiffness_is_the_configured_one_whatever_the_memory():
+    sc = Scenario.paper_1khz().replace(T=1.0)
+    learned = run_trials(sc, "ilbc_practical", trials=2).attrs["memory"]
+    assert learned.arrays["k_axial"][0] > 100.0  # identified
+    fixed = sc.replace(practical=sc.practical.replace(stiffness="fixed", k_axial=123.0))
+    ds = run_trials(fixed, "ilbc_practical", trials=1, memory=learned)
+    np.testing.assert_array_equal(ds["k_axial"].values, [[123.0, 123.0]])
+    assert list(ds["k_axial_source"].values) == ["fixed"]
+
+
+def test_review_rejects_shrinks_and_regrows_by_its_rule():
+    from pmarm.control.safeguard import review
+
+    rule = {"worse": 1.5, "shrink": 0.5, "regrow": 0}
+    ok = review(complete=True, peak=1.4, best_peak=1.0, step=1.0, accepted_run=0, **rule)
+    assert ok == ("", 1.0, 1)
+    bad = review(complete=True, peak=1.6, best_peak=1.0, step=1.0, accepted_run=4, **rule)
+    assert bad.why == "peak ||s1|| 1.60x the best trial's" and bad.step == 0.5
+    assert bad.accepted_run == 0
+    early = review(complete=False, peak=0.1, best_peak=1.0, step=0.5, accepted_run=0, **rule)
+    assert early.why == "the trial ended early" and early.step == 0.25
+    first = review(complete=False, peak=0.1, best_peak=None, step=1.0, accepted_run=0, **rule)
+    assert first.why == "the trial ended early" and first.step == 1.0  # nothing to go back to
+    grow = {"worse": 1.5, "shrink": 0.5, "regrow": 3}
+    steps = []
+    run, step = 0, 0.25
+    for _ in range(7):
+        r = review(complete=True, peak=1.0, best_peak=1.0, step=step, accepted_run=run, **grow)
+        step, run = r.step, r.accepted_run
+        steps.append(step)
+    assert steps == [0.25, 0.25, 0.5, 0.5, 0.5, 1.0, 1.0]
+    off = review(complete=True, peak=9.0, best_peak=1.0, step=1.0, accepted_run=0,
+                 enabled=False, **rule)
+    assert off == ("", 1.0, 1)

@@ -4,11 +4,14 @@ A controller has no hidden state. Per trial::
 
     state = controller.start(memory, n_samples, dt)        # memory: what earlier trials learned
     u, state = controller.step(k, t, x1, x2, ref, state)   # at every control sample k
+    controller.ended(state, status)                         # optional: how the trial ended
     memory = controller.finish(memory, state)               # the memory for the next trial
 
 ``x1, x2`` are the measured positions and velocities (the plant's ``state()``); ``ref`` is a
-:class:`RefSample` (reconstructed reference and the bound). The memory is a :class:`Memory`
-(named arrays) that can be saved and loaded, so a trial replays exactly from (memory, seed).
+:class:`RefSample` (reconstructed reference and the bound); ``status`` is the trial's status
+(``"ok"`` or why it ended early), for a controller that learns only from complete trials. The
+memory is a :class:`Memory` (named arrays) that can be saved and loaded, so a trial replays
+exactly from (memory, seed).
 """
 
 from __future__ import annotations
@@ -50,7 +53,9 @@ class Memory:
     info: dict[str, Any] = field(default_factory=dict)
 
     def copy(self) -> Memory:
-        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials, dict(self.info))
+        """A copy of the state (``info`` belongs to the update that made this memory: not
+        copied)."""
+        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials)
 
     def save(self, path) -> None:
         """Save to ``.npz`` (atomic)."""

@@ -17,16 +17,17 @@ and commanded, never from the plant's parameters:
   of the true value on the plants of docs/learning.md), it only seeds the first update and is
   replaced by the pair estimate one trial later.
 
-Signals are section means, low-passed (zero phase) before the fit. An estimate is used only
-when the section's low-passed mean length moved by at least ``excitation`` (RMS, m); it is
-clipped to ``bounds``.
+Signals are section means, low-passed (zero phase) before the fit. A section's first-trial
+slope is used only when its low-passed mean length varied by at least ``excitation`` (standard
+deviation, m) in that trial; its pair estimate only when the RMS of the mean-length changes
+over all pairs so far is at least ``excitation``. Estimates are clipped to ``bounds``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["section_mean", "lowpass", "trial_slope", "pair_sums", "StiffnessFit"]
+__all__ = ["section_mean", "lowpass", "trial_slope", "pair_sums", "StiffnessFit", "FIT_KEYS"]
 
 
 def section_mean(x: np.ndarray, n_base: int = 2) -> np.ndarray:
@@ -64,40 +65,52 @@ def pair_sums(du: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray, i
     return (du * dx).sum(axis=0), (dx * dx).sum(axis=0), du.shape[0]
 
 
+#: the names of the fit's state in a controller's memory
+FIT_KEYS = ("k_num", "k_den", "k_count", "k_prev_u", "k_prev_x")
+
+
 class StiffnessFit:
     """The running fit of each section's elongation stiffness (see the module docstring).
 
-    State lives in named arrays (a controller's memory): ``k_num, k_den (N,)``, ``k_count ()``
-    and the previous complete trial's low-passed section means ``k_prev_u, k_prev_x``.
+    Its state is a dict of named arrays (kept in a controller's memory under
+    :data:`FIT_KEYS`): ``k_num, k_den (N,)``, ``k_count ()`` and the previous complete trial's
+    low-passed section means ``k_prev_u, k_prev_x (samples, N)``.
     """
 
     def __init__(self, bounds: tuple[float, float], excitation: float):
         self.lo, self.hi = float(bounds[0]), float(bounds[1])
         self.excitation = float(excitation)
 
-    def clip(self, k: np.ndarray) -> np.ndarray:
-        return np.clip(k, self.lo, self.hi)
+    def _bounded(self, raw: np.ndarray, ok: np.ndarray, k_now: np.ndarray, source: str
+                 ) -> tuple[np.ndarray, str]:
+        k = np.clip(raw, self.lo, self.hi)
+        if np.any(ok & (k != raw)):
+            source += " (clipped to k_bounds)"
+        return np.where(ok, k, k_now), source
 
-    def update(self, arrays: dict, k_now: np.ndarray, u_e: np.ndarray, x_e: np.ndarray, *,
-               seeded: bool) -> tuple[np.ndarray, str]:
+    def update(self, state: dict, k_now: np.ndarray, u_e: np.ndarray, x_e: np.ndarray, *,
+               seeded: bool) -> tuple[np.ndarray, str, dict]:
         """Fold one complete trial's low-passed section means ``u_e, x_e (samples, N)`` into
-        the fit held in ``arrays`` (updated in place). Returns the estimate to use now --
-        ``k_now (N,)`` for a section whose data do not yet say more -- and where it came from:
-        ``"pairs"``, ``"trial"`` (the first trial's own slope), ``"given"`` (the first trial of a
-        fit ``seeded`` with a given initial value) or ``"kept"`` (too little excitation)."""
-        prev_u, prev_x = arrays.get("k_prev_u"), arrays.get("k_prev_x")
-        arrays["k_prev_u"], arrays["k_prev_x"] = u_e, x_e
+        the fit ``state``. Returns the estimate to use now -- ``k_now (N,)`` for a section whose
+        data do not yet say more --, where it came from (``"pairs"``, ``"trial"`` (the first
+        trial's own slope), ``"given"`` (the first trial of a fit ``seeded`` with a given
+        value) or ``"kept"`` (too little excitation), marked where ``bounds`` clipped it) and
+        the new state."""
+        new = {"k_prev_u": u_e, "k_prev_x": x_e}
+        prev_u, prev_x = state.get("k_prev_u"), state.get("k_prev_x")
         if prev_u is None or prev_u.shape != u_e.shape:
             if seeded:
-                return k_now, "given"
+                return k_now, "given", new
             slope, ok = trial_slope(u_e, x_e, self.excitation)
-            return np.where(ok, self.clip(slope), k_now), "trial" if ok.any() else "kept"
+            if not ok.any():
+                return k_now, "kept", new
+            return (*self._bounded(slope, ok, k_now, "trial"), new)
         num, den, count = pair_sums(u_e - prev_u, x_e - prev_x)
-        num = arrays.get("k_num", 0.0) + num
-        den = arrays.get("k_den", 0.0) + den
-        count = int(arrays.get("k_count", 0)) + count
-        arrays["k_num"], arrays["k_den"], arrays["k_count"] = num, den, np.array(count)
-        ok = den >= count * self.excitation**2
+        new["k_num"] = state.get("k_num", 0.0) + num
+        new["k_den"] = state.get("k_den", 0.0) + den
+        new["k_count"] = np.array(int(state.get("k_count", 0)) + count)
+        ok = new["k_den"] >= int(new["k_count"]) * self.excitation**2
         if not ok.any():
-            return k_now, "kept"
-        return np.where(ok, self.clip(num / np.where(ok, den, 1.0)), k_now), "pairs"
+            return k_now, "kept", new
+        raw = new["k_num"] / np.where(ok, new["k_den"], 1.0)
+        return (*self._bounded(raw, ok, k_now, "pairs"), new)

@@ -24,11 +24,11 @@ it is given (``stiffness = "fixed"``). In the paper's notation this is
 ``zeta_{k+1} = zeta_k + Phi_d e_k^T / ||Phi_d||^2`` with ``Phi_d = [x_g''; x_g'; 1]`` and
 ``e_k`` the update, so ``zeta^T Phi_d = u_ff`` exactly.
 
-**Safeguard.** A trial that ended early (``psi`` reached, divergence, any guard) or whose peak
-``||s1||`` exceeds ``worse`` times the best complete trial's is *rejected*: the next trial starts
-again from the best trial's feedforward with the step multiplied by ``shrink``,
-``u_ff = u_ff,best + lambda Delta_best`` (``Delta_best`` with the current ``K_hat``), so it
-differs from the rejected one and a failing trial cannot repeat. The step never grows back.
+**Safeguard** (:mod:`.safeguard`). A trial that ended early (``psi`` reached, divergence, any
+guard) or whose peak ``||s1||`` exceeds ``worse`` times the best complete trial's is
+*rejected*: the next trial starts again from the best trial's feedforward with the step
+multiplied by ``shrink``, ``u_ff = u_ff,best + lambda Delta_best`` (``Delta_best`` with the
+current ``K_hat``), so it differs from the rejected one. By default the step never grows back.
 
 Convergence needs every ``L_j < 2 k2``: the backstepping Lyapunov function makes the map from
 feedforward error to ``s2`` output-passive with gain ``k2``; and ``0 < K_hat < 2 k`` for the
@@ -43,10 +43,20 @@ import numpy as np
 
 from . import _kernels
 from .base import Memory, RefSample
-from .identify import StiffnessFit, lowpass, section_mean
+from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
 from .ilbc import backstep, barrier_feedback
+from .safeguard import review
 
-__all__ = ["PracticalILBC", "elongation"]
+__all__ = ["PracticalILBC", "elongation", "on_pmas"]
+
+
+def on_pmas(per_section: np.ndarray) -> np.ndarray:
+    """A value per section on each of its four PMAs, 0 on the SCARA joints:
+    ``(..., N) -> (..., 2 + 4N)``."""
+    per_section = np.asarray(per_section, float)
+    out = np.zeros(per_section.shape[:-1] + (2 + 4 * per_section.shape[-1],))
+    out[..., 2:] = np.repeat(per_section, 4, axis=-1)
+    return out
 
 
 def elongation(s1: np.ndarray) -> np.ndarray:
@@ -54,10 +64,7 @@ def elongation(s1: np.ndarray) -> np.ndarray:
 
     ``s1 (..., 2 + 4N) -> (..., 2 + 4N)``.
     """
-    s1 = np.asarray(s1, float)
-    out = np.zeros_like(s1)
-    out[..., 2:] = np.repeat(section_mean(s1), 4, axis=-1)
-    return out
+    return on_pmas(section_mean(s1))
 
 
 #: rows of the per-sample record ``_State.rec``
@@ -71,6 +78,7 @@ class _State:
     dhat: np.ndarray
     dt: float
     steps: int = 0
+    ok: bool = True  # False once the trial loop reports that the trial failed (ended())
 
 
 class PracticalILBC:
@@ -129,45 +137,57 @@ class PracticalILBC:
 
     def _on_pmas(self, k_sec: np.ndarray, es: np.ndarray) -> np.ndarray:
         """``K_hat E s1`` from per-section stiffness ``(N,)`` and section errors ``(..., N)``."""
-        out = np.zeros(es.shape[:-1] + (self.n,))
-        out[..., 2:] = np.repeat(k_sec * es, 4, axis=-1)
-        return out
+        return on_pmas(k_sec * es)
 
     def _initial_stiffness(self) -> np.ndarray:
         return np.full(self.n_sections, float(self.cfg.k_axial))
+
+    def ended(self, st: _State, status: str) -> None:
+        """Told by the trial loop how the trial ended (``"ok"`` or the failure): only an ``ok``
+        trial counts as complete, whatever step it failed at."""
+        st.ok = status == "ok"
+
+    def _stiffness(self, A: dict, st: _State, complete: bool) -> tuple[np.ndarray, str]:
+        """``K_hat`` for the update after this trial, and where it came from; folds a complete
+        trial into the fit held in ``A`` (docs/learning.md, :mod:`.identify`)."""
+        c = self.cfg
+        if c.stiffness == "fixed":
+            return self._initial_stiffness(), "fixed"
+        k_hat = A.get("k_axial")
+        if k_hat is None or k_hat.shape != (self.n_sections,):
+            k_hat = self._initial_stiffness()
+        if not complete:
+            return k_hat, "kept"
+        u_e = lowpass(section_mean(st.rec[U, :-1]), c.f_feedback, st.dt)
+        x_e = lowpass(section_mean(st.rec[X1, :-1]), c.f_feedback, st.dt)
+        state = {key: A[key] for key in FIT_KEYS if key in A}
+        k_hat, source, state = self.fit.update(state, k_hat, u_e, x_e, seeded=c.k_axial > 0)
+        A.update(state)
+        return k_hat, source
 
     def finish(self, memory: Memory, st: _State) -> Memory:
         c = self.cfg
         A = dict(memory.arrays)
         n_samples = st.u_ff.shape[0]
         trial = memory.trials
-        complete = st.steps >= n_samples - 1
-        step = float(A.get("step", 1.0))
-        k_hat = A.get("k_axial", self._initial_stiffness())
-        source = "fixed" if c.stiffness == "fixed" else "kept"
-        if complete and c.stiffness == "identify":
-            u_e = lowpass(section_mean(st.rec[U, :-1]), c.f_feedback, st.dt)
-            x_e = lowpass(section_mean(st.rec[X1, :-1]), c.f_feedback, st.dt)
-            k_hat, source = self.fit.update(A, k_hat, u_e, x_e, seeded=c.k_axial > 0)
+        complete = st.ok and st.steps >= n_samples - 1
+        k_hat, source = self._stiffness(A, st, complete)
         A["k_axial"] = k_hat
         peak = float(np.sqrt((st.rec[S1, : st.steps] ** 2).sum(axis=1).max())) if st.steps else 0.0
         best = A.get("best_peak")
-        if not complete:
-            why = "the trial ended early"
-        elif c.safeguard and best is not None and peak > c.worse * float(best):
-            why = f"peak ||s1|| {peak / float(best):.2f}x the best trial's"
-        else:
-            why = ""
-        if why:  # rejected: learn nothing from this trial
-            if c.safeguard:
-                step *= c.shrink
-            if c.safeguard and best is not None:
-                delta = A["best_delta0"] + self._on_pmas(k_hat, A["best_es"])
-                A["u_ff"] = A["best_u_ff"] + step * delta
-                event = f"reverted to trial {int(A['best_trial'])}: {why}"
-            else:
-                A["u_ff"] = st.u_ff
-                event = f"kept the memory: {why}"
+        verdict = review(complete=complete, peak=peak,
+                         best_peak=None if best is None else float(best),
+                         step=float(A.get("step", 1.0)),
+                         accepted_run=int(A.get("accepted_run", 0)), worse=c.worse,
+                         shrink=c.shrink, regrow=c.regrow, enabled=c.safeguard)
+        step = verdict.step
+        if verdict.why and c.safeguard and best is not None:  # back to the best memory
+            delta = A["best_delta0"] + self._on_pmas(k_hat, A["best_es"])
+            A["u_ff"] = A["best_u_ff"] + step * delta
+            event = f"reverted to trial {int(A['best_trial'])}: {verdict.why}"
+        elif verdict.why:  # nothing to go back to: learn nothing
+            A["u_ff"] = st.u_ff
+            event = f"kept the memory: {verdict.why}"
         else:
             s1, s2, u_fb = (self._lead(st.rec[r]) for r in (S1, S2, U_FB))
             delta0 = (lowpass(st.u_ff + self.L * s2, c.f_learn, st.dt) - st.u_ff
@@ -178,7 +198,7 @@ class PracticalILBC:
                          best_peak=np.array(peak), best_trial=np.array(trial))
             A["u_ff"] = st.u_ff + step * (delta0 + self._on_pmas(k_hat, es))
             event = "learned"
-        A["step"] = np.array(step)
+        A["step"], A["accepted_run"] = np.array(step), np.array(verdict.accepted_run)
         info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),
                 "k_axial_source": source, "learning": event, "peak_s1": np.array(peak)}
         return Memory(A, trial + 1, info)

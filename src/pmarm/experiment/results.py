@@ -66,7 +66,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "pmarm_version": __version__},
     )
-    for name, var in _info_variables(records).items():
+    for name, var in _info_variables(records, sc.arm.n_sections).items():
         ds[name] = var
     if "section" in ds.dims:
         ds = ds.assign_coords(section=np.arange(1, ds.sizes["section"] + 1))
@@ -92,9 +92,10 @@ INFO_ATTRS = {
 }
 
 
-def _info_variables(records) -> dict[str, tuple]:
+def _info_variables(records, n_sections: int) -> dict[str, tuple]:
     """The per-trial ``info`` of the records as dataset variables: a number per trial over
-    ``trial``, a vector per trial over ``(trial, section)``, text as strings."""
+    ``trial``, a vector per trial over ``(trial, section)`` when it has one entry per section
+    (else over ``(trial, <name>_index)``), text as strings; anything else is left out."""
     infos = [r.info or {} for r in records]
     out = {}
     for name in sorted({k for info in infos for k in info}):
@@ -110,7 +111,9 @@ def _info_variables(records) -> dict[str, tuple]:
             continue  # not a per-trial number or vector: left out of the dataset
         stack = np.stack([np.full(shape, np.nan) if v is None else np.asarray(v, float)
                           for v in values])
-        out[name] = (("trial",) if not shape else ("trial", "section"), stack, attrs)
+        dims = ("trial",) if not shape else (
+            "trial", "section" if shape[0] == n_sections else f"{name}_index")
+        out[name] = (dims, stack, attrs)
     return out
 
 

@@ -181,9 +181,10 @@ class PracticalConfig(Config):
     ``k_bounds``, from section-mean length changes of at least ``excitation`` m (RMS);
     ``"fixed"`` uses ``k_axial`` throughout (0 turns the term off).
 
-    The safeguard (``safeguard = true``) rejects a trial that ends early or whose peak
-    ``||s1||`` exceeds ``worse`` times the best trial's: the next trial starts from the best
-    trial's memory with the learning step multiplied by ``shrink``.
+    The safeguard (``safeguard = true``, :mod:`pmarm.control.safeguard`) rejects a trial that
+    ends early or whose peak ``||s1||`` exceeds ``worse`` times the best trial's: the next trial
+    starts from the best trial's memory with the learning step multiplied by ``shrink``; after
+    ``regrow`` accepted trials in a row the step grows back by ``1/shrink`` (0: never).
     """
 
     k1: float = param(10.0, check="positive")
@@ -205,6 +206,8 @@ class PracticalConfig(Config):
     safeguard: bool = param(True, check=None)
     worse: float = param(1.5, check="positive")
     shrink: float = param(0.5, check="positive")
+    regrow: int = param(0, check="count0", doc="accepted trials in a row before the step grows "
+                                               "back by 1/shrink; 0 = never")
 
     def _check(self) -> None:
         if not self.beta < 2:
@@ -227,6 +230,9 @@ class PracticalConfig(Config):
         if not self.worse > 1:
             raise ValueError(f"worse must be > 1 (a trial is rejected when its peak error exceeds "
                              f"worse times the best trial's), got {self.worse:g}")
+        if self.stiffness == "identify" and self.k_axial > 0 and not lo <= self.k_axial <= hi:
+            raise ValueError(f"k_axial (the first guess of the identified stiffness) must lie in "
+                             f"k_bounds = {list(self.k_bounds)} N/m, got {self.k_axial:g}")
         if not self.shrink < 1:
             raise ValueError(f"shrink must be in (0, 1) (the factor on the learning step after a "
                              f"rejected trial), got {self.shrink:g}")

@@ -176,10 +176,14 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
 
 def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, state
                   ) -> tuple[TrialRecord, Memory]:
-    """The controller's update after the trial; what it reports of it goes in the record."""
+    """The controller's update after the trial; what it reports of it goes in the record.
+    A controller with ``ended(state, status)`` is told first how the trial ended."""
+    ended = getattr(controller, "ended", None)
+    if callable(ended):
+        ended(state, rec.status)
     new = controller.finish(memory, state)
     info = getattr(new, "info", None)
-    if info:
+    if info and new is not memory and info is not memory.info:
         rec.info = dict(info)
     return rec, new
 

@@ -1,0 +1,52 @@
+"""The safeguard of learning between trials: a trial that failed or got clearly worse teaches
+nothing, and the learning step that produced it shrinks.
+
+After each trial the learner asks :func:`review` for a verdict. A trial is *rejected* when
+
+* it ended early (the ``psi`` bound, a divergence, any guard of the trial loop), or
+* its peak ``||s1||`` -- the norm the barrier bounds, over the whole trial -- exceeds ``worse``
+  times that of the best complete trial so far.
+
+On a rejection the learner goes back to the best trial's memory and the step is multiplied by
+``shrink``, so the next trial differs from the rejected one. With ``regrow > 0`` the step is
+divided by ``shrink`` again (up to 1) after ``regrow`` accepted trials in a row; with
+``regrow = 0`` it never grows back. Before any complete trial there is no best memory to go
+back to: the memory is kept and the step is left as it is.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+__all__ = ["Review", "review"]
+
+
+class Review(NamedTuple):
+    """The verdict on one trial: ``why`` it was rejected (``""``: accepted), the step for the
+    next update, and the count of accepted trials in a row (for ``regrow``)."""
+
+    why: str
+    step: float
+    accepted_run: int
+
+
+def review(*, complete: bool, peak: float, best_peak: float | None, step: float,
+           accepted_run: int, worse: float, shrink: float, regrow: int,
+           enabled: bool = True) -> Review:
+    """The safeguard's verdict (see the module docstring). ``peak`` is this trial's peak
+    ``||s1||``, ``best_peak`` the best complete trial's (None before any); ``step`` the step
+    that produced this trial."""
+    if not complete:
+        why = "the trial ended early"
+    elif enabled and best_peak is not None and peak > worse * best_peak:
+        why = f"peak ||s1|| {peak / best_peak:.2f}x the best trial's"
+    else:
+        why = ""
+    if not enabled or best_peak is None and why:
+        return Review(why, step, 0 if why else accepted_run + 1)
+    if why:
+        return Review(why, step * shrink, 0)
+    run = accepted_run + 1
+    if regrow > 0 and run >= regrow and step < 1.0:
+        return Review("", min(1.0, step / shrink), 0)
+    return Review("", step, run)
