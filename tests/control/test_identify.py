@@ -27,16 +27,21 @@ def test_section_mean_averages_each_sections_four_pmas():
     assert section_mean(np.ones((5, 7, 10))).shape == (5, 7, 2)
 
 
+def two_trials(k, f):
+    """The fit after two trials of ``E u = k E x + f(t)``: the sources, estimate and state."""
+    fit = StiffnessFit((0.0, 1e5), 1e-4)
+    x0, x1 = motion(0.02, 1), motion(0.01, 2)
+    first, src0, state = fit.update({}, np.zeros(2), k * x0 + f, x0, seeded=False)
+    k_hat, src1, state = fit.update(state, first, k * x1 + f, x1, seeded=False)
+    return fit, (src0, src1), k_hat, state, x0, x1
+
+
 def test_a_pair_of_trials_cancels_the_force_it_does_not_know():
     """``E u = k E x + f(t)`` in both trials, ``f`` unknown: the pair gives ``k`` exactly."""
     k = np.array([75.0, 1500.0])
-    f = exogenous()
-    fit = StiffnessFit((0.0, 1e5), 1e-4)
-    x0, x1 = motion(0.02, 1), motion(0.01, 2)
-    first, src, state = fit.update({}, np.zeros(2), k * x0 + f, x0, seeded=False)
-    assert src == "trial"  # the first trial's own slope, biased by f
-    k_hat, src, state = fit.update(state, first, k * x1 + f, x1, seeded=False)
-    assert src == "pairs" and int(state["k_count"]) == len(T)
+    _, sources, k_hat, state, x0, x1 = two_trials(k, exogenous())
+    assert sources == ("trial", "pairs")  # first the trial's own slope, biased by f
+    assert int(state["k_count"]) == len(T)
     np.testing.assert_allclose(k_hat, k, rtol=1e-9)
     num, den, count = pair_sums((k * (x1 - x0))[:10], (x1 - x0)[:10])
     np.testing.assert_allclose(num / den, k)
@@ -46,10 +51,7 @@ def test_a_pair_of_trials_cancels_the_force_it_does_not_know():
 def test_pairs_accumulate_so_a_small_noisy_pair_hardly_moves_the_estimate():
     k = np.array([500.0, 500.0])
     f = exogenous()
-    fit = StiffnessFit((0.0, 1e5), 1e-4)
-    x0, x1 = motion(0.02, 1), motion(0.01, 2)
-    _, _, state = fit.update({}, np.zeros(2), k * x0 + f, x0, seeded=False)
-    _, _, state = fit.update(state, np.zeros(2), k * x1 + f, x1, seeded=False)
+    fit, _, _, state, _, x1 = two_trials(k, f)
     noise = np.random.default_rng(3).normal(scale=0.05, size=x1.shape)  # N, not explained by x
     x2 = x1 + 2e-4 * np.sin(2 * T)
     k_hat, _, _ = fit.update(state, np.zeros(2), k * x2 + f + noise, x2, seeded=False)
