@@ -47,8 +47,9 @@ def main() -> None:
               f"{s['factor']:.1f}x | {s['psi_samples']} | {s['aborted'] or 'none'} | "
               f"{s['u'][1]:.1f} -> {s['u'][last]:.1f} N ({s['u_ratio']:.2f}) | {k_text} | "
               f"{s['rejected'] or 'none'}, {s['step']:.3g} | {wall:.1f} s |", flush=True)
-        if shortfalls(s):
-            failures[name] = shortfalls(s)
+        missed = shortfalls(s)
+        if missed:
+            failures[name] = missed
     print()
     for name, why in failures.items():
         print(f"{name}: {'; '.join(why)}")

@@ -135,10 +135,6 @@ class PracticalILBC:
         out[-2:] = x[-2]
         return out
 
-    def _on_pmas(self, k_sec: np.ndarray, es: np.ndarray) -> np.ndarray:
-        """``K_hat E s1`` from per-section stiffness ``(N,)`` and section errors ``(..., N)``."""
-        return on_pmas(k_sec * es)
-
     def _initial_stiffness(self) -> np.ndarray:
         return np.full(self.n_sections, float(self.cfg.k_axial))
 
@@ -182,7 +178,7 @@ class PracticalILBC:
                          shrink=c.shrink, regrow=c.regrow, enabled=c.safeguard)
         step = verdict.step
         if verdict.why and c.safeguard and best is not None:  # back to the best memory
-            delta = A["best_delta0"] + self._on_pmas(k_hat, A["best_es"])
+            delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"])
             A["u_ff"] = A["best_u_ff"] + step * delta
             event = f"reverted to trial {int(A['best_trial'])}: {verdict.why}"
         elif verdict.why:  # nothing to go back to: learn nothing
@@ -196,7 +192,7 @@ class PracticalILBC:
             if best is None or peak < float(best):
                 A.update(best_u_ff=st.u_ff, best_delta0=delta0, best_es=es,
                          best_peak=np.array(peak), best_trial=np.array(trial))
-            A["u_ff"] = st.u_ff + step * (delta0 + self._on_pmas(k_hat, es))
+            A["u_ff"] = st.u_ff + step * (delta0 + on_pmas(k_hat * es))
             event = "learned"
         A["step"], A["accepted_run"] = np.array(step), np.array(verdict.accepted_run)
         info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),

@@ -158,14 +158,14 @@ def learning_curve(results: dict[str, xr.Dataset]) -> plt.Figure:
     for name, ds in results.items():
         m = metrics(ds)
         k = m["trial"].values
+        bad = np.array([s != "learned" for s in ds["learning"].values] if "learning" in ds
+                       else [False] * len(k), dtype=bool)
         for ax, var in zip(axes[:2], ("max_s1_pma", "max_s1_scara"), strict=True):
             ax.semilogy(k, m[var], "o-", label=_LABEL.get(name, name))
-            if "learning" in ds:
-                bad = np.array([s != "learned" for s in ds["learning"].values])
-                if bad.any():
-                    ax.semilogy(k[bad], m[var].values[bad], "o", ms=11, mfc="none", color="red",
-                                label=None if ringed else "rejected by the safeguard")
-                    ringed = True
+            if bad.any():
+                ax.semilogy(k[bad], m[var].values[bad], "o", ms=11, mfc="none", color="red",
+                            label=None if ringed else "rejected by the safeguard")
+                ringed = True
     axes[0].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (m)", title="PMA")
     axes[1].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (rad)", title="SCARA")
     axes[0].legend(fontsize=7)
