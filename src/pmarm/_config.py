@@ -26,10 +26,15 @@ _CHECKS = {
 
 
 def param(default: Any, *, check: str | None = "finite", length: int | None = None,
-          choices: tuple[str, ...] | None = None, doc: str = ""):
+          choices: tuple[str, ...] | None = None, doc: str = "", auto: bool = False,
+          item: type | None = None, item_label: str = "entry"):
     """A config field. ``check`` names a rule of :data:`_CHECKS` applied to numbers (and to each
-    element of a tuple); ``length`` fixes a tuple's length; ``choices`` lists allowed strings."""
-    meta = {"check": check, "length": length, "choices": choices, "doc": doc}
+    element of a tuple); ``length`` fixes a tuple's length; ``choices`` lists allowed strings.
+    ``auto``: an empty tuple is allowed and means "derived by the enclosing record".
+    ``item``: the tuple holds records of this :class:`Config` type (tables in TOML, an array of
+    tables ``[[...]]``), each named ``item_label`` 1, 2, ... in errors."""
+    meta = {"check": check, "length": length, "choices": choices, "doc": doc, "auto": auto,
+            "item": item, "item_label": item_label}
     if isinstance(default, Config):
         return dataclasses.field(default_factory=lambda: default, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -60,7 +65,7 @@ class Config:
             if isinstance(v, Config):
                 out[f.name] = v.to_dict()
             elif isinstance(v, tuple):
-                out[f.name] = list(v)
+                out[f.name] = [x.to_dict() if isinstance(x, Config) else x for x in v]
             else:
                 out[f.name] = v
         return out
@@ -126,6 +131,27 @@ def _number(name: str, v: Any, want_int: bool, check: str | None) -> float | int
     return v
 
 
+def _records(cls: type, label: str, v: Any, name: str) -> tuple:
+    """A tuple of ``cls`` records from records or tables (dicts), errors naming the entry."""
+    if isinstance(v, (str, bytes, dict)) or not hasattr(v, "__iter__"):
+        raise ValueError(f"{name} must be a list of tables, got {_describe(v)}")
+    out = []
+    for i, x in enumerate(v):
+        where = f"{name}[{i}] ({label} {i + 1})"
+        if isinstance(x, cls):
+            out.append(x)
+        elif isinstance(x, dict):
+            try:
+                out.append(cls.from_dict(x))
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
+        else:
+            raise ValueError(f"{where} must be a table of settings, got {_describe(x)}")
+    if not out:
+        raise ValueError(f"{name} must not be empty")
+    return tuple(out)
+
+
 def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
     default = _default(f)
     meta = f.metadata
@@ -145,6 +171,8 @@ def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
         if choices and v not in choices:
             raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {v!r}")
         return v
+    if meta.get("item") is not None:
+        return _records(meta["item"], meta.get("item_label", "entry"), v, name)
     if isinstance(default, tuple):
         if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
             raise ValueError(f"{name} must be a list of numbers, got {_describe(v)}")
@@ -152,7 +180,7 @@ def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
         length = meta.get("length")
         if length is not None and len(items) != length:
             raise ValueError(f"{name} must have {length} entries, got {len(items)}")
-        if length is None and not items:
+        if length is None and not items and not meta.get("auto"):
             raise ValueError(f"{name} must not be empty")
         want_int = bool(default) and all(isinstance(x, int) and not isinstance(x, bool)
                                          for x in default)

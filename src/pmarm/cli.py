@@ -22,8 +22,30 @@ def _fmt(values: np.ndarray, digits: int = 6) -> str:
     return " ".join(f"{v: .{digits}f}" for v in np.ravel(values))
 
 
+def _arm(args: argparse.Namespace) -> tuple[Arm, str]:
+    """The arm of ``--scenario`` (a file or a registered name), or the paper's; and its name."""
+    if args.scenario is None:
+        return Arm.paper(), "paper arm"
+    from .experiment import SCENARIOS, Scenario
+
+    sc = (Scenario.named(args.scenario) if args.scenario in SCENARIOS
+          else Scenario.from_toml(args.scenario))
+    return sc.arm_model(), f"arm of {args.scenario}"
+
+
+def _describe_arm(arm: Arm, what: str) -> str:
+    N = arm.n_sections
+    geo = ", ".join(f"d = {s.d:.3f} m, [{s.l_min:.3f}, {s.l_max:.3f}] m" for s in arm.sections)
+    if len({(s.d, s.l_min, s.l_max) for s in arm.sections}) == 1:
+        geo = f"d = {arm.sections[0].d:.3f} m, [{arm.sections[0].l_min:.3f}, " \
+              f"{arm.sections[0].l_max:.3f}] m each"
+    conn = (", connectors " + " ".join(f"{c:.3f}" for c in arm.connectors) + " m"
+            if arm.connectors else "")
+    return f"{what} ({N} section{'s' if N > 1 else ''}: {geo}{conn})"
+
+
 def _cmd_fk(args: argparse.Namespace) -> int:
-    arm = Arm.paper()
+    arm, what = _arm(args)
     lengths = arm.neutral() if args.lengths is None else np.array(args.lengths, dtype=float)
     lengths = arm.check_lengths(lengths, check_limits=not args.no_limits, name="lengths")
     T = arm.forward(lengths)
@@ -40,8 +62,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
         }
         print(json.dumps(out))
         return 0
-    print(f"pmarm fk -- paper arm (2 sections, d = {arm.sections[0].d:.3f} m, "
-          f"connector {arm.connectors[0]:.3f} m)")
+    print(f"pmarm fk -- {_describe_arm(arm, what)}")
     print(f"lengths (m):   {_fmt(lengths, 4)}")
     for i, a in enumerate(arcs):
         print(
@@ -56,14 +77,15 @@ def _cmd_fk(args: argparse.Namespace) -> int:
 
 
 def _cmd_ik(args: argparse.Namespace) -> int:
-    arm = Arm.paper()
+    arm, _ = _arm(args)
     if args.pose is not None:
         target = np.array(args.pose, dtype=float).reshape(4, 4)
     elif args.position is not None:
         target = np.array(args.position, dtype=float)
     else:
         raise ValueError("ik needs a target: --position X Y Z or --pose (16 numbers, row-major)")
-    initial = None if args.initial is None else np.array(args.initial, dtype=float)
+    initial = (None if args.initial is None
+               else arm.check_lengths(np.array(args.initial, dtype=float), name="--initial"))
     lengths = arm.inverse(target, initial=initial)
     T = arm.forward(lengths)
     err = (np.linalg.norm(T[:3, 3] - target[:3, 3]) if target.ndim == 2
@@ -215,20 +237,25 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", required=True)
 
-    fk = sub.add_parser("fk", help="forward kinematics: 8 PMA lengths -> tip pose (paper arm)")
+    arm_help = ("scenario TOML (or a registered name) whose arm to use (default: the paper's "
+                "two-section arm)")
+    fk = sub.add_parser("fk", help="forward kinematics: 4N PMA lengths -> tip pose")
     fk.add_argument("lengths", nargs="*", type=float, default=None,
-                    help="8 PMA lengths in metres (default: the straight mid-range arm)")
+                    help="4N PMA lengths in metres, section 1 first (default: the straight "
+                         "mid-range arm)")
+    fk.add_argument("--scenario", metavar="FILE", default=None, help=arm_help)
     fk.add_argument("--no-limits", action="store_true",
                     help="do not check the lengths against [l_min, l_max]")
     fk.add_argument("--json", action="store_true", help="machine-readable output")
     fk.set_defaults(func=_cmd_fk)
 
-    ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 8 PMA lengths")
+    ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 4N PMA lengths")
+    ik.add_argument("--scenario", metavar="FILE", default=None, help=arm_help)
     g = ik.add_mutually_exclusive_group()
     g.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"))
     g.add_argument("--pose", nargs=16, type=float, metavar="T", help="4x4 pose, row-major")
-    ik.add_argument("--initial", nargs=8, type=float, metavar="L",
-                    help="reference lengths: the solution changes them least")
+    ik.add_argument("--initial", nargs="+", type=float, metavar="L",
+                    help="4N reference lengths: the solution changes them least")
     ik.add_argument("--json", action="store_true", help="machine-readable output")
     ik.set_defaults(func=_cmd_ik)
 

@@ -34,22 +34,26 @@ def max_input(m):
     return np.maximum(m["max_u_pma"].values, m["max_u_scara"].values)
 
 
-def test_input_does_not_grow_after_trial_1(nominal):
-    """max|u| of every later trial stays within 10% of trial 1's (the elongation term learns the
-    force the PMAs' stretch needs in one trial; without it the input grew 29%, docs/learning.md)."""
+def test_input_settles_without_windup(nominal):
+    """max|u| climbs to what the arm needs and stays there: no trial exceeds the last one's by
+    more than 2%, and the last five agree within 1% (measured: trial 1 applies 90% of the
+    converged 15.5 N, later trials 15.43-15.50 N)."""
     u = max_input(metrics(nominal))
     assert np.all(np.isfinite(u))
-    assert np.all(u[2:] <= 1.1 * u[1])
+    assert np.all(u[1:] <= 1.02 * u[-1])
+    assert np.ptp(u[-5:]) <= 0.01 * u[-1]
 
 
-def test_without_the_elongation_term_the_input_grows():
-    """The measured reason for the elongation term: learning from s2 and the feedback alone
-    lets trial 1 apply far less than the converged input."""
+def test_the_elongation_term_halves_the_first_learned_trial_error(nominal):
+    """The measured reason for the elongation term: it learns the force the PMAs' stretch needs
+    in one trial, where learning from s2 and the feedback alone takes several (trial 1: 3.3 mm
+    against 6.6 mm without it)."""
     sc = Scenario.paper_1khz()
     ds = run_trials(sc.replace(practical=sc.practical.replace(stiffness="fixed", k_axial=0.0)),
-                    "ilbc_practical", trials=8)
-    u = max_input(metrics(ds))
-    assert u[7] > 1.2 * u[1]
+                    "ilbc_practical", trials=2)
+    with_term = metrics(nominal)["max_s1_pma"].values[1]
+    without = metrics(ds)["max_s1_pma"].values[1]
+    assert with_term < 0.6 * without
 
 
 def test_learning_gain_must_stay_below_twice_k2():
@@ -108,7 +112,7 @@ def test_update_learns_elongation_not_bending():
 
 
 def test_channels_must_be_scara_plus_four_per_section():
-    with pytest.raises(ValueError, match="n must be 2 SCARA joints \\+ 4 PMAs per section"):
+    with pytest.raises(ValueError, match="n must be 2 base joints \\+ 4 PMAs per section"):
         PracticalILBC(7, Scenario.paper_1khz().practical)
 
 
@@ -160,11 +164,13 @@ def test_safeguard_reverts_to_the_best_memory_with_a_smaller_step():
 
 @pytest.fixture(scope="module")
 def wrong_fixed_stiffness():
-    """A given stiffness 10x the plant's (500 N/m on 50 N/m PMAs): the elongation update
-    overshoots, and each trial's error grows."""
+    """A given stiffness 10x the plant's (500 N/m on 50 N/m PMAs) with the low-frequency
+    damping off: the elongation update overshoots, and each trial's error grows. (With the
+    damping on, the default, the same plant learns 37x in 8 trials without a rejection.)"""
     sc = Scenario.paper_1khz()
     sc = sc.replace(analytic=sc.analytic.replace(pma_stiffness=50.0),
-                    practical=sc.practical.replace(stiffness="fixed", k_axial=500.0))
+                    practical=sc.practical.replace(stiffness="fixed", k_axial=500.0,
+                                                   damping=(0.0,) * sc.n))
     return sc
 
 

@@ -33,9 +33,11 @@ def test_compiled_matches_reference_on_the_paper_scenario(name):
         assert _rel(a.attrs["memory"].arrays[key], arr) <= 1e-9, key
 
 
-@pytest.mark.parametrize("sections", [1, 3])
-def test_compiled_matches_reference_on_other_arms(sections):
+@pytest.mark.parametrize("sections, base", [(1, "scara"), (3, "scara"), (1, "fixed"),
+                                           (3, "fixed")])
+def test_compiled_matches_reference_on_other_arms(sections, base):
     sc = Scenario.paper().with_sections(sections).replace(T=1.0, trials=2)
+    sc = sc.replace(base=sc.base.replace(kind=base))
     for name in ("ilbc", "ilbc_practical"):
         a = run_trials(sc, name, engine="compiled")
         b = run_trials(sc, name, engine="reference")

@@ -25,7 +25,8 @@ def _leaves(cfg: Config, path=()):
         if isinstance(v, Config):
             out += _leaves(v, path + (f.name,))
         else:
-            out.append((path + (f.name,), v, f.metadata.get("check"), f.metadata.get("choices")))
+            out.append((path + (f.name,), v, f.metadata.get("check"), f.metadata.get("choices"),
+                        f.metadata.get("auto", False)))
     return out
 
 
@@ -33,8 +34,9 @@ LEAVES = _leaves(PAPER)
 TABLES = [()] + sorted({p[:-1] for p, *_ in LEAVES if len(p) > 1})
 
 
-def _bad_values(value, check, choices, name):
-    """Values that are invalid for this field whatever the rest of the scenario."""
+def _bad_values(value, check, choices, auto):
+    """Values that are invalid for this field whatever the rest of the scenario (an empty list
+    is valid where the field is derived, ``auto``)."""
     bad = [{"a": 1}]
     if isinstance(value, bool):
         return bad + ["yes", 1, 0.5, [True]]
@@ -44,7 +46,7 @@ def _bad_values(value, check, choices, name):
             bad += ["not-a-choice", ""]
         return bad
     if isinstance(value, tuple):
-        bad += ["1, 2", 2.0, True, [], [1.0] * (len(value) + 1)]
+        bad += ["1, 2", 2.0, True, [1.0] * (len(value) + 1)] + ([] if auto else [[]])
         bad += [[float("nan")] * len(value), [float("inf")] * len(value), ["x"] * len(value)]
         if check in ("positive", "nonneg"):
             bad.append([-1.0] * len(value))
@@ -76,9 +78,9 @@ def invalid_scenarios(draw):
     data = PAPER.to_dict()
     kind = draw(st.sampled_from(["value", "value", "value", "unknown", "time", "shape"]))
     if kind == "value":
-        path, value, check, choices = draw(st.sampled_from(
+        path, value, check, choices, auto = draw(st.sampled_from(
             [leaf for leaf in LEAVES if leaf[0] != ("name",)]))
-        _set(data, path, draw(st.sampled_from(_bad_values(value, check, choices, path))))
+        _set(data, path, draw(st.sampled_from(_bad_values(value, check, choices, auto))))
     elif kind == "unknown":
         table = draw(st.sampled_from(TABLES))
         key = draw(st.text("abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12))
@@ -100,8 +102,11 @@ def invalid_scenarios(draw):
             data["dt"] = data["T"] * 2
         else:
             data["reference"] = draw(st.sampled_from([3.0, "joint", [1, 2]]))
-    else:  # a change that other settings must follow, left out
-        data["arm"]["n_sections"] = draw(st.sampled_from([1, 3, 4]))
+    else:  # a change that the explicit per-channel settings do not follow
+        if draw(st.booleans()):
+            data["arm"] = {"n_sections": draw(st.sampled_from([1, 3, 4]))}
+        else:
+            data["base"]["kind"] = "fixed"
     return data
 
 

@@ -52,7 +52,7 @@ def test_partial_toml_takes_the_paper_defaults(tmp_path):
         ("trials = 0", "trials must be a whole number >= 1, got 0"),
         ("trials = 2.5", "trials must be a whole number, got 2.5"),
         ("q0 = [0.0, 0.0]", "q0 must have 10 entries"),
-        ("q0 = [0, 0, 0.3, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]", r"q0\[2\] \(PMA 1\) must lie in"),
+        ("q0 = [0, 0, 0.3, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]", r"q0\[2\] \(PMA 1, section 1\) must lie in"),
         ("[ilbc]\nvariant = 'new'", r"ilbc\.variant must be one of 'corrected', 'as_printed'"),
         ("reconstruction = 'linear'", "reconstruction must be one of"),
         ("[arm]\nl_min = 0.3", r"arm\.l_max must be greater than l_min"),

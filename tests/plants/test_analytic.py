@@ -141,7 +141,7 @@ def test_elongation_stiffness_is_the_pma_stiffness_whatever_the_load(n_sections)
     alone, ``E K E = k E``: gravity and a tip force of fixed direction do work linear in it, in
     any configuration. Bending is softened by a pushing tip until it is negative on two or more
     sections (docs/learning.md)."""
-    arm = ArmConfig(n_sections=n_sections).build()
+    arm = ArmConfig.uniform(n_sections).build()
     plant = AnalyticPlant(arm=arm, params=AnalyticParams(pma_stiffness=450.0))
     straight = np.concatenate([[0.0, 0.0], arm.neutral()])
     bent = random_state(np.random.default_rng(n_sections), arm)[0]
@@ -187,3 +187,57 @@ def test_step_checks_its_inputs_and_holds_the_protocol():
         plant.step(np.full(10, np.nan), 1e-4)
     with pytest.raises(ValueError, match="dt must be a finite number > 0"):
         plant.step(np.zeros(10), -1.0)
+
+
+def test_a_fixed_base_is_the_scara_arm_with_its_joints_locked():
+    """On a fixed base the channels are the PMAs alone and the arm hangs from the world origin:
+    at zero joint angles its mass matrix and gravity are the PMA block of the SCARA plant's
+    (translation does not change them), and its tip is the SCARA tip moved back by the links."""
+    rng = np.random.default_rng(11)
+    scara = AnalyticPlant(params=AnalyticParams(pma_damping=0.0, scara_damping=0.0))
+    fixed = AnalyticPlant(params=AnalyticParams(pma_damping=0.0, scara_damping=0.0),
+                          base="fixed")
+    assert fixed.n == 8 and fixed.n_base == 0 and scara.n_base == 2
+    lengths, _ = Arm.paper().project(rng.uniform(0.19, 0.24, 8))
+    q = np.concatenate([[0.0, 0.0], lengths])
+    np.testing.assert_allclose(fixed.mass_matrix(lengths), scara.mass_matrix(q)[2:, 2:],
+                               rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(fixed.gravity(lengths), scara.gravity(q)[2:], rtol=1e-12,
+                               atol=1e-12)
+    tip_f, J_f = fixed.tip_jacobian(lengths)
+    tip_s, J_s = scara.tip_jacobian(q)
+    np.testing.assert_allclose(tip_f + [sum(AnalyticParams().scara_link_lengths), 0, 0], tip_s,
+                               atol=1e-12)
+    np.testing.assert_allclose(J_f, J_s[:, 2:], atol=1e-12)
+    with pytest.raises(ValueError, match="base must be one of 'scara', 'fixed', got 'wall'"):
+        AnalyticPlant(base="wall")
+
+
+def test_energy_is_conserved_on_a_fixed_base():
+    plant = AnalyticPlant(arm=ArmConfig.uniform(3).build(),
+                          params=AnalyticParams(pma_damping=0.0), base="fixed")
+    rng = np.random.default_rng(12)
+    q, _ = plant.arm.project(rng.uniform(0.19, 0.24, 12))
+    qd = rng.normal(0.0, 0.05, 12)
+    u = np.zeros(12)
+
+    def f(t, y):
+        return np.concatenate([y[12:], plant.acceleration(t, y[:12], y[12:], u)])
+
+    sol = solve_ivp(f, (0.0, 1.0), np.concatenate([q, qd]), method="DOP853", rtol=1e-12,
+                    atol=1e-14)
+    assert sol.success
+    E0 = plant.energy(q, qd)
+    assert np.abs(sol.y[:12, -1] - q).max() > 1e-3
+    assert max(abs(plant.energy(y[:12], y[12:]) - E0) for y in sol.y.T) <= 1e-8
+
+
+def test_each_section_springs_about_its_own_rest_length():
+    from pmarm.kinematics import Section
+
+    arm = Arm((Section(0.035, 0.165, 0.265, l_rest=0.2), Section(0.03, 0.12, 0.2)), (0.05,))
+    plant = AnalyticPlant(arm, AnalyticParams(gravity=0.0, pma_stiffness=400.0), base="fixed")
+    lengths = np.array([0.2] * 4 + [0.14] * 4)  # both at rest: 0.2 m, and 0.12 + 0.25 * 0.08
+    np.testing.assert_allclose(plant.gravity(lengths), 0.0, atol=1e-12)
+    G = plant.gravity(lengths + 0.01)
+    np.testing.assert_allclose(G, 400.0 * 0.01, rtol=1e-9)

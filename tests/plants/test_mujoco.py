@@ -52,7 +52,8 @@ def test_reset_places_the_arm_on_the_requested_lengths(plant):
     assert np.all(qd == 0)
 
 
-def test_same_state_and_input_agree_with_the_analytic_plant():
+@pytest.mark.parametrize("base", ["scara", "fixed"])
+def test_same_state_and_input_agree_with_the_analytic_plant(base):
     """Same sign and order of magnitude of the response over 50 ms (tolerance: factor 3).
 
     The input has no component along l1 - l2 + l3 - l4: the analytic plant gives that
@@ -60,12 +61,14 @@ def test_same_state_and_input_agree_with_the_analytic_plant():
     lengths of a section to three degrees of freedom."""
     params = AnalyticParams()
     arm = Arm.paper()
-    q0 = np.concatenate([[0.0, 0.0], arm.neutral()])
-    u = np.array([0.5, -0.3, 12.0, 8.0, 8.0, 12.0, 10.0, 10.0, 10.0, 10.0])
+    nb = 2 if base == "scara" else 0
+    q0 = np.concatenate([[0.0, 0.0][:nb], arm.neutral()])
+    u = np.array([0.5, -0.3, 12.0, 8.0, 8.0, 12.0, 10.0, 10.0, 10.0, 10.0])[2 - nb:]
     out = {}
-    for name, p in (("analytic", AnalyticPlant(arm, params, physics_dt=5e-4)),
-                    ("mujoco", MujocoPlant(arm, params, physics_dt=5e-4))):
-        p.reset(q0, np.zeros(10))
+    for name, p in (("analytic", AnalyticPlant(arm, params, physics_dt=5e-4, base=base)),
+                    ("mujoco", MujocoPlant(arm, params, physics_dt=5e-4, base=base))):
+        assert p.n == 8 + nb
+        p.reset(q0, np.zeros(8 + nb))
         for _ in range(100):
             p.step(u, 5e-4)
         out[name] = p.state()[0] - q0

@@ -28,8 +28,19 @@ LAYOUT = {
     PD: ("", "P D"),
     ILBC: ("k1 sQ k2 k3 eps sign varsigma lead", "gamma"),
     IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
-    PRACTICAL: ("k1 Q1 k2 k3 eps gamma", ""),
+    PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping", "damping"),
 }
+
+
+@njit(cache=True)
+def damping_force(ed, vf, a, c, out):
+    """Low-frequency damping of ``ilbc_practical`` (docs/learning.md): the velocity error
+    ``ed = x_g' - x2`` through a first-order low-pass, ``vf <- vf + a (ed - vf)`` (in place),
+    times the gain per channel: ``out = c o vf``. Shared by the Python ``step()`` and
+    :func:`control_step`."""
+    for j in range(ed.shape[0]):
+        vf[j] += a * (ed[j] - vf[j])
+        out[j] = c[j] * vf[j]
 
 
 @njit(cache=True, inline="always")
@@ -195,7 +206,13 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
         u_fb[j] = s1[j] / D + k2 * s2[j] + k3 * _sw(s2[j], sign, eps)  # feedback of Eq. (64)
     if kind == PRACTICAL:  # docs/learning.md
         gam = p[5]
+        ed = prod  # scratch: the velocity error
         for j in range(n):
+            ed[j] = xgd[j] - x2[j]
+        fd = np.empty(n)
+        damping_force(ed, phi_last, p[6], v[0], fd)  # phi_last: the filter state
+        for j in range(n):
+            u_fb[j] += fd[j]
             u[j] = UFF[k, j] + dhat[j] + u_fb[j]
             R[0, k, j] = s1[j]
             R[1, k, j] = s2[j]

@@ -18,7 +18,7 @@ the update direction and a step ``lambda_k`` in (0, 1]:
 
 ``Q_f`` is a zero-phase (forward-backward) Butterworth low-pass of order 2 at ``f`` Hz along
 time, per channel; ``u_ff,0 = 0``. ``E`` maps the PMA errors of each section to their mean (the
-section's elongation) on each of its four PMAs and the SCARA errors to 0; ``K_hat`` is each
+section's elongation) on each of its four PMAs and the base joints' errors to 0; ``K_hat`` is each
 section's elongation stiffness, *identified from the run's own data* (:mod:`.identify`) unless
 it is given (``stiffness = "fixed"``). In the paper's notation this is
 ``zeta_{k+1} = zeta_k + Phi_d e_k^T / ||Phi_d||^2`` with ``Phi_d = [x_g''; x_g'; 1]`` and
@@ -50,21 +50,21 @@ from .safeguard import review
 __all__ = ["PracticalILBC", "elongation", "on_pmas"]
 
 
-def on_pmas(per_section: np.ndarray) -> np.ndarray:
-    """A value per section on each of its four PMAs, 0 on the SCARA joints:
-    ``(..., N) -> (..., 2 + 4N)``."""
+def on_pmas(per_section: np.ndarray, n_base: int = 2) -> np.ndarray:
+    """A value per section on each of its four PMAs, 0 on the ``n_base`` base joints:
+    ``(..., N) -> (..., n_base + 4N)``."""
     per_section = np.asarray(per_section, float)
-    out = np.zeros(per_section.shape[:-1] + (2 + 4 * per_section.shape[-1],))
-    out[..., 2:] = np.repeat(per_section, 4, axis=-1)
+    out = np.zeros(per_section.shape[:-1] + (n_base + 4 * per_section.shape[-1],))
+    out[..., n_base:] = np.repeat(per_section, 4, axis=-1)
     return out
 
 
-def elongation(s1: np.ndarray) -> np.ndarray:
-    """``E s1``: each section's mean PMA error on its four PMAs, 0 on the SCARA joints.
+def elongation(s1: np.ndarray, n_base: int = 2) -> np.ndarray:
+    """``E s1``: each section's mean PMA error on its four PMAs, 0 on the base joints.
 
-    ``s1 (..., 2 + 4N) -> (..., 2 + 4N)``.
+    ``s1 (..., n_base + 4N) -> (..., n_base + 4N)``.
     """
-    return on_pmas(section_mean(s1))
+    return on_pmas(section_mean(s1, n_base), n_base)
 
 
 #: rows of the per-sample record ``_State.rec``
@@ -77,6 +77,7 @@ class _State:
     rec: np.ndarray  # (5, samples, n): s1, s2, u_fb, u and x1 at every sample
     dhat: np.ndarray
     dt: float
+    vf: np.ndarray  # the low-passed velocity error of the damping term
     steps: int = 0
     ok: bool = True  # False once the trial loop reports that the trial failed (ended())
 
@@ -84,15 +85,22 @@ class _State:
 class PracticalILBC:
     name = "ilbc_practical"
     uses_barrier = True
+    needs_base = True
 
-    def __init__(self, n: int, cfg):
+    def __init__(self, n: int, cfg, n_base: int = 2):
         self.n = int(n)
-        if self.n < 6 or (self.n - 2) % 4:
-            raise ValueError(f"n must be 2 SCARA joints + 4 PMAs per section (6, 10, 14, ...), "
+        if n_base not in (0, 2):
+            raise ValueError(f"n_base must be 2 (SCARA joints) or 0 (a fixed base), got "
+                             f"{n_base!r}")
+        if self.n < n_base + 4 or (self.n - n_base) % 4:
+            raise ValueError(f"n must be {n_base} base joints + 4 PMAs per section "
+                             f"({', '.join(str(n_base + 4 * k) for k in (1, 2, 3))}, ...), "
                              f"got {n!r}")
         self.cfg = cfg
-        self.n_sections = (self.n - 2) // 4
+        self.n_base = int(n_base)
+        self.n_sections = (self.n - n_base) // 4
         self.L = np.asarray(cfg.L, float)
+        self.damping = np.asarray(cfg.damping, float)
         self.gamma = float(cfg.gamma)
         self.fit = StiffnessFit(cfg.k_bounds, cfg.excitation)
 
@@ -103,12 +111,20 @@ class PracticalILBC:
         elif u_ff.shape != (n_samples, self.n):
             raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
                              f"{(n_samples, self.n)} (same T, dt and channels)")
-        return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt))
+        return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
+                      np.zeros(self.n))
+
+    def _a_damping(self, dt: float) -> float:
+        """The low-pass coefficient of the damping filter at ``f_damping`` (exact pole)."""
+        return float(1.0 - np.exp(-2.0 * np.pi * self.cfg.f_damping * dt))
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         c = self.cfg
         s1, D, _, s2 = backstep(ref, x1, x2, c.k1, c.Q1)
         u_fb = barrier_feedback(s1, D, s2, c.k2, c.k3, "tanh", c.eps)
+        fd = np.empty(self.n)
+        _kernels.damping_force(ref.xgd - x2, st.vf, self._a_damping(st.dt), self.damping, fd)
+        u_fb = u_fb + fd
         u = st.u_ff[k] + st.dhat + u_fb
         st.rec[:, k] = s1, s2, u_fb, u, x1
         st.dhat = st.dhat + st.dt * self.gamma * s2
@@ -118,9 +134,9 @@ class PracticalILBC:
     def kernel(self, st: _State):
         """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
         c = self.cfg
-        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma], float)
+        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma, self._a_damping(st.dt)], float)
         ph3 = _kernels.placeholder3()
-        return (_kernels.PRACTICAL, p, _kernels.placeholder2(), ph3, ph3, st.dhat, np.zeros(1),
+        return (_kernels.PRACTICAL, p, self.damping[None, :], ph3, ph3, st.dhat, st.vf,
                 st.rec, st.u_ff)
 
     def kernel_done(self, st: _State, steps: int) -> None:
@@ -154,8 +170,8 @@ class PracticalILBC:
             k_hat = self._initial_stiffness()
         if not complete:
             return k_hat, "kept"
-        u_e = lowpass(section_mean(st.rec[U, :-1]), c.f_feedback, st.dt)
-        x_e = lowpass(section_mean(st.rec[X1, :-1]), c.f_feedback, st.dt)
+        u_e = lowpass(section_mean(st.rec[U, :-1], self.n_base), c.f_feedback, st.dt)
+        x_e = lowpass(section_mean(st.rec[X1, :-1], self.n_base), c.f_feedback, st.dt)
         state = {key: A[key] for key in FIT_KEYS if key in A}
         k_hat, source, state = self.fit.update(state, k_hat, u_e, x_e, seeded=c.k_axial > 0)
         A.update(state)
@@ -178,7 +194,7 @@ class PracticalILBC:
                          shrink=c.shrink, regrow=c.regrow, enabled=c.safeguard)
         step = verdict.step
         if verdict.why and c.safeguard and best is not None:  # back to the best memory
-            delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"])
+            delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"], self.n_base)
             A["u_ff"] = A["best_u_ff"] + step * delta
             event = f"reverted to trial {int(A['best_trial'])}: {verdict.why}"
         elif verdict.why:  # nothing to go back to: learn nothing
@@ -188,11 +204,11 @@ class PracticalILBC:
             s1, s2, u_fb = (self._lead(st.rec[r]) for r in (S1, S2, U_FB))
             delta0 = (lowpass(st.u_ff + self.L * s2, c.f_learn, st.dt) - st.u_ff
                       + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
-            es = lowpass(section_mean(s1), c.f_feedback, st.dt)
+            es = lowpass(section_mean(s1, self.n_base), c.f_feedback, st.dt)
             if best is None or peak < float(best):
                 A.update(best_u_ff=st.u_ff, best_delta0=delta0, best_es=es,
                          best_peak=np.array(peak), best_trial=np.array(trial))
-            A["u_ff"] = st.u_ff + step * (delta0 + on_pmas(k_hat * es))
+            A["u_ff"] = st.u_ff + step * (delta0 + on_pmas(k_hat * es, self.n_base))
             event = "learned"
         A["step"], A["accepted_run"] = np.array(step), np.array(verdict.accepted_run)
         info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),

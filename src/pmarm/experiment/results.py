@@ -1,6 +1,7 @@
 """Results as labelled data: an :class:`xarray.Dataset` per controller, saved as netCDF.
 
-Dims ``trial``, ``time``, ``channel`` (``scara1, scara2, pma1 .. pma4N``). Variables:
+Dims ``trial``, ``time``, ``channel`` (``scara1, scara2`` on the SCARA base, then ``pma1 ..
+pma4N``; coordinate ``group``: "scara" or "pma"). Variables:
 
 * per trial and sample: ``q``, ``qd`` (measured), ``x_ref``, ``x_ref_d`` (reconstructed reference
   ``x_g`` and its derivative), ``u`` (command held over the next step), ``blf`` (``V_1``);
@@ -28,14 +29,20 @@ from .scenario import Scenario
 __all__ = ["trial_dataset", "metrics", "masked", "save", "load", "channel_names"]
 
 
-def channel_names(n: int) -> list[str]:
-    return ["scara1", "scara2"] + [f"pma{j}" for j in range(1, n - 1)]
+def channel_names(n: int, n_base: int = 2) -> list[str]:
+    """``scara1, scara2`` (on the SCARA base, ``n_base = 2``), then ``pma1 .. pma4N``."""
+    return [f"scara{j}" for j in range(1, n_base + 1)] + [f"pma{j}" for j in range(1, n - n_base + 1)]
+
+
+def channel_groups(n: int, n_base: int = 2) -> np.ndarray:
+    """``"scara"`` or ``"pma"`` per channel."""
+    return np.array(["scara"] * n_base + ["pma"] * (n - n_base))
 
 
 def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Dataset:
     from .. import __version__
 
-    ch = channel_names(sc.n)
+    ch = channel_names(sc.n, sc.n_base)
     stack = {name: np.stack([getattr(r, name) for r in records]) for name in
              ("q", "qd", "x_ref", "x_ref_d", "u", "blf")}
     psi = sc.barrier.build()(reference.t)
@@ -61,7 +68,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
             "F_int": ("time", reference.F_int, {"long_name": "interaction force", "units": "N"}),
         },
         coords={"trial": np.arange(len(records)), "time": reference.t, "channel": ch,
-                "group": ("channel", ["scara"] * 2 + ["pma"] * (sc.n - 2))},
+                "group": ("channel", channel_groups(sc.n, sc.n_base))},
         attrs={"controller": controller, "scenario": sc.toml(),
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "pmarm_version": __version__},
@@ -125,7 +132,7 @@ def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
     def reduce(x, mask, how):
         n = mask.sum(axis=(1, 2))
         if how == "max":
-            r = np.where(mask, x, -np.inf).max(axis=(1, 2))
+            r = np.where(mask, x, -np.inf).max(axis=(1, 2), initial=-np.inf)
         else:
             r = np.sqrt(np.where(mask, x * x, 0.0).sum(axis=(1, 2)) / np.maximum(n, 1))
         return np.where(n > 0, r, np.nan)
@@ -137,7 +144,8 @@ def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
         m = np.broadcast_to(window[:, :, None], e.shape)
         out[f"max_s1_{name}"] = reduce(e, m, "max")
         out[f"rms_s1_{name}"] = reduce(e, m, "rms")
-        out[f"final_s1_{name}"] = np.where(valid[:, -1], e[:, -1].max(axis=-1), np.nan)
+        last = e[:, -1].max(axis=-1) if cols.any() else np.full(len(e), np.nan)
+        out[f"final_s1_{name}"] = np.where(valid[:, -1], last, np.nan)
         mu = np.broadcast_to(valid[:, :, None], e.shape)
         out[f"max_u_{name}"] = reduce(np.abs(u[:, :, cols]), mu, "max")
     norm2 = (s1 * s1).sum(axis=-1)
@@ -165,7 +173,7 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
     """The figures of :func:`metrics` for one :class:`~.simulate.TrialRecord`, without building
     a dataset (sweeps compute them for thousands of trials)."""
     t = reference.t
-    group = np.array(["scara"] * 2 + ["pma"] * (sc.n - 2))
+    group = channel_groups(sc.n, sc.n_base)
     valid = (np.arange(len(t)) < rec.n_valid)[None, :]
     figs = _figures((rec.x_ref - rec.q)[None], rec.u[None], valid, t >= sc.rho - 1e-12, group,
                     sc.barrier.build()(t))

@@ -8,6 +8,7 @@ paper leaves out chosen once, here (ERRATA S1-S3). Channels: SCARA joints 1-2, t
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import sys
 from dataclasses import dataclass
@@ -19,7 +20,9 @@ from .._config import Config, param
 from .._io import write_atomic
 from ..control.barrier import Bound
 from ..kinematics import Arm, Section
+from ..kinematics.arm import PAPER_CONNECTOR, PAPER_D, PAPER_L_MAX, PAPER_L_MIN
 from ..plants.analytic import AnalyticParams, Disturbance, TipForce
+from ..plants.mujoco import DEFAULT_DISKS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -27,32 +30,148 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = [
-    "ArmConfig", "ReferenceConfig", "BarrierConfig", "ILBCConfig", "IILSMCConfig", "PDConfig",
+    "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig", "ILBCConfig", "IILSMCConfig", "PDConfig",
     "PracticalConfig", "ContactConfig",
     "Scenario", "SCENARIOS",
 ]
 
-_PMA8 = 8
+#: Per-channel settings whose default follows the arm and the base (field path, value per base
+#: joint, values on the four PMAs of every section). ``("range", f)`` is ``l_min + f (l_max -
+#: l_min)`` of each section and ``("span", f)`` is ``f (l_max - l_min)``: the fractions of the
+#: paper's arm (Eqs. (95)-(96), ERRATA S1) -- ``q0`` 0.19 m, ``x_c`` 0.215 -+ 0.05 m on
+#: [0.165, 0.265] m. Gains are Table 2's (ERRATA C8 for IILSMC), repeated per section.
+_W1, _W2 = math.pi / 25, math.pi / 50
+CHANNEL_DEFAULTS = (
+    ("q0", (0.0, 0.0), ("range", 0.25)),
+    ("qd0", (0.0, 0.0), (0.0,) * 4),
+    ("reference.offset", (0.0, 0.0), ("range", 0.5)),
+    ("reference.amplitude", (1.0, 1.0), ("span", -0.5)),
+    ("reference.omega", (_W2, _W2), (_W1, _W1, _W2, _W2)),
+    ("iilsmc.c1", (2.0, 2.0), (3.0,) * 4),
+    ("iilsmc.gamma", (1000.0, 200.0), (100.0,) * 4),
+    ("iilsmc.k1", (10.0, 10.0), (8.0,) * 4),
+    ("pd.P", (1e-4, 1e-4), (1e-3,) * 4),
+    ("pd.D", (1e-2, 1e-2), (1e-1,) * 4),
+    ("practical.L", (10.0, 10.0), (30.0,) * 4),
+    ("practical.damping", (0.0, 0.0), (1000.0,) * 4),
+)
+
+
+def channel_defaults(arm: ArmConfig, n_base: int) -> dict[str, tuple]:
+    """The default of every per-channel setting for ``arm`` on a base with ``n_base`` joints
+    (:data:`CHANNEL_DEFAULTS`): ``{field path: tuple of n_base + 4N values}``."""
+    out = {}
+    for path, joints, pma in CHANNEL_DEFAULTS:
+        values = list(joints[:n_base])
+        for sec in arm.sections:
+            if pma[0] == "range":
+                values += [sec.build().fraction(pma[1])] * 4
+            elif pma[0] == "span":
+                values += [round(pma[1] * (sec.l_max - sec.l_min), 12)] * 4
+            else:
+                values += list(pma)
+        out[path] = tuple(values)
+    return out
 
 
 @dataclass(frozen=True)
-class ArmConfig(Config):
-    """Geometry of identical sections (m); see :meth:`pmarm.Arm.paper`."""
+class SectionConfig(Config):
+    """One section's geometry (m): PMA pitch radius ``d``, length range ``[l_min, l_max]`` and
+    the PMAs' unloaded length ``l_rest`` (0: ``l_min + 0.25 (l_max - l_min)``, the paper arm's
+    0.19 m). See :class:`pmarm.kinematics.Section`."""
 
-    n_sections: int = param(2, check="count")
-    d: float = param(0.035, check="positive")
-    l_min: float = param(0.165, check="positive")
-    l_max: float = param(0.265, check="positive")
-    connector: float = param(0.05, check="nonneg")
+    d: float = param(PAPER_D, check="positive")
+    l_min: float = param(PAPER_L_MIN, check="positive")
+    l_max: float = param(PAPER_L_MAX, check="positive")
+    l_rest: float = param(0.0, check="nonneg", doc="m; 0 = a quarter of the way up the range")
 
     def _check(self) -> None:
         if not self.l_max > self.l_min:
             raise ValueError(f"l_max must be greater than l_min, got l_min={self.l_min}, "
                              f"l_max={self.l_max}")
 
+    def build(self) -> Section:
+        return Section(self.d, self.l_min, self.l_max, self.l_rest or None)
+
+
+#: keys of the ``[arm]`` shorthand for identical sections
+_UNIFORM = ("n_sections", "d", "l_min", "l_max", "l_rest", "connector")
+
+
+@dataclass(frozen=True)
+class ArmConfig(Config):
+    """The arm: ``sections`` (one ``[[arm.sections]]`` table each, base to tip) joined by
+    rigid ``connectors`` (m, one between each pair; empty: 0.05 m each).
+
+    A TOML file may instead describe identical sections with ``n_sections``, ``d``, ``l_min``,
+    ``l_max``, ``l_rest`` and ``connector`` (:meth:`uniform`).
+    """
+
+    sections: tuple = param((SectionConfig(), SectionConfig()), check=None, item=SectionConfig,
+                            item_label="section")
+    connectors: tuple = param((), check="nonneg", auto=True,
+                              doc="m, N - 1 entries; empty = 0.05 m each")
+
+    def _check(self) -> None:
+        n = len(self.sections)
+        if not self.connectors:
+            object.__setattr__(self, "connectors", (PAPER_CONNECTOR,) * (n - 1))
+        if len(self.connectors) != n - 1:
+            raise ValueError(f"connectors must have {n - 1} entries (one between each pair of "
+                             f"the {n} sections), got {len(self.connectors)}")
+
+    @property
+    def n_sections(self) -> int:
+        return len(self.sections)
+
+    @classmethod
+    def uniform(cls, n_sections: int = 2, *, d: float = PAPER_D, l_min: float = PAPER_L_MIN,
+                l_max: float = PAPER_L_MAX, l_rest: float = 0.0,
+                connector: float = PAPER_CONNECTOR) -> ArmConfig:
+        """``n_sections`` identical sections joined by connectors of one length."""
+        if isinstance(n_sections, bool) or not isinstance(n_sections, int) or n_sections < 1:
+            raise ValueError(f"n_sections must be a whole number >= 1, got {n_sections!r}")
+        sec = SectionConfig(d=d, l_min=l_min, l_max=l_max, l_rest=l_rest)
+        if not (isinstance(connector, numbers.Real) and math.isfinite(connector)
+                and connector >= 0):
+            raise ValueError(f"connector must be a finite number >= 0, got {connector!r}")
+        return cls(sections=(sec,) * n_sections, connectors=(float(connector),) * (n_sections - 1))
+
+    @classmethod
+    def from_dict(cls, data, path: str = ""):
+        if isinstance(data, dict) and any(k in data for k in _UNIFORM):
+            short = {k: data[k] for k in _UNIFORM if k in data}
+            rest = {k: v for k, v in data.items() if k not in _UNIFORM}
+            if "sections" in rest:
+                raise ValueError(f"{path}sections and {path}{next(iter(short))} are two ways of "
+                                 f"describing the sections: give the [[{path}sections]] tables "
+                                 f"or the shorthand ({', '.join(_UNIFORM)}), not both")
+            if "connector" in short and "connectors" in rest:
+                raise ValueError(f"give {path}connector (one length) or {path}connectors (a "
+                                 f"list), not both")
+            try:
+                base = cls.uniform(**short)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{path}{exc}") from None
+            data = {"sections": [sc.to_dict() for sc in base.sections],
+                    "connectors": rest.pop("connectors", list(base.connectors)), **rest}
+        return super().from_dict(data, path)
+
     def build(self) -> Arm:
-        s = Section(d=self.d, l_min=self.l_min, l_max=self.l_max)
-        return Arm([s] * self.n_sections, [self.connector] * (self.n_sections - 1))
+        return Arm(tuple(s.build() for s in self.sections), self.connectors)
+
+
+@dataclass(frozen=True)
+class BaseConfig(Config):
+    """What the arm stands on: ``"scara"`` (Sec. 5: a 2-DOF SCARA whose joints are the first two
+    channels; its links in ``analytic``) or ``"fixed"`` (Fig. 1: the arm base is the world
+    frame; the channels are the PMAs alone)."""
+
+    kind: str = param("scara", check=None, choices=("scara", "fixed"))
+
+    @property
+    def n_joints(self) -> int:
+        return 2 if self.kind == "scara" else 0
 
 
 @dataclass(frozen=True)
@@ -68,10 +187,9 @@ class ReferenceConfig(Config):
     """
 
     mode: str = param("joint", check=None, choices=("joint", "cartesian"))
-    offset: tuple = param((0.0, 0.0) + (0.215,) * _PMA8)
-    amplitude: tuple = param((1.0, 1.0) + (-0.05,) * _PMA8)
-    omega: tuple = param((math.pi / 50,) * 2 + (math.pi / 25,) * 2 + (math.pi / 50,) * 2
-                         + (math.pi / 25,) * 2 + (math.pi / 50,) * 2, check="nonneg")
+    offset: tuple = param((), auto=True, doc="per channel; empty = from the arm")
+    amplitude: tuple = param((), auto=True, doc="per channel; empty = from the arm")
+    omega: tuple = param((), check="nonneg", auto=True, doc="rad/s per channel; empty = Eq. (96)")
     xd_a0: float = param(-0.03537, doc="Eq. (92)")
     xd_a1: float = param(0.04735)
     xd_b1: float = param(0.04688)
@@ -86,7 +204,7 @@ class ReferenceConfig(Config):
     def _check(self) -> None:
         n = len(self.offset)
         for name in ("amplitude", "omega"):
-            if len(getattr(self, name)) != n:
+            if n and getattr(self, name) and len(getattr(self, name)) != n:
                 raise ValueError(f"{name} must have {n} entries like offset, got "
                                  f"{len(getattr(self, name))}")
         if not np.linalg.norm(self.axis) > 0:
@@ -155,10 +273,11 @@ class IILSMCConfig(Config):
     """Baseline IILSMC (Eq. (98)). The printed gain vectors have 9 or 8 entries for 10 channels
     (ERRATA C8): padded by repeating the PMA value; the adaptive law uses the printed gamma."""
 
-    c1: tuple = param((2.0, 2.0) + (3.0,) * _PMA8, check="nonneg")
+    c1: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = (2, 2) + 3 per PMA")
     q: float = param(1.0, check="nonneg", doc="learning step")
-    gamma: tuple = param((1000.0, 200.0) + (100.0,) * _PMA8, check="nonneg")
-    k1: tuple = param((10.0, 10.0) + (8.0,) * _PMA8, check="nonneg")
+    gamma: tuple = param((), check="nonneg", auto=True,
+                         doc="per channel; empty = (1000, 200) + 100 per PMA")
+    k1: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = (10, 10) + 8 per PMA")
     k2: float = param(2.0, check="nonneg")
     lead: bool = param(False, check=None)
     dhat: str = param("carry", check=None, choices=("carry", "reset"))
@@ -193,7 +312,11 @@ class PracticalConfig(Config):
     Q1: float = param(2.0, check="nonneg")
     gamma: float = param(0.2, check="nonneg")
     eps: float = param(1e-3, check="positive")
-    L: tuple = param((10.0, 10.0) + (30.0,) * _PMA8, check="nonneg")
+    L: tuple = param((), check="nonneg", auto=True,
+                     doc="per channel; empty = 10 per SCARA joint, 30 per PMA")
+    damping: tuple = param((), check="nonneg", auto=True,
+                           doc="N s/m per channel; empty = 0 on base joints, 1000 per PMA")
+    f_damping: float = param(1.0, check="positive", doc="Hz")
     beta: float = param(0.5, check="nonneg")
     stiffness: str = param("identify", check=None, choices=("identify", "fixed"))
     k_axial: float = param(0.0, check="nonneg",
@@ -242,8 +365,8 @@ class PracticalConfig(Config):
 class PDConfig(Config):
     """Baseline impedance PD (Eq. (97)): ``u = P e + D e'``."""
 
-    P: tuple = param((1e-4, 1e-4) + (1e-3,) * _PMA8, check="nonneg")
-    D: tuple = param((1e-2, 1e-2) + (1e-1,) * _PMA8, check="nonneg")
+    P: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = 1e-4 SCARA, 1e-3 PMA")
+    D: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = 1e-2 SCARA, 1e-1 PMA")
 
 
 @dataclass(frozen=True)
@@ -265,12 +388,14 @@ class Scenario(Config):
     reconstruction: str = param("minimal", check=None,
                                 choices=("minimal", "gentle", "as_printed"))
     plant: str = param("analytic", check=None, choices=("analytic", "mujoco"))
-    mujoco_disks: int = param(10, check="count", doc="disks per section of the MuJoCo model")
+    mujoco_disks: int = param(DEFAULT_DISKS, check="count",
+                              doc="disks per section of the MuJoCo model (docs/plants.md)")
     contact: ContactConfig = param(ContactConfig(), check=None)
+    base: BaseConfig = param(BaseConfig(), check=None)
     arm: ArmConfig = param(ArmConfig(), check=None)
     analytic: AnalyticParams = param(AnalyticParams(), check=None)
-    q0: tuple = param((0.0, 0.0) + (0.19,) * _PMA8)
-    qd0: tuple = param((0.0,) * 10)
+    q0: tuple = param((), auto=True, doc="per channel; empty = 0 rad, a quarter up each range")
+    qd0: tuple = param((), auto=True, doc="per channel; empty = 0")
     reference: ReferenceConfig = param(ReferenceConfig(), check=None)
     force: TipForce = param(TipForce(), check=None)
     disturbance: Disturbance = param(Disturbance(), check=None)
@@ -285,26 +410,47 @@ class Scenario(Config):
 
     # ------------------------------------------------------------------ validation
     @property
+    def n_base(self) -> int:
+        """Base joints among the channels: 2 (SCARA) or 0 (fixed base)."""
+        return self.base.n_joints
+
+    @property
     def n(self) -> int:
-        return 2 + 4 * self.arm.n_sections
+        """Channels: the base joints, then PMA 1..4N."""
+        return self.n_base + 4 * self.arm.n_sections
 
     @property
     def n_steps(self) -> int:
         """Control steps per trial; samples per trial are ``n_steps + 1``."""
         return int(round(self.T / self.dt))
 
+    def _layout(self) -> str:
+        N = self.arm.n_sections
+        pmas = f"4 PMAs x {N} section{'s' if N > 1 else ''}"
+        return f"2 SCARA joints + {pmas}" if self.n_base else f"{pmas} on a fixed base"
+
+    def _fill_channels(self) -> None:
+        """Give every empty per-channel setting its default for this arm and base."""
+        subs: dict[str, dict] = {}
+        for path, value in channel_defaults(self.arm, self.n_base).items():
+            head, _, leaf = path.rpartition(".")
+            if not head:
+                if not getattr(self, leaf):
+                    object.__setattr__(self, leaf, value)
+            elif not getattr(getattr(self, head), leaf):
+                subs.setdefault(head, {})[leaf] = value
+        for head, values in subs.items():
+            object.__setattr__(self, head, getattr(self, head).replace(**values))
+
     def _check(self) -> None:
+        self._fill_channels()
         n = self.n
-        for name, value in (("q0", self.q0), ("qd0", self.qd0),
-                            ("reference.offset", self.reference.offset),
-                            ("iilsmc.c1", self.iilsmc.c1), ("iilsmc.gamma", self.iilsmc.gamma),
-                            ("iilsmc.k1", self.iilsmc.k1), ("pd.P", self.pd.P),
-                            ("pd.D", self.pd.D), ("practical.L", self.practical.L)):
+        for name in [p for p, _, _ in CHANNEL_DEFAULTS]:
+            head, _, leaf = name.rpartition(".")
+            value = getattr(getattr(self, head) if head else self, leaf)
             if len(value) != n:
-                raise ValueError(
-                    f"{name} must have {n} entries (2 SCARA joints + 4 PMAs x "
-                    f"{self.arm.n_sections} sections), got {len(value)}"
-                )
+                raise ValueError(f"{name} must have {n} entries ({self._layout()}), got "
+                                 f"{len(value)}")
         steps = self.T / self.dt
         if abs(steps - round(steps)) > 1e-9 * steps:
             raise ValueError(f"dt must divide T: T / dt = {self.T} / {self.dt} = {steps:.6g} is "
@@ -319,12 +465,7 @@ class Scenario(Config):
         if not self.rho >= 2 * self.dt:
             raise ValueError(f"rho must span at least two control steps, got rho={self.rho}, "
                              f"dt={self.dt}")
-        lo, hi = self.arm.l_min, self.arm.l_max
-        pma = np.asarray(self.q0[2:])
-        if np.any((pma < lo) | (pma > hi)):
-            j = int(np.argmax((pma < lo) | (pma > hi)))
-            raise ValueError(f"q0[{j + 2}] (PMA {j + 1}) must lie in [arm.l_min, arm.l_max] = "
-                             f"[{lo}, {hi}] m, got {pma[j]}")
+        self._check_ranges()
         e0 = np.linalg.norm(np.asarray(self.reference.offset) - np.asarray(self.q0))
         if self.reference.mode == "joint" and not self.barrier.psi0 > e0:
             raise ValueError(
@@ -342,11 +483,35 @@ class Scenario(Config):
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
         nyquist = 0.5 / self.dt
-        for name in ("f_learn", "f_feedback"):
+        for name in ("f_learn", "f_feedback", "f_damping"):
             f = getattr(self.practical, name)
             if not f < nyquist:
                 raise ValueError(f"practical.{name} must be below the Nyquist frequency "
                                  f"1/(2 dt) = {nyquist:g} Hz, got {f:g}")
+
+    def _check_ranges(self) -> None:
+        """``q0`` and the joint reference of every PMA inside its section's length range."""
+        nb = self.n_base
+        r = self.reference
+        for j in range(4 * self.arm.n_sections):
+            c = nb + j
+            sec = self.arm.sections[j // 4]
+            lo, hi = sec.l_min, sec.l_max
+            where = f"(PMA {j + 1}, section {j // 4 + 1})"
+            tol = 1e-9 * hi
+            if not lo - tol <= self.q0[c] <= hi + tol:
+                raise ValueError(f"q0[{c}] {where} must lie in the section's range [l_min, "
+                                 f"l_max] = [{lo:g}, {hi:g}] m, got {self.q0[c]:g}")
+            if r.mode != "joint":
+                continue
+            swing = abs(r.amplitude[c]) if r.omega[c] > 0 else 0.0
+            a, b = r.offset[c] - swing, r.offset[c] + swing
+            if not (lo - tol <= a and b <= hi + tol):
+                raise ValueError(
+                    f"reference.offset[{c}] +- reference.amplitude[{c}] {where} spans "
+                    f"[{a:g}, {b:g}] m, outside the section's range [l_min, l_max] = "
+                    f"[{lo:g}, {hi:g}] m"
+                )
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -361,27 +526,48 @@ class Scenario(Config):
         return cls(name="paper_1khz", dt=1e-3, physics_dt=5e-4, trials=30)
 
     def with_sections(self, n_sections: int) -> Scenario:
-        """The same scenario on an arm of ``n_sections`` identical sections.
+        """The same scenario on an arm of ``n_sections`` copies of its first section (and first
+        connector).
 
-        Every per-channel setting keeps its two SCARA entries and repeats the first section's
+        Every per-channel setting keeps its base-joint entries and repeats the first section's
         four PMA entries for each section (so Eq. (96)'s pattern repeats along the arm).
         """
         if isinstance(n_sections, bool) or not isinstance(n_sections, int) or n_sections < 1:
             raise ValueError(f"n_sections must be a whole number >= 1, got {n_sections!r}")
+        nb = self.n_base
+        conn = self.arm.connectors[0] if self.arm.connectors else PAPER_CONNECTOR
+        arm = ArmConfig(sections=(self.arm.sections[0],) * n_sections,
+                        connectors=(conn,) * (n_sections - 1))
+        changes: dict = {"arm": arm}
+        subs: dict[str, dict] = {}
+        for path, _, _ in CHANNEL_DEFAULTS:
+            head, _, leaf = path.rpartition(".")
+            v = getattr(getattr(self, head) if head else self, leaf)
+            v = tuple(v[:nb]) + tuple(v[nb:nb + 4]) * n_sections
+            if head:
+                subs.setdefault(head, {})[leaf] = v
+            else:
+                changes[leaf] = v
+        for head, values in subs.items():
+            changes[head] = getattr(self, head).replace(**values)
+        return Config.replace(self, **changes)
 
-        def resize(values: tuple) -> tuple:
-            return tuple(values[:2]) + tuple(values[2:6]) * n_sections
-
-        r, c, p = self.reference, self.iilsmc, self.practical
-        return self.replace(
-            arm=self.arm.replace(n_sections=n_sections),
-            q0=resize(self.q0), qd0=resize(self.qd0),
-            reference=r.replace(offset=resize(r.offset), amplitude=resize(r.amplitude),
-                                omega=resize(r.omega)),
-            iilsmc=c.replace(c1=resize(c.c1), gamma=resize(c.gamma), k1=resize(c.k1)),
-            pd=self.pd.replace(P=resize(self.pd.P), D=resize(self.pd.D)),
-            practical=p.replace(L=resize(p.L)),
-        )
+    def replace(self, **changes) -> Scenario:
+        """A copy with some fields changed (validated again). When ``arm`` or ``base`` changes,
+        every per-channel setting that held its default for the old arm takes the default of the
+        new one; settings given explicitly stay and must fit the new arm."""
+        if "arm" in changes or "base" in changes:
+            subs: dict[str, dict] = {}
+            for path, value in channel_defaults(self.arm, self.n_base).items():
+                head, _, leaf = path.rpartition(".")
+                if not head:
+                    if changes.get(leaf, getattr(self, leaf)) == value:
+                        changes[leaf] = ()
+                elif getattr(changes.get(head, getattr(self, head)), leaf) == value:
+                    subs.setdefault(head, {})[leaf] = ()
+            for head, values in subs.items():
+                changes[head] = changes.get(head, getattr(self, head)).replace(**values)
+        return Config.replace(self, **changes)
 
     @classmethod
     def contact_demo(cls) -> Scenario:

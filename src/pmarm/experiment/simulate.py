@@ -50,8 +50,8 @@ class TrialRecord:
     info: dict | None = None  # the learning update after this trial (Memory.info)
 
 
-def _channel(j: int) -> str:
-    return f"SCARA joint {j + 1}" if j < 2 else f"PMA {j - 1}"
+def _channel(j: int, n_base: int) -> str:
+    return f"SCARA joint {j + 1}" if j < n_base else f"PMA {j - n_base + 1}"
 
 
 def status_message(kind: str, t: float, sc: Scenario, *, channel: int = -1, value: float = 0.0,
@@ -63,16 +63,16 @@ def status_message(kind: str, t: float, sc: Scenario, *, channel: int = -1, valu
     """
     at = f"at t={t:.4f} s"
     if kind == "bad state":
-        return f"non-finite state {at} on {_channel(channel)}"
+        return f"non-finite state {at} on {_channel(channel, sc.n_base)}"
     if kind == "diverged":
-        return (f"diverged {at}: |s1| = {value:.3g} on {_channel(channel)} exceeds "
+        return (f"diverged {at}: |s1| = {value:.3g} on {_channel(channel, sc.n_base)} exceeds "
                 f"divergence_bound = {sc.divergence_bound}")
     if kind == "psi":
         return f"psi reached {at}: ||s1|| = {value:.4g} >= psi = {psi:.4g}"
     if kind == "bad command":
-        return f"non-finite command {at} on {_channel(channel)}"
+        return f"non-finite command {at} on {_channel(channel, sc.n_base)}"
     if kind == "u_max":
-        return (f"input beyond u_max {at}: |u| = {value:.3g} on {_channel(channel)} "
+        return (f"input beyond u_max {at}: |u| = {value:.3g} on {_channel(channel, sc.n_base)} "
                 f"(u_max = {sc.u_max})")
     return f"plant failed {at}: {error}"
 

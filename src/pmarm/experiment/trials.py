@@ -36,12 +36,12 @@ def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Pl
         return MujocoPlant(scenario.arm_model(), scenario.analytic,
                            disturbance=scenario.disturbance, tip_force=scenario.force,
                            disturbance_phase=phase, n_disks=scenario.mujoco_disks,
-                           physics_dt=scenario.physics_dt,
+                           physics_dt=scenario.physics_dt, base=scenario.base.kind,
                            surface=((c.gap, c.stiffness, c.damping) if (c := scenario.contact).enabled
                                     else None))
     return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
                          tip_force=scenario.force, physics_dt=scenario.physics_dt,
-                         disturbance_phase=phase)
+                         disturbance_phase=phase, base=scenario.base.kind)
 
 
 def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",

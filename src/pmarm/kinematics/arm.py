@@ -33,16 +33,29 @@ class UnreachableError(ValueError):
         self.distance = distance
 
 
+#: The paper's arm (Sec. 2.1 and Sec. 5). The paper does not state d or the connector length
+#: (ERRATA S3); these values are plausible for Festo-class PMAs of ~20 mm diameter.
+PAPER_D = 0.035  # PMA pitch radius (m)
+PAPER_CONNECTOR = 0.05  # rigid connector length (m)
+PAPER_L_MIN = 0.165  # shortest PMA length (m), issue spec / Eq. (96) range 0.215 +- 0.05
+PAPER_L_MAX = 0.265  # longest PMA length (m)
+#: where in its range a PMA rests unloaded: the paper arm's 0.19 m (ERRATA S1)
+REST_FRACTION = 0.25
+
+
 @dataclass(frozen=True)
 class Section:
     """One section: four PMAs at ``beta_j = (j - 1) * 90 deg`` on radius ``d`` (metres).
 
-    ``l_min`` and ``l_max`` bound every PMA length (metres).
+    ``l_min`` and ``l_max`` bound every PMA length (metres). ``l_rest`` is the unloaded length
+    of its PMAs (m), where the plants put their springs' rest; default
+    ``l_min + REST_FRACTION (l_max - l_min)`` (0.19 m on the paper's arm).
     """
 
     d: float
     l_min: float
     l_max: float
+    l_rest: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "d", check_positive("Section.d", self.d))
@@ -53,6 +66,14 @@ class Section:
                 f"Section.l_max must be greater than l_min, got l_min={self.l_min!r}, "
                 f"l_max={self.l_max!r}"
             )
+        rest = (self.fraction(REST_FRACTION) if self.l_rest is None
+                else check_positive("Section.l_rest", self.l_rest))
+        object.__setattr__(self, "l_rest", rest)
+
+    def fraction(self, f: float) -> float:
+        """The length ``l_min + f (l_max - l_min)`` (m), rounded to 1e-12 m so that the paper's
+        round numbers come out exactly (0.19, 0.215)."""
+        return round(self.l_min + f * (self.l_max - self.l_min), 12)
 
     @property
     def nominal(self) -> float:
@@ -60,12 +81,6 @@ class Section:
         return 0.5 * (self.l_min + self.l_max)
 
 
-#: The paper's arm (Sec. 2.1 and Sec. 5). The paper does not state d or the connector length
-#: (ERRATA S3); these values are plausible for Festo-class PMAs of ~20 mm diameter.
-PAPER_D = 0.035  # PMA pitch radius (m)
-PAPER_CONNECTOR = 0.05  # rigid connector length (m)
-PAPER_L_MIN = 0.165  # shortest PMA length (m), issue spec / Eq. (96) range 0.215 +- 0.05
-PAPER_L_MAX = 0.265  # longest PMA length (m)
 
 
 @dataclass(frozen=True)

@@ -382,17 +382,20 @@ def _cholesky_solve(A, b, y):
 
 
 #: Constant data of one analytic plant, in the order the kernels take it. ``Tm`` maps plant to
-#: kernel coordinates and is block diagonal: ``I_2`` for the SCARA angles, then per section the
-#: (3, 4) map from its four PMA lengths to its arc coordinates (:func:`accel_into` relies on it).
-Model = namedtuple("Model", "P Tm n_sec conn com a1 a2 mass inertia g dist force")
+#: kernel coordinates and is block diagonal: ``I_nb`` for the ``nb`` base joints (2 on the SCARA
+#: base; 0 on a fixed base, whose kernel angles stay 0), then per section the (3, 4) map from
+#: its four PMA lengths to its arc coordinates (:func:`accel_into` relies on it). ``rest (4N,)``:
+#: each PMA's unloaded length.
+Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g dist force")
 
 
 @njit(cache=True)
 def accel_into(t, q, qd, u, model, work, out):
     """Generalised acceleration of the plant in PMA-length coordinates, into ``out``.
 
-    ``q = [theta_1, theta_2, l_1..l_4N]``; ``model.Tm`` maps them to kernel coordinates
-    (``x = Tm q``). ``model.P = [m_axial, k_pma, l_rest, c_pma, b_scara, J_rotor]``.
+    ``q = [theta_1, theta_2, l_1..l_4N]`` (no angles on a fixed base, ``model.nb = 0``: the
+    joints are locked, so their rows drop out); ``model.Tm`` maps them to kernel coordinates
+    (``x = Tm q``). ``model.P = [m_axial, k_pma, c_pma, b_scara, J_rotor]``.
     ``model.dist (5, n)`` rows: offset, slope, amplitude, angular frequency and phase of the
     lumped disturbance ``d(t) = c0 + c1 t + a sin(w t + phi)`` per channel.
     ``model.force (7,)``: mean, amplitude, angular frequency of ``F_int(t)``, the unit direction
@@ -424,39 +427,39 @@ def accel_into(t, q, qd, u, model, work, out):
     for i in range(nx):
         fx[i] = -(h[i] + G[i]) - f * (Jtip[0, i] * force[3] + Jtip[1, i] * force[4]
                                       + Jtip[2, i] * force[5])
-    # Mq = Tm^T M Tm; Tm = blockdiag(I_2, A_1, .., A_N), A_i (3, 4) per section
+    # Mq = Tm^T M Tm; Tm = blockdiag(I_nb, A_1, .., A_N), A_i (3, 4) per section
+    nb = model.nb
     MT, Mq, rhs = work.MT, work.Mq, work.rhs
     for i in range(n):
         rhs[i] = u[i]
-    MT[:, 0] = M[:, 0]
-    MT[:, 1] = M[:, 1]
-    rhs[0] += fx[0]
-    rhs[1] += fx[1]
+    for b in range(nb):
+        MT[:, b] = M[:, b]
+        rhs[b] += fx[b]
     for s in range(model.n_sec):
         r0 = 2 + 3 * s
-        c0 = 2 + 4 * s
+        c0 = nb + 4 * s
         for j in range(4):
             a0, a1_, a2_ = Tm[r0, c0 + j], Tm[r0 + 1, c0 + j], Tm[r0 + 2, c0 + j]
             for i in range(nx):
                 MT[i, c0 + j] = M[i, r0] * a0 + M[i, r0 + 1] * a1_ + M[i, r0 + 2] * a2_
             rhs[c0 + j] += fx[r0] * a0 + fx[r0 + 1] * a1_ + fx[r0 + 2] * a2_
-    for j in range(n):
-        Mq[0, j] = MT[0, j]
-        Mq[1, j] = MT[1, j]
+    for b in range(nb):
+        for j in range(n):
+            Mq[b, j] = MT[b, j]
     for s in range(model.n_sec):
         r0 = 2 + 3 * s
-        c0 = 2 + 4 * s
+        c0 = nb + 4 * s
         for i in range(4):
             a0, a1_, a2_ = Tm[r0, c0 + i], Tm[r0 + 1, c0 + i], Tm[r0 + 2, c0 + i]
             for j in range(n):
                 Mq[c0 + i, j] = a0 * MT[r0, j] + a1_ * MT[r0 + 1, j] + a2_ * MT[r0 + 2, j]
-    for j in range(2, n):
+    rest = model.rest
+    for j in range(nb, n):
         Mq[j, j] += P[0]
-        rhs[j] -= P[1] * (q[j] - P[2]) + P[3] * qd[j]
-    Mq[0, 0] += P[5]
-    Mq[1, 1] += P[5]
-    rhs[0] -= P[4] * qd[0]
-    rhs[1] -= P[4] * qd[1]
+        rhs[j] -= P[1] * (q[j] - rest[j - nb]) + P[2] * qd[j]
+    for b in range(nb):
+        Mq[b, b] += P[4]
+        rhs[b] -= P[3] * qd[b]
     for j in range(n):
         rhs[j] -= dist[0, j] + dist[1, j] * t + dist[2, j] * math.sin(dist[3, j] * t + dist[4, j])
     return _cholesky_solve(Mq, rhs, out)

@@ -1,14 +1,15 @@
-"""Analytic Euler-Lagrange plant: a 2-DOF SCARA base carrying a PCC arm (Sec. 2.2 and 5).
+"""Analytic Euler-Lagrange plant: a PCC arm on a 2-DOF SCARA base (Sec. 2.2 and 5) or a fixed one.
 
     M(q) q'' + C(q, q') q' + G(q) + D q' + d(t) = u + J_tip(q)^T f_env(t)      (Eqs. (32)-(33))
 
-in coordinates ``q = [theta_1, theta_2, l_1 .. l_4N]`` (Eqs. (95)-(96)). Kinetic energy: the two
+in coordinates ``q = [theta_1, theta_2, l_1 .. l_4N]`` (Eqs. (95)-(96); ``[l_1 .. l_4N]`` on a
+fixed base, ``base="fixed"``, the arm hanging from the world origin). Kinetic energy: the two
 SCARA links (rods), per section a point mass at the mid-slice and a rigid top body (plate and
 connector) placed by the PCC kinematics, an axial mass on every PMA and the motor inertia of each
 SCARA joint reflected through its gearbox,
 ``T = 1/2 sum_b (m_b |v_b|^2 + w_b^T I_b w_b) + 1/2 m_a sum_j l_j'^2 + 1/2 J_r sum_i theta_i'^2``.
 Potential: gravity along ``-Y`` (Sec. 5) and a linear spring per PMA,
-``V = sum_b m_b g y_b + 1/2 k sum_j (l_j - l_0)^2``.
+``V = sum_b m_b g y_b + 1/2 k sum_j (l_j - l_0,j)^2`` about each section's ``l_rest``.
 ``D`` is viscous damping of each PMA and SCARA joint. ``d(t)`` is the lumped disturbance of
 Table 2, and ``f_env = -F_int(t) e`` the reaction of the environment that the tip pushes along
 ``e`` (Eq. (32): ``d_em = J^T F_int``).
@@ -29,7 +30,7 @@ from .._config import Config, param
 from .._validate import check_positive
 from ..kinematics import Arm
 from . import _kernel
-from .base import channel_vector, substeps
+from .base import base_joints, channel_vector, check_base, substeps
 
 __all__ = ["AnalyticParams", "Disturbance", "TipForce", "AnalyticPlant"]
 
@@ -55,8 +56,8 @@ class AnalyticParams(Config):
     plate_radius: float = param(0.05, check="positive", doc="plate radius for its inertia (m)")
     section_mass: float = param(0.2, check="positive", doc="PMAs and fittings, lumped at mid-slice (kg)")
     pma_axial_mass: float = param(0.05, check="positive", doc="axial mass of each PMA (kg)")
-    pma_stiffness: float = param(500.0, check="nonneg", doc="axial stiffness of each PMA (N/m)")
-    pma_rest_length: float = param(0.19, check="positive", doc="unloaded PMA length (m)")
+    pma_stiffness: float = param(500.0, check="nonneg",
+                                 doc="axial stiffness of each PMA about its section's l_rest (N/m)")
     pma_damping: float = param(5.0, check="nonneg", doc="axial damping of each PMA (N s/m)")
     gravity: float = param(9.81, check="nonneg", doc="gravity along -Y (m/s^2)")
     mass_scale: float = param(1.0, check="positive", doc="multiplies every mass (robustness studies)")
@@ -132,10 +133,12 @@ class AnalyticPlant:
 
     def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
                  disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
-                 physics_dt: float = 1e-4, disturbance_phase: float = 0.0):
+                 physics_dt: float = 1e-4, disturbance_phase: float = 0.0, base: str = "scara"):
         self.arm = Arm.paper() if arm is None else arm
         if not isinstance(self.arm, Arm):
             raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
+        self.base = check_base(base)
+        nb = self.n_base = base_joints(base)
         self.params = AnalyticParams() if params is None else params
         for name, value, cls in (("params", self.params, AnalyticParams),
                                  ("disturbance", disturbance, Disturbance),
@@ -149,10 +152,11 @@ class AnalyticPlant:
         p = self.params
         arm = self.arm
         N = arm.n_sections
-        self.n = 2 + arm.n_pma
+        self.n = nb + arm.n_pma
         self._conn = np.array(list(arm.connectors) + [0.0])
         self._com = 0.5 * self._conn
-        a1, a2 = p.scara_link_lengths
+        # a fixed base: the arm hangs from the world origin (kernel angles held at 0)
+        a1, a2 = p.scara_link_lengths if nb else (0.0, 0.0)
         self._a1, self._a2 = float(a1), float(a2)
         ms = p.mass_scale
         m1, m2 = (ms * m for m in p.scara_link_masses)
@@ -165,11 +169,13 @@ class AnalyticPlant:
             inertia += [[0.0, 0.0, 0.0], [mp * r * r / 4, mp * r * r / 4, mp * r * r / 2]]
         self._mass = np.array(mass)
         self._inertia = np.array(inertia)
-        self._P = np.array([ms * p.pma_axial_mass, p.pma_stiffness, p.pma_rest_length,
-                            p.pma_damping, p.scara_damping, ms * p.scara_rotor_inertia])
+        self._P = np.array([ms * p.pma_axial_mass, p.pma_stiffness, p.pma_damping,
+                            p.scara_damping, ms * p.scara_rotor_inertia])
+        self._rest = np.repeat([s.l_rest for s in arm.sections], 4)
         Tm = np.zeros((2 + 3 * N, self.n))
-        Tm[0, 0] = Tm[1, 1] = 1.0
-        Tm[2:, 2:] = arm.arc_jacobian_matrix()
+        for b in range(nb):
+            Tm[b, b] = 1.0
+        Tm[2:, nb:] = arm.arc_jacobian_matrix()
         self._Tm = Tm
         self._dist = (disturbance.values(self.n, disturbance_phase) if disturbance is not None
                       else np.zeros((5, self.n)))
@@ -179,11 +185,11 @@ class AnalyticPlant:
                                     e[0], e[1], e[2], 1.0])
         else:
             self._force = np.zeros(7)
-        self._model = _kernel.Model(self._P, self._Tm, int(N), self._conn, self._com, self._a1,
-                                    self._a2, self._mass, self._inertia, float(p.gravity),
-                                    self._dist, self._force)
+        self._model = _kernel.Model(self._P, self._Tm, int(N), int(nb), self._rest, self._conn,
+                                    self._com, self._a1, self._a2, self._mass, self._inertia,
+                                    float(p.gravity), self._dist, self._force)
         self._t = 0.0
-        self._q = np.concatenate([[0.0, 0.0], arm.neutral()])
+        self._q = np.concatenate([np.zeros(nb), arm.neutral()])
         self._qd = np.zeros(self.n)
 
     # -------------------------------------------------------------- protocol
@@ -229,7 +235,8 @@ class AnalyticPlant:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
         Mx = self._terms(self._x(q))[0]
-        extra = np.diag([self._P[5]] * 2 + [self._P[0]] * (self.n - 2))
+        nb = self.n_base
+        extra = np.diag([self._P[4]] * nb + [self._P[0]] * (self.n - nb))
         return self._Tm.T @ Mx @ self._Tm + extra
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -259,14 +266,15 @@ class AnalyticPlant:
         q = self._vector("q", q)
         m = self._model
         Vg = _kernel.potential_x(self._Tm @ q, m.n_sec, m.conn, m.com, m.a1, m.a2, m.mass, m.g)
-        k, l0 = self._P[1], self._P[2]
-        return float(Vg + 0.5 * k * np.sum((q[2:] - l0) ** 2))
+        k = self._P[1]
+        return float(Vg + 0.5 * k * np.sum((q[self.n_base:] - self._rest) ** 2))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q) = dV/dq`` (n,)."""
         x = self._x(q)
         G = self._Tm.T @ self._terms(x)[2]
-        G[2:] += self._P[1] * (np.asarray(q, float)[2:] - self._P[2])
+        nb = self.n_base
+        G[nb:] += self._P[1] * (np.asarray(q, float)[nb:] - self._rest)
         return G
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:

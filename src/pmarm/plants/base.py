@@ -5,8 +5,8 @@ simulator, a physics engine or a real arm fit the same slot. Controllers read on
 -- never a plant's M, C or G (the paper's unknown-model assumption, Sec. 2.2).
 
 Coordinates (Eqs. (95)-(96)): ``q = [SCARA angle 1, SCARA angle 2, PMA 1..4 of section 1, PMA
-1..4 of section 2, ...]`` in rad and metres; ``u`` is the generalised force on each coordinate
-(N m for the SCARA joints, N along each PMA).
+1..4 of section 2, ...]`` in rad and metres (the PMAs alone on a fixed base); ``u`` is the
+generalised force on each coordinate (N m for the SCARA joints, N along each PMA).
 """
 
 from __future__ import annotations
@@ -17,7 +17,21 @@ import numpy as np
 
 from .._validate import as_float_array, check_finite, check_last_axis, check_positive
 
-__all__ = ["Plant", "substeps", "channel_vector"]
+__all__ = ["Plant", "substeps", "channel_vector", "BASES", "check_base", "base_joints"]
+
+#: what an arm can stand on: a 2-DOF SCARA (Sec. 5) or a fixed base (Fig. 1)
+BASES = ("scara", "fixed")
+
+
+def check_base(base: object) -> str:
+    if base not in BASES:
+        raise ValueError(f"base must be one of {', '.join(map(repr, BASES))}, got {base!r}")
+    return base
+
+
+def base_joints(base: str) -> int:
+    """Channels of the base before the PMAs: 2 on the SCARA, 0 on a fixed base."""
+    return 2 if check_base(base) == "scara" else 0
 
 
 @runtime_checkable
@@ -51,7 +65,7 @@ def substeps(dt: object, physics_dt: float) -> int:
 def channel_vector(name: str, value: object, n: int) -> np.ndarray:
     """``value`` as a finite vector of the plant's ``n`` channels, or a ValueError naming it."""
     arr = check_finite(name, as_float_array(name, value))
-    check_last_axis(name, arr, n, "SCARA angles then PMA lengths")
+    check_last_axis(name, arr, n, "base joint angles (if any) then PMA lengths")
     if arr.ndim != 1:
         raise ValueError(f"{name} must be a vector of shape ({n},), got {arr.shape}")
     return arr

@@ -1,16 +1,18 @@
 """MuJoCo plant: the physics-engine stand-in for the paper's ANSYS/ADAMS co-simulation.
 
 The MJCF model is generated from the :class:`~pmarm.Arm` geometry and :class:`AnalyticParams`
-(no hand-edited XML): the 2-DOF SCARA base (hinges about world ``Y``, gravity along ``-Y``), and
+(no hand-edited XML): the 2-DOF SCARA base (hinges about world ``Y``, gravity along ``-Y``) or a
+fixed one (the arm hangs from the world origin), and
 per section ``n_disks`` rigid disks, each joined to its parent by two bending hinges and an
 axial slide whose stiffness and damping scale with ``n_disks`` (a chain of ``N`` equal springs
 has the stiffness of one spring ``N`` times softer). The first and last disks sit half a segment
-from the plates, so the discrete chain reproduces the constant-curvature arc to micrometres.
+from the plates, so the discrete chain follows the constant-curvature arc (the arc error
+against disks and cost: docs/plants.md).
 Every PMA is a spatial tendon through sites at radius ``d`` on every disk, with its own
-elasticity (``pma_stiffness`` about ``pma_rest_length``) and damping, driven by a two-way force
+elasticity (``pma_stiffness`` about its section's ``l_rest``) and damping, driven by a two-way force
 actuator (MuJoCo's built-in muscle only pulls). Integrator ``implicitfast``.
 
-``MujocoPlant`` implements the plant protocol: ``state()`` returns the SCARA angles and the 4N
+``MujocoPlant`` implements the plant protocol: ``state()`` returns the SCARA angles (if any) and the 4N
 tendon lengths with their velocities; ``step(u, dt)`` applies SCARA torques and PMA forces for
 ``dt`` using an integer number of physics steps.
 """
@@ -22,22 +24,26 @@ import numpy as np
 from .._validate import check_positive
 from ..kinematics import Arm
 from .analytic import AnalyticParams, Disturbance, TipForce
-from .base import channel_vector, substeps
+from .base import base_joints, channel_vector, check_base, substeps
 
-__all__ = ["mjcf", "MujocoPlant", "AXIAL_STIFFNESS"]
+__all__ = ["mjcf", "MujocoPlant", "AXIAL_STIFFNESS", "DEFAULT_DISKS"]
 
 #: default stiffness of a whole section against stretching (N/m), besides its PMA tendons
 AXIAL_STIFFNESS = 2000.0
+#: default disks per section (the cost / arc-error table of docs/plants.md)
+DEFAULT_DISKS = 6
 
 
 def _fmt(*v: float) -> str:
     return " ".join(f"{x:.9g}" for x in v)
 
 
-def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float = 5e-4,
+def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, timestep: float = 5e-4,
          bend_stiffness: float = 2.0, axial_stiffness: float = AXIAL_STIFFNESS,
-         joint_damping: float = 0.05, surface: tuple[float, float, float] | None = None) -> str:
-    """MJCF text of the SCARA base carrying ``arm``.
+         joint_damping: float = 0.05, surface: tuple[float, float, float] | None = None,
+         base: str = "scara") -> str:
+    """MJCF text of ``arm`` on the SCARA base (``base="scara"``) or hanging from the world
+    origin (``"fixed"``).
 
     ``bend_stiffness`` (N m/rad) and ``axial_stiffness`` (N/m) are the stiffness of a whole
     section against bending and stretching, distributed over its ``n_disks`` joints; the PMA
@@ -51,9 +57,10 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
         raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
     if isinstance(n_disks, bool) or not isinstance(n_disks, int) or n_disks < 2:
         raise ValueError(f"n_disks must be a whole number >= 2, got {n_disks!r}")
+    scara = base_joints(base) == 2
     p = params
     ms = p.mass_scale
-    a1, a2 = p.scara_link_lengths
+    a1, a2 = p.scara_link_lengths if scara else (0.0, 0.0)
     m1, m2 = (ms * m for m in p.scara_link_masses)
     N = n_disks
     kb, ka = bend_stiffness * N, axial_stiffness * N
@@ -105,13 +112,14 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
                f'{sites("s0_base", arm.sections[0].d)}{section(0, arm.sections[0])}</body>')
     tendons = ""
     actuators = ('<motor name="scara1" joint="scara1" gear="1"/>'
-                 '<motor name="scara2" joint="scara2" gear="1"/>')
+                 '<motor name="scara2" joint="scara2" gear="1"/>') if scara else ""
     for i in range(arm.n_sections):
         for j in range(4):
             path = ([f"s{i}_base_p{j}"] + [f"s{i}_d{k}_p{j}" for k in range(1, N + 1)]
                     + [f"s{i}_top_p{j}"])
+            rest = arm.sections[i].l_rest
             tendons += (f'<spatial name="pma{4 * i + j + 1}" stiffness="{_fmt(p.pma_stiffness)}" '
-                        f'springlength="{_fmt(p.pma_rest_length)}" damping="{_fmt(p.pma_damping)}">'
+                        f'springlength="{_fmt(rest)}" damping="{_fmt(p.pma_damping)}">'
                         + "".join(f'<site site="{sname}"/>' for sname in path) + '</spatial>')
             actuators += (f'<general name="pma{4 * i + j + 1}" tendon="pma{4 * i + j + 1}" '
                           f'gainprm="1" biasprm="0 0 0"/>')
@@ -129,21 +137,25 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = 10, timestep: float
                  f'<geom name="surface" type="box" size="0.3 0.005 0.3" mass="0.05" '
                  f'contype="1" conaffinity="1" condim="1" solref="0.002 1" rgba=".4 .6 .4 1"/>'
                  '</body>')
+    if scara:
+        body = (f'<body name="link1">'
+                f'<joint name="scara1" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" '
+                f'armature="{_fmt(rotor)}"/>'
+                f'<geom type="capsule" fromto="0 0 0 {_fmt(a1)} 0 0" size="0.02" mass="{_fmt(m1)}"/>'
+                f'<body name="link2" pos="{_fmt(a1)} 0 0">'
+                f'<joint name="scara2" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" '
+                f'armature="{_fmt(rotor)}"/>'
+                f'<geom type="capsule" fromto="0 0 0 {_fmt(a2)} 0 0" size="0.02" mass="{_fmt(m2)}"/>'
+                f'{arm_xml}</body></body>')
+    else:
+        body = arm_xml
     return f'''<mujoco model="pmarm">
 <compiler angle="degree"/>
 <default><geom contype="0" conaffinity="0"/></default>
 <option timestep="{_fmt(timestep)}" gravity="0 {_fmt(-p.gravity)} 0" integrator="implicitfast"/>
 <worldbody>
 <light pos="0 1 1" dir="0 -1 -1"/>
-<body name="link1">
-<joint name="scara1" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" armature="{_fmt(rotor)}"/>
-<geom type="capsule" fromto="0 0 0 {_fmt(a1)} 0 0" size="0.02" mass="{_fmt(m1)}"/>
-<body name="link2" pos="{_fmt(a1)} 0 0">
-<joint name="scara2" type="hinge" axis="0 1 0" damping="{_fmt(p.scara_damping)}" armature="{_fmt(rotor)}"/>
-<geom type="capsule" fromto="0 0 0 {_fmt(a2)} 0 0" size="0.02" mass="{_fmt(m2)}"/>
-{arm_xml}
-</body>
-</body>
+{body}
 {floor}
 </worldbody>
 <tendon>{tendons}</tendon>
@@ -161,8 +173,10 @@ class MujocoPlant:
 
     def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
                  disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
-                 disturbance_phase: float = 0.0, n_disks: int = 10, physics_dt: float = 5e-4,
-                 surface: tuple[float, float, float] | None = None, **stiffness):
+                 disturbance_phase: float = 0.0, n_disks: int = DEFAULT_DISKS,
+                 physics_dt: float = 5e-4,
+                 surface: tuple[float, float, float] | None = None, base: str = "scara",
+                 **stiffness):
         try:
             import mujoco
         except ImportError:  # pragma: no cover - depends on the environment
@@ -173,11 +187,13 @@ class MujocoPlant:
         self.params = AnalyticParams() if params is None else params
         self.physics_dt = check_positive("physics_dt", physics_dt)
         self.n_disks = n_disks
+        self.base = check_base(base)
+        self.n_base = base_joints(base)
         self.xml = mjcf(self.arm, self.params, n_disks=n_disks, timestep=physics_dt,
-                        surface=surface, **stiffness)
+                        surface=surface, base=base, **stiffness)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
-        self.n = 2 + self.arm.n_pma
+        self.n = self.n_base + self.arm.n_pma
         self._dist = (disturbance.values(self.n, disturbance_phase) if disturbance is not None
                       else None)
         self._force = tip_force if tip_force is not None and tip_force.on_plant else None
@@ -193,22 +209,23 @@ class MujocoPlant:
         q0 = self._vector("q0", q0)
         qd0 = self._vector("qd0", qd0)
         m, d = self.model, self.data
+        nb = self.n_base
         self._mj.mj_resetData(m, d)
-        d.qpos[0:2] = q0[:2]
-        d.qvel[0:2] = qd0[:2]
-        q = self.arm.arc(q0[2:])
+        d.qpos[0:nb] = q0[:nb]
+        d.qvel[0:nb] = qd0[:nb]
+        q = self.arm.arc(q0[nb:])
         N = self.n_disks
         for i, s in enumerate(self.arm.sections):
             tx, ty, L = q[i]
             for k in range(1, N + 1):
-                base = 2 + 3 * (i * N + (k - 1))
+                base = nb + 3 * (i * N + (k - 1))
                 d.qpos[base] = -ty / N  # rotation vector (-theta_y, theta_x, 0) split evenly
                 d.qpos[base + 1] = tx / N
                 d.qpos[base + 2] = (L - s.nominal) / N
         self._mj.mj_forward(m, d)
-        if np.any(qd0[2:]):
-            J = np.asarray(d.ten_J).reshape(self.arm.n_pma, m.nv)[:, 2:]
-            d.qvel[2:] = np.linalg.pinv(J) @ qd0[2:]
+        if np.any(qd0[nb:]):
+            J = np.asarray(d.ten_J).reshape(self.arm.n_pma, m.nv)[:, nb:]
+            d.qvel[nb:] = np.linalg.pinv(J) @ qd0[nb:]
             self._mj.mj_forward(m, d)
         self._t = 0.0
 
@@ -230,8 +247,9 @@ class MujocoPlant:
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.data
-        q = np.concatenate([d.qpos[:2], d.ten_length])
-        qd = np.concatenate([d.qvel[:2], d.ten_velocity])
+        nb = self.n_base
+        q = np.concatenate([d.qpos[:nb], d.ten_length])
+        qd = np.concatenate([d.qvel[:nb], d.ten_velocity])
         return q, qd
 
     @property

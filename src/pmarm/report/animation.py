@@ -67,7 +67,7 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
     sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
     c = sc.contact
     plant = MujocoPlant(sc.arm_model(), sc.analytic, n_disks=sc.mujoco_disks,
-                        physics_dt=sc.physics_dt,
+                        physics_dt=sc.physics_dt, base=sc.base.kind,
                         surface=(c.gap, c.stiffness, c.damping) if c.enabled else None)
     model = mujoco.MjModel.from_xml_string(_camera_xml(plant.xml))
     plant.model, plant.data = model, mujoco.MjData(model)

@@ -48,11 +48,36 @@ def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
+def _panels(ds: xr.Dataset, base: bool) -> list[tuple[list[str], str]]:
+    """Channel groups to plot side by side: the SCARA joints (when the arm has them and
+    ``base``), then each section's four PMAs; with their panel titles."""
+    names = [str(c) for c in ds["channel"].values]
+    joints = [c for c in names if c.startswith("scara")]
+    n_pma = sum(c.startswith("pma") for c in names)
+    groups = [(joints, "SCARA (rad)")] if base and joints else []
+    for i in range(n_pma // 4):
+        groups.append(([f"pma{j}" for j in range(4 * i + 1, 4 * i + 5)],
+                       f"PMA {4 * i + 1}-{4 * i + 4}"))
+    return [(chans, f"({chr(97 + k)}) {title}") for k, (chans, title) in enumerate(groups)]
+
+
+def _grid(k: int, width: float = 4.0, height: float = 3.5):
+    """``k`` axes, at most four a row."""
+    cols = min(k, 4)
+    rows = -(-k // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    for ax in axes.ravel()[k:]:
+        ax.set_visible(False)
+    return fig, list(axes.ravel()[:k])
+
+
 def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
     ds = _last(_proposed(results))
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
     t = ds["time"]
-    for ax, ch, unit in zip(axes, ("scara1", "pma1", "pma3"), ("rad", "m", "m"), strict=True):
+    first = "scara1" if "scara1" in ds["channel"] else "pma2"
+    for ax, ch in zip(axes, (first, "pma1", "pma3"), strict=True):
+        unit = "rad" if ch.startswith("scara") else "m"
         ax.plot(t, ds["x_ref"].sel(channel=ch), label="reference $x_g$", color="tab:red")
         ax.plot(t, ds["q"].sel(channel=ch), label="measured", color="tab:blue", ls="--")
         ax.set(xlabel="t (s)", ylabel=f"{ch} ({unit})", title=ch)
@@ -63,23 +88,21 @@ def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
 
 
 def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
+    """One panel for the SCARA joints (if any) and one per section."""
     ds = _last(_proposed(results))
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+    panels = _panels(ds, base=True)
+    fig, axes = _grid(len(panels))
     t = ds["time"]
     s1 = ds["x_ref"] - ds["q"]
-    groups = (["scara1", "scara2"], [f"pma{j}" for j in range(1, 5)],
-              [f"pma{j}" for j in range(5, 9)])
-    titles = ("(a) SCARA (rad)", "(b) PMA 1-4 (m)", "(c) PMA 5-8 (m)")
-    for ax, chans, title in zip(axes, groups, titles, strict=True):
-        present = [c for c in chans if c in s1["channel"]]
-        for ch in present:
+    for ax, (chans, title) in zip(axes, panels, strict=True):
+        for ch in chans:
             ax.plot(t, s1.sel(channel=ch), label=ch, lw=1)
         ax.plot(t, ds["psi"], "k--", lw=0.8, label=r"$\pm\psi$")
         ax.plot(t, -ds["psi"], "k--", lw=0.8)
-        lim = float(np.nanmax(np.abs(s1.sel(channel=present)))) if present else 0.0
+        lim = float(np.nanmax(np.abs(s1.sel(channel=chans))))
         if np.isfinite(lim) and lim > 0:
             ax.set_ylim(-1.5 * lim, 1.5 * lim)
-        ax.set(xlabel="t (s)", title=title)
+        ax.set(xlabel="t (s)", title=title + (" (m)" if chans[0].startswith("pma") else ""))
         ax.legend(fontsize=7)
     fig.suptitle("Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$")
     fig.tight_layout()
@@ -112,17 +135,15 @@ def fig15_impedance(results: dict[str, xr.Dataset]) -> plt.Figure:
 
 
 def fig16_inputs(results: dict[str, xr.Dataset]) -> plt.Figure:
+    """One panel per section."""
     ds = _last(_proposed(results))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-    for ax, chans, title in zip(axes, ([f"pma{j}" for j in range(1, 5)],
-                                       [f"pma{j}" for j in range(5, 9)]),
-                                ("(a) PMA 1-4", "(b) PMA 5-8"), strict=True):
-        present = [ch for ch in chans if ch in ds["channel"]]
-        for ch in present:
+    panels = _panels(ds, base=False)
+    fig, axes = _grid(len(panels), width=5.0)
+    for ax, (chans, title) in zip(axes, panels, strict=True):
+        for ch in chans:
             ax.plot(ds["time"], ds["u"].sel(channel=ch), label=ch, lw=1)
         ax.set(xlabel="t (s)", ylabel="u (N)", title=title)
-        if present:
-            ax.legend(fontsize=7)
+        ax.legend(fontsize=7)
     fig.suptitle("Fig. 16 - input of each PMA")
     fig.tight_layout()
     return fig

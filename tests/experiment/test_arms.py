@@ -1,0 +1,161 @@
+"""Arms other than the paper's: 1-4 sections of any geometry, on a SCARA or a fixed base, from
+scenario files; every per-channel default follows the arm."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pmarm import Scenario, metrics, run_trials
+from pmarm.cli import main
+from pmarm.experiment.scenario import ArmConfig, SectionConfig, channel_defaults
+
+ARMS = Path(__file__).resolve().parents[2] / "examples" / "arms"
+FILES = sorted(ARMS.glob("*.toml"))
+
+
+def test_the_example_arms_are_there():
+    names = {f.stem for f in FILES}
+    for n in ("one_section", "three_sections", "four_sections"):
+        assert {f"{n}_scara", f"{n}_fixed"} <= names
+
+
+def test_a_file_that_only_describes_the_arm_and_the_base_runs(tmp_path):
+    """The first thing a user tries: [arm] n_sections = 3 (the shorthand for identical
+    sections) on either base, nothing else."""
+    for base, n in (("scara", 14), ("fixed", 12)):
+        f = tmp_path / f"{base}.toml"
+        f.write_text(f'T = 1.0\ntrials = 1\n[base]\nkind = "{base}"\n[arm]\nn_sections = 3\n')
+        sc = Scenario.from_toml(f)
+        assert sc.n == n and sc.n_base == (2 if base == "scara" else 0)
+        assert sc.arm.connectors == (0.05, 0.05)
+        assert run_trials(sc, "ilbc_practical").status.values.tolist() == ["ok"]
+
+
+def test_defaults_follow_each_sections_range():
+    """The same fractions of each section's range as the paper's: q0 a quarter up, the
+    reference about mid-range with half the range as amplitude (0.215 -+ 0.05 m on
+    [0.165, 0.265] m); gains repeat per section; nothing on the base joints of a fixed base."""
+    sc = Scenario.from_toml(ARMS / "three_sections_fixed.toml")
+    assert sc.n_base == 0 and sc.n == 12
+    for i, s in enumerate(sc.arm.sections):
+        span = s.l_max - s.l_min
+        pmas = slice(4 * i, 4 * i + 4)
+        np.testing.assert_allclose(sc.q0[pmas], s.l_min + 0.25 * span, atol=1e-12)
+        np.testing.assert_allclose(sc.reference.offset[pmas], s.l_min + 0.5 * span, atol=1e-12)
+        np.testing.assert_allclose(sc.reference.amplitude[pmas], -0.5 * span, atol=1e-12)
+    assert sc.practical.L == (30.0,) * 12 and sc.iilsmc.gamma == (100.0,) * 12
+    assert sc.arm_model().sections[2].l_rest == pytest.approx(0.14 + 0.25 * 0.08)
+    paper = Scenario.paper()
+    assert channel_defaults(paper.arm, 2)["q0"] == (0.0, 0.0) + (0.19,) * 8
+    assert channel_defaults(paper.arm, 2)["reference.offset"] == (0.0, 0.0) + (0.215,) * 8
+
+
+def test_changing_the_arm_or_the_base_moves_the_defaults_and_keeps_what_was_given():
+    sc = Scenario.paper()
+    fixed = sc.replace(base=sc.base.replace(kind="fixed"))
+    assert fixed.n == 8 and fixed.q0 == (0.19,) * 8 and fixed.practical.L == (30.0,) * 8
+    tapered = ArmConfig(sections=(SectionConfig(d=0.04, l_min=0.2, l_max=0.3),) * 3)
+    moved = sc.replace(arm=tapered)
+    assert moved.n == 14 and moved.q0[2:] == (0.225,) * 12 and moved.arm.connectors == (0.05,) * 2
+    custom = sc.replace(q0=(0.1, 0.0) + (0.2,) * 8)
+    with pytest.raises(ValueError, match=r"q0 must have 14 entries \(2 SCARA joints \+ 4 PMAs x "
+                                         r"3 sections\), got 10"):
+        custom.replace(arm=tapered)
+
+
+def test_toml_round_trip_of_a_tapered_arm_on_a_fixed_base():
+    sc = Scenario.from_toml(ARMS / "four_sections_fixed.toml")
+    again = Scenario.from_toml_text(sc.toml())
+    assert again == sc
+
+
+@pytest.mark.parametrize("toml, match", [
+    ("[arm]\nn_sections = 3\n[practical]\nL = [30.0, 30.0, 30.0, 30.0]",
+     r"practical\.L must have 14 entries \(2 SCARA joints \+ 4 PMAs x 3 sections\), got 4"),
+    ("[base]\nkind = 'fixed'\n[pd]\nP = [1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, "
+     "1e-3]", r"pd\.P must have 8 entries \(4 PMAs x 2 sections on a fixed base\), got 10"),
+    ("[[arm.sections]]\nd = 0.03\n[[arm.sections]]\nl_min = 0.3\nl_max = 0.2",
+     r"arm\.sections\[1\] \(section 2\): l_max must be greater than l_min"),
+    ("[[arm.sections]]\nd = 0.03\n[[arm.sections]]\nl_min = 0.2\nl_max = 0.2",
+     r"arm\.sections\[1\] \(section 2\): l_max must be greater than l_min"),
+    ("[arm]\nconnectors = [-0.01]", r"arm\.connectors\[0\] must be a finite number >= 0"),
+    ("[arm]\nconnectors = [0.05, 0.05]", r"arm\.connectors must have 1 entries"),
+    ("[[arm.sections]]\nd = 0.0\n[[arm.sections]]\nd = 0.03",
+     r"arm\.sections\[0\] \(section 1\): d must be a finite number > 0, got 0\.0"),
+    ("[[arm.sections]]\nd = 0.03\n[[arm.sections]]\nd = -0.03",
+     r"arm\.sections\[1\] \(section 2\): d must be a finite number > 0"),
+    ("[base]\nkind = 'tripod'", r"base\.kind must be one of 'scara', 'fixed', got 'tripod'"),
+    ("[arm]\nn_sections = 3\n[[arm.sections]]\nd = 0.03",
+     r"arm\.sections and arm\.n_sections are two ways"),
+    ("[[arm.sections]]\nl_min = 0.165\nl_max = 0.265\n[[arm.sections]]\nl_min = 0.12\n"
+     "l_max = 0.2\n[reference]\noffset = [0, 0, 0.215, 0.215, 0.215, 0.215, 0.215, 0.215, "
+     "0.215, 0.215]",
+     r"reference\.offset\[6\] \+- reference\.amplitude\[6\] \(PMA 5, section 2\) spans "
+     r"\[0\.175, 0\.255\] m, outside the section's range \[l_min, l_max\] = \[0\.12, 0\.2\] m"),
+])
+def test_bad_arms_name_the_field_and_the_section(tmp_path, toml, match):
+    f = tmp_path / "bad.toml"
+    f.write_text(toml + "\n")
+    with pytest.raises(ValueError, match=match) as info:
+        Scenario.from_toml(f)
+    assert "\n" not in str(info.value)
+    assert main(["run", "--scenario", str(f), "--controllers", "ilbc_practical"]) == 2
+
+
+def _learned(ds):
+    """The acceptance figures of one 21-trial run."""
+    m = metrics(ds)
+    e = m["max_s1_pma"].values
+    u = np.fmax(m["max_u_pma"].values, np.nan_to_num(m["max_u_scara"].values, nan=0.0))
+    return e[0] / e[20], int(m["psi_violations"].sum()), list(ds["status"].values), u[20] / u[1]
+
+
+@pytest.mark.parametrize("path", FILES, ids=[f.stem for f in FILES])
+def test_default_learning_converges_on_every_example_arm(path):
+    """``ilbc_practical`` with default settings at the 1 kHz control step, 21 trials on the
+    analytic plant: >= 10x lower PMA error at trial 20 than trial 0, no sample at psi, no
+    aborted trial, max|u| at trial 20 <= 1.5x trial 1's."""
+    sc = Scenario.from_toml(path)
+    assert sc.dt == 1e-3 and sc.physics_dt == 5e-4
+    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
+    assert status == ["ok"] * 21
+    assert at_psi == 0
+    assert factor >= 10.0
+    assert growth <= 1.5
+
+
+@pytest.mark.parametrize("base", ["scara", "fixed"])
+def test_default_learning_converges_on_three_sections_on_mujoco(base):
+    pytest.importorskip("mujoco")
+    sc = Scenario.from_toml(ARMS / f"three_sections_{base}.toml").replace(plant="mujoco")
+    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
+    assert status == ["ok"] * 21
+    assert at_psi == 0
+    assert factor >= 10.0
+    assert growth <= 1.5
+
+
+def test_without_the_low_frequency_damping_four_sections_do_not_learn():
+    """The measured cause the damping removes (docs/learning.md): on four sections the
+    closed-loop bending modes are nearly undamped (damping ratio 0.006 at 0.88 Hz, next to the
+    tip force's 0.75 Hz), and learning stalls."""
+    sc = Scenario.paper_1khz().with_sections(4)
+    off = sc.replace(practical=sc.practical.replace(damping=(0.0,) * sc.n))
+    factor, _, _, _ = _learned(run_trials(off, "ilbc_practical", trials=21))
+    assert factor < 10.0
+
+
+def test_fk_and_ik_take_any_arm_from_a_scenario_file(capsys):
+    f = str(ARMS / "three_sections_fixed.toml")
+    assert main(["fk", "--scenario", f, "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["lengths"]) == 12 and len(out["sections"]) == 3
+    assert out["tip_pose"][2][3] == pytest.approx(0.24 + 0.215 + 0.18 + 0.05 + 0.04)
+    assert main(["ik", "--scenario", f, "--position", "0.05", "0", "0.7", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["lengths"]) == 12 and out["position_error"] < 1e-9
+    assert main(["fk", "--scenario", f, "0.2", "0.2"]) == 2
+    assert "12 PMA lengths" in capsys.readouterr().err
