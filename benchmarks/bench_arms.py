@@ -12,7 +12,6 @@ from __future__ import annotations
 import time
 
 from bench_speed import controller_latency
-
 from pmarm import Scenario, run_trials
 
 
@@ -31,7 +30,7 @@ def main() -> None:
         for kind in ("scara", "fixed"):
             sc = Scenario.paper_1khz().with_sections(n)
             sc = sc.replace(base=sc.base.replace(kind=kind))
-            run_trials(sc.replace(T=0.1), "ilbc_practical", trials=1)  # compile / warm
+            run_trials(sc.replace(T=1.0), "ilbc_practical", trials=1)  # compile / warm
             t0 = time.perf_counter()
             run_trials(sc, "ilbc_practical", trials=1)
             wall = time.perf_counter() - t0

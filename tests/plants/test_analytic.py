@@ -95,20 +95,27 @@ def test_gravity_is_the_gradient_of_the_potential(conservative):
         assert np.abs(G - fd).max() <= 1e-6 * np.abs(G).max()
 
 
+def moved_and_drift(plant, q, qd, T):
+    """Integrate the unforced plant for ``T`` s (DOP853, tight tolerances): how far it moved
+    and the largest change of its total energy."""
+    n = plant.n
+    u = np.zeros(n)
+
+    def f(t, y):
+        return np.concatenate([y[n:], plant.acceleration(t, y[:n], y[n:], u)])
+
+    sol = solve_ivp(f, (0.0, T), np.concatenate([q, qd]), method="DOP853", rtol=1e-12,
+                    atol=1e-14)
+    assert sol.success
+    E0 = plant.energy(q, qd)
+    return (np.abs(sol.y[:n, -1] - q).max(),
+            max(abs(plant.energy(y[:n], y[n:]) - E0) for y in sol.y.T))
+
+
 def test_energy_is_conserved_without_damping_disturbance_and_input(conservative):
     rng = np.random.default_rng(6)
     q, qd = random_state(rng, Arm.paper(), speed=0.05)
-    u = np.zeros(10)
-
-    def f(t, y):
-        return np.concatenate([y[10:], conservative.acceleration(t, y[:10], y[10:], u)])
-
-    sol = solve_ivp(f, (0.0, 2.0), np.concatenate([q, qd]), method="DOP853", rtol=1e-12,
-                    atol=1e-14)
-    assert sol.success
-    E0 = conservative.energy(q, qd)
-    drift = max(abs(conservative.energy(y[:10], y[10:]) - E0) for y in sol.y.T)
-    moved = np.abs(sol.y[:10, -1] - q).max()
+    moved, drift = moved_and_drift(conservative, q, qd, 2.0)
     assert moved > 1e-3  # the arm really moved
     assert drift <= 1e-8
 
@@ -218,18 +225,9 @@ def test_energy_is_conserved_on_a_fixed_base():
                           params=AnalyticParams(pma_damping=0.0), base="fixed")
     rng = np.random.default_rng(12)
     q, _ = plant.arm.project(rng.uniform(0.19, 0.24, 12))
-    qd = rng.normal(0.0, 0.05, 12)
-    u = np.zeros(12)
-
-    def f(t, y):
-        return np.concatenate([y[12:], plant.acceleration(t, y[:12], y[12:], u)])
-
-    sol = solve_ivp(f, (0.0, 1.0), np.concatenate([q, qd]), method="DOP853", rtol=1e-12,
-                    atol=1e-14)
-    assert sol.success
-    E0 = plant.energy(q, qd)
-    assert np.abs(sol.y[:12, -1] - q).max() > 1e-3
-    assert max(abs(plant.energy(y[:12], y[12:]) - E0) for y in sol.y.T) <= 1e-8
+    moved, drift = moved_and_drift(plant, q, rng.normal(0.0, 0.05, 12), 1.0)
+    assert moved > 1e-3
+    assert drift <= 1e-8
 
 
 def test_each_section_springs_about_its_own_rest_length():

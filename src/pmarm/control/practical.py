@@ -5,7 +5,8 @@ disturbance estimate (Eq. (66)) and iterative learning of the unknown dynamics -
 learning moved *between* trials. Per trial ``k`` at samples ``t_n = n dt``:
 
     s1 = x_g - x1,  D = psi^2 - s1^T s1,  z1 = x_g' + k1 D s1 + Q1 s1,  s2 = z1 - x2
-    u_fb = s1 / D + k2 s2 + k3 tanh(s2 / eps)
+    v_f <- v_f + a (x_g' - x2 - v_f),  a = 1 - exp(-2 pi f_damping dt)     (v_f = 0 at t = 0)
+    u_fb = s1 / D + k2 s2 + k3 tanh(s2 / eps) + c o v_f
     u_k(t_n) = u_ff,k(t_n) + d_hat_k(t_n) + u_fb(t_n)                        (held for dt)
     d_hat_k(t_{n+1}) = d_hat_k(t_n) + dt gamma s2(t_n),   d_hat_k(0) = 0       (Eq. (66))
 
@@ -29,6 +30,11 @@ guard) or whose peak ``||s1||`` exceeds ``worse`` times the best complete trial'
 *rejected*: the next trial starts again from the best trial's feedforward with the step
 multiplied by ``shrink``, ``u_ff = u_ff,best + lambda Delta_best`` (``Delta_best`` with the
 current ``K_hat``), so it differs from the rejected one. By default the step never grows back.
+
+``c o v_f`` is the *low-frequency damping* (:func:`._kernels.damping_force`, shared with the
+compiled loop): below ``f_damping`` a damper of ``c`` per channel for the heavy bending modes
+of long arms, above it a stiffness ``2 pi f_damping c`` that leaves the light modes and the
+sampled loop alone (docs/learning.md, "Long arms").
 
 Convergence needs every ``L_j < 2 k2``: the backstepping Lyapunov function makes the map from
 feedforward error to ``s2`` output-passive with gain ``k2``; and ``0 < K_hat < 2 k`` for the

@@ -30,8 +30,9 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = [
-    "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig", "ILBCConfig", "IILSMCConfig", "PDConfig",
-    "PracticalConfig", "ContactConfig",
+    "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
+    "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig",
+    "CHANNEL_DEFAULTS", "channel_defaults",
     "Scenario", "SCENARIOS",
 ]
 
@@ -290,7 +291,9 @@ class PracticalConfig(Config):
     """ILBC with learning between trials (``"ilbc_practical"``, docs/learning.md).
 
     Backstepping gains as Table 2; ``L`` the learning gain per channel (must stay below
-    ``2 k2``), ``beta`` the share of the feedback force folded into the feedforward,
+    ``2 k2``); ``damping`` (N s/m per channel) and ``f_damping`` (Hz) the low-frequency damping
+    of the velocity error (docs/learning.md, "Long arms"); ``beta`` the share of the feedback
+    force folded into the feedforward,
     ``f_learn`` and ``f_feedback`` the cut-offs (Hz) of the zero-phase filters on the two parts
     of the update.
 
