@@ -73,7 +73,8 @@ class Config:
     @classmethod
     def from_dict(cls, data: Any, path: str = ""):
         if not isinstance(data, dict):
-            raise ValueError(f"{path or 'scenario'} must be a table of settings, got {_describe(data)}")
+            raise ValueError(f"{path.rstrip('.') or 'scenario'} must be a table of settings, got "
+                             f"{_describe(data)}")
         names = {f.name: f for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - set(names))
         if unknown:

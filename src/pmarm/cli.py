@@ -26,10 +26,17 @@ def _arm(args: argparse.Namespace) -> tuple[Arm, str]:
     """The arm of ``--scenario`` (a file or a registered name), or the paper's; and its name."""
     if args.scenario is None:
         return Arm.paper(), "paper arm"
+    from pathlib import Path
+
     from .experiment import SCENARIOS, Scenario
 
-    sc = (Scenario.named(args.scenario) if args.scenario in SCENARIOS
-          else Scenario.from_toml(args.scenario))
+    if args.scenario in SCENARIOS:
+        sc = Scenario.named(args.scenario)
+    elif Path(args.scenario).is_file():
+        sc = Scenario.from_toml(args.scenario)
+    else:
+        raise ValueError(f"--scenario {args.scenario!r} is neither a scenario file nor a "
+                         f"registered scenario ({', '.join(SCENARIOS)})")
     return sc.arm_model(), f"arm of {args.scenario}"
 
 

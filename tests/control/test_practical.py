@@ -6,6 +6,7 @@ import pytest
 from pmarm import Scenario, metrics, run_trials
 from pmarm.control.base import Memory
 from pmarm.control.practical import S1, S2, PracticalILBC, elongation
+from pmarm.experiment.scenario import ArmConfig, BaseConfig
 
 
 @pytest.fixture(scope="module")
@@ -260,15 +261,36 @@ class _FailsOnItsLastStep:
         return self.plant.state()
 
 
-def test_a_trial_that_fails_on_its_last_step_teaches_nothing():
-    """Completeness is the trial's status, not the number of steps the controller took."""
+def test_a_trial_that_fails_on_its_last_step_is_not_complete():
+    """Completeness is the trial's status, not the number of steps the controller took: the
+    stiffness fit does not take the trial, and with no complete trial to go back to the update
+    is made from the part that ran."""
     sc = Scenario.paper_1khz().replace(T=1.0)
     ds = run_trials(sc, "ilbc_practical", plant=_FailsOnItsLastStep(sc), trials=2)
     assert all(s.startswith("plant failed at t=0.9990 s: valve fault") for s in ds["status"].values)
-    assert list(ds["learning"].values) == ["kept the memory: the trial ended early"] * 2
+    assert list(ds["learning"].values) == [
+        "learned from t < 1.0000 s: the trial ended early"] * 2
     assert list(ds["k_axial_source"].values) == ["kept"] * 2
     assert list(ds["learning_step"].values) == [1.0, 1.0]
+    assert np.any(ds.attrs["memory"].arrays["u_ff"])
+    off = sc.replace(practical=sc.practical.replace(safeguard=False))
+    ds = run_trials(off, "ilbc_practical", plant=_FailsOnItsLastStep(off), trials=2)
+    assert list(ds["learning"].values) == ["kept the memory: the trial ended early"] * 2
     assert not np.any(ds.attrs["memory"].arrays["u_ff"])
+
+
+def test_a_first_trial_that_fails_is_learned_from_up_to_its_end():
+    """A thin four-section arm (d = 20 mm) under the pushing tip reaches u_max in trial 0; with
+    nothing to go back to, learning from the part that ran lets trial 4 complete (keeping the
+    memory instead repeats trial 0's failure in every trial)."""
+    sc = Scenario.paper_1khz().replace(arm=ArmConfig.uniform(4, d=0.02, l_min=0.15, l_max=0.25),
+                                       base=BaseConfig(kind="fixed"))
+    ds = run_trials(sc, "ilbc_practical", trials=5)
+    status, learning = list(ds["status"].values), list(ds["learning"].values)
+    assert status[0].startswith("input beyond u_max at t=3.6200 s")
+    assert learning[0] == "learned from t < 3.6210 s: the trial ended early"
+    assert status[4] == "ok"
+    assert len(set(status)) > 1
 
 
 def test_a_fixed_stiffness_is_the_configured_one_whatever_the_memory():

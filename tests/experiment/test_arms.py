@@ -87,7 +87,16 @@ def test_toml_round_trip_of_a_tapered_arm_on_a_fixed_base():
      r"arm\.sections\[1\] \(section 2\): d must be a finite number > 0"),
     ("[base]\nkind = 'tripod'", r"base\.kind must be one of 'scara', 'fixed', got 'tripod'"),
     ("[arm]\nn_sections = 3\n[[arm.sections]]\nd = 0.03",
-     r"arm\.sections and arm\.n_sections are two ways"),
+     r"arm\.n_sections belongs to the shorthand for identical sections"),
+    ("[arm]\nconnector = 0.1\n[[arm.sections]]\nd = 0.03",
+     r"with \[\[arm\.sections\]\] give each section's values in its table and the connector "
+     r"lengths as arm\.connectors"),
+    ("[[arm.sections]]\nl_rest = 5.0\n[[arm.sections]]\nd = 0.03",
+     r"arm\.sections\[0\] \(section 1\): l_rest must lie in \[l_min, l_max\] = \[0\.165, "
+     r"0\.265\] m"),
+    ("[arm]\nn_sections = 2\nfoo = 1", r"unknown setting arm\.foo: .*; or the shorthand for "
+                                       r"identical sections: n_sections, d"),
+    ("base = 'fixed'", r"^base must be a table of settings, got 'fixed'"),
     ("[[arm.sections]]\nl_min = 0.165\nl_max = 0.265\n[[arm.sections]]\nl_min = 0.12\n"
      "l_max = 0.2\n[reference]\noffset = [0, 0, 0.215, 0.215, 0.215, 0.215, 0.215, 0.215, "
      "0.215, 0.215]",
@@ -159,3 +168,51 @@ def test_fk_and_ik_take_any_arm_from_a_scenario_file(capsys):
     assert len(out["lengths"]) == 12 and out["position_error"] < 1e-9
     assert main(["fk", "--scenario", f, "0.2", "0.2"]) == 2
     assert "12 PMA lengths" in capsys.readouterr().err
+
+
+def test_old_files_with_one_rest_length_still_load(tmp_path):
+    f = tmp_path / "old.toml"
+    f.write_text("[analytic]\npma_rest_length = 0.2\n[arm]\nn_sections = 2\n")
+    assert [s.l_rest for s in Scenario.from_toml(f).arm.sections] == [0.2, 0.2]
+    f.write_text("[analytic]\npma_rest_length = 0.2\n[[arm.sections]]\nl_rest = 0.21\n"
+                 "[[arm.sections]]\nd = 0.03\n")
+    assert [s.l_rest for s in Scenario.from_toml(f).arm.sections] == [0.21, 0.2]
+
+
+@pytest.mark.parametrize("mode", ["cartesian", "contact"])
+def test_the_outer_loops_run_on_a_fixed_base(mode):
+    sc = Scenario.paper().replace(T=1.0, trials=1, base=Scenario.paper().base.replace(kind="fixed"))
+    if mode == "cartesian":
+        sc = sc.replace(reference=sc.reference.replace(mode="cartesian"))
+    else:
+        pytest.importorskip("mujoco")
+        c = Scenario.contact_demo()  # its zero amplitudes are explicit: give them for 8 PMAs
+        sc = c.replace(T=1.0, trials=1, base=c.base.replace(kind="fixed"),
+                       reference=c.reference.replace(offset=(), omega=(), amplitude=(0.0,) * 8))
+    ds = run_trials(sc, "ilbc_practical")
+    assert ds.sizes["channel"] == 8 and list(ds["status"].values) == ["ok"]
+
+
+def test_the_scara_disturbance_factor_never_touches_pmas():
+    from pmarm.plants import Disturbance
+
+    v = Disturbance(scara_scale=0.0).values(8, n_base=0)
+    assert np.all(v[0] == 2.0)
+    v = Disturbance(scara_scale=0.0).values(10)
+    assert np.all(v[0, :2] == 0.0) and np.all(v[0, 2:] == 2.0)
+
+
+def test_a_sweep_sets_one_geometry_value_on_every_section():
+    from pmarm.experiment.sweep import apply_settings
+
+    sc = apply_settings(Scenario.from_toml(ARMS / "three_sections_fixed.toml"),
+                        {"arm.d": 0.03, "arm.connector": 0.02})
+    assert [s.d for s in sc.arm.sections] == [0.03] * 3 and sc.arm.connectors == (0.02, 0.02)
+    with pytest.raises(ValueError, match=r"setting 'arm\.l_min'"):
+        apply_settings(sc, {"arm.l_min": 0.5})
+
+
+def test_fk_names_what_a_scenario_argument_may_be(capsys):
+    assert main(["fk", "--scenario", "bogus"]) == 2
+    assert "neither a scenario file nor a registered scenario (paper, paper_1khz, contact)" in (
+        capsys.readouterr().err)

@@ -30,6 +30,8 @@ guard) or whose peak ``||s1||`` exceeds ``worse`` times the best complete trial'
 *rejected*: the next trial starts again from the best trial's feedforward with the step
 multiplied by ``shrink``, ``u_ff = u_ff,best + lambda Delta_best`` (``Delta_best`` with the
 current ``K_hat``), so it differs from the rejected one. By default the step never grows back.
+A trial that ended early before any trial was complete has nothing to go back to: the update
+is made from the part that ran (at least 50 steps), ``u_ff`` beyond it unchanged.
 
 ``c o v_f`` is the *low-frequency damping* (:func:`._kernels.damping_force`, shared with the
 compiled loop): below ``f_damping`` a damper of ``c`` per channel for the heavy bending modes
@@ -75,6 +77,8 @@ def elongation(s1: np.ndarray, n_base: int = 2) -> np.ndarray:
 
 #: rows of the per-sample record ``_State.rec``
 S1, S2, U_FB, U, X1 = range(5)
+#: the fewest control steps a failed first trial must have run to be learned from
+_MIN_PART = 50
 
 
 @dataclass
@@ -157,6 +161,16 @@ class PracticalILBC:
         out[-2:] = x[-2]
         return out
 
+    def _direction(self, st: _State, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The update direction ``Delta_0`` (without the elongation term) and the low-passed
+        section-mean error ``E s1`` on the first ``m`` samples (``m - 1`` control steps ran)."""
+        c = self.cfg
+        s1, s2, u_fb = (self._lead(st.rec[r, :m]) for r in (S1, S2, U_FB))
+        u_ff = st.u_ff[:m]
+        delta0 = (lowpass(u_ff + self.L * s2, c.f_learn, st.dt) - u_ff
+                  + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
+        return delta0, lowpass(section_mean(s1, self.n_base), c.f_feedback, st.dt)
+
     def _initial_stiffness(self) -> np.ndarray:
         return np.full(self.n_sections, float(self.cfg.k_axial))
 
@@ -203,14 +217,17 @@ class PracticalILBC:
             delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"], self.n_base)
             A["u_ff"] = A["best_u_ff"] + step * delta
             event = f"reverted to trial {int(A['best_trial'])}: {verdict.why}"
-        elif verdict.why:  # nothing to go back to: learn nothing
+        elif verdict.why and c.safeguard and st.steps >= _MIN_PART:  # nothing to go back to:
+            m = st.steps + 1  # learn from the part of the trial that ran
+            delta0, es = self._direction(st, m)
+            A["u_ff"] = st.u_ff.copy()
+            A["u_ff"][:m] += step * (delta0 + on_pmas(k_hat * es, self.n_base))
+            event = f"learned from t < {st.steps * st.dt:.4f} s: {verdict.why}"
+        elif verdict.why:
             A["u_ff"] = st.u_ff
             event = f"kept the memory: {verdict.why}"
         else:
-            s1, s2, u_fb = (self._lead(st.rec[r]) for r in (S1, S2, U_FB))
-            delta0 = (lowpass(st.u_ff + self.L * s2, c.f_learn, st.dt) - st.u_ff
-                      + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
-            es = lowpass(section_mean(s1, self.n_base), c.f_feedback, st.dt)
+            delta0, es = self._direction(st, n_samples)
             if best is None or peak < float(best):
                 A.update(best_u_ff=st.u_ff, best_delta0=delta0, best_es=es,
                          best_peak=np.array(peak), best_trial=np.array(trial))

@@ -64,16 +64,17 @@ def build_reference(sc: Scenario) -> Reference:
     xcdd = -amp * om * om * np.sin(wt)
     if r.mode == "cartesian":
         arm = sc.arm_model()
+        nb = sc.n_base
         axis = np.asarray(r.axis, float) / np.linalg.norm(r.axis)
-        p0 = arm.forward(xc[0, 2:])[:3, 3]
+        p0 = arm.forward(xc[0, nb:])[:3, 3]
         n_ik = max(int(round(sc.T * r.ik_rate)), 3) + 1
         t_ik = np.linspace(0.0, sc.T, n_ik)
         xr_ik = np.interp(t_ik, t, x_r[0])
         lengths = np.empty((n_ik, arm.n_pma))
-        guess = xc[0, 2:]
+        guess = xc[0, nb:]
         for i, x in enumerate(xr_ik):  # continuation: each solve changes the last one least
             guess = arm.inverse(p0 + (x - x_r[0, 0]) * axis, initial=guess)
             lengths[i] = guess
         spline = CubicSpline(t_ik, lengths, axis=0)
-        xc[:, 2:], xcd[:, 2:], xcdd[:, 2:] = spline(t), spline(t, 1), spline(t, 2)
+        xc[:, nb:], xcd[:, nb:], xcdd[:, nb:] = spline(t), spline(t, 1), spline(t, 2)
     return Reference(t, xc, xcd, xcdd, xd[0], imp[:, 0], x_r[0], F, xd[1:])

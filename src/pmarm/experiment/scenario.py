@@ -90,6 +90,10 @@ class SectionConfig(Config):
         if not self.l_max > self.l_min:
             raise ValueError(f"l_max must be greater than l_min, got l_min={self.l_min}, "
                              f"l_max={self.l_max}")
+        if self.l_rest and not self.l_min <= self.l_rest <= self.l_max:
+            raise ValueError(f"l_rest must lie in [l_min, l_max] = [{self.l_min:g}, "
+                             f"{self.l_max:g}] m (or be 0: a quarter up the range), got "
+                             f"{self.l_rest:g}")
 
     def build(self) -> Section:
         return Section(self.d, self.l_min, self.l_max, self.l_rest or None)
@@ -144,9 +148,10 @@ class ArmConfig(Config):
             short = {k: data[k] for k in _UNIFORM if k in data}
             rest = {k: v for k, v in data.items() if k not in _UNIFORM}
             if "sections" in rest:
-                raise ValueError(f"{path}sections and {path}{next(iter(short))} are two ways of "
-                                 f"describing the sections: give the [[{path}sections]] tables "
-                                 f"or the shorthand ({', '.join(_UNIFORM)}), not both")
+                raise ValueError(f"{path}{next(iter(short))} belongs to the shorthand for "
+                                 f"identical sections ({', '.join(_UNIFORM)}); with "
+                                 f"[[{path}sections]] give each section's values in its table "
+                                 f"and the connector lengths as {path}connectors")
             if "connector" in short and "connectors" in rest:
                 raise ValueError(f"give {path}connector (one length) or {path}connectors (a "
                                  f"list), not both")
@@ -156,7 +161,13 @@ class ArmConfig(Config):
                 raise ValueError(f"{path}{exc}") from None
             data = {"sections": [sc.to_dict() for sc in base.sections],
                     "connectors": rest.pop("connectors", list(base.connectors)), **rest}
-        return super().from_dict(data, path)
+        try:
+            return super().from_dict(data, path)
+        except ValueError as exc:
+            if str(exc).startswith(f"unknown setting {path}"):
+                raise ValueError(f"{exc}; or the shorthand for identical sections: "
+                                 f"{', '.join(_UNIFORM)}") from None
+            raise
 
     def build(self) -> Arm:
         return Arm(tuple(s.build() for s in self.sections), self.connectors)
@@ -392,7 +403,7 @@ class Scenario(Config):
                                 choices=("minimal", "gentle", "as_printed"))
     plant: str = param("analytic", check=None, choices=("analytic", "mujoco"))
     mujoco_disks: int = param(DEFAULT_DISKS, check="count",
-                              doc="disks per section of the MuJoCo model (docs/plants.md)")
+                              doc="disks per section of the MuJoCo model (docs/arms.md)")
     contact: ContactConfig = param(ContactConfig(), check=None)
     base: BaseConfig = param(BaseConfig(), check=None)
     arm: ArmConfig = param(ArmConfig(), check=None)
@@ -604,6 +615,23 @@ class Scenario(Config):
             return SCENARIOS[name]()
         except KeyError:
             raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from None
+
+    @classmethod
+    def from_dict(cls, data, path: str = ""):
+        # scenario files written before each section had its own rest length
+        analytic = data.get("analytic") if isinstance(data, dict) else None
+        if isinstance(analytic, dict) and "pma_rest_length" in analytic:
+            data = dict(data)
+            analytic = dict(analytic)
+            rest = analytic.pop("pma_rest_length")
+            arm = dict(data.get("arm", {}))
+            if "sections" in arm and isinstance(arm["sections"], list):
+                arm["sections"] = [dict(sec, l_rest=sec.get("l_rest") or rest)
+                                   if isinstance(sec, dict) else sec for sec in arm["sections"]]
+            elif "sections" not in arm:
+                arm.setdefault("l_rest", rest)
+            data["analytic"], data["arm"] = analytic, arm
+        return super().from_dict(data, path)
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> Scenario:

@@ -211,8 +211,9 @@ class _OnlineOuterLoop:
         self.filter = ImpedanceFilter(r.H, r.B, r.K, sc.dt)
         self.ref = reference
         arm = sc.arm_model()
-        row = arm.jacobian(reference.xc[0, 2:])[2]  # d(tip z)/dl in the arm base frame
-        self.g = np.concatenate([[0.0, 0.0], row / (row @ row)])
+        nb = sc.n_base
+        row = arm.jacobian(reference.xc[0, nb:])[2]  # d(tip z)/dl in the arm base frame
+        self.g = np.concatenate([np.zeros(nb), row / (row @ row)])
         self.G = gammas(reference.t, sc.rho, sc.reconstruction)
         self.x1_0, self.x2_0 = np.asarray(x1_0, float), np.asarray(x2_0, float)
         self.e0 = self.e0d = None

@@ -68,7 +68,9 @@ def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenar
 
     A number given for a per-channel tuple setting (``"pd.P": 50.0``) fills every channel;
     ``"arm.n_sections"`` resizes every per-channel setting with :meth:`Scenario.with_sections`
-    (applied first). Unknown paths and bad values raise a ValueError naming the path.
+    (applied first); ``"arm.d"``, ``"arm.l_min"``, ``"arm.l_max"``, ``"arm.l_rest"`` set that
+    value on every section and ``"arm.connector"`` every connector (the ``[arm]`` shorthand).
+    Unknown paths and bad values raise a ValueError naming the path.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
@@ -82,8 +84,28 @@ def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenar
     for path, value in settings.items():
         if not isinstance(path, str) or not path:
             raise ValueError(f"a setting must be named by a dotted path, got {path!r}")
+        if path in _EVERY_SECTION:
+            out = _every_section(out, path, value)
+            continue
         out = _set(out, path.split("."), value, path)
     return out
+
+
+#: sweep paths that set one value on every section (or connector) of the arm
+_EVERY_SECTION = ("arm.d", "arm.l_min", "arm.l_max", "arm.l_rest", "arm.connector")
+
+
+def _every_section(sc: Scenario, path: str, value) -> Scenario:
+    key = path.split(".")[1]
+    arm = sc.arm
+    try:
+        if key == "connector":
+            new = arm.replace(connectors=(value,) * len(arm.connectors))
+        else:
+            new = arm.replace(sections=tuple(s.replace(**{key: value}) for s in arm.sections))
+        return sc.replace(arm=new)
+    except ValueError as exc:
+        raise ValueError(f"setting {path!r}: {exc}") from None
 
 
 def _set(cfg: Config, parts: list[str], value, path: str) -> Config:

@@ -78,16 +78,18 @@ class Disturbance(Config):
     random_phase: bool = param(False, check=None)
     scara_scale: float = param(1.0, check="finite", doc="factor on the SCARA channels")
 
-    def values(self, n: int, phase: float = 0.0) -> np.ndarray:
-        """Rows (offset, slope, amplitude, frequency, phase) per channel: shape (5, n)."""
+    def values(self, n: int, phase: float = 0.0, n_base: int = 2) -> np.ndarray:
+        """Rows (offset, slope, amplitude, frequency, phase) per channel: shape (5, n); the
+        first ``n_base`` channels are the SCARA joints (``scara_scale``)."""
         row = np.array([self.offset, self.slope, self.amplitude, self.frequency, phase])
         out = np.repeat(row[:, None], n, axis=1)
-        out[:3, :2] *= self.scara_scale
+        out[:3, :n_base] *= self.scara_scale
         return out
 
-    def __call__(self, t: np.ndarray, n: int, phase: float = 0.0) -> np.ndarray:
+    def __call__(self, t: np.ndarray, n: int, phase: float = 0.0,
+                 n_base: int = 2) -> np.ndarray:
         """``d(t)``: ``t (...) -> (..., n)``."""
-        v = self.values(n, phase)
+        v = self.values(n, phase, n_base)
         t = np.asarray(t, float)[..., None]
         return v[0] + v[1] * t + v[2] * np.sin(v[3] * t + v[4])
 
@@ -177,7 +179,7 @@ class AnalyticPlant:
             Tm[b, b] = 1.0
         Tm[2:, nb:] = arm.arc_jacobian_matrix()
         self._Tm = Tm
-        self._dist = (disturbance.values(self.n, disturbance_phase) if disturbance is not None
+        self._dist = (disturbance.values(self.n, disturbance_phase, nb) if disturbance is not None
                       else np.zeros((5, self.n)))
         if tip_force is not None and tip_force.on_plant:
             e = tip_force.unit()

@@ -7,7 +7,7 @@ per section ``n_disks`` rigid disks, each joined to its parent by two bending hi
 axial slide whose stiffness and damping scale with ``n_disks`` (a chain of ``N`` equal springs
 has the stiffness of one spring ``N`` times softer). The first and last disks sit half a segment
 from the plates, so the discrete chain follows the constant-curvature arc (the arc error
-against disks and cost: docs/plants.md).
+against disks and cost: docs/arms.md).
 Every PMA is a spatial tendon through sites at radius ``d`` on every disk, with its own
 elasticity (``pma_stiffness`` about its section's ``l_rest``) and damping, driven by a two-way force
 actuator (MuJoCo's built-in muscle only pulls). Integrator ``implicitfast``.
@@ -30,7 +30,7 @@ __all__ = ["mjcf", "MujocoPlant", "AXIAL_STIFFNESS", "DEFAULT_DISKS"]
 
 #: default stiffness of a whole section against stretching (N/m), besides its PMA tendons
 AXIAL_STIFFNESS = 2000.0
-#: default disks per section (the cost / arc-error table of docs/plants.md)
+#: default disks per section (the cost / arc-error table of docs/arms.md)
 DEFAULT_DISKS = 6
 
 
@@ -194,8 +194,8 @@ class MujocoPlant:
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.n = self.n_base + self.arm.n_pma
-        self._dist = (disturbance.values(self.n, disturbance_phase) if disturbance is not None
-                      else None)
+        self._dist = (disturbance.values(self.n, disturbance_phase, self.n_base)
+                      if disturbance is not None else None)
         self._force = tip_force if tip_force is not None and tip_force.on_plant else None
         self._tip = self.model.body(f"s{self.arm.n_sections - 1}_top").id
         self._tip_geom = self.model.geom("tip").id if surface is not None else -1
