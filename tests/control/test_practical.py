@@ -37,8 +37,8 @@ def max_input(m):
 
 def test_input_settles_without_windup(nominal):
     """max|u| climbs to what the arm needs and stays there: no trial exceeds the last one's by
-    more than 2%, and the last five agree within 1% (measured: trial 1 applies 90% of the
-    converged 15.5 N, later trials 15.43-15.50 N)."""
+    more than 2%, and the last five agree within 1% (measured: trial 1 applies 88% of the
+    converged 15.5 N, trials 16-20 15.48-15.52 N)."""
     u = max_input(metrics(nominal))
     assert np.all(np.isfinite(u))
     assert np.all(u[1:] <= 1.02 * u[-1])
@@ -47,8 +47,8 @@ def test_input_settles_without_windup(nominal):
 
 def test_the_elongation_term_halves_the_first_learned_trial_error(nominal):
     """The measured reason for the elongation term: it learns the force the PMAs' stretch needs
-    in one trial, where learning from s2 and the feedback alone takes several (trial 1: 3.3 mm
-    against 6.6 mm without it)."""
+    in one trial, where learning from s2 and the feedback alone takes several (trial 1: 3.1 mm
+    against 11.7 mm without it)."""
     sc = Scenario.paper_1khz()
     ds = run_trials(sc.replace(practical=sc.practical.replace(stiffness="fixed", k_axial=0.0)),
                     "ilbc_practical", trials=2)
@@ -167,7 +167,7 @@ def test_safeguard_reverts_to_the_best_memory_with_a_smaller_step():
 def wrong_fixed_stiffness():
     """A given stiffness 10x the plant's (500 N/m on 50 N/m PMAs) with the low-frequency
     damping off: the elongation update overshoots, and each trial's error grows. (With the
-    damping on, the default, the same plant learns 37x in 8 trials without a rejection.)"""
+    damping on, the default, the same plant learns 61x in 8 trials.)"""
     sc = Scenario.paper_1khz()
     sc = sc.replace(analytic=sc.analytic.replace(pma_stiffness=50.0),
                     practical=sc.practical.replace(stiffness="fixed", k_axial=500.0,
@@ -280,11 +280,13 @@ def test_a_trial_that_fails_on_its_last_step_is_not_complete():
 
 
 def test_a_first_trial_that_fails_is_learned_from_up_to_its_end():
-    """A thin four-section arm (d = 20 mm) under the pushing tip reaches u_max in trial 0; with
-    nothing to go back to, learning from the part that ran lets trial 4 complete (keeping the
-    memory instead repeats trial 0's failure in every trial)."""
+    """A thin four-section arm (d = 20 mm) under the pushing tip, with one damping gain of
+    1000 N s/m on every PMA (its geometric default is 4861 to 470), reaches u_max in trial 0;
+    with nothing to go back to, learning from the part that ran lets trial 4 complete (keeping
+    the memory instead repeats trial 0's failure in every trial)."""
     sc = Scenario.paper_1khz().replace(arm=ArmConfig.uniform(4, d=0.02, l_min=0.15, l_max=0.25),
                                        base=BaseConfig(kind="fixed"))
+    sc = sc.replace(practical=sc.practical.replace(damping=(1000.0,) * 16))
     ds = run_trials(sc, "ilbc_practical", trials=5)
     status, learning = list(ds["status"].values), list(ds["learning"].values)
     assert status[0].startswith("input beyond u_max at t=3.6200 s")

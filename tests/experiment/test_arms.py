@@ -8,7 +8,7 @@ import pytest
 
 from pmarm import Scenario, metrics, run_trials
 from pmarm.cli import main
-from pmarm.experiment.scenario import ArmConfig, SectionConfig, channel_defaults
+from pmarm.experiment.scenario import ArmConfig, BaseConfig, SectionConfig, channel_defaults
 
 ARMS = Path(__file__).resolve().parents[2] / "examples" / "arms"
 FILES = sorted(ARMS.glob("*.toml"))
@@ -45,6 +45,7 @@ def test_defaults_follow_each_sections_range():
         np.testing.assert_allclose(sc.reference.offset[pmas], s.l_min + 0.5 * span, atol=1e-12)
         np.testing.assert_allclose(sc.reference.amplitude[pmas], -0.5 * span, atol=1e-12)
     assert sc.practical.L == (30.0,) * 12 and sc.iilsmc.gamma == (100.0,) * 12
+    assert sc.practical.damping[0] > sc.practical.damping[4] > sc.practical.damping[8] > 0
     assert sc.arm_model().sections[2].l_rest == pytest.approx(0.14 + 0.25 * 0.08)
     paper = Scenario.paper()
     assert channel_defaults(paper.arm, 2)["q0"] == (0.0, 0.0) + (0.19,) * 8
@@ -143,6 +144,31 @@ def test_default_learning_converges_on_three_sections_on_mujoco(base):
     assert at_psi == 0
     assert factor >= 10.0
     assert growth <= 1.5
+
+
+@pytest.mark.parametrize("arm", ["paper x4", "long x4"])
+def test_default_learning_converges_on_long_uniform_arms(arm):
+    """Four paper sections on the SCARA (1.01 m), and four of 0.25-0.35 m on a fixed base
+    (1.35 m): the damping's geometric gain ``105 R^1.5 / d`` holds them (one gain of 1000 N s/m
+    on every PMA learned 7.4x and 3.5x)."""
+    if arm == "paper x4":
+        sc = Scenario.paper_1khz().with_sections(4)
+    else:
+        sc = Scenario.paper_1khz().replace(
+            arm=ArmConfig.uniform(4, l_min=0.25, l_max=0.35), base=BaseConfig(kind="fixed"))
+    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
+    assert status == ["ok"] * 21 and at_psi == 0
+    assert factor >= 10.0 and growth <= 1.5
+
+
+def test_the_damping_gain_follows_the_lever_of_each_section():
+    sc = Scenario.paper()
+    R = (0.215 * 2 + 0.05, 0.215)
+    expected = [105.0 * r**1.5 / 0.035 for r in R]
+    np.testing.assert_allclose(sc.practical.damping[2::4], expected, rtol=1e-6)
+    assert sc.practical.damping[:2] == (0.0, 0.0)
+    four = Scenario.paper().with_sections(4).practical.damping[2::4]
+    assert list(four) == sorted(four, reverse=True) and four[-1] == sc.practical.damping[-1]
 
 
 def test_without_the_low_frequency_damping_four_sections_do_not_learn():

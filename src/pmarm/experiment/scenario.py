@@ -38,10 +38,19 @@ __all__ = [
 
 #: Per-channel settings whose default follows the arm and the base (field path, value per base
 #: joint, values on the four PMAs of every section). ``("range", f)`` is ``l_min + f (l_max -
-#: l_min)`` of each section and ``("span", f)`` is ``f (l_max - l_min)``: the fractions of the
+#: l_min)`` of each section, ``("span", f)`` is ``f (l_max - l_min)`` and ``("lever", c)`` is
+#: ``c R_i^1.5 / d_i`` (:func:`levers`); the lengths are the fractions of the
 #: paper's arm (Eqs. (95)-(96), ERRATA S1) -- ``q0`` 0.19 m, ``x_c`` 0.215 -+ 0.05 m on
 #: [0.165, 0.265] m. Gains are Table 2's (ERRATA C8 for IILSMC), repeated per section.
 _W1, _W2 = math.pi / 25, math.pi / 50
+#: ``ilbc_practical``'s low-frequency damping per unit of lever (N s/m^1.5): section ``i`` gets
+#: ``DAMPING_PER_LEVER R_i^1.5 / d_i`` on its PMAs, ``R_i`` (m) the straight mid-range arm's
+#: length from the section's base to the tip and ``d_i`` its PMA radius. The mass of the
+#: section's bending mode in PMA-length coordinates grows like (outboard mass) ``(R_i / d_i)^2``
+#: and the outboard mass like ``R_i``, so a damping ratio that holds against the barrier's fixed
+#: stiffness needs a gain like ``R_i^1.5 / d_i`` (docs/learning.md, "Long arms"); 105 gives the
+#: paper arm's first section 1000 N s/m.
+DAMPING_PER_LEVER = 105.0
 CHANNEL_DEFAULTS = (
     ("q0", (0.0, 0.0), ("range", 0.25)),
     ("qd0", (0.0, 0.0), (0.0,) * 4),
@@ -54,21 +63,32 @@ CHANNEL_DEFAULTS = (
     ("pd.P", (1e-4, 1e-4), (1e-3,) * 4),
     ("pd.D", (1e-2, 1e-2), (1e-1,) * 4),
     ("practical.L", (10.0, 10.0), (30.0,) * 4),
-    ("practical.damping", (0.0, 0.0), (1000.0,) * 4),
+    ("practical.damping", (0.0, 0.0), ("lever", DAMPING_PER_LEVER)),
 )
+
+
+def levers(arm: ArmConfig) -> list[float]:
+    """``R_i^1.5 / d_i`` (m^0.5) of every section: ``R_i`` the straight mid-range arm's length
+    from the section's base to the tip, ``d_i`` its PMA radius."""
+    secs, conn = arm.sections, arm.connectors
+    return [(sum(0.5 * (s.l_min + s.l_max) for s in secs[i:]) + sum(conn[i:])) ** 1.5 / secs[i].d
+            for i in range(len(secs))]
 
 
 def channel_defaults(arm: ArmConfig, n_base: int) -> dict[str, tuple]:
     """The default of every per-channel setting for ``arm`` on a base with ``n_base`` joints
     (:data:`CHANNEL_DEFAULTS`): ``{field path: tuple of n_base + 4N values}``."""
     out = {}
+    lever = levers(arm)
     for path, joints, pma in CHANNEL_DEFAULTS:
         values = list(joints[:n_base])
-        for sec in arm.sections:
+        for i, sec in enumerate(arm.sections):
             if pma[0] == "range":
                 values += [sec.build().fraction(pma[1])] * 4
             elif pma[0] == "span":
                 values += [round(pma[1] * (sec.l_max - sec.l_min), 12)] * 4
+            elif pma[0] == "lever":
+                values += [round(pma[1] * lever[i], 6)] * 4
             else:
                 values += list(pma)
         out[path] = tuple(values)
@@ -329,7 +349,8 @@ class PracticalConfig(Config):
     L: tuple = param((), check="nonneg", auto=True,
                      doc="per channel; empty = 10 per SCARA joint, 30 per PMA")
     damping: tuple = param((), check="nonneg", auto=True,
-                           doc="N s/m per channel; empty = 0 on base joints, 1000 per PMA")
+                           doc="N s/m per channel; empty = 0 on base joints, "
+                               "105 R_i^1.5 / d_i on the PMAs of section i")
     f_damping: float = param(1.0, check="positive", doc="Hz")
     beta: float = param(0.5, check="nonneg")
     stiffness: str = param("identify", check=None, choices=("identify", "fixed"))
@@ -543,8 +564,9 @@ class Scenario(Config):
         """The same scenario on an arm of ``n_sections`` copies of its first section (and first
         connector).
 
-        Every per-channel setting keeps its base-joint entries and repeats the first section's
-        four PMA entries for each section (so Eq. (96)'s pattern repeats along the arm).
+        Every per-channel setting that holds its default takes the new arm's default; one given
+        explicitly keeps its base-joint entries and repeats the first section's four PMA entries
+        for each section (so Eq. (96)'s pattern repeats along the arm).
         """
         if isinstance(n_sections, bool) or not isinstance(n_sections, int) or n_sections < 1:
             raise ValueError(f"n_sections must be a whole number >= 1, got {n_sections!r}")
@@ -554,10 +576,12 @@ class Scenario(Config):
                         connectors=(conn,) * (n_sections - 1))
         changes: dict = {"arm": arm}
         subs: dict[str, dict] = {}
+        defaults = channel_defaults(self.arm, nb)
         for path, _, _ in CHANNEL_DEFAULTS:
             head, _, leaf = path.rpartition(".")
             v = getattr(getattr(self, head) if head else self, leaf)
-            v = tuple(v[:nb]) + tuple(v[nb:nb + 4]) * n_sections
+            v = (() if v == defaults[path]  # a default: the new arm's
+                 else tuple(v[:nb]) + tuple(v[nb:nb + 4]) * n_sections)
             if head:
                 subs.setdefault(head, {})[leaf] = v
             else:
