@@ -121,6 +121,16 @@ def _learned(ds):
     return e[0] / e[20], int(m["psi_violations"].sum()), list(ds["status"].values), u[20] / u[1]
 
 
+def assert_learns(sc):
+    """The acceptance of a long run: 21 trials all ``ok``, no sample at psi, >= 10x, max|u| of
+    trial 20 <= 1.5x trial 1's."""
+    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
+    assert status == ["ok"] * 21
+    assert at_psi == 0
+    assert factor >= 10.0
+    assert growth <= 1.5
+
+
 @pytest.mark.parametrize("path", FILES, ids=[f.stem for f in FILES])
 def test_default_learning_converges_on_every_example_arm(path):
     """``ilbc_practical`` with default settings at the 1 kHz control step, 21 trials on the
@@ -128,22 +138,13 @@ def test_default_learning_converges_on_every_example_arm(path):
     aborted trial, max|u| at trial 20 <= 1.5x trial 1's."""
     sc = Scenario.from_toml(path)
     assert sc.dt == 1e-3 and sc.physics_dt == 5e-4
-    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
-    assert status == ["ok"] * 21
-    assert at_psi == 0
-    assert factor >= 10.0
-    assert growth <= 1.5
+    assert_learns(sc)
 
 
 @pytest.mark.parametrize("base", ["scara", "fixed"])
 def test_default_learning_converges_on_three_sections_on_mujoco(base):
     pytest.importorskip("mujoco")
-    sc = Scenario.from_toml(ARMS / f"three_sections_{base}.toml").replace(plant="mujoco")
-    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
-    assert status == ["ok"] * 21
-    assert at_psi == 0
-    assert factor >= 10.0
-    assert growth <= 1.5
+    assert_learns(Scenario.from_toml(ARMS / f"three_sections_{base}.toml").replace(plant="mujoco"))
 
 
 @pytest.mark.parametrize("arm", ["paper x4", "long x4"])
@@ -156,9 +157,7 @@ def test_default_learning_converges_on_long_uniform_arms(arm):
     else:
         sc = Scenario.paper_1khz().replace(
             arm=ArmConfig.uniform(4, l_min=0.25, l_max=0.35), base=BaseConfig(kind="fixed"))
-    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
-    assert status == ["ok"] * 21 and at_psi == 0
-    assert factor >= 10.0 and growth <= 1.5
+    assert_learns(sc)
 
 
 def test_the_damping_gain_follows_the_lever_of_each_section():
