@@ -241,3 +241,18 @@ def test_fk_names_what_a_scenario_argument_may_be(capsys):
     assert main(["fk", "--scenario", "bogus"]) == 2
     assert "neither a scenario file nor a registered scenario (paper, paper_1khz, contact)" in (
         capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("base, panels13", [("scara", 4), ("fixed", 3)])
+def test_the_figures_lay_out_every_sections_pmas(base, panels13):
+    from pmarm.report.figures import fig13_errors, fig16_inputs
+
+    sc = Scenario.paper().with_sections(3).replace(T=1.0, trials=1)
+    sc = sc.replace(base=sc.base.replace(kind=base))
+    results = {"ilbc": run_trials(sc, "ilbc")}
+    for fig, n, first in ((fig13_errors(results), panels13, "(a)"), (fig16_inputs(results), 3, "(a)")):
+        axes = [ax for ax in fig.axes if ax.get_visible()]
+        assert len(axes) == n and axes[0].get_title().startswith(first)
+        labels = [line.get_label() for ax in axes for line in ax.get_lines()]
+        assert all(f"pma{j}" in labels for j in range(1, 13))
+        assert axes[-1].get_title().startswith(f"({chr(96 + n)}) PMA 9-12")
