@@ -25,9 +25,8 @@ def test_learning_converges_with_default_settings(case):
     assert shortfalls(s) == [], (case, s)
     k = ds["k_axial"]
     assert k.dims == ("trial", "section") and k.sizes["section"] == sc.arm.n_sections
-    # measured: within 3.4% on every case (the softest PMAs, x0.15, worst); the estimate's job
-    # is 0 < K_hat < 2 k (docs/learning.md), so 5% still leaves a wide margin
-    np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=0.05,
+    # measured: within 2.7% on every case (the softest PMAs, x0.15, worst)
+    np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=0.03,
                                err_msg=case)
     step = ds["learning_step"].values
     assert step.shape == (21,) and np.all((step > 0) & (step <= 1))
