@@ -281,7 +281,7 @@ def test_a_trial_that_fails_on_its_last_step_is_not_complete():
 
 def test_a_first_trial_that_fails_is_learned_from_up_to_its_end():
     """A thin four-section arm (d = 20 mm) under the pushing tip, with one damping gain of
-    1000 N s/m on every PMA (its geometric default is 4861 to 470), reaches u_max in trial 0;
+    1000 N s/m on every PMA (its geometric default is 6449 to 623), reaches u_max in trial 0;
     with nothing to go back to, learning from the part that ran lets trial 4 complete (keeping
     the memory instead repeats trial 0's failure in every trial)."""
     sc = Scenario.paper_1khz().replace(arm=ArmConfig.uniform(4, d=0.02, l_min=0.15, l_max=0.25),

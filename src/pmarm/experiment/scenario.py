@@ -39,18 +39,17 @@ __all__ = [
 #: Per-channel settings whose default follows the arm and the base (field path, value per base
 #: joint, values on the four PMAs of every section). ``("range", f)`` is ``l_min + f (l_max -
 #: l_min)`` of each section, ``("span", f)`` is ``f (l_max - l_min)`` and ``("lever", c)`` is
-#: ``c R_i^1.5 / d_i`` (:func:`levers`); the lengths are the fractions of the
+#: ``c (R_i / d_i)^1.5`` (:func:`levers`); the lengths are the fractions of the
 #: paper's arm (Eqs. (95)-(96), ERRATA S1) -- ``q0`` 0.19 m, ``x_c`` 0.215 -+ 0.05 m on
 #: [0.165, 0.265] m. Gains are Table 2's (ERRATA C8 for IILSMC), repeated per section.
 _W1, _W2 = math.pi / 25, math.pi / 50
-#: ``ilbc_practical``'s low-frequency damping per unit of lever (N s/m^1.5): section ``i`` gets
-#: ``DAMPING_PER_LEVER R_i^1.5 / d_i`` on its PMAs, ``R_i`` (m) the straight mid-range arm's
-#: length from the section's base to the tip and ``d_i`` its PMA radius. The mass of the
-#: section's bending mode in PMA-length coordinates grows like (outboard mass) ``(R_i / d_i)^2``
-#: and the outboard mass like ``R_i``, so a damping ratio that holds against the barrier's fixed
-#: stiffness needs a gain like ``R_i^1.5 / d_i`` (docs/learning.md, "Long arms"); 105 gives the
-#: paper arm's first section 1000 N s/m.
-DAMPING_PER_LEVER = 105.0
+#: ``ilbc_practical``'s low-frequency damping (N s/m) per unit of ``(R_i / d_i)^1.5``: section
+#: ``i`` gets ``DAMPING_PER_LEVER (R_i / d_i)^1.5`` on its PMAs, ``R_i`` the straight mid-range
+#: arm's length from the section's base to the tip (connectors included) and ``d_i`` its PMA
+#: radius. The mass of the section's bending mode in PMA-length coordinates grows like
+#: (outboard mass) ``(R_i / d_i)^2``; the exponent 1.5 is measured (docs/learning.md, "Long
+#: arms"); 19.7 gives the paper arm's first section 1000 N s/m.
+DAMPING_PER_LEVER = 19.7
 CHANNEL_DEFAULTS = (
     ("q0", (0.0, 0.0), ("range", 0.25)),
     ("qd0", (0.0, 0.0), (0.0,) * 4),
@@ -68,10 +67,10 @@ CHANNEL_DEFAULTS = (
 
 
 def levers(arm: ArmConfig) -> list[float]:
-    """``R_i^1.5 / d_i`` (m^0.5) of every section: ``R_i`` the straight mid-range arm's length
-    from the section's base to the tip, ``d_i`` its PMA radius."""
+    """``(R_i / d_i)^1.5`` of every section: ``R_i`` the straight mid-range arm's length from the
+    section's base to the tip (connectors included), ``d_i`` its PMA radius."""
     secs, conn = arm.sections, arm.connectors
-    return [(sum(0.5 * (s.l_min + s.l_max) for s in secs[i:]) + sum(conn[i:])) ** 1.5 / secs[i].d
+    return [((sum(0.5 * (s.l_min + s.l_max) for s in secs[i:]) + sum(conn[i:])) / secs[i].d) ** 1.5
             for i in range(len(secs))]
 
 
@@ -234,11 +233,7 @@ class ReferenceConfig(Config):
     ik_rate: float = param(100.0, check="positive", doc="IK samples per second (cartesian)")
 
     def _check(self) -> None:
-        n = len(self.offset)
-        for name in ("amplitude", "omega"):
-            if n and getattr(self, name) and len(getattr(self, name)) != n:
-                raise ValueError(f"{name} must have {n} entries like offset, got "
-                                 f"{len(getattr(self, name))}")
+        # the lengths of offset, amplitude and omega are checked against the arm by Scenario
         if not np.linalg.norm(self.axis) > 0:
             raise ValueError(f"axis must be a non-zero vector, got {self.axis!r}")
 
@@ -350,7 +345,7 @@ class PracticalConfig(Config):
                      doc="per channel; empty = 10 per SCARA joint, 30 per PMA")
     damping: tuple = param((), check="nonneg", auto=True,
                            doc="N s/m per channel; empty = 0 on base joints, "
-                               "105 R_i^1.5 / d_i on the PMAs of section i")
+                               "19.7 (R_i / d_i)^1.5 on the PMAs of section i")
     f_damping: float = param(1.0, check="positive", doc="Hz")
     beta: float = param(0.5, check="nonneg")
     stiffness: str = param("identify", check=None, choices=("identify", "fixed"))
@@ -475,7 +470,10 @@ class Scenario(Config):
             elif not getattr(getattr(self, head), leaf):
                 subs.setdefault(head, {})[leaf] = value
         for head, values in subs.items():
-            object.__setattr__(self, head, getattr(self, head).replace(**values))
+            try:
+                object.__setattr__(self, head, getattr(self, head).replace(**values))
+            except ValueError as exc:
+                raise ValueError(f"{head}.{exc}") from None
 
     def _check(self) -> None:
         self._fill_channels()
@@ -655,6 +653,11 @@ class Scenario(Config):
             elif "sections" not in arm:
                 arm.setdefault("l_rest", rest)
             data["analytic"], data["arm"] = analytic, arm
+            try:
+                return super().from_dict(data, path)
+            except ValueError as exc:
+                raise ValueError(f"{exc} (this file's analytic.pma_rest_length = {rest!r} is "
+                                 f"every section's l_rest)") from None
         return super().from_dict(data, path)
 
     @classmethod

@@ -81,12 +81,14 @@ def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenar
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise ValueError(f"setting 'arm.n_sections' must be a whole number >= 1, got {n!r}")
         out = out.with_sections(int(n))
+    if "analytic.pma_rest_length" in settings:  # one rest length for every PMA
+        settings.setdefault("arm.l_rest", settings.pop("analytic.pma_rest_length"))
+    every = {p: settings.pop(p) for p in _EVERY_SECTION if p in settings}
+    if every:
+        out = _every_section(out, every)
     for path, value in settings.items():
         if not isinstance(path, str) or not path:
             raise ValueError(f"a setting must be named by a dotted path, got {path!r}")
-        if path in _EVERY_SECTION:
-            out = _every_section(out, path, value)
-            continue
         out = _set(out, path.split("."), value, path)
     return out
 
@@ -95,17 +97,20 @@ def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenar
 _EVERY_SECTION = ("arm.d", "arm.l_min", "arm.l_max", "arm.l_rest", "arm.connector")
 
 
-def _every_section(sc: Scenario, path: str, value) -> Scenario:
-    key = path.split(".")[1]
+def _every_section(sc: Scenario, every: dict) -> Scenario:
+    """``sc`` with the ``[arm]`` shorthand settings ``every`` set on every section at once (so
+    ``arm.l_min`` and ``arm.l_max`` may move together in any order)."""
     arm = sc.arm
+    per = {p.split(".")[1]: v for p, v in every.items() if p != "arm.connector"}
+    names = ", ".join(repr(p) for p in every)
     try:
-        if key == "connector":
-            new = arm.replace(connectors=(value,) * len(arm.connectors))
-        else:
-            new = arm.replace(sections=tuple(s.replace(**{key: value}) for s in arm.sections))
-        return sc.replace(arm=new)
+        if "arm.connector" in every:
+            arm = arm.replace(connectors=(every["arm.connector"],) * len(arm.connectors))
+        if per:
+            arm = arm.replace(sections=tuple(s.replace(**per) for s in arm.sections))
+        return sc.replace(arm=arm)
     except ValueError as exc:
-        raise ValueError(f"setting {path!r}: {exc}") from None
+        raise ValueError(f"setting {names}: {exc}") from None
 
 
 def _set(cfg: Config, parts: list[str], value, path: str) -> Config:
