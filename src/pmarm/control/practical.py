@@ -88,6 +88,7 @@ class _State:
     dhat: np.ndarray
     dt: float
     vf: np.ndarray  # the low-passed velocity error of the damping term
+    a_damping: float  # its low-pass coefficient at f_damping (exact pole)
     steps: int = 0
     ok: bool = True  # False once the trial loop reports that the trial failed (ended())
 
@@ -121,19 +122,16 @@ class PracticalILBC:
         elif u_ff.shape != (n_samples, self.n):
             raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
                              f"{(n_samples, self.n)} (same T, dt and channels)")
+        a = float(1.0 - np.exp(-2.0 * np.pi * self.cfg.f_damping * dt))
         return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
-                      np.zeros(self.n))
-
-    def _a_damping(self, dt: float) -> float:
-        """The low-pass coefficient of the damping filter at ``f_damping`` (exact pole)."""
-        return float(1.0 - np.exp(-2.0 * np.pi * self.cfg.f_damping * dt))
+                      np.zeros(self.n), a)
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         c = self.cfg
         s1, D, _, s2 = backstep(ref, x1, x2, c.k1, c.Q1)
         u_fb = barrier_feedback(s1, D, s2, c.k2, c.k3, "tanh", c.eps)
         fd = np.empty(self.n)
-        _kernels.damping_force(ref.xgd - x2, st.vf, self._a_damping(st.dt), self.damping, fd)
+        _kernels.damping_force(ref.xgd - x2, st.vf, st.a_damping, self.damping, fd)
         u_fb = u_fb + fd
         u = st.u_ff[k] + st.dhat + u_fb
         st.rec[:, k] = s1, s2, u_fb, u, x1
@@ -144,7 +142,7 @@ class PracticalILBC:
     def kernel(self, st: _State):
         """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
         c = self.cfg
-        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma, self._a_damping(st.dt)], float)
+        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma, st.a_damping], float)
         ph3 = _kernels.placeholder3()
         return (_kernels.PRACTICAL, p, self.damping[None, :], ph3, ph3, st.dhat, st.vf,
                 st.rec, st.u_ff)

@@ -94,6 +94,35 @@ def channel_defaults(arm: ArmConfig, n_base: int) -> dict[str, tuple]:
     return out
 
 
+def _channel_setting(sc: Scenario, path: str, changes: dict | None = None) -> tuple:
+    """The per-channel setting at ``path`` (``"q0"``, ``"pd.P"``) of ``sc``, or of the table
+    that ``changes`` (field name -> new value) is about to put there."""
+    changes = changes or {}
+    head, _, leaf = path.rpartition(".")
+    if not head:
+        return changes.get(leaf, getattr(sc, leaf))
+    return getattr(changes.get(head, getattr(sc, head)), leaf)
+
+
+def _with_channel_settings(sc: Scenario, values: dict, changes: dict) -> dict:
+    """``changes`` (field name -> new value) with the per-channel ``values`` ({path: tuple})
+    added: a nested path replaces its field in the table ``changes`` already holds, or in
+    ``sc``'s."""
+    subs: dict[str, dict] = {}
+    for path, value in values.items():
+        head, _, leaf = path.rpartition(".")
+        if head:
+            subs.setdefault(head, {})[leaf] = value
+        else:
+            changes[leaf] = value
+    for head, leaves in subs.items():
+        try:
+            changes[head] = changes.get(head, getattr(sc, head)).replace(**leaves)
+        except ValueError as exc:
+            raise ValueError(f"{head}.{exc}") from None
+    return changes
+
+
 @dataclass(frozen=True)
 class SectionConfig(Config):
     """One section's geometry (m): PMA pitch radius ``d``, length range ``[l_min, l_max]`` and
@@ -461,26 +490,16 @@ class Scenario(Config):
 
     def _fill_channels(self) -> None:
         """Give every empty per-channel setting its default for this arm and base."""
-        subs: dict[str, dict] = {}
-        for path, value in channel_defaults(self.arm, self.n_base).items():
-            head, _, leaf = path.rpartition(".")
-            if not head:
-                if not getattr(self, leaf):
-                    object.__setattr__(self, leaf, value)
-            elif not getattr(getattr(self, head), leaf):
-                subs.setdefault(head, {})[leaf] = value
-        for head, values in subs.items():
-            try:
-                object.__setattr__(self, head, getattr(self, head).replace(**values))
-            except ValueError as exc:
-                raise ValueError(f"{head}.{exc}") from None
+        empty = {path: value for path, value in channel_defaults(self.arm, self.n_base).items()
+                 if not _channel_setting(self, path)}
+        for name, value in _with_channel_settings(self, empty, {}).items():
+            object.__setattr__(self, name, value)
 
     def _check(self) -> None:
         self._fill_channels()
         n = self.n
-        for name in [p for p, _, _ in CHANNEL_DEFAULTS]:
-            head, _, leaf = name.rpartition(".")
-            value = getattr(getattr(self, head) if head else self, leaf)
+        for name, _, _ in CHANNEL_DEFAULTS:
+            value = _channel_setting(self, name)
             if len(value) != n:
                 raise ValueError(f"{name} must have {n} entries ({self._layout()}), got "
                                  f"{len(value)}")
@@ -572,37 +591,21 @@ class Scenario(Config):
         conn = self.arm.connectors[0] if self.arm.connectors else PAPER_CONNECTOR
         arm = ArmConfig(sections=(self.arm.sections[0],) * n_sections,
                         connectors=(conn,) * (n_sections - 1))
-        changes: dict = {"arm": arm}
-        subs: dict[str, dict] = {}
-        defaults = channel_defaults(self.arm, nb)
-        for path, _, _ in CHANNEL_DEFAULTS:
-            head, _, leaf = path.rpartition(".")
-            v = getattr(getattr(self, head) if head else self, leaf)
-            v = (() if v == defaults[path]  # a default: the new arm's
-                 else tuple(v[:nb]) + tuple(v[nb:nb + 4]) * n_sections)
-            if head:
-                subs.setdefault(head, {})[leaf] = v
-            else:
-                changes[leaf] = v
-        for head, values in subs.items():
-            changes[head] = getattr(self, head).replace(**values)
-        return Config.replace(self, **changes)
+        values = {}
+        for path, default in channel_defaults(self.arm, nb).items():
+            v = _channel_setting(self, path)
+            values[path] = (() if v == default  # a default: the new arm's
+                            else tuple(v[:nb]) + tuple(v[nb:nb + 4]) * n_sections)
+        return Config.replace(self, **_with_channel_settings(self, values, {"arm": arm}))
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again). When ``arm`` or ``base`` changes,
         every per-channel setting that held its default for the old arm takes the default of the
         new one; settings given explicitly stay and must fit the new arm."""
         if "arm" in changes or "base" in changes:
-            subs: dict[str, dict] = {}
-            for path, value in channel_defaults(self.arm, self.n_base).items():
-                head, _, leaf = path.rpartition(".")
-                if not head:
-                    if changes.get(leaf, getattr(self, leaf)) == value:
-                        changes[leaf] = ()
-                elif getattr(changes.get(head, getattr(self, head)), leaf) == value:
-                    subs.setdefault(head, {})[leaf] = ()
-            for head, values in subs.items():
-                changes[head] = changes.get(head, getattr(self, head)).replace(**values)
+            held = {path: () for path, default in channel_defaults(self.arm, self.n_base).items()
+                    if _channel_setting(self, path, changes) == default}
+            changes = _with_channel_settings(self, held, changes)
         return Config.replace(self, **changes)
 
     @classmethod
