@@ -19,6 +19,7 @@ _CHECKS = {
     "finite": ("a finite number", lambda v: math.isfinite(v)),
     "positive": ("a finite number > 0", lambda v: math.isfinite(v) and v > 0),
     "nonneg": ("a finite number >= 0", lambda v: math.isfinite(v) and v >= 0),
+    "positive_or_inf": ("a number > 0 (inf allowed)", lambda v: v > 0),
     "unit": ("a number in [0, 1]", lambda v: 0 <= v <= 1),
     "count": ("a whole number >= 1", lambda v: v >= 1),
     "count0": ("a whole number >= 0", lambda v: v >= 0),

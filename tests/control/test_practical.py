@@ -45,22 +45,22 @@ def test_input_settles_without_windup(nominal):
     assert np.ptp(u[-5:]) <= 0.01 * u[-1]
 
 
-def test_the_elongation_term_halves_the_first_learned_trial_error(nominal):
-    """The measured reason for the elongation term: it learns the force the PMAs' stretch needs
-    in one trial, where learning from s2 and the feedback alone takes several (trial 1: 3.1 mm
-    against 11.7 mm without it)."""
+def test_the_elongation_term_carries_the_learning_past_the_feedback(nominal):
+    """The measured reason for the elongation term: it moves the force the PMAs' stretch needs
+    into the memory, where learning from s2 and the folded feedback alone stalls (trial 5:
+    0.53 mm against 2.70 mm without it)."""
     sc = Scenario.paper_1khz()
     ds = run_trials(sc.replace(practical=sc.practical.replace(stiffness="fixed", k_axial=0.0)),
-                    "ilbc_practical", trials=2)
-    with_term = metrics(nominal)["max_s1_pma"].values[1]
-    without = metrics(ds)["max_s1_pma"].values[1]
-    assert with_term < 0.6 * without
+                    "ilbc_practical", trials=6)
+    with_term = metrics(nominal)["max_s1_pma"].values[5]
+    without = metrics(ds)["max_s1_pma"].values[5]
+    assert with_term < 0.4 * without
 
 
 def test_learning_gain_must_stay_below_twice_k2():
     sc = Scenario.paper_1khz()
-    with pytest.raises(ValueError, match=r"L\[2\] must be < 2\*k2 = 40, got 40"):
-        sc.replace(practical=sc.practical.replace(L=(10.0, 10.0) + (40.0,) * 8))
+    with pytest.raises(ValueError, match=r"L\[2\] must be < 2\*k2 = 10, got 10"):
+        sc.replace(practical=sc.practical.replace(L=(2.0, 2.0) + (10.0,) * 8))
     with pytest.raises(ValueError, match=r"beta must be < 2, got 2: .* 1 - beta per trial"):
         sc.replace(practical=sc.practical.replace(beta=2.0))
     with pytest.raises(ValueError, match="f_learn must be below the Nyquist frequency"):
@@ -165,14 +165,12 @@ def test_safeguard_reverts_to_the_best_memory_with_a_smaller_step():
 
 @pytest.fixture(scope="module")
 def wrong_fixed_stiffness():
-    """A given stiffness 10x the plant's (500 N/m on 50 N/m PMAs) with the low-frequency
-    damping off: the elongation update overshoots, and each trial's error grows. (With the
-    damping on, the default, the same plant learns 61x in 8 trials.)"""
+    """A given stiffness 20x the plant's (1000 N/m on 50 N/m PMAs): the elongation update
+    overshoots, and each trial's error grows until trial 15 reaches psi (measured: 3.0 mm at
+    trial 0)."""
     sc = Scenario.paper_1khz()
-    sc = sc.replace(analytic=sc.analytic.replace(pma_stiffness=50.0),
-                    practical=sc.practical.replace(stiffness="fixed", k_axial=500.0,
-                                                   damping=(0.0,) * sc.n))
-    return sc
+    return sc.replace(analytic=sc.analytic.replace(pma_stiffness=50.0),
+                      practical=sc.practical.replace(stiffness="fixed", k_axial=1000.0))
 
 
 def test_without_the_safeguard_a_failing_trial_repeats(wrong_fixed_stiffness):
@@ -180,10 +178,12 @@ def test_without_the_safeguard_a_failing_trial_repeats(wrong_fixed_stiffness):
     was, so every later trial fails the same way."""
     sc = wrong_fixed_stiffness
     ds = run_trials(sc.replace(practical=sc.practical.replace(safeguard=False)),
-                    "ilbc_practical", trials=6)
+                    "ilbc_practical", trials=21)
     status = list(ds["status"].values)
-    assert status[:3] == ["ok"] * 3
-    assert all(s.startswith("psi reached") for s in status[3:]) and len(set(status[3:])) == 1
+    first = next(k for k, s in enumerate(status) if s != "ok")  # measured: trial 15
+    assert first >= 3
+    assert all(s.startswith("psi reached") for s in status[first:])
+    assert len(set(status[first:])) == 1 and len(status) - first >= 3
 
 
 def test_with_the_safeguard_the_same_plant_converges(wrong_fixed_stiffness):
@@ -281,16 +281,16 @@ def test_a_trial_that_fails_on_its_last_step_is_not_complete():
 
 def test_a_first_trial_that_fails_is_learned_from_up_to_its_end():
     """A thin four-section arm (d = 20 mm) under the pushing tip, with one damping gain of
-    1000 N s/m on every PMA (its geometric default is 6449 to 623), reaches u_max in trial 0;
-    with nothing to go back to, learning from the part that ran lets trial 4 complete (keeping
-    the memory instead repeats trial 0's failure in every trial)."""
+    1000 N s/m on every PMA (its geometric default is 6449 to 623), reaches psi in trial 0
+    (measured: t = 3.529 s); with nothing to go back to, learning from the part that ran lets
+    trial 2 complete (keeping the memory instead repeats trial 0's failure in every trial)."""
     sc = Scenario.paper_1khz().replace(arm=ArmConfig.uniform(4, d=0.02, l_min=0.15, l_max=0.25),
                                        base=BaseConfig(kind="fixed"))
     sc = sc.replace(practical=sc.practical.replace(damping=(1000.0,) * 16))
     ds = run_trials(sc, "ilbc_practical", trials=5)
     status, learning = list(ds["status"].values), list(ds["learning"].values)
-    assert status[0].startswith("input beyond u_max at t=3.6200 s")
-    assert learning[0] == "learned from t < 3.6210 s: the trial ended early"
+    assert status[0].startswith("psi reached at t=3.5290 s")
+    assert learning[0] == "learned from t < 3.5290 s: the trial ended early"
     assert status[4] == "ok"
     assert len(set(status)) > 1
 

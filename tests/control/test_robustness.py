@@ -25,8 +25,11 @@ def test_learning_converges_with_default_settings(case):
     assert shortfalls(s) == [], (case, s)
     k = ds["k_axial"]
     assert k.dims == ("trial", "section") and k.sizes["section"] == sc.arm.n_sections
-    # measured: within 2.7% on every case (the softest PMAs, x0.15, worst)
-    np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=0.03,
+    # measured: within 3.6% on every plant that repeats (the softest PMAs, x0.15, worst); a
+    # disturbance that changes every trial puts its difference between trials into the pair
+    # fit (6.3% low)
+    tol = 0.07 if sc.disturbance.random_phase else 0.04
+    np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=tol,
                                err_msg=case)
     step = ds["learning_step"].values
     assert step.shape == (21,) and np.all((step > 0) & (step <= 1))

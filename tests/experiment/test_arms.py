@@ -44,7 +44,7 @@ def test_defaults_follow_each_sections_range():
         np.testing.assert_allclose(sc.q0[pmas], s.l_min + 0.25 * span, atol=1e-12)
         np.testing.assert_allclose(sc.reference.offset[pmas], s.l_min + 0.5 * span, atol=1e-12)
         np.testing.assert_allclose(sc.reference.amplitude[pmas], -0.5 * span, atol=1e-12)
-    assert sc.practical.L == (30.0,) * 12 and sc.iilsmc.gamma == (100.0,) * 12
+    assert sc.practical.L == (7.5,) * 12 and sc.iilsmc.gamma == (100.0,) * 12
     assert sc.practical.damping[0] > sc.practical.damping[4] > sc.practical.damping[8] > 0
     assert sc.arm_model().sections[2].l_rest == pytest.approx(0.14 + 0.25 * 0.08)
     paper = Scenario.paper()
@@ -55,7 +55,7 @@ def test_defaults_follow_each_sections_range():
 def test_changing_the_arm_or_the_base_moves_the_defaults_and_keeps_what_was_given():
     sc = Scenario.paper()
     fixed = sc.replace(base=sc.base.replace(kind="fixed"))
-    assert fixed.n == 8 and fixed.q0 == (0.19,) * 8 and fixed.practical.L == (30.0,) * 8
+    assert fixed.n == 8 and fixed.q0 == (0.19,) * 8 and fixed.practical.L == (7.5,) * 8
     tapered = ArmConfig(sections=(SectionConfig(d=0.04, l_min=0.2, l_max=0.3),) * 3)
     moved = sc.replace(arm=tapered)
     assert moved.n == 14 and moved.q0[2:] == (0.225,) * 12 and moved.arm.connectors == (0.05,) * 2
@@ -72,7 +72,7 @@ def test_toml_round_trip_of_a_tapered_arm_on_a_fixed_base():
 
 
 @pytest.mark.parametrize("toml, match", [
-    ("[arm]\nn_sections = 3\n[practical]\nL = [30.0, 30.0, 30.0, 30.0]",
+    ("[arm]\nn_sections = 3\n[practical]\nL = [5.0, 5.0, 5.0, 5.0]",
      r"practical\.L must have 14 entries \(2 SCARA joints \+ 4 PMAs x 3 sections\), got 4"),
     ("[base]\nkind = 'fixed'\n[pd]\nP = [1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, "
      "1e-3]", r"pd\.P must have 8 entries \(4 PMAs x 2 sections on a fixed base\), got 10"),

@@ -51,10 +51,12 @@ def _bad_values(value, check, choices, auto):
         if check in ("positive", "nonneg"):
             bad.append([-1.0] * len(value))
         return bad
-    bad += ["1.0", True, [1.0, 2.0], float("nan"), float("inf"), -float("inf")]
+    bad += ["1.0", True, [1.0, 2.0], float("nan"), -float("inf")]
+    if check != "positive_or_inf":  # inf is a setting there (the paper's barrier)
+        bad.append(float("inf"))
     if isinstance(value, int):
         bad += [2.5]
-    if check == "positive":
+    if check in ("positive", "positive_or_inf"):
         bad += [0.0, -1.0, -1e-9]
     elif check == "nonneg":
         bad += [-1.0, -1e-12]

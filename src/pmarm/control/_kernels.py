@@ -8,7 +8,8 @@ One entry point, :func:`control_step`, takes the controller ``kind`` and its dat
 arrays (unused ones are 1-element placeholders), so one compiled loop serves every controller:
 
 * ``p`` scalar gains, ``v (rows, n)`` per-channel gains (layouts in :data:`LAYOUT`);
-* ``Zp, Z (samples, 2n + 1, n)``: learned parameters of the previous / current trial;
+* ``Zp, Z (samples, 2n + 1, n)``: learned parameters of the previous / current trial
+  (``ilbc_practical``: ``Z (1, 1, n)`` holds its arc integral);
 * ``dhat (n,)`` adaptive estimate, ``phi_last (2n + 1,)`` the regressor at the previous sample;
 * ``R (5, samples, n)`` per-sample records of ``ilbc_practical`` (``s1``, ``s2``, ``u_fb``, the
   command ``u`` and the measured ``x1``) and ``UFF (samples, n)`` its learned feedforward.
@@ -28,19 +29,105 @@ LAYOUT = {
     PD: ("", "P D"),
     ILBC: ("k1 sQ k2 k3 eps sign varsigma lead", "gamma"),
     IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
-    PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping", "damping"),
+    PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping barrier_stiffness n_base ki_elongation "
+                "ki_bending", "damping bending_cap"),
 }
 
 
 @njit(cache=True)
-def damping_force(ed, vf, a, c, out):
-    """Low-frequency damping of ``ilbc_practical`` (docs/learning.md): the velocity error
-    ``ed = x_g' - x2`` through a first-order low-pass, ``vf <- vf + a (ed - vf)`` (in place),
-    times the gain per channel: ``out = c o vf``. Shared by the Python ``step()`` and
-    :func:`control_step`."""
-    for j in range(ed.shape[0]):
+def bending_damping(ed, vf, a, c, nb, out):
+    """Low-frequency damping of ``ilbc_practical`` (docs/learning.md, "Long arms"): the velocity
+    error ``ed = x_g' - x2`` through a first-order low-pass, ``vf <- vf + a (ed - vf)`` (in
+    place), then ``out = c o P vf``. ``P`` is the identity on the ``nb`` base joints and, on each
+    section's PMAs ``(1, 2, 3, 4)`` at 90 deg, the orthogonal projection onto its two bending
+    directions ``l1 - l3`` and ``l2 - l4``: the heavy modes it is there for are bending modes,
+    and the light modes (elongation, the PMAs' own axial mode) keep it out of their loop
+    (docs/sensors.md)."""
+    n = ed.shape[0]
+    for j in range(n):
         vf[j] += a * (ed[j] - vf[j])
-        out[j] = c[j] * vf[j]
+    project_bending(vf, nb, out)
+    for j in range(nb):
+        out[j] = vf[j]
+    for j in range(n):
+        out[j] *= c[j]
+
+
+@njit(cache=True)
+def project_bending(x, nb, out):
+    """``out = P x``: 0 on the ``nb`` base joints; on each section's PMAs ``(1, 2, 3, 4)`` at
+    90 deg, the orthogonal projection onto its bending directions ``l1 - l3`` and ``l2 - l4``."""
+    n = x.shape[0]
+    for j in range(nb):
+        out[j] = 0.0
+    for b in range(nb, n - 3, 4):
+        bx = 0.5 * (x[b] - x[b + 2])
+        by = 0.5 * (x[b + 1] - x[b + 3])
+        out[b] = bx
+        out[b + 2] = -bx
+        out[b + 1] = by
+        out[b + 3] = -by
+
+
+@njit(cache=True)
+def arc_integral(s1, ki_e, ki_b, nb, dt, w):
+    """``w <- w + dt (ki_e E s1 + ki_b P s1)`` (in place): the integral of each section's
+    elongation error (the mean of its four PMA errors, ``E``) and of its two bending errors
+    (``P`` as in :func:`bending_damping`); 0 on the ``nb`` base joints. These are the
+    coordinates of the constant-curvature arc: the heavy and the stiff directions, which take
+    an integral without losing the loop's delay margin (docs/sensors.md)."""
+    n = s1.shape[0]
+    for b in range(nb, n - 3, 4):
+        m = 0.25 * (s1[b] + s1[b + 1] + s1[b + 2] + s1[b + 3])
+        bx = 0.5 * (s1[b] - s1[b + 2])
+        by = 0.5 * (s1[b + 1] - s1[b + 3])
+        w[b] += dt * (ki_e * m + ki_b * bx)
+        w[b + 2] += dt * (ki_e * m - ki_b * bx)
+        w[b + 1] += dt * (ki_e * m + ki_b * by)
+        w[b + 3] += dt * (ki_e * m - ki_b * by)
+
+
+@njit(cache=True)
+def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, UFF, u):
+    """One sample of ``ilbc_practical`` (:mod:`.practical`), shared by its Python ``step()`` and
+    :func:`control_step`: writes the command into ``u`` and the records into ``R[:, k]``, and
+    advances the damping filter ``vf``, ``dhat`` (Eq. (66)) and the arc integral ``w``.
+    ``p`` as :data:`LAYOUT`."""
+    n = x1.shape[0]
+    k1, Q1, k2, k3, eps, gam, a_damp, kb = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    nb = int(p[8])
+    s1 = np.empty(n)
+    prod = np.empty(n)
+    for j in range(n):
+        s1[j] = xg[j] - x1[j]
+        prod[j] = s1[j] * s1[j]
+    D = psi * psi - psum(prod, 0, n)
+    gain = k1 * D + Q1
+    # the barrier's stiffness at s1 = 0 is 1/psi^2, capped at kb, and on each section's bending
+    # directions at the larger kb_bend (docs/sensors.md): g s1 / D + P ((g_b - g) s1) / D
+    g = min(1.0, kb * psi * psi)
+    gb = np.empty(n)
+    for j in range(n):
+        gb[j] = max(min(1.0, kb_bend[j] * psi * psi) - g, 0.0) * s1[j]
+    bend = np.empty(n)
+    project_bending(gb, nb, bend)
+    ed = prod  # scratch from here on: the velocity error
+    for j in range(n):
+        ed[j] = xgd[j] - x2[j]
+    fd = np.empty(n)
+    bending_damping(ed, vf, a_damp, c, nb, fd)
+    for j in range(n):
+        s2 = xgd[j] + gain * s1[j] - x2[j]
+        u_fb = ((g * s1[j] + bend[j]) / D + k2 * s2 + k3 * math.tanh(s2 / eps) + fd[j]
+                + w[j])
+        u[j] = UFF[k, j] + dhat[j] + u_fb
+        R[0, k, j] = s1[j]
+        R[1, k, j] = s2
+        R[2, k, j] = u_fb + dhat[j]  # everything but the memory: folded into the next trial
+        R[3, k, j] = u[j]
+        R[4, k, j] = x1[j]
+        dhat[j] = dhat[j] + dt * gam * s2
+    arc_integral(s1, p[9], p[10], nb, dt, w)
 
 
 @njit(cache=True, inline="always")
@@ -167,6 +254,10 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
     """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place); the
     controller's state arrays are updated as its Python ``step()`` would."""
     n = x1.shape[0]
+    if kind == PRACTICAL:  # docs/learning.md; phi_last: the damping filter, Z[0, 0]: the integral
+        practical_step(k, x1, x2, xg, xgd, psi, dt, p, v[0], v[1], phi_last, dhat, Z[0, 0], R,
+                       UFF, u)
+        return
     if kind == PD:  # Eq. (97)
         for j in range(n):
             u[j] = v[0, j] * (xg[j] - x1[j]) + v[1, j] * (xgd[j] - x2[j])
@@ -204,23 +295,6 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
         z1[j] = xgd[j] + gain * s1[j]
         s2[j] = z1[j] - x2[j]
         u_fb[j] = s1[j] / D + k2 * s2[j] + k3 * _sw(s2[j], sign, eps)  # feedback of Eq. (64)
-    if kind == PRACTICAL:  # docs/learning.md
-        gam = p[5]
-        ed = prod  # scratch: the velocity error
-        for j in range(n):
-            ed[j] = xgd[j] - x2[j]
-        fd = np.empty(n)
-        damping_force(ed, phi_last, p[6], v[0], fd)  # phi_last: the filter state
-        for j in range(n):
-            u_fb[j] += fd[j]
-            u[j] = UFF[k, j] + dhat[j] + u_fb[j]
-            R[0, k, j] = s1[j]
-            R[1, k, j] = s2[j]
-            R[2, k, j] = u_fb[j]
-            R[3, k, j] = u[j]
-            R[4, k, j] = x1[j]
-            dhat[j] = dhat[j] + dt * gam * s2[j]
-        return
     # ILBC: Phi = [z1'; z1; 1] (Eq. (63)), z1' from measured x2
     rate, lead = p[6], p[7] != 0.0
     for j in range(n):

@@ -14,7 +14,7 @@ and after the trial, with a one-sample lead (the loop has relative degree one un
 the update direction and a step ``lambda_k`` in (0, 1]:
 
     Delta_k(t_n) = Q_fL[ u_ff,k + L o s2_k(t_{n+1}) ] - u_ff,k
-                   + Q_fB[ beta u_fb,k(t_{n+1}) + K_hat E s1_k(t_{n+1}) ]
+                   + Q_fB[ beta (u_fb,k + d_hat_k)(t_{n+1}) + K_hat E s1_k(t_{n+1}) ]
     u_ff,k+1 = u_ff,k + lambda_k Delta_k
 
 ``Q_f`` is a zero-phase (forward-backward) Butterworth low-pass of order 2 at ``f`` Hz along
@@ -33,10 +33,21 @@ current ``K_hat``), so it differs from the rejected one. By default the step nev
 A trial that ended early before any trial was complete has nothing to go back to: the update
 is made from the part that ran (at least 50 steps), ``u_ff`` beyond it unchanged.
 
-``c o v_f`` is the *low-frequency damping* (:func:`._kernels.damping_force`, shared with the
-compiled loop): below ``f_damping`` a damper of ``c`` per channel for the heavy bending modes
-of long arms, above it a stiffness ``2 pi f_damping c`` that leaves the light modes and the
-sampled loop alone (docs/learning.md, "Long arms").
+``c o P v_f`` is the *low-frequency damping* (:func:`._kernels.bending_damping`): below
+``f_damping`` a damper of ``c`` per channel for the heavy bending modes of long arms, above it a
+stiffness ``2 pi f_damping c``; ``P`` projects each section's PMA velocities onto its two
+bending directions, so that stiffness stays out of the light modes (docs/learning.md, "Long
+arms"). ``g`` bounds the barrier's stiffness near ``s1 = 0`` by ``K_b`` (``barrier_stiffness``)
+where ``1/psi^2`` would exceed it, and ``g_b`` by ``K_B`` (``bending_stiffness``, per channel:
+the lever rule, enough to hold a long arm against its tip load) on the bending directions; it
+still grows without bound at the wall, so ``||s1|| < psi`` is kept as before, and the loop
+tolerates measurement delay (docs/sensors.md). ``w`` integrates each section's elongation and
+bending errors (:func:`._kernels.arc_integral`): the force the trial needs at low frequency,
+which a capped barrier no longer supplies. The folded ``d_hat + w`` moves the repeatable part of
+the feedback into the memory.
+
+One sample of the law is :func:`._kernels.practical_step`, which the Python ``step()`` and the
+compiled loop both call.
 
 Convergence needs every ``L_j < 2 k2``: the backstepping Lyapunov function makes the map from
 feedforward error to ``s2`` output-passive with gain ``k2``; and ``0 < K_hat < 2 k`` for the
@@ -52,7 +63,6 @@ import numpy as np
 from . import _kernels
 from .base import Memory, RefSample
 from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
-from .ilbc import backstep, barrier_feedback
 from .safeguard import review
 
 __all__ = ["PracticalILBC", "elongation", "on_pmas"]
@@ -75,7 +85,7 @@ def elongation(s1: np.ndarray, n_base: int = 2) -> np.ndarray:
     return on_pmas(section_mean(s1, n_base), n_base)
 
 
-#: rows of the per-sample record ``_State.rec``
+#: rows of the per-sample record ``_State.rec``: ``U_FB`` is the feedback with ``d_hat``
 S1, S2, U_FB, U, X1 = range(5)
 #: the fewest control steps a failed first trial must have run to be learned from
 _MIN_PART = 50
@@ -88,7 +98,8 @@ class _State:
     dhat: np.ndarray
     dt: float
     vf: np.ndarray  # the low-passed velocity error of the damping term
-    a_damping: float  # its low-pass coefficient at f_damping (exact pole)
+    p: np.ndarray  # the scalar settings of _kernels.practical_step (its LAYOUT)
+    w: np.ndarray  # (1, 1, n): the arc integral (_kernels.arc_integral), 0 at t = 0
     steps: int = 0
     ok: bool = True  # False once the trial loop reports that the trial failed (ended())
 
@@ -112,6 +123,7 @@ class PracticalILBC:
         self.n_sections = (self.n - n_base) // 4
         self.L = np.asarray(cfg.L, float)
         self.damping = np.asarray(cfg.damping, float)
+        self.bending_cap = np.asarray(cfg.bending_stiffness, float)
         self.gamma = float(cfg.gamma)
         self.fit = StiffnessFit(cfg.k_bounds, cfg.excitation)
 
@@ -122,30 +134,26 @@ class PracticalILBC:
         elif u_ff.shape != (n_samples, self.n):
             raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
                              f"{(n_samples, self.n)} (same T, dt and channels)")
-        a = float(1.0 - np.exp(-2.0 * np.pi * self.cfg.f_damping * dt))
+        c = self.cfg
+        a = float(1.0 - np.exp(-2.0 * np.pi * c.f_damping * dt))
+        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma, a, c.barrier_stiffness,
+                      self.n_base, c.ki_elongation, c.ki_bending], float)
         return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
-                      np.zeros(self.n), a)
+                      np.zeros(self.n), p, np.zeros((1, 1, self.n)))
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
-        c = self.cfg
-        s1, D, _, s2 = backstep(ref, x1, x2, c.k1, c.Q1)
-        u_fb = barrier_feedback(s1, D, s2, c.k2, c.k3, "tanh", c.eps)
-        fd = np.empty(self.n)
-        _kernels.damping_force(ref.xgd - x2, st.vf, st.a_damping, self.damping, fd)
-        u_fb = u_fb + fd
-        u = st.u_ff[k] + st.dhat + u_fb
-        st.rec[:, k] = s1, s2, u_fb, u, x1
-        st.dhat = st.dhat + st.dt * self.gamma * s2
+        u = np.empty(self.n)
+        _kernels.practical_step(k, np.ascontiguousarray(x1, float),
+                                np.ascontiguousarray(x2, float), ref.xg, ref.xgd,
+                                float(ref.psi), st.dt, st.p, self.damping, self.bending_cap,
+                                st.vf, st.dhat, st.w[0, 0], st.rec, st.u_ff, u)
         st.steps = k + 1
         return u, st
 
     def kernel(self, st: _State):
         """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
-        c = self.cfg
-        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma, st.a_damping], float)
-        ph3 = _kernels.placeholder3()
-        return (_kernels.PRACTICAL, p, self.damping[None, :], ph3, ph3, st.dhat, st.vf,
-                st.rec, st.u_ff)
+        return (_kernels.PRACTICAL, st.p, np.vstack([self.damping, self.bending_cap]),
+                _kernels.placeholder3(), st.w, st.dhat, st.vf, st.rec, st.u_ff)
 
     def kernel_done(self, st: _State, steps: int) -> None:
         st.steps = int(steps)

@@ -26,6 +26,7 @@ from ..control._kernels import control_step, psum
 from ..plants import _kernel
 from ..plants.analytic import AnalyticPlant, not_positive_definite
 from ..plants.base import substeps
+from ..sensors import sense
 from .simulate import finish_record, status_message
 
 __all__ = ["supports", "run_compiled"]
@@ -46,10 +47,11 @@ def supports(plant, controller, scenario) -> str | None:
 
 @njit(cache=True, nogil=True)
 def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd, psi, psid,
-               q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, rec_q, rec_qd, rec_u,
-               rec_blf):
+               q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, sp, noise_q, noise_v,
+               sbuf, sst, rec_q, rec_qd, rec_qm, rec_qdm, rec_u, rec_blf):
     """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
-    steps, plant_t, q, qd)``; the codes are those of :data:`_KINDS`."""
+    steps, plant_t, q, qd)``; the codes are those of :data:`_KINDS`. ``sp ... sst`` are the
+    sensor stage's (:func:`pmarm.sensors.sense`)."""
     n_samples = t_grid.shape[0]
     n = q0.shape[0]
     q = q0.copy()
@@ -57,6 +59,8 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
     work = _kernel.make_work(model.n_sec, n)
     scratch = np.empty((7, n))
     u = np.zeros(n)
+    qm = np.empty(n)
+    qdm = np.empty(n)
     s1 = np.empty(n)
     prod = np.empty(n)
     code, k_end, chan, a, b = OK, n_samples - 1, -1, 0.0, 0.0
@@ -72,9 +76,12 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
                 break
         if code != OK:
             break
+        sense(k, q, qd, dt, sp, noise_q, noise_v, sbuf, sst, qm, qdm)
         for j in range(n):
             rec_q[k, j] = q[j]
             rec_qd[k, j] = qd[j]
+            rec_qm[k, j] = qm[j]
+            rec_qdm[k, j] = qdm[j]
         n_valid = k + 1
         worst = 0
         for j in range(n):
@@ -94,7 +101,7 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
             break
         if k == n_samples - 1:
             break
-        control_step(kind, k, q, qd, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp, Z,
+        control_step(kind, k, qm, qdm, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp, Z,
                      dhat, phi_last, R, UFF, u)
         steps += 1
         big = 0
@@ -124,8 +131,9 @@ _KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant")
 
 
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
-                 scenario, rec) -> None:
-    """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``."""
+                 scenario, rec, sensor) -> None:
+    """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``;
+    ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial)."""
     sc = scenario
     kind, p, v, Zp, Z, dhat, phi_last, R, UFF = controller.kernel(state)
     q0, qd0 = plant.state()
@@ -134,7 +142,8 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
                      c(t_grid, float), c(xg), c(xgd), c(xgdd), c(psi, float), c(psid, float),
                      q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
                      plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),
-                     bool(controller.uses_barrier), rec.q, rec.qd, rec.u, rec.blf)
+                     bool(controller.uses_barrier), *sensor.kernel_args(), rec.q, rec.qd,
+                     rec.q_meas, rec.qd_meas, rec.u, rec.blf)
     code, k_end, chan, a, b, n_valid, applied, steps, plant_t, q, qd = out
     done = getattr(controller, "kernel_done", None)
     if done is not None:

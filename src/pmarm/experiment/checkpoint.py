@@ -41,8 +41,9 @@ class Checkpoint:
 
     def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
         arrays = {name: getattr(record, name) for name in _FIELDS}
-        if record.force is not None:
-            arrays["force"], arrays["x_r"] = record.force, record.x_r
+        for name in ("force", "x_r", "q_meas", "qd_meas"):
+            if getattr(record, name) is not None:
+                arrays[name] = getattr(record, name)
         for name, value in (record.info or {}).items():
             arrays[f"info_{name}"] = np.asarray(value)
         write_npz(self._trial_path(k), status=np.array(record.status),
@@ -85,9 +86,10 @@ class Checkpoint:
                 info = {k[5:]: _info_value(z[k]) for k in z.files if k.startswith("info_")}
                 records.append(TrialRecord(*(z[name] for name in _FIELDS),
                                            status=str(z["status"]), n_valid=int(z["n_valid"]),
-                                           force=z["force"] if "force" in z.files else None,
-                                           x_r=z["x_r"] if "x_r" in z.files else None,
-                                           info=info or None))
+                                           info=info or None,
+                                           **{name: z[name] if name in z.files else None
+                                              for name in ("force", "x_r", "q_meas",
+                                                           "qd_meas")}))
         return next_trial, memory, rng_state, records
 
 

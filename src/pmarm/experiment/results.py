@@ -49,8 +49,16 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     dims3 = ("trial", "time", "channel")
     ds = xr.Dataset(
         {
-            "q": (dims3, stack["q"], {"long_name": "measured position", "units": "rad | m"}),
-            "qd": (dims3, stack["qd"], {"long_name": "measured velocity", "units": "rad/s | m/s"}),
+            "q": (dims3, stack["q"], {"long_name": "position (the plant's state)",
+                                       "units": "rad | m"}),
+            "qd": (dims3, stack["qd"], {"long_name": "velocity (the plant's state)",
+                                         "units": "rad/s | m/s"}),
+            "q_meas": (dims3, _measured(records, "q_meas", stack["q"]),
+                       {"long_name": "position the controller measured (sensor stage)",
+                        "units": "rad | m"}),
+            "qd_meas": (dims3, _measured(records, "qd_meas", stack["qd"]),
+                        {"long_name": "velocity the controller measured (sensor stage)",
+                         "units": "rad/s | m/s"}),
             "x_ref": (dims3, stack["x_ref"], {"long_name": "reconstructed reference x_g (Eq. 50)"}),
             "x_ref_d": (dims3, stack["x_ref_d"], {"long_name": "derivative of x_g"}),
             "u": (dims3, stack["u"], {"long_name": "command", "units": "N m | N"}),
@@ -84,6 +92,12 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                               {"long_name": "online x_r = x_d - x_e", "units": "m"})
     ds["time"].attrs["units"] = "s"
     return ds
+
+
+def _measured(records, name: str, true: np.ndarray) -> np.ndarray:
+    """The measured state of every trial; a record without one measured the true state."""
+    return np.stack([t if getattr(r, name) is None else getattr(r, name)
+                     for r, t in zip(records, true, strict=True)])
 
 
 #: descriptions of the per-trial learning diagnostics a controller reports (``Memory.info``)
@@ -195,8 +209,9 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
     statistics and plots; the saved arrays hold zeros there)."""
     out = _check_results(ds).copy()
     valid = ds["valid"].astype(bool)
-    for name in ("q", "qd", "u", "blf"):
-        out[name] = ds[name].where(valid)
+    for name in ("q", "qd", "q_meas", "qd_meas", "u", "blf"):
+        if name in ds:
+            out[name] = ds[name].where(valid)
     return out
 
 

@@ -31,7 +31,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
-    "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig",
+    "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
     "CHANNEL_DEFAULTS", "channel_defaults",
     "Scenario", "SCENARIOS",
 ]
@@ -50,6 +50,11 @@ _W1, _W2 = math.pi / 25, math.pi / 50
 #: (outboard mass) ``(R_i / d_i)^2``; the exponent 1.5 is measured (docs/learning.md, "Long
 #: arms"); 19.7 gives the paper arm's first section 1000 N s/m.
 DAMPING_PER_LEVER = 19.7
+#: ``ilbc_practical``'s cap on the barrier's bending stiffness (N/m) per unit of ``(R_i /
+#: d_i)^1.5``: a long arm under its tip load loses up to 13 N/m per unit in bending (the
+#: open-loop stiffness of bench_modes.py), and 20 keeps the linearised loop stable at
+#: ``psi_inf`` on 1-4 sections (docs/sensors.md).
+BENDING_PER_LEVER = 20.0
 CHANNEL_DEFAULTS = (
     ("q0", (0.0, 0.0), ("range", 0.25)),
     ("qd0", (0.0, 0.0), (0.0,) * 4),
@@ -61,8 +66,9 @@ CHANNEL_DEFAULTS = (
     ("iilsmc.k1", (10.0, 10.0), (8.0,) * 4),
     ("pd.P", (1e-4, 1e-4), (1e-3,) * 4),
     ("pd.D", (1e-2, 1e-2), (1e-1,) * 4),
-    ("practical.L", (10.0, 10.0), (30.0,) * 4),
+    ("practical.L", (2.5, 2.5), (7.5,) * 4),
     ("practical.damping", (0.0, 0.0), ("lever", DAMPING_PER_LEVER)),
+    ("practical.bending_stiffness", (0.0, 0.0), ("lever", BENDING_PER_LEVER)),
 )
 
 
@@ -298,6 +304,32 @@ class BarrierConfig(Config):
         return Bound(self.psi0, self.rate, self.psi_inf)
 
 
+@dataclass(frozen=True)
+class SensorConfig(Config):
+    """What the controller measures (:mod:`pmarm.sensors`, docs/sensors.md).
+
+    ``delay`` (s, a whole number of control steps) before the controller sees a sample;
+    ``position_noise`` and ``velocity_noise`` the standard deviations of white Gaussian noise
+    (m and m/s on PMA lengths, rad and rad/s on base joints); ``velocity``: ``"exact"`` (the
+    plant's velocity, plus its noise) or ``"differentiated"`` (a backward difference of the
+    measured positions through a first-order low-pass at ``velocity_cutoff`` Hz); ``quantum``
+    the positions' resolution (0: none). The default measures the true state at once.
+    """
+
+    delay: float = param(0.0, check="nonneg", doc="s, a whole number of control steps")
+    position_noise: float = param(0.0, check="nonneg", doc="m on PMA lengths, rad on base joints")
+    velocity: str = param("exact", check=None, choices=("exact", "differentiated"))
+    velocity_cutoff: float = param(100.0, check="positive", doc="Hz, for differentiated")
+    velocity_noise: float = param(0.0, check="nonneg", doc="m/s on PMAs, rad/s on base joints")
+    quantum: float = param(0.0, check="nonneg", doc="m on PMA lengths, rad on base joints")
+
+    @property
+    def exact(self) -> bool:
+        """True when the controller sees the true state at once."""
+        return (self.delay == 0 and self.position_noise == 0 and self.velocity == "exact"
+                and self.velocity_noise == 0 and self.quantum == 0)
+
+
 _SWITCH = ("tanh", "sign")
 
 
@@ -365,13 +397,25 @@ class PracticalConfig(Config):
     """
 
     k1: float = param(10.0, check="positive")
-    k2: float = param(20.0, check="positive")
+    k2: float = param(5.0, check="positive")
     k3: float = param(0.5, check="nonneg")
     Q1: float = param(2.0, check="nonneg")
-    gamma: float = param(0.2, check="nonneg")
-    eps: float = param(1e-3, check="positive")
+    gamma: float = param(100.0, check="nonneg")
+    eps: float = param(0.05, check="positive", doc="m/s: width of tanh(s2 / eps)")
+    ki_elongation: float = param(2000.0, check="nonneg",
+                                 doc="N/(m s): integral gain on each section's elongation error")
+    ki_bending: float = param(500.0, check="nonneg",
+                              doc="N/(m s): integral gain on each section's bending errors")
+    barrier_stiffness: float = param(300.0, check="positive_or_inf",
+                                     doc="N/m (N m/rad on base joints): the cap K_b on the "
+                                         "barrier's stiffness 1/psi^2 at s1 = 0; inf = the "
+                                         "paper's barrier (docs/sensors.md)")
+    bending_stiffness: tuple = param((), check="nonneg", auto=True,
+                                     doc="N/m per channel: the cap on each section's bending "
+                                         "directions; empty = 0 on base joints, "
+                                         "20 (R_i / d_i)^1.5 on the PMAs of section i")
     L: tuple = param((), check="nonneg", auto=True,
-                     doc="per channel; empty = 10 per SCARA joint, 30 per PMA")
+                     doc="per channel; empty = 2.5 per SCARA joint, 7.5 per PMA")
     damping: tuple = param((), check="nonneg", auto=True,
                            doc="N s/m per channel; empty = 0 on base joints, "
                                "19.7 (R_i / d_i)^1.5 on the PMAs of section i")
@@ -459,6 +503,7 @@ class Scenario(Config):
     force: TipForce = param(TipForce(), check=None)
     disturbance: Disturbance = param(Disturbance(), check=None)
     barrier: BarrierConfig = param(BarrierConfig(), check=None)
+    sensor: SensorConfig = param(SensorConfig(), check=None)
     ilbc: ILBCConfig = param(ILBCConfig(), check=None)
     iilsmc: IILSMCConfig = param(IILSMCConfig(), check=None)
     pd: PDConfig = param(PDConfig(), check=None)
@@ -534,6 +579,13 @@ class Scenario(Config):
                     f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
+        steps = self.sensor.delay / self.dt
+        if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+            raise ValueError(f"sensor.delay must be a whole number of control steps: delay / dt = "
+                             f"{self.sensor.delay} / {self.dt} = {steps:.6g}")
+        if not self.sensor.delay < self.T:
+            raise ValueError(f"sensor.delay must be shorter than the trial (T = {self.T} s), got "
+                             f"{self.sensor.delay}")
         nyquist = 0.5 / self.dt
         for name in ("f_learn", "f_feedback", "f_damping"):
             f = getattr(self.practical, name)

@@ -1,9 +1,10 @@
 """One trial: the closed loop of a controller and a plant on a reference (Fig. 8).
 
 At every control sample ``t_k = k dt`` the runner reads the plant's ``state()``, checks the
-guards, asks the controller for ``u`` and holds it for ``dt`` (``plant.step(u, dt)``). The
-reconstructed reference (Eq. (50)) is built from the trial's measured initial state. A trial
-ends early with a status message, never with silent NaNs:
+guards on the true state, passes it through the scenario's sensor stage (:mod:`pmarm.sensors`;
+exact by default), asks the controller for ``u`` from the measurement and holds it for ``dt``
+(``plant.step(u, dt)``). The reconstructed reference (Eq. (50)) is built from the trial's
+measured initial state. A trial ends early with a status message, never with silent NaNs:
 
 * ``psi reached at t=...``: ``||s1|| >= psi`` under a controller whose law is undefined there;
 * ``diverged at t=...``: some ``|s1|`` exceeds ``scenario.divergence_bound``;
@@ -25,6 +26,7 @@ from ..control.barrier import blf
 from ..control.base import Controller, Memory, RefSample
 from ..control.impedance import ImpedanceFilter
 from ..control.reconstruction import gammas, reconstruct
+from ..sensors import Sensor
 from .reference import Reference
 from .scenario import Scenario
 
@@ -33,9 +35,10 @@ __all__ = ["TrialRecord", "simulate_trial"]
 
 @dataclass
 class TrialRecord:
-    """Arrays of one trial on the sample grid: ``q, qd, x_ref, x_ref_d, u (T, n)``,
+    """Arrays of one trial on the sample grid: ``q, qd`` (true), ``x_ref, x_ref_d, u (T, n)``,
     ``blf (T,)``; ``status`` ("ok" or the failure message) and ``n_valid`` samples (the rest are
-    zero-filled)."""
+    zero-filled); ``q_meas, qd_meas (T, n)`` what the controller measured (``None``: the true
+    state)."""
 
     q: np.ndarray
     qd: np.ndarray
@@ -45,6 +48,8 @@ class TrialRecord:
     blf: np.ndarray
     status: str
     n_valid: int
+    q_meas: np.ndarray | None = None
+    qd_meas: np.ndarray | None = None
     force: np.ndarray | None = None  # measured F_int (contact scenarios)
     x_r: np.ndarray | None = None  # the online x_r = x_d - x_e (contact scenarios)
     info: dict | None = None  # the learning update after this trial (Memory.info)
@@ -87,9 +92,11 @@ def check_engine(engine: object) -> str:
 
 
 def simulate_trial(plant, controller: Controller, memory: Memory, reference: Reference,
-                   scenario: Scenario, *, engine: str = "auto") -> tuple[TrialRecord, Memory]:
+                   scenario: Scenario, *, engine: str = "auto",
+                   rng: np.random.Generator | None = None) -> tuple[TrialRecord, Memory]:
     """Run one trial; returns its record and the memory for the next trial.
 
+    ``rng`` draws the sensor noise (``scenario.sensor``), and is needed only when it has noise.
     ``engine``: ``"reference"`` runs the loop below in Python (any plant, any controller);
     ``"compiled"`` runs it in one numba loop (:mod:`._compiled`: analytic plant, registered
     controllers, offline outer loop) and gives the same record to round-off; ``"auto"`` takes
@@ -105,7 +112,8 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     n_samples = len(reference.t)
     n = sc.n
     plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
-    x1_0, x2_0 = plant.state()
+    sensor = Sensor(sc.sensor, n, n_samples, sc.dt, rng)
+    x1_0, x2_0 = sensor.fresh().measure(0, *plant.state())  # what the controller starts from
     online = _OnlineOuterLoop(sc, reference, x1_0, x2_0) if sc.contact.enabled else None
     if online is None:
         xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
@@ -119,12 +127,13 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                       status="ok", n_valid=0)
     if online is not None:
         rec.force, rec.x_r = np.zeros(n_samples), np.zeros(n_samples)
+    rec.q_meas, rec.qd_meas = np.zeros((n_samples, n)), np.zeros((n_samples, n))
     rec.x_ref[:] = xg
     rec.x_ref_d[:] = xgd
     state = controller.start(memory, n_samples, sc.dt)
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
-                               rec)
+                               rec, sensor)
         return _finish_trial(rec, controller, memory, state)
     dt = sc.dt
     status = "ok"
@@ -137,6 +146,8 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             status = status_message("bad state", t, sc, channel=int(np.argmax(bad)))
             break
         rec.q[k], rec.qd[k] = q, qd
+        q_m, qd_m = sensor.measure(k, q, qd)
+        rec.q_meas[k], rec.qd_meas[k] = q_m, qd_m
         rec.n_valid = k + 1
         if online is not None:  # outer loop on the measured force (Eqs. (47)-(49))
             rec.force[k] = plant.contact_force()
@@ -153,8 +164,8 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             break
         if k == n_samples - 1:
             break
-        u, state = controller.step(k, t, q, qd, RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k]),
-                                   state)
+        u, state = controller.step(k, t, q_m, qd_m,
+                                   RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k]), state)
         bad = ~np.isfinite(u)
         if bad.any():
             status = status_message("bad command", t, sc, channel=int(np.argmax(bad)))

@@ -269,7 +269,8 @@ def run_batch(scenario: Scenario, controller: str, cases: Sequence[Mapping], tri
         rng = np.random.default_rng(sc.seed)
         mem = Memory()
         for k in range(trials):
-            rec, mem = simulate_trial(make_plant(sc, rng), ctrl, mem, ref, sc, engine=engine)
+            rec, mem = simulate_trial(make_plant(sc, rng), ctrl, mem, ref, sc, engine=engine,
+                                      rng=rng)
             for name, value in record_metrics(sc, ref, rec).items():
                 if name in out:
                     out[name][i, k] = value

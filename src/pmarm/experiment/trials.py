@@ -56,6 +56,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     or an object of the controller protocol. ``plant``: ``None`` or ``"analytic"`` for the
     scenario's plant, or any object of the plant protocol (then the scenario's disturbance
     phase option does not apply).
+    The scenario's sensor stage (``scenario.sensor``, :mod:`pmarm.sensors`) stands between the
+    plant -- whichever it is -- and the controller; its noise comes from the run's generator.
     ``memory``: start from a saved iteration memory instead of zero. ``checkpoint``: a folder
     that receives, after every trial, that trial's record, the memory and the generator state
     (:mod:`.checkpoint`); with ``resume=True`` the run continues from what the folder holds and
@@ -124,7 +126,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         raise ValueError("resume=True needs a checkpoint folder")
     for k in range(start, int(trials)):
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
-        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine)
+        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine, rng=rng)
         records.append(rec)
         if ckpt is not None:
             ckpt.save(k, rec, mem, rng)
