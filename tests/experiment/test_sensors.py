@@ -3,6 +3,8 @@ barrier and the learning of ilbc_practical under measurement delay and noise."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -144,3 +146,16 @@ def test_without_the_arc_integral_mujoco_loses_the_first_trial():
     sc = sc.replace(practical=sc.practical.replace(ki_elongation=0.0, ki_bending=0.0))
     ds = run_trials(sc, "ilbc_practical", trials=1)
     assert str(ds["status"].values[0]).startswith("psi reached")
+
+
+def test_the_cli_runs_the_example_and_saves_both_states(tmp_path, capsys):
+    import xarray as xr
+
+    out = tmp_path / "out"
+    example = Path(__file__).resolve().parents[2] / "examples" / "sensor_late_noisy.toml"
+    assert main(["run", "--scenario", str(example), "--controllers",
+                 "ilbc_practical", "--trials", "2", "--out", str(out)]) == 0
+    ds = xr.load_dataset(out / "ilbc_practical.nc")
+    assert ds.sizes["trial"] == 2 and list(ds["status"].values) == ["ok", "ok"]
+    lag = (ds["q_meas"] - ds["q"]).values[:, 10:]
+    assert 0.5e-4 < lag[:, :, 2:].std() < 2e-3  # noise and 3 ms of motion, PMA lengths
