@@ -9,14 +9,16 @@ At sample ``k`` (control step ``dt``), per channel:
 
     p_k  = Q(q_k + n_k),            n_k ~ N(0, position_noise^2),  Q = rounding to ``quantum``
     v_k  = qd_k + m_k                              (velocity = "exact")
-    v_k  = v_{k-1} + a ((p_k - p_{k-1}) / dt - v_{k-1}) + m_k,   v_0 = m_0   ("differentiated")
+    w_k  = w_{k-1} + a ((p_k - p_{k-1}) / dt - w_{k-1}),  w_0 = 0,  v_k = w_k + m_k
+                                                   (velocity = "differentiated")
     a    = 1 - exp(-2 pi f_v dt)                   (a first-order low-pass at ``velocity_cutoff``)
     measured at k: (p, v) of sample k - d, d = delay / dt; the first sample before that
 
 with ``m_k ~ N(0, velocity_noise^2)``. The differentiating filter is a backward difference
 through a one-pole low-pass (exact pole), the usual way hardware gets a velocity from a length
-sensor; it starts at rest. Noise is white and Gaussian, drawn before the trial from the run's
-generator, so a trial is replayed exactly from the seed and both engines see the same samples.
+sensor; it starts at rest. Noise is white and Gaussian, drawn before the trial from its own stream
+of the scenario's seed (:func:`noise_generator`), so a trial is replayed exactly from the seed
+and both engines see the same samples.
 Units: m and m/s on PMA lengths, rad and rad/s on base joints.
 """
 
@@ -27,7 +29,14 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["Sensor", "sense"]
+__all__ = ["Sensor", "sense", "noise_generator"]
+
+
+def noise_generator(seed: int, trial: int) -> np.random.Generator:
+    """The generator of trial ``trial``'s sensor noise: its own stream of the scenario's seed
+    (``SeedSequence(seed, spawn_key=(1, trial))``), apart from the plant's draws, so turning
+    noise on changes nothing else in the run, and a resumed run draws what it would have."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(1, int(trial))))
 
 
 @njit(cache=True)
@@ -74,12 +83,18 @@ class Sensor:
                  rng: np.random.Generator | None = None):
         self.cfg = cfg
         self.dt = float(dt)
-        d = int(round(cfg.delay / dt))
+        steps = cfg.delay / dt
+        if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+            raise ValueError(f"sensor.delay must be a whole number of control steps: delay / dt = "
+                             f"{cfg.delay!r} / {dt!r} = {steps!r}")
+        d = min(int(round(steps)), max(int(n_samples) - 1, 0))  # later samples never arrive
         a = 1.0 - math.exp(-2.0 * math.pi * cfg.velocity_cutoff * dt)
         self.p = np.array([d, cfg.velocity == "differentiated", a, cfg.quantum], float)
         noisy = cfg.position_noise > 0 or cfg.velocity_noise > 0
         if noisy and rng is None:
-            raise ValueError("a sensor with noise needs a random generator (rng)")
+            raise ValueError(f"rng must be a numpy Generator for a sensor with noise "
+                             f"(position_noise={cfg.position_noise!r}, "
+                             f"velocity_noise={cfg.velocity_noise!r}), got None")
         self.noise_q = np.zeros((n_samples, n))
         self.noise_v = np.zeros((n_samples, n))
         if cfg.position_noise > 0:

@@ -172,8 +172,9 @@ def test_the_damping_gain_follows_the_lever_of_each_section():
 
 def test_without_the_low_frequency_damping_four_sections_do_not_learn():
     """The measured cause the damping removes (docs/learning.md): on four sections the
-    closed-loop bending modes are nearly undamped (damping ratio 0.006 at 0.88 Hz, next to the
-    tip force's 0.75 Hz), and learning stalls."""
+    closed-loop bending modes are undamped without it (linearised at psi_inf under the peak tip
+    load: a slow pole outside the unit circle, damping ratio -0.49 at 0.23 Hz), and learning
+    stalls."""
     sc = Scenario.paper_1khz().with_sections(4)
     off = sc.replace(practical=sc.practical.replace(damping=(0.0,) * sc.n))
     factor, _, _, _ = _learned(run_trials(off, "ilbc_practical", trials=21))

@@ -10,6 +10,7 @@ import pytest
 
 from pmarm import Scenario, metrics, run_trials
 from pmarm.cli import main
+from pmarm.control import make_controller
 from pmarm.control.barrier import blf
 from pmarm.experiment.scenario import SensorConfig
 
@@ -118,7 +119,7 @@ def test_bad_sensor_settings_are_one_line_errors_with_status_2(tmp_path, capsys,
 def test_learning_holds_with_3_ms_delay_and_noise(plant):
     """Acceptance: 3 ms late, 0.1 mm noise on lengths, velocity differentiated (100 Hz);
     default settings, 21 trials: no aborted trial, no true-error sample at psi, >= 10x
-    (measured: analytic 6.76 -> 0.283 mm, 23.9x; MuJoCo 8.37 -> 0.294 mm, 28.4x)."""
+    (measured: analytic 6.87 -> 0.258 mm, 26.7x; MuJoCo 8.42 -> 0.263 mm, 32.1x)."""
     if plant == "mujoco":
         pytest.importorskip("mujoco")
     sc = Scenario.paper_1khz().replace(plant=plant, sensor=ACCEPTANCE)
@@ -159,3 +160,19 @@ def test_the_cli_runs_the_example_and_saves_both_states(tmp_path, capsys):
     assert ds.sizes["trial"] == 2 and list(ds["status"].values) == ["ok", "ok"]
     lag = (ds["q_meas"] - ds["q"]).values[:, 10:]
     assert 0.5e-4 < lag[:, :, 2:].std() < 2e-3  # noise and 3 ms of motion, PMA lengths
+
+
+def test_a_barrier_law_without_a_floor_stops_where_its_measurement_reaches_psi():
+    """With 1.5 mm of noise the measured error reaches psi first (measured: t = 3.620 s, the
+    true error one sample later); a law that is undefined there stops with its own status."""
+    sc = Scenario.paper_1khz().replace(sensor=SensorConfig(position_noise=1.5e-3))
+    ctrl = make_controller("ilbc_practical", sc)
+    ctrl.bounded_barrier = False  # as if D had no floor
+    ds = run_trials(sc, ctrl, trials=1, engine="reference")
+    status = str(ds["status"].values[0])
+    assert status.startswith("psi reached by the measured error at t=")
+    n = int(ds["n_valid"].values[0])
+    true = np.linalg.norm((ds["x_ref"] - ds["q"]).values[0, :n], axis=1)
+    assert np.all(true < ds["psi"].values[:n])  # the true error was still inside
+    measured = np.linalg.norm((ds["x_ref"] - ds["q_meas"]).values[0, n - 1])
+    assert measured >= ds["psi"].values[n - 1]

@@ -73,18 +73,16 @@ def project_bending(x, nb, out):
 def arc_integral(s1, ki_e, ki_b, nb, dt, w):
     """``w <- w + dt (ki_e E s1 + ki_b P s1)`` (in place): the integral of each section's
     elongation error (the mean of its four PMA errors, ``E``) and of its two bending errors
-    (``P`` as in :func:`bending_damping`); 0 on the ``nb`` base joints. These are the
-    coordinates of the constant-curvature arc: the heavy and the stiff directions, which take
-    an integral without losing the loop's delay margin (docs/sensors.md)."""
+    (``P``, :func:`project_bending`); 0 on the ``nb`` base joints. These are the coordinates of
+    the constant-curvature arc: the heavy and the stiff directions, which take an integral
+    without losing the loop's delay margin (docs/sensors.md)."""
     n = s1.shape[0]
+    bend = np.empty(n)
+    project_bending(s1, nb, bend)
     for b in range(nb, n - 3, 4):
         m = 0.25 * (s1[b] + s1[b + 1] + s1[b + 2] + s1[b + 3])
-        bx = 0.5 * (s1[b] - s1[b + 2])
-        by = 0.5 * (s1[b + 1] - s1[b + 3])
-        w[b] += dt * (ki_e * m + ki_b * bx)
-        w[b + 2] += dt * (ki_e * m - ki_b * bx)
-        w[b + 1] += dt * (ki_e * m + ki_b * by)
-        w[b + 3] += dt * (ki_e * m - ki_b * by)
+        for j in range(b, b + 4):
+            w[j] += dt * (ki_e * m + ki_b * bend[j])
 
 
 @njit(cache=True)
@@ -101,7 +99,9 @@ def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, U
     for j in range(n):
         s1[j] = xg[j] - x1[j]
         prod[j] = s1[j] * s1[j]
-    D = psi * psi - psum(prod, 0, n)
+    # floored: a late or noisy measurement may put s1 past psi while the true error is inside,
+    # and the law must stay defined (and push inwards) there (docs/sensors.md)
+    D = max(psi * psi - psum(prod, 0, n), 1e-3 * psi * psi)
     gain = k1 * D + Q1
     # the barrier's stiffness at s1 = 0 is 1/psi^2, capped at kb, and on each section's bending
     # directions at the larger kb_bend (docs/sensors.md): g s1 / D + P ((g_b - g) s1) / D

@@ -4,9 +4,11 @@ The paper's structure -- backstepping on the corrected barrier (ERRATA C1-C3), a
 disturbance estimate (Eq. (66)) and iterative learning of the unknown dynamics -- with the
 learning moved *between* trials. Per trial ``k`` at samples ``t_n = n dt``:
 
-    s1 = x_g - x1,  D = psi^2 - s1^T s1,  z1 = x_g' + k1 D s1 + Q1 s1,  s2 = z1 - x2
+    s1 = x_g - x1,  D = max(psi^2 - s1^T s1, 1e-3 psi^2),  z1 = x_g' + k1 D s1 + Q1 s1,  s2 = z1 - x2
+    g = min(1, K_b psi^2),  g_b = max(min(1, K_B psi^2) - g, 0)    (per channel: K_B o psi^2)
     v_f <- v_f + a (x_g' - x2 - v_f),  a = 1 - exp(-2 pi f_damping dt)     (v_f = 0 at t = 0)
-    u_fb = s1 / D + k2 s2 + k3 tanh(s2 / eps) + c o v_f
+    w   <- w + dt (k_e E s1 + k_b P s1)                                       (w = 0 at t = 0)
+    u_fb = (g s1 + P (g_b o s1)) / D + k2 s2 + k3 tanh(s2 / eps) + c o P' v_f + w
     u_k(t_n) = u_ff,k(t_n) + d_hat_k(t_n) + u_fb(t_n)                        (held for dt)
     d_hat_k(t_{n+1}) = d_hat_k(t_n) + dt gamma s2(t_n),   d_hat_k(0) = 0       (Eq. (66))
 
@@ -107,6 +109,8 @@ class _State:
 class PracticalILBC:
     name = "ilbc_practical"
     uses_barrier = True
+    #: its law stays defined when a late or noisy measurement puts s1 past psi (D is floored)
+    bounded_barrier = True
     needs_base = True
 
     def __init__(self, n: int, cfg, n_base: int = 2):
@@ -136,8 +140,11 @@ class PracticalILBC:
                              f"{(n_samples, self.n)} (same T, dt and channels)")
         c = self.cfg
         a = float(1.0 - np.exp(-2.0 * np.pi * c.f_damping * dt))
-        p = np.array([c.k1, c.Q1, c.k2, c.k3, c.eps, self.gamma, a, c.barrier_stiffness,
-                      self.n_base, c.ki_elongation, c.ki_bending], float)
+        values = {"k1": c.k1, "Q1": c.Q1, "k2": c.k2, "k3": c.k3, "eps": c.eps,
+                  "gamma": self.gamma, "a_damping": a, "barrier_stiffness": c.barrier_stiffness,
+                  "n_base": self.n_base, "ki_elongation": c.ki_elongation,
+                  "ki_bending": c.ki_bending}
+        p = np.array([values[k] for k in _kernels.LAYOUT[_kernels.PRACTICAL][0].split()], float)
         return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
                       np.zeros(self.n), p, np.zeros((1, 1, self.n)))
 

@@ -31,7 +31,7 @@ from .simulate import finish_record, status_message
 
 __all__ = ["supports", "run_compiled"]
 
-OK, BAD_STATE, DIVERGED, PSI, BAD_COMMAND, U_MAX, PLANT = range(7)
+OK, BAD_STATE, DIVERGED, PSI, BAD_COMMAND, U_MAX, PLANT, PSI_MEASURED = range(8)
 
 
 def supports(plant, controller, scenario) -> str | None:
@@ -47,8 +47,8 @@ def supports(plant, controller, scenario) -> str | None:
 
 @njit(cache=True, nogil=True)
 def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd, psi, psid,
-               q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, sp, noise_q, noise_v,
-               sbuf, sst, rec_q, rec_qd, rec_qm, rec_qdm, rec_u, rec_blf):
+               q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, measured_barrier, sp,
+               noise_q, noise_v, sbuf, sst, rec_q, rec_qd, rec_qm, rec_qdm, rec_u, rec_blf):
     """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
     steps, plant_t, q, qd)``; the codes are those of :data:`_KINDS`. ``sp ... sst`` are the
     sensor stage's (:func:`pmarm.sensors.sense`)."""
@@ -99,6 +99,13 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
         if uses_barrier and not ss < psi2:
             code, a, b = PSI, math.sqrt(ss), psi[k]
             break
+        if measured_barrier:
+            for j in range(n):
+                prod[j] = (xg[k, j] - qm[j]) * (xg[k, j] - qm[j])
+            sm = psum(prod, 0, n)
+            if not sm < psi2:
+                code, a, b = PSI_MEASURED, math.sqrt(sm), psi[k]
+                break
         if k == n_samples - 1:
             break
         control_step(kind, k, qm, qdm, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp, Z,
@@ -127,13 +134,15 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
 
 
 #: ``status_message`` kinds of the loop's result codes (``OK`` has none)
-_KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant")
+_KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant",
+          "psi measured")
 
 
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
-                 scenario, rec, sensor) -> None:
+                 scenario, rec, sensor, measured_barrier: bool = False) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``;
-    ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial)."""
+    ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial);
+    ``measured_barrier``: also end the trial when the measured error reaches ``psi``."""
     sc = scenario
     kind, p, v, Zp, Z, dhat, phi_last, R, UFF = controller.kernel(state)
     q0, qd0 = plant.state()
@@ -142,7 +151,8 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
                      c(t_grid, float), c(xg), c(xgd), c(xgdd), c(psi, float), c(psid, float),
                      q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
                      plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),
-                     bool(controller.uses_barrier), *sensor.kernel_args(), rec.q, rec.qd,
+                     bool(controller.uses_barrier), bool(measured_barrier),
+                     *sensor.kernel_args(), rec.q, rec.qd,
                      rec.q_meas, rec.qd_meas, rec.u, rec.blf)
     code, k_end, chan, a, b, n_valid, applied, steps, plant_t, q, qd = out
     done = getattr(controller, "kernel_done", None)

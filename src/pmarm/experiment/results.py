@@ -108,7 +108,7 @@ INFO_ATTRS = {
                              "trial", "units": "N/m"},
     "k_axial_source": {"long_name": "where k_axial came from (pairs of trials, the first trial, "
                                     "given, kept, fixed)"},
-    "peak_s1": {"long_name": "peak ||s1|| of the trial (the safeguard's score)",
+    "peak_s1": {"long_name": "peak measured ||s1|| of the trial (the safeguard's score)",
                 "units": "rad | m"},
 }
 

@@ -384,6 +384,12 @@ class PracticalConfig(Config):
     ``f_learn`` and ``f_feedback`` the cut-offs (Hz) of the zero-phase filters on the two parts
     of the update.
 
+    The barrier's stiffness at ``s1 = 0`` is capped at ``barrier_stiffness`` (N/m; ``inf`` is the
+    paper's ``1/psi^2``) and on each section's bending directions at ``bending_stiffness`` (per
+    channel, the lever rule); ``ki_elongation`` and ``ki_bending`` (N/(m s)) integrate each
+    section's elongation and bending errors (docs/sensors.md: the design that stands a late,
+    noisy measurement).
+
     Each section's elongation stiffness ``K_hat`` (N/m per PMA): ``stiffness = "identify"``
     (default) estimates it from the run's own data (:mod:`pmarm.control.identify`), seeded by
     ``k_axial`` when that is > 0 and otherwise by the first trial's own data, within
@@ -582,7 +588,8 @@ class Scenario(Config):
         steps = self.sensor.delay / self.dt
         if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
             raise ValueError(f"sensor.delay must be a whole number of control steps: delay / dt = "
-                             f"{self.sensor.delay} / {self.dt} = {steps:.6g}")
+                             f"{self.sensor.delay!r} / {self.dt!r} = {steps!r} (nearest: "
+                             f"{round(steps) * self.dt!r} s)")
         if not self.sensor.delay < self.T:
             raise ValueError(f"sensor.delay must be shorter than the trial (T = {self.T} s), got "
                              f"{self.sensor.delay}")
@@ -672,7 +679,8 @@ class Scenario(Config):
         reference that repeats, but here the reference follows the measured force, and the
         stretch learned in the free trial 0 presses the pad from t = 0.2 s in trial 1; the
         reference then retracts and the peak PMA error stayed at 21-26 mm in trials 4-8
-        (without it: 27 mm -> 2 mm by trial 8).
+        (without it: 27 mm -> 2 mm by trial 8; both measured with the law before its
+        delay-tolerant design, docs/sensors.md).
         """
         base = cls()
         n = base.n

@@ -6,7 +6,9 @@ exact by default), asks the controller for ``u`` from the measurement and holds 
 (``plant.step(u, dt)``). The reconstructed reference (Eq. (50)) is built from the trial's
 measured initial state. A trial ends early with a status message, never with silent NaNs:
 
-* ``psi reached at t=...``: ``||s1|| >= psi`` under a controller whose law is undefined there;
+* ``psi reached at t=...``: ``||s1|| >= psi`` under a controller whose law is undefined there
+  (``psi reached by the measured error at t=...``: the error the controller measures, with a
+  late or noisy sensor, under a barrier law without a floor on ``D``);
 * ``diverged at t=...``: some ``|s1|`` exceeds ``scenario.divergence_bound``;
 * ``non-finite state/command at t=... on channel j``; ``input beyond u_max at t=...``;
 * ``plant failed at t=...: <error>``.
@@ -63,8 +65,8 @@ def status_message(kind: str, t: float, sc: Scenario, *, channel: int = -1, valu
                    psi: float = 0.0, error: str = "") -> str:
     """The status of a trial that ended at ``t`` (shared by the Python and the compiled loop).
 
-    ``kind``: ``"bad state"``, ``"diverged"``, ``"psi"``, ``"bad command"``, ``"u_max"`` or
-    ``"plant"``; ``value`` is ``|s1|``, ``||s1||`` or ``|u|`` as the kind needs.
+    ``kind``: ``"bad state"``, ``"diverged"``, ``"psi"``, ``"psi measured"``, ``"bad command"``,
+    ``"u_max"`` or ``"plant"``; ``value`` is ``|s1|``, ``||s1||`` or ``|u|`` as the kind needs.
     """
     at = f"at t={t:.4f} s"
     if kind == "bad state":
@@ -74,6 +76,9 @@ def status_message(kind: str, t: float, sc: Scenario, *, channel: int = -1, valu
                 f"divergence_bound = {sc.divergence_bound}")
     if kind == "psi":
         return f"psi reached {at}: ||s1|| = {value:.4g} >= psi = {psi:.4g}"
+    if kind == "psi measured":
+        return (f"psi reached by the measured error {at}: ||s1|| = {value:.4g} >= psi = "
+                f"{psi:.4g} (the controller's law is undefined there)")
     if kind == "bad command":
         return f"non-finite command {at} on {_channel(channel, sc.n_base)}"
     if kind == "u_max":
@@ -131,9 +136,12 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     rec.x_ref[:] = xg
     rec.x_ref_d[:] = xgd
     state = controller.start(memory, n_samples, sc.dt)
+    # a barrier law without a floor on D is undefined once the *measured* error reaches psi
+    measured_barrier = bool(controller.uses_barrier and not sc.sensor.exact
+                            and not getattr(controller, "bounded_barrier", False))
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
-                               rec, sensor)
+                               rec, sensor, measured_barrier)
         return _finish_trial(rec, controller, memory, state)
     dt = sc.dt
     status = "ok"
@@ -162,6 +170,12 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         if controller.uses_barrier and not float(np.sum(s1 * s1)) < psi[k] ** 2:
             status = status_message("psi", t, sc, value=float(np.linalg.norm(s1)), psi=psi[k])
             break
+        if measured_barrier:
+            s1_m = xg[k] - q_m
+            if not float(np.sum(s1_m * s1_m)) < psi[k] ** 2:
+                status = status_message("psi measured", t, sc, value=float(np.linalg.norm(s1_m)),
+                                        psi=psi[k])
+                break
         if k == n_samples - 1:
             break
         u, state = controller.step(k, t, q_m, qd_m,

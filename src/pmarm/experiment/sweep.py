@@ -51,6 +51,7 @@ from .._config import Config
 from .._io import write_npz
 from ..control import CONTROLLERS, make_controller
 from ..control.base import Memory
+from ..sensors import noise_generator
 from .reference import build_reference
 from .results import read_netcdf, record_metrics, write_netcdf
 from .scenario import SCENARIOS, Scenario, tomllib
@@ -270,7 +271,7 @@ def run_batch(scenario: Scenario, controller: str, cases: Sequence[Mapping], tri
         mem = Memory()
         for k in range(trials):
             rec, mem = simulate_trial(make_plant(sc, rng), ctrl, mem, ref, sc, engine=engine,
-                                      rng=rng)
+                                      rng=noise_generator(sc.seed, k))
             for name, value in record_metrics(sc, ref, rec).items():
                 if name in out:
                     out[name][i, k] = value

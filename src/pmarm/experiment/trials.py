@@ -16,6 +16,7 @@ from ..control import make_controller
 from ..control.base import Controller, Memory
 from ..plants.analytic import AnalyticPlant
 from ..plants.base import Plant
+from ..sensors import noise_generator
 from .checkpoint import Checkpoint
 from .reference import build_reference
 from .results import trial_dataset
@@ -57,7 +58,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     scenario's plant, or any object of the plant protocol (then the scenario's disturbance
     phase option does not apply).
     The scenario's sensor stage (``scenario.sensor``, :mod:`pmarm.sensors`) stands between the
-    plant -- whichever it is -- and the controller; its noise comes from the run's generator.
+    plant -- whichever it is -- and the controller; its noise comes from its own stream of the
+    scenario's seed (:func:`pmarm.sensors.noise_generator`).
     ``memory``: start from a saved iteration memory instead of zero. ``checkpoint``: a folder
     that receives, after every trial, that trial's record, the memory and the generator state
     (:mod:`.checkpoint`); with ``resume=True`` the run continues from what the folder holds and
@@ -126,7 +128,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         raise ValueError("resume=True needs a checkpoint folder")
     for k in range(start, int(trials)):
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
-        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine, rng=rng)
+        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine,
+                                  rng=noise_generator(scenario.seed, k))
         records.append(rec)
         if ckpt is not None:
             ckpt.save(k, rec, mem, rng)
