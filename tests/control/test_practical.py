@@ -329,3 +329,21 @@ def test_review_rejects_shrinks_and_regrows_by_its_rule():
     off = review(complete=True, peak=9.0, best_peak=1.0, step=1.0, accepted_run=0,
                  enabled=False, **rule)
     assert off == ("", 1.0, 1)
+
+
+def test_before_any_complete_trial_a_shorter_trial_goes_back_to_the_longest():
+    """With a third of the PMAs' damping and the measurement 3 ms late and noisy, trial 0 ends
+    at psi (t = 4.848 s) and trial 1, learned from it, sooner (2.649 s): trial 2 starts again
+    from trial 0's update at half the step (learning from each shorter trial ran away to
+    0.1 m by trial 5)."""
+    from pmarm.experiment import robustness_family
+    from pmarm.experiment.scenario import SensorConfig
+
+    sc = robustness_family(mujoco=False)["PMA damping x0.3"]
+    sc = sc.replace(sensor=SensorConfig(delay=0.003, position_noise=1e-4,
+                                        velocity="differentiated"))
+    ds = run_trials(sc, "ilbc_practical", trials=3)
+    learning = list(ds["learning"].values)
+    assert learning[0].startswith("learned from t < 4.8480 s")
+    assert learning[1].startswith("reverted to trial 0 (it ran longer")
+    np.testing.assert_allclose(ds["learning_step"].values, [1.0, 0.5, 0.25])

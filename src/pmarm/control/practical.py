@@ -33,7 +33,9 @@ guard) or whose peak ``||s1||`` exceeds ``worse`` times the best complete trial'
 multiplied by ``shrink``, ``u_ff = u_ff,best + lambda Delta_best`` (``Delta_best`` with the
 current ``K_hat``), so it differs from the rejected one. By default the step never grows back.
 A trial that ended early before any trial was complete has nothing to go back to: the update
-is made from the part that ran (at least 50 steps), ``u_ff`` beyond it unchanged.
+is made from the part that ran (at least 50 steps), ``u_ff`` beyond it unchanged; until a trial
+completes, the partial trial that ran longest is the one to go back to (with the step shrunk)
+when a later one ends sooner.
 
 ``c o P v_f`` is the *low-frequency damping* (:func:`._kernels.bending_damping`): below
 ``f_damping`` a damper of ``c`` per channel for the heavy bending modes of long arms, above it a
@@ -230,11 +232,20 @@ class PracticalILBC:
             delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"], self.n_base)
             A["u_ff"] = A["best_u_ff"] + step * delta
             event = f"reverted to trial {int(A['best_trial'])}: {verdict.why}"
+        elif (verdict.why and c.safeguard and "part_steps" in A
+              and st.steps < int(A["part_steps"])):  # shorter than the longest partial trial
+            step *= c.shrink
+            A["u_ff"] = A["part_u_ff"] + step * A["part_delta"]
+            event = (f"reverted to trial {int(A['part_trial'])} (it ran longer, no trial "
+                     f"complete yet): {verdict.why}")
         elif verdict.why and c.safeguard and st.steps >= _MIN_PART:  # nothing to go back to:
             m = st.steps + 1  # learn from the part of the trial that ran
             delta0, es = self._direction(st, m)
-            A["u_ff"] = st.u_ff.copy()
-            A["u_ff"][:m] += step * (delta0 + on_pmas(k_hat * es, self.n_base))
+            delta = np.zeros_like(st.u_ff)
+            delta[:m] = delta0 + on_pmas(k_hat * es, self.n_base)
+            A.update(part_u_ff=st.u_ff, part_delta=delta, part_steps=np.array(st.steps),
+                     part_trial=np.array(trial))
+            A["u_ff"] = st.u_ff + step * delta
             event = f"learned from t < {st.steps * st.dt:.4f} s: {verdict.why}"
         elif verdict.why:
             A["u_ff"] = st.u_ff
