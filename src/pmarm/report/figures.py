@@ -17,7 +17,7 @@ import xarray as xr  # noqa: E402
 
 from .._io import write_atomic  # noqa: E402
 
-__all__ = ["write_all", "FIGURES"]
+__all__ = ["write_all", "FIGURES", "actuator_force"]
 
 _LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
           "ilbc_practical": "ILBC, learning between trials"}
@@ -219,6 +219,27 @@ FIGURES = {
     "fig17_comparison": fig17_comparison,
     "learning_curve": learning_curve,
 }
+
+
+def actuator_force(model, pressures=None, lengths=None) -> plt.Figure:
+    """A PMA model's axial force against length at several pressures (docs/actuation.md):
+    ``model`` has ``force(p, l)``, ``p_max`` and ``length_range`` (e.g.
+    :class:`pmarm.actuators.ExtensorMcKibben`); ``pressures`` in Pa (default: 5 from 0 to
+    ``p_max``)."""
+    if pressures is None:
+        pressures = np.linspace(0.0, model.p_max, 5)
+    if lengths is None:
+        lengths = np.linspace(*model.length_range, 101)
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    for p in pressures:
+        ax.plot(lengths, model.force(p, lengths), label=f"{p / 1e3:.0f} kPa")
+    ax.set_xlabel("PMA length (m)")
+    ax.set_ylabel("axial force (N, extending)")
+    ax.set_title(type(model).__name__)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
 
 
 def _write(results: dict[str, xr.Dataset], out: Path, names: list[str]) -> list[Path]:
