@@ -29,7 +29,17 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["Sensor", "sense", "noise_generator"]
+__all__ = ["Sensor", "sense", "noise_generator", "delay_steps"]
+
+
+def delay_steps(delay: float, dt: float) -> int:
+    """``delay / dt`` as a whole number of control steps, or a ValueError naming
+    ``sensor.delay`` (the scenario's check and :class:`Sensor` share it)."""
+    steps = delay / dt
+    if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+        raise ValueError(f"sensor.delay must be a whole number of control steps: delay / dt = "
+                         f"{delay!r} / {dt!r} = {steps!r} (nearest: {round(steps) * dt!r} s)")
+    return int(round(steps))
 
 
 def noise_generator(seed: int, trial: int) -> np.random.Generator:
@@ -83,11 +93,8 @@ class Sensor:
                  rng: np.random.Generator | None = None):
         self.cfg = cfg
         self.dt = float(dt)
-        steps = cfg.delay / dt
-        if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
-            raise ValueError(f"sensor.delay must be a whole number of control steps: delay / dt = "
-                             f"{cfg.delay!r} / {dt!r} = {steps!r}")
-        d = min(int(round(steps)), max(int(n_samples) - 1, 0))  # later samples never arrive
+        # samples later than the trial's last never arrive
+        d = min(delay_steps(cfg.delay, dt), max(int(n_samples) - 1, 0))
         a = 1.0 - math.exp(-2.0 * math.pi * cfg.velocity_cutoff * dt)
         self.p = np.array([d, cfg.velocity == "differentiated", a, cfg.quantum], float)
         noisy = cfg.position_noise > 0 or cfg.velocity_noise > 0

@@ -43,12 +43,13 @@ stiffness ``2 pi f_damping c``; ``P`` projects each section's PMA velocities ont
 bending directions, so that stiffness stays out of the light modes (docs/learning.md, "Long
 arms"). ``g`` bounds the barrier's stiffness near ``s1 = 0`` by ``K_b`` (``barrier_stiffness``)
 where ``1/psi^2`` would exceed it, and ``g_b`` by ``K_B`` (``bending_stiffness``, per channel:
-the lever rule, enough to hold a long arm against its tip load) on the bending directions; it
-still grows without bound at the wall, so ``||s1|| < psi`` is kept as before, and the loop
-tolerates measurement delay (docs/sensors.md). ``w`` integrates each section's elongation and
-bending errors (:func:`._kernels.arc_integral`): the force the trial needs at low frequency,
-which a capped barrier no longer supplies. The folded ``d_hat + w`` moves the repeatable part of
-the feedback into the memory.
+the lever rule, enough to hold a long arm against its tip load) on the bending directions. The
+barrier still steepens towards the wall (up to the floor on ``D``, where a late or noisy
+measurement may put ``s1`` past ``psi``), and the loop tolerates measurement delay; with delay
+``||s1|| < psi`` is what the trial loop checks, not a proven invariant (docs/sensors.md).
+``w`` integrates each section's elongation and bending errors (:func:`._kernels.arc_integral`):
+the force the trial needs at low frequency, which a capped barrier no longer supplies. The
+folded ``d_hat + w`` moves the repeatable part of the feedback into the memory.
 
 One sample of the law is :func:`._kernels.practical_step`, which the Python ``step()`` and the
 compiled loop both call.

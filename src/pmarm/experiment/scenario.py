@@ -23,6 +23,7 @@ from ..kinematics import Arm, Section
 from ..kinematics.arm import PAPER_CONNECTOR, PAPER_D, PAPER_L_MAX, PAPER_L_MIN
 from ..plants.analytic import AnalyticParams, Disturbance, TipForce
 from ..plants.mujoco import DEFAULT_DISKS
+from ..sensors import delay_steps
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -585,11 +586,7 @@ class Scenario(Config):
                     f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
-        steps = self.sensor.delay / self.dt
-        if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
-            raise ValueError(f"sensor.delay must be a whole number of control steps: delay / dt = "
-                             f"{self.sensor.delay!r} / {self.dt!r} = {steps!r} (nearest: "
-                             f"{round(steps) * self.dt!r} s)")
+        delay_steps(self.sensor.delay, self.dt)
         if not self.sensor.delay < self.T:
             raise ValueError(f"sensor.delay must be shorter than the trial (T = {self.T} s), got "
                              f"{self.sensor.delay}")
