@@ -35,10 +35,43 @@ continuum arms built from them, modelled and measured.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple, Protocol
 
 import numpy as np
+from numba import njit
 
-__all__ = ["ExtensorMcKibben"]
+__all__ = ["ExtensorMcKibben", "PMAModel", "PressureController", "PressureCommand", "Stage",
+           "chamber", "drive", "actuate", "STAGE_LAYOUT"]
+
+
+class PMAModel(Protocol):
+    """What the actuator stage needs of a PMA model (units: Pa, m, N; vectorised over PMAs)."""
+
+    p_max: float
+
+    def force(self, p, l, ld=0.0):  # noqa: E741 (l: the PMA's length, the paper's notation)
+        """The axial force on the PMA's length coordinate (N, positive extending)."""
+
+    def pressure_for(self, F, l, ld=0.0):  # noqa: E741 (l: the PMA's length)
+        """``(p, feasible)``: the pressure in ``[0, p_max]`` that makes ``F``, and where it can."""
+
+
+# The model's two formulas, written once for numpy arrays and compiled for the trial loop
+# (one source for ExtensorMcKibben's methods and the compiled actuator stage).
+def _force_law(p, l, c, b2, end, kr, lr):  # noqa: E741 (l: the PMA's length)
+    a = l - end
+    return p * (c * (b2 - 3.0 * a * a)) - kr * (l - lr)
+
+
+def _pressure_law(F, l, c, b2, end, kr, lr):  # noqa: E741 (l: the PMA's length)
+    """The unclipped pressure that makes ``F`` at ``l`` (the braid's ``dV/dl > 0`` on the
+    model's length range)."""
+    a = l - end
+    return (F + kr * (l - lr)) / (c * (b2 - 3.0 * a * a))
+
+
+_force_nb = njit(cache=True)(_force_law)
+_pressure_nb = njit(cache=True)(_pressure_law)
 
 
 def _finite(name: str, value: object, *, low: float | None = None, strict: bool = True) -> float:
@@ -111,23 +144,30 @@ class ExtensorMcKibben:
         a = self._active(l)
         return np.sqrt(self.thread_length**2 - a * a) / (2.0 * math.pi * self.turns)
 
-    def _elastic(self, l):  # noqa: E741 (l: the PMA's length, the paper's notation)
-        return self.rubber_stiffness * (np.asarray(l, float) - self.rubber_rest)
+    def kernel_params(self) -> np.ndarray:
+        """``[c, b^2, end_length, rubber_stiffness, rubber_rest, p_max]`` for the compiled
+        stage (:func:`actuate`), ``c = 1 / (4 pi N^2)``."""
+        return np.array([self._c, self.thread_length**2, self.end_length, self.rubber_stiffness,
+                         self.rubber_rest, self.p_max])
 
     def force(self, p, l, ld=0.0):  # noqa: E741 (l: the PMA's length, the paper's notation)
         """Axial force (N, positive extending) at gauge pressure ``p`` (Pa) and length ``l``
         (m); ``ld`` (m/s) is accepted for models with a rate term and unused here. Broadcasts.
         """
         del ld
-        return np.asarray(p, float) * self.area(l) - self._elastic(l)
+        a = np.asarray(l)
+        a = a if np.iscomplexobj(a) else a.astype(float)
+        return _force_law(np.asarray(p, float), a, *self.kernel_params()[:5])
 
     def pressure_for(self, F, l, ld=0.0):  # noqa: E741 (l: the PMA's length, the paper's notation)
         """The pressure that makes the force ``F`` at length ``l``, clipped to ``[0, p_max]``,
         and the mask of the samples where that force can be made (to within ``1e-9 p_max``, so
         the forces at 0 Pa and at ``p_max`` count as feasible): ``(p, feasible)``."""
         del ld
-        A = self.area(l)
-        need = (np.asarray(F, float) + self._elastic(l)) / np.where(A > 0, A, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = _pressure_law(np.asarray(F, float), np.asarray(l, float),
+                                 *self.kernel_params()[:5])
+        need = np.where(self.area(l) > 0, need, np.nan)
         tol = 1e-9 * self.p_max
         feasible = np.isfinite(need) & (need >= -tol) & (need <= self.p_max + tol)
         p = np.clip(np.nan_to_num(need, nan=0.0, posinf=self.p_max, neginf=0.0), 0.0, self.p_max)
@@ -136,3 +176,235 @@ class ExtensorMcKibben:
     def force_range(self, l):  # noqa: E741 (l: the PMA's length, the paper's notation)
         """The forces (N) the muscle can make at length ``l``: ``(F at 0 Pa, F at p_max)``."""
         return self.force(0.0, l), self.force(self.p_max, l)
+
+
+# ---------------------------------------------------------------------------- pressure dynamics
+@njit(cache=True)
+def chamber(p, cmd, dt, tau, slew):
+    """One control step of a PMA chamber: ``(p(t + dt), mean of p over the step)``.
+
+    The pressure follows the valve's command ``cmd`` (held over the step) as a first-order lag
+    of time constant ``tau`` (s; 0: at once) whose rate is limited to ``slew`` (Pa/s; ``inf``:
+    no limit): ``dp/dt = clip((cmd - p) / tau, -slew, slew)``, solved exactly -- at the slew
+    rate while ``|cmd - p| > slew tau``, then exponentially. ``p`` stays between its start and
+    ``cmd``, so inside ``[0, p_max]`` when both are.
+    """
+    e = cmd - p
+    if e == 0.0:
+        return p, p
+    sg = 1.0 if e > 0.0 else -1.0
+    gap = abs(e)
+    t1 = 0.0  # time spent at the slew rate
+    if math.isfinite(slew):
+        t1 = (gap - slew * tau) / slew if gap > slew * tau else 0.0
+    if t1 >= dt:  # rate-limited over the whole step
+        return p + sg * slew * dt, p + 0.5 * sg * slew * dt
+    pa = p + sg * slew * t1 if t1 > 0.0 else p
+    r = dt - t1
+    area = t1 * 0.5 * (p + pa)
+    if tau > 0.0:
+        E = math.exp(-r / tau)
+        p1 = cmd - (cmd - pa) * E
+        area += cmd * r - (cmd - pa) * tau * (1.0 - E)
+    else:
+        p1 = cmd
+        area += cmd * r
+    return p1, area / dt
+
+
+@njit(cache=True)
+def drive(F, lm, p_now, prm, out):
+    """The valve commands (Pa) that make the forces ``F (m,)`` at the measured lengths
+    ``lm (m,)``, given the chambers' pressures ``p_now``; written into ``out``. Returns how many
+    of the forces cannot be made (``pressure_for``'s infeasible mask).
+
+    The pressure that makes ``F`` is clipped to ``[0, p_max]``; with ``a_model = 1 -
+    exp(-dt / tau_model) < 1`` the driver inverts the chamber's lag as it models it, asking for
+    ``p_now + (p_des - p_now) / a_model`` (clipped), the command that brings the chamber to
+    ``p_des`` in one step (Richer & Hurmuzlu 2000 invert the chamber model the same way in their
+    force controller). ``prm`` as :data:`STAGE_LAYOUT`.
+    """
+    c, b2, end, kr, lr, p_max, a_model = prm[2], prm[3], prm[4], prm[5], prm[6], prm[7], prm[11]
+    tol = 1e-9 * p_max
+    bad = 0
+    for j in range(F.shape[0]):
+        need = _pressure_nb(F[j], lm[j], c, b2, end, kr, lr)
+        if not (math.isfinite(need) and -tol <= need <= p_max + tol):
+            bad += 1
+        p_des = min(max(need, 0.0), p_max) if math.isfinite(need) else (
+            p_max if need > 0.0 else 0.0)
+        if a_model < 1.0:
+            p_des = min(max(p_now[j] + (p_des - p_now[j]) / a_model, 0.0), p_max)
+        out[j] = p_des
+    return bad
+
+
+#: the scalars of the compiled stage, in order (``on``: 0 = the ideal actuator)
+STAGE_LAYOUT = "on n_base c b2 end kr lr p_max tau slew dt a_model"
+
+
+@njit(cache=True)
+def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
+    """Sample ``k`` of the actuator stage, shared by the Python and the compiled trial loop.
+
+    ``u (n,)`` the controller's command, ``qm, q (n,)`` the measured and the true state;
+    writes what acts on the plant over the next step into ``out``: the base joints' ``u`` as
+    is, on each PMA the model's force at the chamber's mean pressure over the step and the true
+    length. The valve command comes from :func:`drive` at the measured lengths and the
+    chambers' pressures ``st (m,)`` (a pressure sensor per PMA), the chamber from
+    :func:`chamber`; at ``k = 0`` the chambers start at the pressure of the first command (the
+    arm held at its initial state). Records ``p`` (the chamber at ``t_k``) and ``p_cmd`` (the
+    valve command) into row ``k`` of ``rec_p, rec_pc``; returns the infeasible forces' count.
+    """
+    n = u.shape[0]
+    if prm[0] == 0.0:
+        for j in range(n):
+            out[j] = u[j]
+        return 0
+    nb = int(prm[1])
+    m = n - nb
+    c, b2, end, kr, lr = prm[2], prm[3], prm[4], prm[5], prm[6]
+    tau, slew, dt = prm[8], prm[9], prm[10]
+    if k == 0:
+        held = prm.copy()
+        held[11] = 1.0  # no lead: the pressure of the command itself
+        drive(u[nb:], qm[nb:], st, held, st)
+    cmd = np.empty(m)
+    bad = drive(u[nb:], qm[nb:], st, prm, cmd)
+    for j in range(nb):
+        out[j] = u[j]
+    for j in range(m):
+        rec_p[k, j] = st[j]
+        rec_pc[k, j] = cmd[j]
+        p1, pm = chamber(st[j], cmd[j], dt, tau, slew)
+        st[j] = p1
+        out[nb + j] = _force_nb(pm, q[nb + j], c, b2, end, kr, lr)
+    return bad
+
+
+def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.inf,
+                 tau_model: float = 0.0) -> np.ndarray:
+    """The ``prm`` of :func:`actuate` for ``model`` (an :class:`ExtensorMcKibben`); ``model =
+    None`` gives the ideal actuator. ``tau_model`` is the lag the driver inverts (0: none)."""
+    out = np.zeros(len(STAGE_LAYOUT.split()))
+    out[11] = 1.0
+    if model is None:
+        return out
+    c, b2, end, kr, lr, p_max = model.kernel_params()
+    a_model = 1.0 - math.exp(-dt / tau_model) if tau_model > 0 else 1.0
+    out[:] = [1.0, n_base, c, b2, end, kr, lr, p_max, tau, slew, dt, a_model]
+    return out
+
+
+class Stage:
+    """One trial's actuator stage for ``n`` channels (``n_base`` base joints, then the PMAs)
+    and ``n_samples`` samples: ``model`` (an :class:`ExtensorMcKibben`, or ``None``: the ideal
+    actuator, the command acts as is) with a chamber lag ``tau`` (s), a slew limit (Pa/s) and a
+    driver that inverts a lag of ``tau_model`` (s; 0: none). After the trial ``p``, ``p_cmd``
+    ``(n_samples, PMAs)`` and ``saturated (n_samples,)`` (the PMAs whose force could not be
+    made) hold its records (``None`` for the ideal actuator)."""
+
+    def __init__(self, model, n: int, n_base: int, n_samples: int, dt: float, *,
+                 tau: float = 0.0, slew: float = math.inf, tau_model: float = 0.0):
+        self.prm = stage_params(model, n_base, dt, tau, slew, tau_model)
+        self.ideal = model is None
+        m = 0 if self.ideal else n - n_base
+        rows = 1 if self.ideal else n_samples
+        self.p = np.zeros((rows, max(m, 1)))
+        self.p_cmd = np.zeros((rows, max(m, 1)))
+        self.saturated = np.zeros(rows, np.int64)
+        self.st = np.zeros(max(m, 1))
+
+    def records(self) -> dict:
+        """``p``, ``p_cmd`` and ``saturated`` of the trial (empty for the ideal actuator)."""
+        if self.ideal:
+            return {}
+        return {"p": self.p, "p_cmd": self.p_cmd, "saturated": self.saturated}
+
+    def kernel_args(self) -> tuple:
+        """``prm, st, rec_p, rec_pc, saturated`` for the compiled loop."""
+        return self.prm, self.st, self.p, self.p_cmd, self.saturated
+
+    def apply(self, k: int, u: np.ndarray, qm: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """What acts on the plant over step ``k`` for the command ``u`` (call once per step,
+        in order)."""
+        out = np.empty(u.shape[0])
+        bad = actuate(k, np.ascontiguousarray(u, float), np.ascontiguousarray(qm, float),
+                      np.ascontiguousarray(q, float), self.prm, self.st, out, self.p,
+                      self.p_cmd)
+        if not self.ideal:
+            self.saturated[k] = bad
+        return out
+
+
+class PressureCommand(NamedTuple):
+    """One sample's command for hardware: ``torque (n_base,)`` for the base joints' motors,
+    ``pressure (PMAs,)`` the valve commands (Pa), ``force (n,)`` the controller's command and
+    ``feasible (PMAs,)`` where the PMA can make that force."""
+
+    torque: np.ndarray
+    pressure: np.ndarray
+    force: np.ndarray
+    feasible: np.ndarray
+
+
+class PressureController:
+    """Any pmarm controller, driving real PMAs: ``step()`` returns valve pressures.
+
+    ``model`` the PMA model (an :class:`ExtensorMcKibben`), ``n_base`` the base joints among
+    the channels, ``dt`` the control step and ``tau_model`` the chamber lag (s) the driver
+    inverts (0: none; it then needs the measured chamber pressures). The trial loop's pneumatic
+    stage turns commands into pressures with the same function (:func:`drive`), so what a
+    simulation sends is what the hardware gets::
+
+        ctrl = PressureController(make_controller("ilbc_practical", sc), sc.actuator.model(sc.arm),
+                                  sc.n_base, sc.dt, tau_model=sc.actuator.driver_lag())
+        st = ctrl.start(memory, n_samples, sc.dt)
+        cmd, st = ctrl.step(k, t, q_meas, qd_meas, ref, st, p=p_meas)  # cmd.pressure -> valves
+        memory = ctrl.finish(memory, st)
+    """
+
+    def __init__(self, controller, model, n_base: int, dt: float, tau_model: float = 0.0):
+        for attr in ("start", "step", "finish"):
+            if not callable(getattr(controller, attr, None)):
+                raise ValueError(f"controller must implement the controller protocol; "
+                                 f"{type(controller).__name__} has no {attr}()")
+        for attr in ("kernel_params", "pressure_for"):
+            if not callable(getattr(model, attr, None)):
+                raise ValueError(f"model must be a PMA model such as ExtensorMcKibben; "
+                                 f"{type(model).__name__} has no {attr}()")
+        self.controller = controller
+        self.model = model
+        self.n_base = int(n_base)
+        self.tau_model = _finite("tau_model", tau_model, low=0.0, strict=False)
+        self.prm = stage_params(model, self.n_base, _finite("dt", dt, low=0.0), 0.0, math.inf,
+                                self.tau_model)
+        self.name = getattr(controller, "name", type(controller).__name__)
+
+    def start(self, memory, n_samples: int, dt: float):
+        return self.controller.start(memory, n_samples, dt)
+
+    def step(self, k, t, x1, x2, ref, st, p=None) -> tuple[PressureCommand, object]:
+        """The controller's step at the measured state ``x1, x2``; ``p`` the chambers'
+        measured pressures (Pa), needed when the driver inverts a lag."""
+        u, st = self.controller.step(k, t, x1, x2, ref, st)
+        nb = self.n_base
+        lm = np.ascontiguousarray(np.asarray(x1, float)[nb:])
+        if p is None:
+            if self.tau_model > 0:
+                raise ValueError("p must be the chambers' measured pressures (Pa) when the "
+                                 f"driver inverts a lag (tau_model = {self.tau_model:g} s), "
+                                 "got None")
+            p = np.zeros(lm.shape[0])
+        p = np.ascontiguousarray(np.asarray(p, float))
+        if p.shape != lm.shape:
+            raise ValueError(f"p must have one pressure per PMA, shape {lm.shape}, got "
+                             f"{p.shape}")
+        out = np.empty(lm.shape[0])
+        drive(np.ascontiguousarray(u[nb:], float), lm, p, self.prm, out)
+        _, feasible = self.model.pressure_for(u[nb:], lm)
+        return PressureCommand(np.asarray(u[:nb], float), out, np.asarray(u, float),
+                               feasible), st
+
+    def finish(self, memory, st):
+        return self.controller.finish(memory, st)

@@ -22,6 +22,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..actuators import _force_nb
+
 PD, ILBC, IILSMC, PRACTICAL = 0, 1, 2, 3
 
 #: What ``p`` and ``v`` hold for each kind.
@@ -30,7 +32,7 @@ LAYOUT = {
     ILBC: ("k1 sQ k2 k3 eps sign varsigma lead", "gamma"),
     IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
     PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping barrier_stiffness n_base ki_elongation "
-                "ki_bending", "damping bending_cap"),
+                "ki_bending act c b2 end kr lr p_max", "damping bending_cap"),
 }
 
 
@@ -70,19 +72,43 @@ def project_bending(x, nb, out):
 
 
 @njit(cache=True)
-def arc_integral(s1, ki_e, ki_b, nb, dt, w):
+def arc_integral(s1, ki_e, ki_b, nb, dt, w, sat):
     """``w <- w + dt (ki_e E s1 + ki_b P s1)`` (in place): the integral of each section's
     elongation error (the mean of its four PMA errors, ``E``) and of its two bending errors
     (``P``, :func:`project_bending`); 0 on the ``nb`` base joints. These are the coordinates of
     the constant-curvature arc: the heavy and the stiff directions, which take an integral
-    without losing the loop's delay margin (docs/sensors.md)."""
+    without losing the loop's delay margin (docs/sensors.md). A channel whose command is past
+    its actuator's upper (``sat = 1``) or lower (``-1``) force does not integrate further that
+    way (anti-windup, :func:`saturation`)."""
     n = s1.shape[0]
     bend = np.empty(n)
     project_bending(s1, nb, bend)
     for b in range(nb, n - 3, 4):
         m = 0.25 * (s1[b] + s1[b + 1] + s1[b + 2] + s1[b + 3])
         for j in range(b, b + 4):
-            w[j] += dt * (ki_e * m + ki_b * bend[j])
+            inc = dt * (ki_e * m + ki_b * bend[j])
+            if sat[j] * inc <= 0.0:
+                w[j] += inc
+
+
+@njit(cache=True)
+def saturation(u, x1, p, at, sat):
+    """``sat[j]``: 1 where the command ``u[j]`` is above the force the PMA can make at the
+    measured length ``x1[j]`` (at ``p_max``), -1 where it is below its force at 0 Pa, else 0;
+    0 on the base joints and with the ideal actuator (``p[at] = 0``). ``p[at:at + 7]``: ``act c
+    b2 end kr lr p_max`` (:meth:`pmarm.actuators.ExtensorMcKibben.kernel_params`)."""
+    n = u.shape[0]
+    nb = int(p[8])
+    for j in range(n):
+        sat[j] = 0.0
+    if p[at] == 0.0:
+        return
+    c, b2, end, kr, lr, p_max = p[at + 1], p[at + 2], p[at + 3], p[at + 4], p[at + 5], p[at + 6]
+    for j in range(nb, n):
+        if u[j] > _force_nb(p_max, x1[j], c, b2, end, kr, lr):
+            sat[j] = 1.0
+        elif u[j] < _force_nb(0.0, x1[j], c, b2, end, kr, lr):
+            sat[j] = -1.0
 
 
 @njit(cache=True)
@@ -126,8 +152,14 @@ def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, U
         R[2, k, j] = u_fb + dhat[j]  # everything but the memory: folded into the next trial
         R[3, k, j] = u[j]
         R[4, k, j] = x1[j]
-        dhat[j] = dhat[j] + dt * gam * s2
-    arc_integral(s1, p[9], p[10], nb, dt, w)
+    # the integrators stop winding a command past what the PMA can make (pneumatic actuators)
+    sat = fd  # scratch from here on
+    saturation(u, x1, p, 11, sat)
+    for j in range(n):
+        inc = dt * gam * R[1, k, j]
+        if sat[j] * inc <= 0.0:
+            dhat[j] = dhat[j] + inc
+    arc_integral(s1, p[9], p[10], nb, dt, w, sat)
 
 
 @njit(cache=True, inline="always")

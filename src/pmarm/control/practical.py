@@ -116,8 +116,12 @@ class PracticalILBC:
     bounded_barrier = True
     needs_base = True
 
-    def __init__(self, n: int, cfg, n_base: int = 2):
+    #: make_controller passes the scenario's PMA model (``actuator``; None: ideal actuators)
+    uses_actuator = True
+
+    def __init__(self, n: int, cfg, n_base: int = 2, actuator=None):
         self.n = int(n)
+        self.actuator = actuator
         if n_base not in (0, 2):
             raise ValueError(f"n_base must be 2 (SCARA joints) or 0 (a fixed base), got "
                              f"{n_base!r}")
@@ -146,7 +150,12 @@ class PracticalILBC:
         values = {"k1": c.k1, "Q1": c.Q1, "k2": c.k2, "k3": c.k3, "eps": c.eps,
                   "gamma": self.gamma, "a_damping": a, "barrier_stiffness": c.barrier_stiffness,
                   "n_base": self.n_base, "ki_elongation": c.ki_elongation,
-                  "ki_bending": c.ki_bending}
+                  "ki_bending": c.ki_bending, "act": 0.0}
+        if self.actuator is not None:
+            values.update(zip(("c", "b2", "end", "kr", "lr", "p_max"),
+                              self.actuator.kernel_params(), strict=True), act=1.0)
+        else:
+            values.update(dict.fromkeys(("c", "b2", "end", "kr", "lr", "p_max"), 0.0))
         p = np.array([values[k] for k in _kernels.LAYOUT[_kernels.PRACTICAL][0].split()], float)
         return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
                       np.zeros(self.n), p, np.zeros((1, 1, self.n)))
@@ -186,6 +195,20 @@ class PracticalILBC:
         delta0 = (lowpass(u_ff + self.L * s2, c.f_learn, st.dt) - u_ff
                   + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
         return delta0, lowpass(section_mean(s1, self.n_base), c.f_feedback, st.dt)
+
+    def _within_actuators(self, u_ff: np.ndarray, st: _State) -> np.ndarray:
+        """Anti-windup of the memory: on the samples the trial ran, each PMA's feedforward
+        within the forces it can make (0 Pa to ``p_max``) at the reference length ``x_g = s1 +
+        x1``; unchanged with ideal actuators."""
+        if self.actuator is None:
+            return u_ff
+        m = min(st.steps + 1, u_ff.shape[0])
+        nb = self.n_base
+        xg = st.rec[S1, :m, nb:] + st.rec[X1, :m, nb:]
+        lo, hi = self.actuator.force_range(xg)
+        out = u_ff.copy()
+        out[:m, nb:] = np.clip(u_ff[:m, nb:], lo, hi)
+        return out
 
     def _initial_stiffness(self) -> np.ndarray:
         return np.full(self.n_sections, float(self.cfg.k_axial))
@@ -258,6 +281,7 @@ class PracticalILBC:
                          best_peak=np.array(peak), best_trial=np.array(trial))
             A["u_ff"] = st.u_ff + step * (delta0 + on_pmas(k_hat * es, self.n_base))
             event = "learned"
+        A["u_ff"] = self._within_actuators(A["u_ff"], st)
         A["step"], A["accepted_run"] = np.array(step), np.array(verdict.accepted_run)
         info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),
                 "k_axial_source": source, "learning": event, "peak_s1": np.array(peak)}

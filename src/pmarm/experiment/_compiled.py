@@ -22,6 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..actuators import actuate
 from ..control._kernels import control_step, psum
 from ..plants import _kernel
 from ..plants.analytic import AnalyticPlant, not_positive_definite
@@ -48,10 +49,12 @@ def supports(plant, controller, scenario) -> str | None:
 @njit(cache=True, nogil=True)
 def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd, psi, psid,
                q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, measured_barrier, sp,
-               noise_q, noise_v, sbuf, sst, rec_q, rec_qd, rec_qm, rec_qdm, rec_u, rec_blf):
+               noise_q, noise_v, sbuf, sst, aprm, ast, rec_p, rec_pc, rec_sat, rec_q, rec_qd,
+               rec_qm, rec_qdm, rec_u, rec_blf):
     """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
     steps, plant_t, q, qd)``; the codes are those of :data:`_KINDS`. ``sp ... sst`` are the
-    sensor stage's (:func:`pmarm.sensors.sense`)."""
+    sensor stage's (:func:`pmarm.sensors.sense`), ``aprm ... rec_sat`` the actuator stage's
+    (:func:`pmarm.actuators.actuate`)."""
     n_samples = t_grid.shape[0]
     n = q0.shape[0]
     q = q0.copy()
@@ -59,6 +62,7 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
     work = _kernel.make_work(model.n_sec, n)
     scratch = np.empty((7, n))
     u = np.zeros(n)
+    force = np.zeros(n)
     qm = np.empty(n)
     qdm = np.empty(n)
     s1 = np.empty(n)
@@ -126,7 +130,10 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
         for j in range(n):
             rec_u[k, j] = u[j]
         applied = k + 1
-        if not _kernel.rk4_into(t_plant, q, qd, u, dt, n_sub, model, work, scratch):
+        bad = actuate(k, u, qm, q, aprm, ast, force, rec_p, rec_pc)
+        if aprm[0] != 0.0:
+            rec_sat[k] = bad
+        if not _kernel.rk4_into(t_plant, q, qd, force, dt, n_sub, model, work, scratch):
             code = PLANT
             break
         t_plant += dt
@@ -139,9 +146,10 @@ _KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant",
 
 
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
-                 scenario, rec, sensor, measured_barrier: bool = False) -> None:
+                 scenario, rec, sensor, stage, measured_barrier: bool = False) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``;
-    ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial);
+    ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial),
+    ``stage`` its :class:`pmarm.actuators.Stage`;
     ``measured_barrier``: also end the trial when the measured error reaches ``psi``."""
     sc = scenario
     kind, p, v, Zp, Z, dhat, phi_last, R, UFF = controller.kernel(state)
@@ -152,7 +160,7 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
                      q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
                      plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),
                      bool(controller.uses_barrier), bool(measured_barrier),
-                     *sensor.kernel_args(), rec.q, rec.qd,
+                     *sensor.kernel_args(), *stage.kernel_args(), rec.q, rec.qd,
                      rec.q_meas, rec.qd_meas, rec.u, rec.blf)
     code, k_end, chan, a, b, n_valid, applied, steps, plant_t, q, qd = out
     done = getattr(controller, "kernel_done", None)
@@ -163,4 +171,4 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
     status = "ok" if code == OK else status_message(
         _KINDS[code], float(t_grid[k_end]), sc, channel=chan, value=a, psi=b,
         error=not_positive_definite(plant_t))
-    finish_record(rec, int(applied), status)
+    finish_record(rec, int(applied), status, stage)

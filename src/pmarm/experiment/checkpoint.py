@@ -28,6 +28,10 @@ __all__ = ["Checkpoint"]
 _FIELDS = ("q", "qd", "x_ref", "x_ref_d", "u", "blf")
 
 
+#: the record's fields that only some scenarios fill
+_OPTIONAL = ("force", "x_r", "q_meas", "qd_meas", "p", "p_cmd", "saturated")
+
+
 class Checkpoint:
     """Checkpoint folder of one controller's trials."""
 
@@ -41,7 +45,7 @@ class Checkpoint:
 
     def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
         arrays = {name: getattr(record, name) for name in _FIELDS}
-        for name in ("force", "x_r", "q_meas", "qd_meas"):
+        for name in _OPTIONAL:
             if getattr(record, name) is not None:
                 arrays[name] = getattr(record, name)
         for name, value in (record.info or {}).items():
@@ -88,8 +92,7 @@ class Checkpoint:
                                            status=str(z["status"]), n_valid=int(z["n_valid"]),
                                            info=info or None,
                                            **{name: z[name] if name in z.files else None
-                                              for name in ("force", "x_r", "q_meas",
-                                                           "qd_meas")}))
+                                              for name in _OPTIONAL}))
         return next_trial, memory, rng_state, records
 
 

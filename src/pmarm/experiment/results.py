@@ -85,6 +85,8 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
         ds[name] = var
     if "section" in ds.dims:
         ds = ds.assign_coords(section=np.arange(1, ds.sizes["section"] + 1))
+    if records and records[0].p is not None:
+        _add_pressures(ds, sc, records)
     if records and records[0].force is not None:
         ds["F_measured"] = (("trial", "time"), np.stack([r.force for r in records]),
                             {"long_name": "measured contact force F_int", "units": "N"})
@@ -92,6 +94,24 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                               {"long_name": "online x_r = x_d - x_e", "units": "m"})
     ds["time"].attrs["units"] = "s"
     return ds
+
+
+def _add_pressures(ds: xr.Dataset, sc: Scenario, records) -> None:
+    """The pneumatic actuator stage's records (``actuator.kind = "pma"``, docs/actuation.md)."""
+    pmas = channel_names(sc.n, sc.n_base)[sc.n_base:]
+    dims = ("trial", "time", "pma")
+    ds["p"] = (dims, np.stack([r.p for r in records]),
+               {"long_name": "chamber gauge pressure at the sample", "units": "Pa"})
+    ds["p_cmd"] = (dims, np.stack([r.p_cmd for r in records]),
+                   {"long_name": "valve command held over the next step", "units": "Pa"})
+    sat = np.stack([r.saturated for r in records])
+    ds["saturated"] = (("trial", "time"), sat,
+                       {"long_name": "PMAs whose commanded force they could not make"})
+    ds["n_saturated"] = ("trial", np.count_nonzero(sat, axis=1),
+                         {"long_name": "steps on which some PMA could not make its commanded "
+                                       "force"})
+    ds.coords["pma"] = pmas
+    ds.attrs["p_max"] = sc.actuator.p_max
 
 
 def _measured(records, name: str, true: np.ndarray) -> np.ndarray:
@@ -169,7 +189,8 @@ def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
 
 def metrics(ds: xr.Dataset) -> xr.Dataset:
     """Per-trial figures: max/RMS ``|s1|`` on ``[rho, T]`` for PMAs (m) and SCARA (rad)
-    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``.
+    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``; with
+    pneumatic actuators the steps with a force some PMA could not make and the peak pressure.
     Only the valid samples of each trial count; a figure with no sample is NaN."""
     ds = _check_results(ds)
     figs = _figures(ds["x_ref"].values - ds["q"].values, ds["u"].values,
@@ -179,6 +200,12 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
     out = {k: ("trial", v) for k, v in figs.items()}
     out["max_s1_pma"] += ({"units": "m"},)
     out["max_s1_scara"] += ({"units": "rad"},)
+    if "n_saturated" in ds:  # pneumatic actuators
+        valid = ds["valid"].values.astype(bool)[:, :, None]
+        out["saturated_steps"] = ("trial", ds["n_saturated"].values,
+                                  {"long_name": "steps with a force some PMA could not make"})
+        out["max_p"] = ("trial", np.where(valid, ds["p"].values, 0.0).max(axis=(1, 2)),
+                        {"units": "Pa"})
     out["status"] = ds["status"]
     return xr.Dataset(out, coords={"trial": ds["trial"].values})
 
@@ -209,7 +236,7 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
     statistics and plots; the saved arrays hold zeros there)."""
     out = _check_results(ds).copy()
     valid = ds["valid"].astype(bool)
-    for name in ("q", "qd", "q_meas", "qd_meas", "u", "blf"):
+    for name in ("q", "qd", "q_meas", "qd_meas", "u", "blf", "p", "p_cmd"):
         if name in ds:
             out[name] = ds[name].where(valid)
     return out

@@ -33,6 +33,7 @@ else:  # pragma: no cover
 __all__ = [
     "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
     "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
+    "ActuatorConfig",
     "CHANNEL_DEFAULTS", "channel_defaults",
     "Scenario", "SCENARIOS",
 ]
@@ -331,6 +332,69 @@ class SensorConfig(Config):
                 and self.velocity_noise == 0 and self.quantum == 0)
 
 
+@dataclass(frozen=True)
+class ActuatorConfig(Config):
+    """What turns the controller's command into force on the PMAs (:mod:`pmarm.actuators`,
+    docs/actuation.md).
+
+    ``kind = "ideal"``: the command is the generalised force, applied as is (the paper's
+    reproduction). ``"pma"``: each PMA is an :class:`~pmarm.actuators.ExtensorMcKibben` fed
+    through a chamber: the force command becomes the pressure that makes it (clipped to
+    ``[0, p_max]``), the chamber follows the valve with a lag ``tau`` and a slew limit, and the
+    plant gets the muscle's force at the chamber's pressure. The driver inverts a lag of
+    ``tau_model`` (0: the chamber's ``tau``) with ``compensation = "inverse"``. The braid's
+    ``thread_length`` and ``turns`` (0: the defaults 0.50 m and 7.5 turns, scaled by the arm's
+    longest PMA over 0.265 m) set its force; with ``"pma"`` a section whose ``l_rest`` is 0
+    rests at its ``l_min`` (an extensor at 0 Pa is at its shortest).
+    """
+
+    kind: str = param("ideal", check=None, choices=("ideal", "pma"))
+    p_max: float = param(6e5, check="positive", doc="Pa, the supply's gauge pressure")
+    tau: float = param(0.02, check="nonneg", doc="s, the chamber's time constant")
+    slew: float = param(math.inf, check="positive_or_inf", doc="Pa/s; inf = no limit")
+    compensation: str = param("inverse", check=None, choices=("inverse", "none"))
+    tau_model: float = param(0.0, check="nonneg", doc="s, the lag the driver inverts; 0 = tau")
+    thread_length: float = param(0.0, check="nonneg", doc="m; 0 = 0.50 m x l_max / 0.265 m")
+    turns: float = param(0.0, check="nonneg", doc="0 = 7.5 x l_max / 0.265 m")
+    rubber_stiffness: float = param(0.0, check="nonneg", doc="N/m (the plant has its own)")
+    rubber_rest: float = param(0.0, check="nonneg", doc="m")
+    end_length: float = param(0.0, check="nonneg", doc="m (Tondu & Lopez's end effect)")
+
+    @property
+    def pneumatic(self) -> bool:
+        return self.kind == "pma"
+
+    def model(self, arm: ArmConfig):
+        """The PMA model on ``arm``'s lengths (``None`` for the ideal actuator)."""
+        if not self.pneumatic:
+            return None
+        from ..actuators import ExtensorMcKibben
+
+        lo = min(sec.l_min for sec in arm.sections)
+        hi = max(sec.l_max for sec in arm.sections)
+        scale = hi / PAPER_L_MAX
+        try:
+            return ExtensorMcKibben(thread_length=self.thread_length or 0.50 * scale,
+                                    turns=self.turns or 7.5 * scale, p_max=self.p_max,
+                                    length_range=(lo, hi), rubber_stiffness=self.rubber_stiffness,
+                                    rubber_rest=self.rubber_rest, end_length=self.end_length)
+        except ValueError as exc:
+            raise ValueError(f"actuator.{exc}") from None
+
+    def driver_lag(self) -> float:
+        """The lag the driver inverts (s; 0: none)."""
+        if self.compensation == "none":
+            return 0.0
+        return self.tau_model or self.tau
+
+    def stage(self, arm: ArmConfig, n: int, n_base: int, n_samples: int, dt: float):
+        """One trial's :class:`pmarm.actuators.Stage`."""
+        from ..actuators import Stage
+
+        return Stage(self.model(arm), n, n_base, n_samples, dt, tau=self.tau, slew=self.slew,
+                     tau_model=self.driver_lag())
+
+
 _SWITCH = ("tanh", "sign")
 
 
@@ -511,6 +575,7 @@ class Scenario(Config):
     disturbance: Disturbance = param(Disturbance(), check=None)
     barrier: BarrierConfig = param(BarrierConfig(), check=None)
     sensor: SensorConfig = param(SensorConfig(), check=None)
+    actuator: ActuatorConfig = param(ActuatorConfig(), check=None)
     ilbc: ILBCConfig = param(ILBCConfig(), check=None)
     iilsmc: IILSMCConfig = param(IILSMCConfig(), check=None)
     pd: PDConfig = param(PDConfig(), check=None)
@@ -586,6 +651,7 @@ class Scenario(Config):
                     f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
+        self.actuator.model(self.arm)  # a braid that cannot extend over the arm's lengths
         delay_steps(self.sensor.delay, self.dt)
         if not self.sensor.delay < self.T:
             raise ValueError(f"sensor.delay must be shorter than the trial (T = {self.T} s), got "
@@ -750,6 +816,11 @@ class Scenario(Config):
         write_atomic(Path(path), self.toml().encode())
 
     def arm_model(self) -> Arm:
+        """The arm; with pneumatic actuators a section without an ``l_rest`` rests at its
+        ``l_min`` (an extensor at 0 Pa is at its shortest; ``ActuatorConfig``)."""
+        if self.actuator.pneumatic:
+            return Arm(tuple(Section(s.d, s.l_min, s.l_max, s.l_rest or s.l_min)
+                             for s in self.arm.sections), self.arm.connectors)
         return self.arm.build()
 
 

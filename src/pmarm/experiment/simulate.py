@@ -55,6 +55,9 @@ class TrialRecord:
     force: np.ndarray | None = None  # measured F_int (contact scenarios)
     x_r: np.ndarray | None = None  # the online x_r = x_d - x_e (contact scenarios)
     info: dict | None = None  # the learning update after this trial (Memory.info)
+    p: np.ndarray | None = None  # (T, PMAs) chamber pressures (pneumatic actuators), Pa
+    p_cmd: np.ndarray | None = None  # (T, PMAs) valve commands, Pa
+    saturated: np.ndarray | None = None  # (T,) PMAs whose commanded force could not be made
 
 
 def _channel(j: int, n_base: int) -> str:
@@ -119,6 +122,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
     sensor = Sensor(sc.sensor, n, n_samples, sc.dt, rng)
     x1_0, x2_0 = sensor.fresh().measure(0, *plant.state())  # what the controller starts from
+    stage = sc.actuator.stage(sc.arm, n, sc.n_base, n_samples, sc.dt)
     online = _OnlineOuterLoop(sc, reference, x1_0, x2_0) if sc.contact.enabled else None
     if online is None:
         xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
@@ -141,7 +145,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                             and not getattr(controller, "bounded_barrier", False))
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
-                               rec, sensor, measured_barrier)
+                               rec, sensor, stage, measured_barrier)
         return _finish_trial(rec, controller, memory, state)
     dt = sc.dt
     status = "ok"
@@ -190,12 +194,13 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             break
         rec.u[k] = u
         applied = k + 1
+        force = stage.apply(k, u, q_m, q)
         try:
-            plant.step(u, dt)
+            plant.step(force, dt)
         except Exception as exc:  # a plant reports its own failure: keep the partial trial
             status = status_message("plant", t, sc, error=str(exc))
             break
-    finish_record(rec, applied, status)
+    finish_record(rec, applied, status, stage)
     return _finish_trial(rec, controller, memory, state)
 
 
@@ -213,11 +218,25 @@ def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, stat
     return rec, new
 
 
-def finish_record(rec: TrialRecord, applied: int, status: str) -> None:
+#: steps before the end of a trial in which an actuator's saturation is named in its status
+SATURATION_WINDOW = 100
+
+
+def finish_record(rec: TrialRecord, applied: int, status: str, stage=None) -> None:
     """Close a trial's record: ``u`` at the valid samples after the last applied command holds
-    that command (the one still in force), and the status."""
+    that command (the one still in force), the actuator stage's records, and the status -- which
+    says so when a trial that lost the barrier or diverged had commanded forces its actuators
+    could not make in its last :data:`SATURATION_WINDOW` steps."""
     if 0 < applied < rec.n_valid:
         rec.u[applied: rec.n_valid] = rec.u[applied - 1]
+    for name, value in ({} if stage is None else stage.records()).items():
+        setattr(rec, name, value)
+    if rec.saturated is not None and status.startswith(("psi reached", "diverged")):
+        last = rec.saturated[max(applied - SATURATION_WINDOW, 0): applied]
+        hit = int(np.count_nonzero(last))
+        if hit:
+            status += (f"; the actuators could not make the commanded force on {hit} of the "
+                       f"last {len(last)} steps")
     rec.status = status
 
 

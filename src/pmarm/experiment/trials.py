@@ -38,6 +38,7 @@ def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Pl
                            disturbance=scenario.disturbance, tip_force=scenario.force,
                            disturbance_phase=phase, n_disks=scenario.mujoco_disks,
                            physics_dt=scenario.physics_dt, base=scenario.base.kind,
+                           axial_rest="l_rest" if scenario.actuator.pneumatic else "nominal",
                            surface=((c.gap, c.stiffness, c.damping) if (c := scenario.contact).enabled
                                     else None))
     return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,

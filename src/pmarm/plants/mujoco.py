@@ -41,7 +41,7 @@ def _fmt(*v: float) -> str:
 def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, timestep: float = 5e-4,
          bend_stiffness: float = 2.0, axial_stiffness: float = AXIAL_STIFFNESS,
          joint_damping: float = 0.05, surface: tuple[float, float, float] | None = None,
-         base: str = "scara") -> str:
+         base: str = "scara", axial_rest: str = "nominal") -> str:
     """MJCF text of ``arm`` on the SCARA base (``base="scara"``) or hanging from the world
     origin (``"fixed"``).
 
@@ -51,8 +51,12 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, time
     horizontal compliant surface below the straight mid-range arm, ``gap`` metres beneath a
     sphere (``tip``, radius 1 cm) on the last top plate: a light pad on a vertical spring of
     that stiffness (N/m) and damping (N s/m), with a near-rigid contact; only the tip touches
-    it.
+    it. ``axial_rest``: where a section's stretching spring is slack, ``"nominal"`` (mid-range,
+    where the chain is built) or ``"l_rest"`` (its PMAs' unloaded length: an arm of extensor
+    PMAs, whose vented sections rest at their shortest, docs/actuation.md).
     """
+    if axial_rest not in ("nominal", "l_rest"):
+        raise ValueError(f"axial_rest must be 'nominal' or 'l_rest', got {axial_rest!r}")
     if not isinstance(arm, Arm):
         raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
     if isinstance(n_disks, bool) or not isinstance(n_disks, int) or n_disks < 2:
@@ -73,13 +77,15 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, time
             out += f'<site name="{prefix}_p{j}" pos="{pos}" size="0.003"/>'
         return out
 
-    def joint(name: str, kind: str, axis: str, k: float, c: float) -> str:
+    def joint(name: str, kind: str, axis: str, k: float, c: float, ref: float = 0.0) -> str:
+        spring = f' springref="{_fmt(ref)}"' if ref else ""
         return (f'<joint name="{name}" type="{kind}" axis="{axis}" stiffness="{_fmt(k)}" '
-                f'damping="{_fmt(c)}"/>')
+                f'damping="{_fmt(c)}"{spring}/>')
 
     def section(i: int, s) -> str:
         L0 = s.nominal
         h = L0 / N
+        slack = (s.l_rest - L0) / N if axial_rest == "l_rest" else 0.0
         disk_mass = ms * p.section_mass / N
         # built from the top plate down, so each disk wraps the next one
         conn = arm.connectors[i] if i < arm.n_sections - 1 else 0.0
@@ -102,7 +108,7 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, time
             inner = (f'<body name="s{i}_d{k}" pos="0 0 {_fmt(off)}">'
                      + joint(f"s{i}_d{k}_bx", "hinge", "1 0 0", kb, damp_b)
                      + joint(f"s{i}_d{k}_by", "hinge", "0 1 0", kb, damp_b)
-                     + joint(f"s{i}_d{k}_sz", "slide", "0 0 1", ka, damp_a)
+                     + joint(f"s{i}_d{k}_sz", "slide", "0 0 1", ka, damp_a, slack)
                      + f'<geom type="cylinder" size="{_fmt(s.d + 0.008, 0.002)}" '
                      f'mass="{_fmt(disk_mass)}" rgba=".9 .5 .2 1"/>{sites(f"s{i}_d{k}", s.d)}'
                      f'{inner}</body>')

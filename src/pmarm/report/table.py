@@ -13,10 +13,12 @@ __all__ = ["trial_table", "paper_comparison"]
 def trial_table(name: str, ds: xr.Dataset) -> str:
     """One row per trial: the figures the paper reports, PMA (m) and SCARA (rad) apart."""
     m = metrics(ds)
+    sat = "saturated_steps" in m  # pneumatic actuators: steps with a force a PMA cannot make
     head = (f"{name}\n"
             f"{'trial':>5} {'max|s1| PMA':>12} {'max|s1| SCARA':>14} {'RMS PMA':>10} "
             f"{'RMS SCARA':>10} {'|s1(T)| PMA':>12} {'|s1(T)| SCARA':>14} {'>=psi':>6} "
-            f"{'max|u| PMA':>11} {'max|u| SCARA':>12}  status")
+            f"{'max|u| PMA':>11} {'max|u| SCARA':>12}" + (f" {'saturated':>9}" if sat else "")
+            + "  status")
     rows = [head]
     for k in range(m.sizes["trial"]):
         r = m.isel(trial=k)
@@ -28,8 +30,8 @@ def trial_table(name: str, ds: xr.Dataset) -> str:
         rows.append(
             f"{k + 1:>5} {f(r.max_s1_pma, 12)} {f(r.max_s1_scara, 14)} {f(r.rms_s1_pma)} "
             f"{f(r.rms_s1_scara)} {f(r.final_s1_pma, 12)} {f(r.final_s1_scara, 14)} "
-            f"{int(r.psi_violations):>6} {f(r.max_u_pma, 11)} {f(r.max_u_scara, 12)}  "
-            f"{str(r.status.values)}"
+            f"{int(r.psi_violations):>6} {f(r.max_u_pma, 11)} {f(r.max_u_scara, 12)}"
+            + (f" {int(r.saturated_steps):>9}" if sat else "") + f"  {str(r.status.values)}"
         )
     return "\n".join(rows)
 
