@@ -321,6 +321,13 @@ class Stage:
             return {}
         return {"p": self.p, "p_cmd": self.p_cmd, "saturated": self.saturated}
 
+    def close(self, applied: int, n_valid: int) -> None:
+        """After the trial: the valid samples after the last applied step hold the chambers'
+        pressure then and the valve command still in force (as the trial's ``u`` does)."""
+        if not self.ideal and 0 < applied < n_valid:
+            self.p[applied:n_valid] = self.st
+            self.p_cmd[applied:n_valid] = self.p_cmd[applied - 1]
+
     def kernel_args(self) -> tuple:
         """``prm, st, rec_p, rec_pc, saturated`` for the compiled loop."""
         return self.prm, self.st, self.p, self.p_cmd, self.saturated

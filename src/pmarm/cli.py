@@ -140,6 +140,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             scenario = Scenario.from_toml(args.scenario)
         if args.plant is not None:
             scenario = scenario.replace(plant=args.plant)
+        if args.actuator is not None:
+            scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
         controllers, trials = args.controllers, args.trials
         for name in controllers:
             if name not in CONTROLLERS:
@@ -282,6 +284,9 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
         sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
                         help="plant to run on (default: the scenario's)")
+        sp.add_argument("--actuator", choices=["ideal", "pma"], default=None,
+                        help="ideal forces, or extensor PMAs fed through lagged chambers "
+                             "(docs/actuation.md; default: the scenario's)")
         sp.add_argument("--resume", metavar="DIR", default=None,
                         help="continue an interrupted run from its output folder")
         sp.add_argument("--engine", choices=["auto", "compiled", "reference"], default="auto",

@@ -196,19 +196,23 @@ class PracticalILBC:
                   + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
         return delta0, lowpass(section_mean(s1, self.n_base), c.f_feedback, st.dt)
 
-    def _within_actuators(self, u_ff: np.ndarray, st: _State) -> np.ndarray:
-        """Anti-windup of the memory: on the samples the trial ran, each PMA's feedforward
-        within the forces it can make (0 Pa to ``p_max``) at the reference length ``x_g = s1 +
-        x1``; unchanged with ideal actuators."""
+    def _within_actuators(self, A: dict, st: _State) -> None:
+        """Anti-windup of the memory: each PMA's feedforward within the forces it can make
+        (0 Pa to ``p_max``) at the reference length ``x_g = s1 + x1``. The limits are kept in
+        the memory (``u_lo, u_hi``) from every sample a trial reached, since ``x_g`` repeats;
+        nothing changes with ideal actuators."""
         if self.actuator is None:
-            return u_ff
-        m = min(st.steps + 1, u_ff.shape[0])
+            return
+        m = min(st.steps + 1, st.u_ff.shape[0])
         nb = self.n_base
-        xg = st.rec[S1, :m, nb:] + st.rec[X1, :m, nb:]
-        lo, hi = self.actuator.force_range(xg)
-        out = u_ff.copy()
-        out[:m, nb:] = np.clip(u_ff[:m, nb:], lo, hi)
-        return out
+        lo, hi = A.get("u_lo"), A.get("u_hi")
+        if lo is None or lo.shape != st.u_ff.shape:
+            lo, hi = np.full_like(st.u_ff, -np.inf), np.full_like(st.u_ff, np.inf)
+        lo, hi = lo.copy(), hi.copy()
+        lo[:m, nb:], hi[:m, nb:] = self.actuator.force_range(st.rec[S1, :m, nb:]
+                                                             + st.rec[X1, :m, nb:])
+        A["u_lo"], A["u_hi"] = lo, hi
+        A["u_ff"] = np.clip(A["u_ff"], lo, hi)
 
     def _initial_stiffness(self) -> np.ndarray:
         return np.full(self.n_sections, float(self.cfg.k_axial))
@@ -281,7 +285,7 @@ class PracticalILBC:
                          best_peak=np.array(peak), best_trial=np.array(trial))
             A["u_ff"] = st.u_ff + step * (delta0 + on_pmas(k_hat * es, self.n_base))
             event = "learned"
-        A["u_ff"] = self._within_actuators(A["u_ff"], st)
+        self._within_actuators(A, st)
         A["step"], A["accepted_run"] = np.array(step), np.array(verdict.accepted_run)
         info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),
                 "k_axial_source": source, "learning": event, "peak_s1": np.array(peak)}

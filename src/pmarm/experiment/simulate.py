@@ -229,8 +229,10 @@ def finish_record(rec: TrialRecord, applied: int, status: str, stage=None) -> No
     could not make in its last :data:`SATURATION_WINDOW` steps."""
     if 0 < applied < rec.n_valid:
         rec.u[applied: rec.n_valid] = rec.u[applied - 1]
-    for name, value in ({} if stage is None else stage.records()).items():
-        setattr(rec, name, value)
+    if stage is not None:
+        stage.close(applied, rec.n_valid)
+        for name, value in stage.records().items():
+            setattr(rec, name, value)
     if rec.saturated is not None and status.startswith(("psi reached", "diverged")):
         last = rec.saturated[max(applied - SATURATION_WINDOW, 0): applied]
         hit = int(np.count_nonzero(last))

@@ -149,6 +149,33 @@ def fig16_inputs(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
+def _pneumatic(results: dict[str, xr.Dataset]) -> xr.Dataset | None:
+    """The results with chamber pressures to show: ``ilbc_practical``'s where it ran, else the
+    proposed controller's, else any; None when no run had pneumatic actuators."""
+    order = ["ilbc_practical", "ilbc", *results]
+    return next((results[n] for n in order if n in results and "p" in results[n]), None)
+
+
+def fig16_pressures(results: dict[str, xr.Dataset]) -> plt.Figure:
+    """Fig. 16 with pneumatic actuators: every PMA's chamber pressure (kPa), last trial, one
+    panel per section, the supply's ``p_max`` dashed."""
+    full = _pneumatic(results)
+    ds = _last(full)
+    panels = _panels(ds, base=False)
+    fig, axes = _grid(len(panels), width=5.0)
+    for ax, (chans, title) in zip(axes, panels, strict=True):
+        for ch in chans:
+            ax.plot(ds["time"], ds["p"].sel(pma=ch) / 1e3, label=ch, lw=1)
+        ax.axhline(full.attrs["p_max"] / 1e3, color="k", ls="--", lw=0.8, label="$p_{max}$")
+        ax.set(xlabel="t (s)", ylabel="chamber pressure (kPa)", title=title)
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Fig. 16 - pressure of each PMA ({full.attrs['controller']}, trial "
+                 f"{full.sizes['trial']})")
+    fig.tight_layout()
+    return fig
+
+
 def fig17_comparison(results: dict[str, xr.Dataset]) -> plt.Figure:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
     for ax, ch in zip(axes, ("pma1", "pma3"), strict=True):
@@ -216,6 +243,7 @@ FIGURES = {
     "fig14_force": fig14_force,
     "fig15_impedance": fig15_impedance,
     "fig16_inputs": fig16_inputs,
+    "fig16_pressures": fig16_pressures,
     "fig17_comparison": fig17_comparison,
     "learning_curve": learning_curve,
 }
@@ -259,7 +287,8 @@ def _write(results: dict[str, xr.Dataset], out: Path, names: list[str]) -> list[
 
 def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None = None
               ) -> list[Path]:
-    """Save every figure as ``out/<name>.png`` (atomic); returns the paths.
+    """Save every figure as ``out/<name>.png`` (atomic; ``fig16_pressures`` only for runs with
+    pneumatic actuators); returns the paths.
 
     ``jobs`` processes draw them side by side (default: one per core, where the platform can
     fork: the children see ``results`` without copying or re-importing anything).
@@ -269,7 +298,7 @@ def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None 
     from concurrent.futures import ProcessPoolExecutor
 
     out = Path(out)
-    names = list(FIGURES)
+    names = [n for n in FIGURES if n != "fig16_pressures" or _pneumatic(results) is not None]
     jobs = min(len(names), jobs or os.cpu_count() or 1)
     if jobs <= 1 or "fork" not in mp.get_all_start_methods():
         return _write(results, out, names)
