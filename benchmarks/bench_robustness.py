@@ -1,6 +1,7 @@
 """Learning on plants it was not tuned for: the robustness family of ``ilbc_practical``.
 
-Run: ``python benchmarks/bench_robustness.py [--trials 21] [--no-mujoco] [--controller NAME]``
+Run: ``python benchmarks/bench_robustness.py [--trials 21] [--no-mujoco] [--controller NAME]
+[--actuator pma]``
 (prints a markdown table; nothing is asserted -- ``tests/control/test_robustness.py`` asserts the
 criteria). Every case runs the controller's default settings on ``Scenario.paper_1khz()`` with
 one change to the plant (:func:`pmarm.experiment.robustness_family`). Columns: peak PMA
@@ -15,7 +16,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from pmarm import run_trials
+from pmarm import Scenario, run_trials
 from pmarm.experiment import learning_summary, robustness_family, shortfalls
 from pmarm.experiment.robustness import true_elongation_stiffness
 
@@ -25,16 +26,21 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=21)
     ap.add_argument("--controller", default="ilbc_practical")
     ap.add_argument("--no-mujoco", action="store_true")
+    ap.add_argument("--actuator", choices=["ideal", "pma"], default="ideal",
+                    help="pma: every case through extensor PMAs and 20 ms chambers "
+                         "(docs/actuation.md)")
     args = ap.parse_args()
     last = args.trials - 1
     at = (0, min(10, last), last)
     print(f"{args.controller}, default settings, Scenario.paper_1khz(), {args.trials} trials\n")
     print(f"| case | PMA, trial 0 | trial {at[1]} | trial {last} | reduction | samples at psi | "
           f"aborted | max \\|u\\|: trial 1 -> {last} | K_hat / true (N/m) | rejected, final step "
-          f"| wall |")
-    print("|---" * 11 + "|")
+          f"| wall |" + (" saturated steps |" if args.actuator == "pma" else ""))
+    print("|---" * (11 + (args.actuator == "pma")) + "|")
     failures = {}
-    for name, sc in robustness_family(mujoco=not args.no_mujoco).items():
+    base = Scenario.paper_1khz()
+    base = base.replace(actuator=base.actuator.replace(kind=args.actuator))
+    for name, sc in robustness_family(base, mujoco=not args.no_mujoco).items():
         t0 = time.perf_counter()
         ds = run_trials(sc, args.controller, trials=args.trials)
         wall = time.perf_counter() - t0
@@ -46,7 +52,9 @@ def main() -> None:
         print(f"| {name} | {e[at[0]]:.2e} m | {e[at[1]]:.2e} m | {e[at[2]]:.2e} m | "
               f"{s['factor']:.1f}x | {s['psi_samples']} | {s['aborted'] or 'none'} | "
               f"{s['u'][1]:.1f} -> {s['u'][last]:.1f} N ({s['u_ratio']:.2f}) | {k_text} | "
-              f"{s['rejected'] or 'none'}, {s['step']:.3g} | {wall:.1f} s |", flush=True)
+              f"{s['rejected'] or 'none'}, {s['step']:.3g} | {wall:.1f} s |"
+              + (f" {int(ds['n_saturated'].sum())} |" if "n_saturated" in ds else ""),
+              flush=True)
         missed = shortfalls(s)
         if missed:
             failures[name] = missed

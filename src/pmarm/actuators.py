@@ -45,7 +45,9 @@ __all__ = ["ExtensorMcKibben", "PMAModel", "PressureController", "PressureComman
 
 
 class PMAModel(Protocol):
-    """What the actuator stage needs of a PMA model (units: Pa, m, N; vectorised over PMAs)."""
+    """What a PMA model offers (units: Pa, m, N; vectorised over PMAs). The trial loop's stage
+    and :class:`PressureController` run :class:`ExtensorMcKibben`, whose formulas they compile
+    (``kernel_params()``)."""
 
     p_max: float
 

@@ -82,6 +82,46 @@ def test_the_driver_inverts_the_lag_it_knows():
     assert np.abs(lag.p[1:] - p_need[:-1]).max() > 20 * np.abs(st.p[1:] - p_need[:-1]).max()
 
 
+class _Recording:
+    """A plant that records what acts on it."""
+
+    def __init__(self, plant):
+        self.plant, self.n, self.applied = plant, plant.n, []
+
+    def reset(self, q0, qd0):
+        self.plant.reset(q0, qd0)
+
+    def state(self):
+        return self.plant.state()
+
+    def step(self, u, dt):
+        self.applied.append(np.array(u))
+        self.plant.step(u, dt)
+
+
+def test_the_plant_gets_the_force_at_the_chambers_mean_pressure_and_true_length():
+    sc = pneumatic(slew=5e6, tau=0.03, tau_model=0.02).replace(
+        sensor=Scenario().sensor.replace(delay=0.002))
+    plant = _Recording(make_plant(sc))
+    rec, _ = simulate_trial(plant, make_controller("ilbc_practical", sc), Memory(),
+                            build_reference(sc), sc, engine="reference")
+    applied = np.array(plant.applied)
+    m = sc.actuator.model(sc.arm)
+    k = np.arange(len(applied))
+    mean = np.array([[chamber(rec.p[i, j], rec.p_cmd[i, j], sc.dt, 0.03, 5e6)[1]
+                      for j in range(8)] for i in k])
+    np.testing.assert_allclose(applied[:, 2:], m.force(mean, rec.q[k, 2:]), rtol=1e-12)
+    np.testing.assert_array_equal(applied[:, :2], rec.u[k, :2])
+    p1 = np.array([[chamber(rec.p[i, j], rec.p_cmd[i, j], sc.dt, 0.03, 5e6)[0]
+                    for j in range(8)] for i in k])
+    np.testing.assert_allclose(rec.p[1:len(k) + 1], p1, rtol=1e-12)
+    # the driver converts at the measured (2 ms late) length, inverting a 20 ms lag
+    p_des = m.pressure_for(rec.u[k, 2:], rec.q_meas[k, 2:])[0]
+    a = 1 - np.exp(-sc.dt / 0.02)
+    want = np.clip(rec.p[k] + (p_des - rec.p[k]) / a, 0, m.p_max)
+    np.testing.assert_allclose(rec.p_cmd[k[1:]], want[1:], rtol=1e-9, atol=1e-6)
+
+
 def test_both_engines_give_the_same_pneumatic_trial():
     sc = pneumatic(slew=5e6)
     ref = build_reference(sc)
@@ -105,6 +145,11 @@ def test_results_hold_pressures_within_the_supply_and_resume_bit_identically(tmp
     assert full["p"].dims == ("trial", "time", "pma") and full.sizes["pma"] == 8
     p = full["p"].values
     assert p.min() >= 0 and p.max() <= 2e5 and full["p_cmd"].values.max() <= 2e5
+    # a trial starts with the chambers at the pressure of its first command
+    m = sc.actuator.model(sc.arm)
+    np.testing.assert_allclose(p[1, 0], m.pressure_for(full["u"].values[1, 0, 2:],
+                                                       full["q_meas"].values[1, 0, 2:])[0])
+    assert p[1, 0].min() > 1e4
     # the last sample holds the chambers after the last step (no command follows it)
     assert np.abs(p[:, -1] - p[:, -2]).max() < 0.02 * 2e5 and p[:, -1].min() > 0
     m = metrics(full)

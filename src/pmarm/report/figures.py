@@ -164,8 +164,9 @@ def fig16_pressures(results: dict[str, xr.Dataset]) -> plt.Figure:
     panels = _panels(ds, base=False)
     fig, axes = _grid(len(panels), width=5.0)
     for ax, (chans, title) in zip(axes, panels, strict=True):
-        for ch in chans:
-            ax.plot(ds["time"], ds["p"].sel(pma=ch) / 1e3, label=ch, lw=1)
+        for i, ch in enumerate(chans):  # dashed every other: symmetric PMAs overlap
+            ax.plot(ds["time"], ds["p"].sel(pma=ch) / 1e3, label=ch, lw=1,
+                    ls="--" if i % 2 else "-")
         ax.axhline(full.attrs["p_max"] / 1e3, color="k", ls="--", lw=0.8, label="$p_{max}$")
         ax.set(xlabel="t (s)", ylabel="chamber pressure (kPa)", title=title)
         ax.set_ylim(bottom=0)
