@@ -32,7 +32,7 @@ SETTINGS = (
     ("pma, tau 50 ms", ActuatorConfig(kind="pma", tau=0.05)),
     ("pma, tau 30 ms, driver assumes 20 ms", ActuatorConfig(kind="pma", tau=0.03,
                                                             tau_model=0.02)),
-    ("pma, tau 10 ms, driver assumes 20 ms", ActuatorConfig(kind="pma", tau=0.01,
+    ("pma, tau 15 ms, driver assumes 20 ms", ActuatorConfig(kind="pma", tau=0.015,
                                                             tau_model=0.02)),
     ("pma, tau 20 ms, no compensation", ActuatorConfig(kind="pma", compensation="none")),
     ("pma, tau 20 ms, slew 5 MPa/s", ActuatorConfig(kind="pma", slew=5e6)),

@@ -18,7 +18,8 @@ above 54.7 deg (``cos(angle) = l / b``): the extensor PMAs of continuum arms (Al
 Nefti-Meziani & Davis 2018). Options, both off by default because pmarm's plants carry the
 PMA's elasticity themselves (``AnalyticParams.pma_stiffness``):
 
-* the bladder's elastic force ``-k_r (l - l_r)`` (``rubber_stiffness``, ``rubber_rest``);
+* the bladder's elastic force ``-k_r (l - l_r)`` (``rubber_stiffness``, ``rubber_rest``; the
+  bladder is slack at the shortest length of ``length_range`` unless ``rubber_rest`` is given);
 * an end-effect correction in the manner of Tondu & Lopez (2000): the caps at both ends hold
   ``end_length`` of the muscle where the braid cannot change its radius, so the volume is that
   of the active length ``l - end_length``.
@@ -100,14 +101,13 @@ class ExtensorMcKibben:
 
     def __init__(self, *, thread_length: float = 0.50, turns: float = 7.5, p_max: float = 6e5,
                  length_range: tuple[float, float] = (0.165, 0.265),
-                 rubber_stiffness: float = 0.0, rubber_rest: float = 0.0,
+                 rubber_stiffness: float = 0.0, rubber_rest: float | None = None,
                  end_length: float = 0.0):
         self.thread_length = _finite("thread_length", thread_length, low=0.0)
         self.turns = _finite("turns", turns, low=0.0)
         self.p_max = _finite("p_max", p_max, low=0.0)
         self.rubber_stiffness = _finite("rubber_stiffness", rubber_stiffness, low=0.0,
                                         strict=False)
-        self.rubber_rest = _finite("rubber_rest", rubber_rest, low=0.0, strict=False)
         self.end_length = _finite("end_length", end_length, low=0.0, strict=False)
         try:
             lo, hi = (float(v) for v in length_range)
@@ -119,6 +119,9 @@ class ExtensorMcKibben:
                              f"l_max, finite, got {length_range!r} (end_length = "
                              f"{self.end_length:g})")
         self.length_range = (lo, hi)
+        # the bladder is slack at its shortest unless told otherwise
+        self.rubber_rest = lo if rubber_rest is None else _finite("rubber_rest", rubber_rest,
+                                                                  low=0.0, strict=False)
         need = math.sqrt(3.0) * (hi - self.end_length)
         if not self.thread_length > need:
             raise ValueError(
@@ -147,10 +150,10 @@ class ExtensorMcKibben:
         return np.sqrt(self.thread_length**2 - a * a) / (2.0 * math.pi * self.turns)
 
     def kernel_params(self) -> np.ndarray:
-        """``[c, b^2, end_length, rubber_stiffness, rubber_rest, p_max]`` for the compiled
-        stage (:func:`actuate`), ``c = 1 / (4 pi N^2)``."""
+        """``[c, b^2, end_length, rubber_stiffness, rubber_rest, p_max, l_min, l_max]`` for the
+        compiled stage (:func:`actuate`), ``c = 1 / (4 pi N^2)``."""
         return np.array([self._c, self.thread_length**2, self.end_length, self.rubber_stiffness,
-                         self.rubber_rest, self.p_max])
+                         self.rubber_rest, self.p_max, *self.length_range])
 
     def force(self, p, l, ld=0.0):  # noqa: E741 (l: the PMA's length, the paper's notation)
         """Axial force (N, positive extending) at gauge pressure ``p`` (Pa) and length ``l``
@@ -215,23 +218,28 @@ def chamber(p, cmd, dt, tau, slew):
 
 
 @njit(cache=True)
-def drive(F, lm, p_now, prm, out):
+def drive(F, lm, p_now, prm, out, ok):
     """The valve commands (Pa) that make the forces ``F (m,)`` at the measured lengths
-    ``lm (m,)``, given the chambers' pressures ``p_now``; written into ``out``. Returns how many
-    of the forces cannot be made (``pressure_for``'s infeasible mask).
+    ``lm (m,)``, given the chambers' pressures ``p_now``; written into ``out``, and into ``ok``
+    whether each force can be made (``pressure_for``'s feasible mask). Returns how many cannot.
 
-    The pressure that makes ``F`` is clipped to ``[0, p_max]``; with ``a_model = 1 -
-    exp(-dt / tau_model) < 1`` the driver inverts the chamber's lag as it models it, asking for
-    ``p_now + (p_des - p_now) / a_model`` (clipped), the command that brings the chamber to
-    ``p_des`` in one step (Richer & Hurmuzlu 2000 invert the chamber model the same way in their
-    force controller). ``prm`` as :data:`STAGE_LAYOUT`.
+    The driver inverts the model on its length range (a measured length outside it is taken at
+    the nearest end, where the braid's ``dV/dl > 0``). The pressure that makes ``F`` is clipped
+    to ``[0, p_max]``; with ``a_model = 1 - exp(-dt / tau_model) < 1`` the driver inverts the
+    chamber's lag as it models it, asking for ``p_now + (p_des - p_now) / a_model`` (clipped):
+    the command that brings the chamber to ``p_des`` by the end of the step (Richer & Hurmuzlu
+    2000 invert the chamber model the same way in their force controller). ``prm`` as
+    :data:`STAGE_LAYOUT`.
     """
     c, b2, end, kr, lr, p_max, a_model = prm[2], prm[3], prm[4], prm[5], prm[6], prm[7], prm[11]
+    l_lo, l_hi = prm[12], prm[13]
     tol = 1e-9 * p_max
     bad = 0
     for j in range(F.shape[0]):
-        need = _pressure_nb(F[j], lm[j], c, b2, end, kr, lr)
-        if not (math.isfinite(need) and -tol <= need <= p_max + tol):
+        need = _pressure_nb(F[j], min(max(lm[j], l_lo), l_hi), c, b2, end, kr, lr)
+        feasible = math.isfinite(need) and -tol <= need <= p_max + tol
+        ok[j] = feasible
+        if not feasible:
             bad += 1
         p_des = min(max(need, 0.0), p_max) if math.isfinite(need) else (
             p_max if need > 0.0 else 0.0)
@@ -242,7 +250,7 @@ def drive(F, lm, p_now, prm, out):
 
 
 #: the scalars of the compiled stage, in order (``on``: 0 = the ideal actuator)
-STAGE_LAYOUT = "on n_base c b2 end kr lr p_max tau slew dt a_model"
+STAGE_LAYOUT = "on n_base c b2 end kr lr p_max tau slew dt a_model l_lo l_hi"
 
 
 @njit(cache=True)
@@ -267,12 +275,13 @@ def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
     m = n - nb
     c, b2, end, kr, lr = prm[2], prm[3], prm[4], prm[5], prm[6]
     tau, slew, dt = prm[8], prm[9], prm[10]
+    ok = np.empty(m, np.bool_)
     if k == 0:
         held = prm.copy()
         held[11] = 1.0  # no lead: the pressure of the command itself
-        drive(u[nb:], qm[nb:], st, held, st)
+        drive(u[nb:], qm[nb:], st, held, st, ok)
     cmd = np.empty(m)
-    bad = drive(u[nb:], qm[nb:], st, prm, cmd)
+    bad = drive(u[nb:], qm[nb:], st, prm, cmd, ok)
     for j in range(nb):
         out[j] = u[j]
     for j in range(m):
@@ -287,15 +296,45 @@ def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
 def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.inf,
                  tau_model: float = 0.0) -> np.ndarray:
     """The ``prm`` of :func:`actuate` for ``model`` (an :class:`ExtensorMcKibben`); ``model =
-    None`` gives the ideal actuator. ``tau_model`` is the lag the driver inverts (0: none)."""
+    None`` gives the ideal actuator. ``tau_model`` is the lag the driver inverts (0: none); a
+    driver whose ``a_model = 1 - exp(-dt / tau_model)`` is less than ``a_true / 1.5`` is refused
+    (its inverse rings, :func:`check_driver`)."""
     out = np.zeros(len(STAGE_LAYOUT.split()))
     out[11] = 1.0
     if model is None:
         return out
-    c, b2, end, kr, lr, p_max = model.kernel_params()
+    dt = _finite("dt", dt, low=0.0)
+    tau = _finite("tau", tau, low=0.0, strict=False)
+    tau_model = _finite("tau_model", tau_model, low=0.0, strict=False)
+    slew = float(slew)
+    if not slew > 0 or math.isnan(slew):
+        raise ValueError(f"slew must be a number > 0 (Pa/s; inf: no limit), got {slew!r}")
+    check_driver(tau, tau_model, dt)
+    c, b2, end, kr, lr, p_max, l_lo, l_hi = model.kernel_params()
     a_model = 1.0 - math.exp(-dt / tau_model) if tau_model > 0 else 1.0
-    out[:] = [1.0, n_base, c, b2, end, kr, lr, p_max, tau, slew, dt, a_model]
+    out[:] = [1.0, n_base, c, b2, end, kr, lr, p_max, tau, slew, dt, a_model, l_lo, l_hi]
     return out
+
+
+#: the largest ``a_true / a_model`` a lag-inverting driver may have (its pole is ``1 - ratio``)
+DRIVER_RATIO = 1.5
+
+
+def check_driver(tau: float, tau_model: float, dt: float) -> None:
+    """Refuse a driver that inverts a lag ``tau_model`` much longer than the chamber's ``tau``:
+    with ``a = 1 - exp(-dt / tau)`` the chamber under the inverse moves ``a_true / a_model`` of
+    the way to the pressure each step, which rings at the Nyquist frequency beyond 1 and is
+    unstable beyond 2; beyond :data:`DRIVER_RATIO` it is refused."""
+    if tau_model <= 0:
+        return
+    a_true = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+    ratio = a_true / (1.0 - math.exp(-dt / tau_model))
+    if ratio > DRIVER_RATIO:
+        raise ValueError(
+            f"tau_model = {tau_model:g} s is too long for the chamber's tau = {tau:g} s at dt = "
+            f"{dt:g} s: the driver's inverse would ring at the Nyquist frequency (a(tau) / "
+            f"a(tau_model) = {ratio:.3g} > {DRIVER_RATIO:g}, a = 1 - exp(-dt / tau)); use a "
+            f"tau_model of at most about {DRIVER_RATIO:g} tau, or compensation = \"none\"")
 
 
 class Stage:
@@ -386,8 +425,9 @@ class PressureController:
         self.model = model
         self.n_base = int(n_base)
         self.tau_model = _finite("tau_model", tau_model, low=0.0, strict=False)
-        self.prm = stage_params(model, self.n_base, _finite("dt", dt, low=0.0), 0.0, math.inf,
-                                self.tau_model)
+        # the chamber as the driver models it (the real one is the hardware's)
+        self.prm = stage_params(model, self.n_base, _finite("dt", dt, low=0.0), self.tau_model,
+                                math.inf, self.tau_model)
         self.name = getattr(controller, "name", type(controller).__name__)
 
     def start(self, memory, n_samples: int, dt: float):
@@ -410,8 +450,8 @@ class PressureController:
             raise ValueError(f"p must have one pressure per PMA, shape {lm.shape}, got "
                              f"{p.shape}")
         out = np.empty(lm.shape[0])
-        drive(np.ascontiguousarray(u[nb:], float), lm, p, self.prm, out)
-        _, feasible = self.model.pressure_for(u[nb:], lm)
+        feasible = np.empty(lm.shape[0], bool)
+        drive(np.ascontiguousarray(u[nb:], float), lm, p, self.prm, out, feasible)
         return PressureCommand(np.asarray(u[:nb], float), out, np.asarray(u, float),
                                feasible), st
 

@@ -118,9 +118,10 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     if args.resume is not None:
-        if args.scenario is not None:
-            raise ValueError("--resume continues the run saved in its folder (its scenario.toml); "
-                             "do not pass --scenario with it")
+        for flag in ("scenario", "plant", "actuator"):
+            if getattr(args, flag) is not None:
+                raise ValueError(f"--resume continues the run saved in its folder (its "
+                                 f"scenario.toml); do not pass --{flag} with it")
         out = Path(args.resume)
         try:
             plan = json.loads((out / "run.json").read_text())

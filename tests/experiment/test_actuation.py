@@ -122,6 +122,68 @@ def test_the_plant_gets_the_force_at_the_chambers_mean_pressure_and_true_length(
     np.testing.assert_allclose(rec.p_cmd[k[1:]], want[1:], rtol=1e-9, atol=1e-6)
 
 
+def test_the_driver_takes_a_length_outside_the_model_range_at_its_nearest_end():
+    """Past l = b / sqrt(3) the braid's dV/dl changes sign: the driver inverts at the range's
+    end instead (no division by zero, no pressure for a pull)."""
+    m = ExtensorMcKibben()
+    b_neutral = m.thread_length / np.sqrt(3)
+    q = np.array([0.10, 0.20, b_neutral, 0.32])
+    st = Stage(m, 4, 0, 2, 1e-3, tau=0.0)
+    F = np.array([30.0, 30.0, 20.0, -5.0])
+    st.apply(0, F, q, np.full(4, 0.2))
+    want, ok = m.pressure_for(F, np.clip(q, *m.length_range))
+    np.testing.assert_allclose(st.p_cmd[0], want, rtol=1e-12)
+    assert st.saturated[0] == np.count_nonzero(~ok) == 1
+
+
+def test_a_driver_that_assumes_a_much_longer_lag_is_refused():
+    base = Scenario.paper_1khz()
+    with pytest.raises(ValueError, match=r"actuator.tau_model = 0.02 s is too long .* 1.95 > 1.5"):
+        base.replace(actuator=ActuatorConfig(kind="pma", tau=0.01, tau_model=0.02))
+    with pytest.raises(ValueError, match="actuator.tau_model"):  # an instant chamber, inverted
+        base.replace(actuator=ActuatorConfig(kind="pma", tau=0.0, tau_model=0.02))
+    base.replace(actuator=ActuatorConfig(kind="pma", tau=0.015, tau_model=0.02))
+    base.replace(actuator=ActuatorConfig(kind="pma", tau=0.01, tau_model=0.02,
+                                         compensation="none"))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(slew=0.0), "slew must be a number > 0"), (dict(tau=-0.01), "tau must be >= 0"),
+    (dict(tau=float("nan")), "tau must be a finite number"),
+    (dict(tau_model=-1.0), "tau_model must be >= 0")])
+def test_the_stage_checks_its_own_inputs(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Stage(ExtensorMcKibben(), 10, 2, 5, 1e-3, **kwargs)
+
+
+def test_the_rubber_is_slack_at_the_shortest_length_unless_told():
+    m = ExtensorMcKibben(rubber_stiffness=500.0)
+    assert m.rubber_rest == 0.165 and m.force(0.0, 0.165) == 0.0
+    sc = pneumatic(rubber_stiffness=500.0)
+    assert sc.actuator.model(sc.arm).rubber_rest == 0.165
+
+
+def test_the_memory_keeps_the_limits_of_the_samples_the_controller_ran():
+    sc = pneumatic().replace(trials=1)
+    mem = run_trials(sc, "ilbc_practical").attrs["memory"].arrays
+    hi, lo = mem["u_hi"], mem["u_lo"]
+    assert np.isfinite(hi[:, 2:]).all()
+    np.testing.assert_array_equal(hi[-1], hi[-2])  # no command at the end: the one before
+    assert np.isinf(hi[:, :2]).all() and np.isinf(lo[:, :2]).all()   # the motors are not limited
+    assert 30 < hi[:-1, 2:].min() and hi[:-1, 2:].max() < 130
+    np.testing.assert_array_equal(lo[:-1, 2:], 0.0)
+
+
+def test_resume_refuses_flags_that_would_change_the_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["reproduce", "--controllers", "pd", "--trials", "1", "--out", str(out)]) == 0
+    capsys.readouterr()
+    for flag in (["--actuator", "pma"], ["--plant", "analytic"]):
+        assert main(["reproduce", "--resume", str(out), *flag]) == 2
+        err = capsys.readouterr().err.strip()
+        assert f"do not pass {flag[0]} with it" in err and len(err.splitlines()) == 1
+
+
 def test_both_engines_give_the_same_pneumatic_trial():
     sc = pneumatic(slew=5e6)
     ref = build_reference(sc)

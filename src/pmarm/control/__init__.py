@@ -25,8 +25,9 @@ def make_controller(name: str, scenario) -> Controller:
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}") from None
     if getattr(cls, "uses_actuator", False):  # laws that keep within the PMAs' forces
+        act = getattr(scenario, "actuator", None)
         return cls(scenario.n, getattr(scenario, attr), n_base=scenario.n_base,
-                   actuator=scenario.actuator.model(scenario.arm))
+                   actuator=None if act is None else act.model(scenario.arm))
     if getattr(cls, "needs_base", False):  # laws that tell base joints from PMAs
         return cls(scenario.n, getattr(scenario, attr), n_base=scenario.n_base)
     return cls(scenario.n, getattr(scenario, attr))

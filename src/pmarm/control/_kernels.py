@@ -32,7 +32,7 @@ LAYOUT = {
     ILBC: ("k1 sQ k2 k3 eps sign varsigma lead", "gamma"),
     IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
     PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping barrier_stiffness n_base ki_elongation "
-                "ki_bending act c b2 end kr lr p_max", "damping bending_cap"),
+                "ki_bending act c b2 end kr lr p_max l_lo l_hi", "damping bending_cap"),
 }
 
 
@@ -95,8 +95,9 @@ def arc_integral(s1, ki_e, ki_b, nb, dt, w, sat):
 def saturation(u, x1, p, at, sat):
     """``sat[j]``: 1 where the command ``u[j]`` is above the force the PMA can make at the
     measured length ``x1[j]`` (at ``p_max``), -1 where it is below its force at 0 Pa, else 0;
-    0 on the base joints and with the ideal actuator (``p[at] = 0``). ``p[at:at + 7]``: ``act c
-    b2 end kr lr p_max`` (:meth:`pmarm.actuators.ExtensorMcKibben.kernel_params`)."""
+    0 on the base joints and with the ideal actuator (``p[at] = 0``). ``p[at:at + 9]``: ``act c
+    b2 end kr lr p_max l_lo l_hi`` (:meth:`pmarm.actuators.ExtensorMcKibben.kernel_params`); a
+    length outside ``[l_lo, l_hi]`` counts at the nearest end, as the driver takes it."""
     n = u.shape[0]
     nb = int(p[8])
     for j in range(n):
@@ -105,9 +106,10 @@ def saturation(u, x1, p, at, sat):
         return
     c, b2, end, kr, lr, p_max = p[at + 1], p[at + 2], p[at + 3], p[at + 4], p[at + 5], p[at + 6]
     for j in range(nb, n):
-        if u[j] > _force_nb(p_max, x1[j], c, b2, end, kr, lr):
+        lj = min(max(x1[j], p[at + 7]), p[at + 8])
+        if u[j] > _force_nb(p_max, lj, c, b2, end, kr, lr):
             sat[j] = 1.0
-        elif u[j] < _force_nb(0.0, x1[j], c, b2, end, kr, lr):
+        elif u[j] < _force_nb(0.0, lj, c, b2, end, kr, lr):
             sat[j] = -1.0
 
 

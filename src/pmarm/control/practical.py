@@ -151,11 +151,11 @@ class PracticalILBC:
                   "gamma": self.gamma, "a_damping": a, "barrier_stiffness": c.barrier_stiffness,
                   "n_base": self.n_base, "ki_elongation": c.ki_elongation,
                   "ki_bending": c.ki_bending, "act": 0.0}
+        model = ("c", "b2", "end", "kr", "lr", "p_max", "l_lo", "l_hi")
         if self.actuator is not None:
-            values.update(zip(("c", "b2", "end", "kr", "lr", "p_max"),
-                              self.actuator.kernel_params(), strict=True), act=1.0)
+            values.update(zip(model, self.actuator.kernel_params(), strict=True), act=1.0)
         else:
-            values.update(dict.fromkeys(("c", "b2", "end", "kr", "lr", "p_max"), 0.0))
+            values.update(dict.fromkeys(model, 0.0))
         p = np.array([values[k] for k in _kernels.LAYOUT[_kernels.PRACTICAL][0].split()], float)
         return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
                       np.zeros(self.n), p, np.zeros((1, 1, self.n)))
@@ -198,19 +198,22 @@ class PracticalILBC:
 
     def _within_actuators(self, A: dict, st: _State) -> None:
         """Anti-windup of the memory: each PMA's feedforward within the forces it can make
-        (0 Pa to ``p_max``) at the reference length ``x_g = s1 + x1``. The limits are kept in
-        the memory (``u_lo, u_hi``) from every sample a trial reached, since ``x_g`` repeats;
+        (0 Pa to ``p_max``) at the reference length ``x_g = s1 + x1`` (within the model's length
+        range, as the driver takes it). The limits are kept in the memory (``u_lo, u_hi``) from
+        every sample a trial's controller ran at (and the one after it), since ``x_g`` repeats;
         nothing changes with ideal actuators."""
         if self.actuator is None:
             return
-        m = min(st.steps + 1, st.u_ff.shape[0])
+        m = min(st.steps, st.u_ff.shape[0])
         nb = self.n_base
         lo, hi = A.get("u_lo"), A.get("u_hi")
         if lo is None or lo.shape != st.u_ff.shape:
             lo, hi = np.full_like(st.u_ff, -np.inf), np.full_like(st.u_ff, np.inf)
         lo, hi = lo.copy(), hi.copy()
-        lo[:m, nb:], hi[:m, nb:] = self.actuator.force_range(st.rec[S1, :m, nb:]
-                                                             + st.rec[X1, :m, nb:])
+        xg = np.clip(st.rec[S1, :m, nb:] + st.rec[X1, :m, nb:], *self.actuator.length_range)
+        lo[:m, nb:], hi[:m, nb:] = self.actuator.force_range(xg)
+        if 0 < m < lo.shape[0]:  # the sample after the last command (the update's lead reaches it)
+            lo[m, nb:], hi[m, nb:] = lo[m - 1, nb:], hi[m - 1, nb:]
         A["u_lo"], A["u_hi"] = lo, hi
         A["u_ff"] = np.clip(A["u_ff"], lo, hi)
 

@@ -357,7 +357,7 @@ class ActuatorConfig(Config):
     thread_length: float = param(0.0, check="nonneg", doc="m; 0 = 0.50 m x l_max / 0.265 m")
     turns: float = param(0.0, check="nonneg", doc="0 = 7.5 x l_max / 0.265 m")
     rubber_stiffness: float = param(0.0, check="nonneg", doc="N/m (the plant has its own)")
-    rubber_rest: float = param(0.0, check="nonneg", doc="m")
+    rubber_rest: float = param(0.0, check="nonneg", doc="m; 0 = the arm's shortest l_min")
     end_length: float = param(0.0, check="nonneg", doc="m (Tondu & Lopez's end effect)")
 
     @property
@@ -377,7 +377,8 @@ class ActuatorConfig(Config):
             return ExtensorMcKibben(thread_length=self.thread_length or 0.50 * scale,
                                     turns=self.turns or 7.5 * scale, p_max=self.p_max,
                                     length_range=(lo, hi), rubber_stiffness=self.rubber_stiffness,
-                                    rubber_rest=self.rubber_rest, end_length=self.end_length)
+                                    rubber_rest=self.rubber_rest or None,
+                                    end_length=self.end_length)
         except ValueError as exc:
             raise ValueError(f"actuator.{exc}") from None
 
@@ -652,6 +653,13 @@ class Scenario(Config):
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
         self.actuator.model(self.arm)  # a braid that cannot extend over the arm's lengths
+        if self.actuator.pneumatic:
+            from ..actuators import check_driver
+
+            try:
+                check_driver(self.actuator.tau, self.actuator.driver_lag(), self.dt)
+            except ValueError as exc:
+                raise ValueError(f"actuator.{exc}") from None
         delay_steps(self.sensor.delay, self.dt)
         if not self.sensor.delay < self.T:
             raise ValueError(f"sensor.delay must be shorter than the trial (T = {self.T} s), got "
