@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from pmarm import Scenario
@@ -47,7 +48,6 @@ def test_partial_toml_takes_the_paper_defaults(tmp_path):
         ("dt = 0.0007", "dt must divide T"),
         ("physics_dt = 0.0003", "dt must be an integer multiple of physics_dt"),
         ("rho = 6.0", "rho must be smaller than T"),
-        ("[barrier]\npsi0 = 0.05", r"barrier\.psi0 must exceed the initial tracking error"),
         ("[ilbc]\nQ1 = 1.0", r"ilbc\.Q1 must be >= sup\|psi'/psi\| = 1\.98"),
         ("trials = 0", "trials must be a whole number >= 1, got 0"),
         ("trials = 2.5", "trials must be a whole number, got 2.5"),
@@ -123,3 +123,39 @@ def test_results_functions_reject_other_objects(tmp_path):
         metrics({"q": 1})
     with pytest.raises(ValueError, match="ds must be a results dataset"):
         save([1, 2], tmp_path / "x.nc")
+
+
+def test_a_small_psi0_is_accepted_because_reconstruction_starts_s1_at_zero():
+    """||x_c(0) - q0|| = 0.064 on the paper's start, yet s1(0) = x_g(0) - x1(0) = 0 (Eq. (50)):
+    psi0 = 0.05 runs, and tighter than the paper's 0.3 (smaller barrier, smaller error)."""
+    from pmarm import metrics, run_trials
+
+    sc = Scenario.paper().replace(barrier=Scenario.paper().barrier.replace(psi0=0.05))
+    e0 = np.linalg.norm(np.asarray(sc.reference.offset) - np.asarray(sc.q0))
+    assert e0 > 0.05
+    ds = run_trials(sc, "ilbc", trials=1)
+    assert str(ds["status"].values[0]) == "ok"
+    np.testing.assert_array_equal(ds["x_ref"].values[0, 0], ds["q"].values[0, 0])
+    wide = run_trials(Scenario.paper(), "ilbc", trials=1)
+    assert float(metrics(ds)["max_s1_pma"][0]) < 0.5 * float(metrics(wide)["max_s1_pma"][0])
+
+
+def test_a_memory_loads_only_into_the_controller_and_channels_that_wrote_it(tmp_path):
+    from pmarm import run_trials
+    from pmarm.control.base import Memory
+
+    sc = Scenario.paper().replace(T=0.6, rho=0.2)
+    mem = run_trials(sc, "ilbc", trials=1).attrs["memory"]
+    assert mem.owner == "controller 'ilbc' on 10 channels (2 base joints)"
+    mem.save(tmp_path / "ilbc.npz")
+    loaded = Memory.load(tmp_path / "ilbc.npz")
+    assert loaded.owner == mem.owner and set(loaded.arrays) == set(mem.arrays)
+    run_trials(sc, "ilbc", trials=1, memory=loaded)  # its own controller takes it
+    with pytest.raises(ValueError, match=r"^memory was written by controller 'ilbc' on 10 "
+                                         r"channels \(2 base joints\); this run is controller "
+                                         r"'iilsmc' on 10 channels") as info:
+        run_trials(sc, "iilsmc", trials=1, memory=loaded)
+    assert "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="this run is controller 'ilbc' on 14 channels"):
+        run_trials(sc.with_sections(3), "ilbc", trials=1, memory=loaded)
+    run_trials(sc, "iilsmc", trials=1, memory=Memory())  # a fresh memory has no owner

@@ -25,7 +25,7 @@ from numba import vectorize
 
 from .._io import write_npz
 
-__all__ = ["RefSample", "Memory", "Controller", "switch", "dot"]
+__all__ = ["RefSample", "Memory", "Controller", "switch", "dot", "memory_owner"]
 
 
 class RefSample(NamedTuple):
@@ -51,15 +51,26 @@ class Memory:
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     trials: int = 0
     info: dict[str, Any] = field(default_factory=dict)
+    #: who wrote it: the controller and the channel layout (``""``: nobody yet, or an old file)
+    owner: str = ""
 
     def copy(self) -> Memory:
         """A copy of the state (``info`` belongs to the update that made this memory: not
         copied)."""
-        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials)
+        return Memory({k: v.copy() for k, v in self.arrays.items()}, self.trials,
+                      owner=self.owner)
+
+    def check_owner(self, owner: str) -> None:
+        """Refuse a memory that another controller or channel layout wrote (their arrays may
+        share names: ``ilbc`` and ``iilsmc`` both keep ``zeta`` and ``dhat``)."""
+        if self.owner and self.owner != owner:
+            raise ValueError(f"memory was written by {self.owner}; this run is {owner}: a "
+                             f"memory loads only into the controller and channels that wrote it")
 
     def save(self, path) -> None:
         """Save to ``.npz`` (atomic)."""
-        write_npz(path, __trials__=np.array(self.trials), **self.arrays)
+        write_npz(path, __trials__=np.array(self.trials), __owner__=np.array(self.owner),
+                  **self.arrays)
 
     @classmethod
     def load(cls, path) -> Memory:
@@ -69,8 +80,16 @@ class Memory:
         except (OSError, ValueError) as exc:
             raise ValueError(f"memory file {str(path)!r} cannot be read: {exc}") from None
         with z:
-            arrays = {k: z[k].copy() for k in z.files if k != "__trials__"}
-            return cls(arrays, int(z["__trials__"]))
+            arrays = {k: z[k].copy() for k in z.files if k not in ("__trials__", "__owner__")}
+            owner = str(z["__owner__"]) if "__owner__" in z.files else ""
+            return cls(arrays, int(z["__trials__"]), owner=owner)
+
+
+def memory_owner(controller, n: int, n_base: int) -> str:
+    """The ``Memory.owner`` of a controller's memory on ``n`` channels, ``n_base`` of them base
+    joints."""
+    name = getattr(controller, "name", type(controller).__name__)
+    return f"controller {name!r} on {n} channels ({n_base} base joints)"
 
 
 class Controller(Protocol):

@@ -56,6 +56,7 @@ class Checkpoint:
             self.folder / "state.npz",
             next_trial=np.array(k + 1),
             memory_trials=np.array(memory.trials),
+            memory_owner=np.array(memory.owner),
             rng=np.array(json.dumps(rng.bit_generator.state)),
             scenario=np.array(self.scenario_toml),
             controller=np.array(self.controller),
@@ -78,7 +79,8 @@ class Checkpoint:
                 )
             next_trial = int(z["next_trial"])
             memory = Memory({k[4:]: z[k].copy() for k in z.files if k.startswith("mem_")},
-                            int(z["memory_trials"]))
+                            int(z["memory_trials"]),
+                            owner=str(z["memory_owner"]) if "memory_owner" in z.files else "")
             rng_state = json.loads(str(z["rng"]))
         records = []
         for k in range(next_trial):

@@ -158,10 +158,14 @@ def _info_variables(records, n_sections: int) -> dict[str, tuple]:
     return out
 
 
-def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
+def _figures(s1, u, valid, after, group, psi, dt, force=None, F_id=0.0
+             ) -> dict[str, np.ndarray]:
     """The per-trial figures from ``s1, u (trial, time, channel)``, the ``valid (trial, time)``
-    mask, the window ``after (time,)`` = ``t >= rho``, channel ``group`` names and ``psi``."""
+    mask, the window ``after (time,)`` = ``t >= rho``, channel ``group`` names, ``psi``, the
+    control step ``dt`` and, where a force loop runs, the measured ``force (trial, time)`` and
+    its target ``F_id``."""
     window = valid & after[None, :]
+    held = valid[:, :-1] & valid[:, 1:]  # commands held over a whole step
 
     def reduce(x, mask, how):
         n = mask.sum(axis=(1, 2))
@@ -182,24 +186,63 @@ def _figures(s1, u, valid, after, group, psi) -> dict[str, np.ndarray]:
         out[f"final_s1_{name}"] = np.where(valid[:, -1], last, np.nan)
         mu = np.broadcast_to(valid[:, :, None], e.shape)
         out[f"max_u_{name}"] = reduce(np.abs(u[:, :, cols]), mu, "max")
+        uc = u[:, :, cols]
+        out[f"effort_{name}"] = dt * np.where(held[:, :, None], uc[:, :-1] ** 2, 0.0).sum(
+            axis=(1, 2)) if cols.any() else np.full(len(u), np.nan)
+        out[f"tv_u_{name}"] = np.where(held[:, :, None], np.abs(np.diff(uc, axis=1)), 0.0).sum(
+            axis=(1, 2)) if cols.any() else np.full(len(u), np.nan)
     norm2 = (s1 * s1).sum(axis=-1)
     out["psi_violations"] = ((norm2 >= psi**2) & valid).sum(axis=1)
+    if force is not None:
+        ef = np.abs(force - F_id)[:, :, None]
+        mf = window[:, :, None]
+        out["max_force_error"] = reduce(ef, mf, "max")
+        out["rms_force_error"] = reduce(ef, mf, "rms")
     return out
+
+
+#: what each figure of :func:`metrics` is (units: m on PMAs, rad on SCARA joints; N, N m)
+METRIC_ATTRS = {
+    "max_s1_pma": {"long_name": "peak |s1| over the PMAs on [rho, T]", "units": "m"},
+    "rms_s1_pma": {"long_name": "RMS |s1| over the PMAs on [rho, T]", "units": "m"},
+    "final_s1_pma": {"long_name": "max |s1(T)| over the PMAs", "units": "m"},
+    "max_s1_scara": {"long_name": "peak |s1| over the SCARA joints on [rho, T]", "units": "rad"},
+    "rms_s1_scara": {"long_name": "RMS |s1| over the SCARA joints on [rho, T]", "units": "rad"},
+    "final_s1_scara": {"long_name": "max |s1(T)| over the SCARA joints", "units": "rad"},
+    "max_u_pma": {"long_name": "peak |u| over the PMAs", "units": "N"},
+    "max_u_scara": {"long_name": "peak |u| over the SCARA joints", "units": "N m"},
+    "effort_pma": {"long_name": "effort: integral of u^2 dt summed over the PMAs",
+                   "units": "N^2 s"},
+    "effort_scara": {"long_name": "effort: integral of u^2 dt summed over the SCARA joints",
+                     "units": "N^2 m^2 s"},
+    "tv_u_pma": {"long_name": "total variation of u (chattering), summed over the PMAs",
+                 "units": "N"},
+    "tv_u_scara": {"long_name": "total variation of u, summed over the SCARA joints",
+                   "units": "N m"},
+    "psi_violations": {"long_name": "samples with ||s1|| >= psi"},
+    "rate_pma": {"long_name": "convergence rate: RMS PMA |s1| over the previous trial's"},
+    "max_force_error": {"long_name": "peak |F_int - F_id| on [rho, T]", "units": "N"},
+    "rms_force_error": {"long_name": "RMS |F_int - F_id| on [rho, T]", "units": "N"},
+}
 
 
 def metrics(ds: xr.Dataset) -> xr.Dataset:
     """Per-trial figures: max/RMS ``|s1|`` on ``[rho, T]`` for PMAs (m) and SCARA (rad)
-    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``; with
-    pneumatic actuators the steps with a force some PMA could not make and the peak pressure.
+    separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``, the
+    effort (integral of ``u^2 dt``) and the total variation of ``u`` (chattering) per group, the
+    convergence rate (RMS PMA error over the previous trial's); with a force loop the peak and
+    RMS ``|F_int - F_id|`` on ``[rho, T]``; with pneumatic actuators the steps with a force some
+    PMA could not make and the peak pressure (:data:`METRIC_ATTRS`).
     Only the valid samples of each trial count; a figure with no sample is NaN."""
     ds = _check_results(ds)
+    force = ds["F_measured"].values if "F_measured" in ds else None
     figs = _figures(ds["x_ref"].values - ds["q"].values, ds["u"].values,
                     ds["valid"].values.astype(bool),
                     ds["time"].values >= ds.attrs["rho"] - 1e-12, np.asarray(ds["group"].values),
-                    ds["psi"].values)
-    out = {k: ("trial", v) for k, v in figs.items()}
-    out["max_s1_pma"] += ({"units": "m"},)
-    out["max_s1_scara"] += ({"units": "rad"},)
+                    ds["psi"].values, float(ds.attrs["dt"]), force, float(ds.attrs.get("F_id", 0)))
+    rms = figs["rms_s1_pma"]
+    figs["rate_pma"] = np.concatenate([[np.nan], rms[1:] / rms[:-1]]) if len(rms) else rms
+    out = {k: ("trial", v, METRIC_ATTRS.get(k, {})) for k, v in figs.items()}
     if "n_saturated" in ds:  # pneumatic actuators
         valid = ds["valid"].values.astype(bool)[:, :, None]
         out["saturated_steps"] = ("trial", ds["n_saturated"].values,
@@ -217,7 +260,8 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
     group = channel_groups(sc.n, sc.n_base)
     valid = (np.arange(len(t)) < rec.n_valid)[None, :]
     figs = _figures((rec.x_ref - rec.q)[None], rec.u[None], valid, t >= sc.rho - 1e-12, group,
-                    sc.barrier.build()(t))
+                    sc.barrier.build()(t), sc.dt,
+                    None if rec.force is None else rec.force[None], sc.reference.F_id)
     out = {k: v[0].item() for k, v in figs.items()}
     out["n_valid"] = int(rec.n_valid)
     return out

@@ -635,13 +635,9 @@ class Scenario(Config):
         if not self.rho >= 2 * self.dt:
             raise ValueError(f"rho must span at least two control steps, got rho={self.rho}, "
                              f"dt={self.dt}")
+        # no check of psi0 against ||x_c(0) - q0||: the barrier acts on s1 = x_g - x1, and the
+        # reconstruction (Eq. (50), every variant) starts x_g at the measured x1(0), s1(0) = 0
         self._check_ranges()
-        e0 = np.linalg.norm(np.asarray(self.reference.offset) - np.asarray(self.q0))
-        if self.reference.mode == "joint" and not self.barrier.psi0 > e0:
-            raise ValueError(
-                f"barrier.psi0 must exceed the initial tracking error ||x_c(0) - q0|| = {e0:.4g} "
-                f"(the barrier starts outside its domain), got psi0={self.barrier.psi0}"
-            )
         if self.contact.enabled and self.plant != "mujoco":
             raise ValueError(f"contact.enabled needs plant = \"mujoco\" (a measured contact "
                              f"force), got plant = {self.plant!r}")

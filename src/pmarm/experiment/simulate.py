@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.barrier import blf
-from ..control.base import Controller, Memory, RefSample
+from ..control.base import Controller, Memory, RefSample, memory_owner
 from ..control.impedance import ImpedanceFilter
 from ..control.reconstruction import gammas, reconstruct
 from ..sensors import Sensor
@@ -119,6 +119,8 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     sc = scenario
     n_samples = len(reference.t)
     n = sc.n
+    owner = memory_owner(controller, n, sc.n_base)
+    memory.check_owner(owner)
     plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
     sensor = Sensor(sc.sensor, n, n_samples, sc.dt, rng)
     x1_0, x2_0 = sensor.fresh().measure(0, *plant.state())  # what the controller starts from
@@ -146,7 +148,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
                                rec, sensor, stage, measured_barrier)
-        return _finish_trial(rec, controller, memory, state)
+        return _finish_trial(rec, controller, memory, state, owner)
     dt = sc.dt
     status = "ok"
     applied = 0
@@ -201,17 +203,19 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             status = status_message("plant", t, sc, error=str(exc))
             break
     finish_record(rec, applied, status, stage)
-    return _finish_trial(rec, controller, memory, state)
+    return _finish_trial(rec, controller, memory, state, owner)
 
 
-def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, state
+def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, state, owner: str
                   ) -> tuple[TrialRecord, Memory]:
-    """The controller's update after the trial; what it reports of it goes in the record.
-    A controller with ``ended(state, status)`` is told first how the trial ended."""
+    """The controller's update after the trial; what it reports of it goes in the record, and
+    the memory says who wrote it (``owner``). A controller with ``ended(state, status)`` is told
+    first how the trial ended."""
     ended = getattr(controller, "ended", None)
     if callable(ended):
         ended(state, rec.status)
     new = controller.finish(memory, state)
+    new.owner = owner
     info = getattr(new, "info", None)
     if info and new is not memory and info is not memory.info:
         rec.info = dict(info)

@@ -7,7 +7,20 @@ import xarray as xr
 
 from ..experiment.results import metrics
 
-__all__ = ["trial_table", "paper_comparison"]
+__all__ = ["trial_table", "paper_comparison", "comparison_table"]
+
+#: the columns of :func:`comparison_table`: (metric, header, scale, format)
+_COMPARE = (
+    ("rms_s1_pma", "RMS PMA (mm)", 1e3, ".3f"), ("max_s1_pma", "peak PMA (mm)", 1e3, ".3f"),
+    ("final_s1_pma", "final PMA (mm)", 1e3, ".3f"),
+    ("rms_s1_scara", "RMS SCARA (mrad)", 1e3, ".3f"),
+    ("max_s1_scara", "peak SCARA (mrad)", 1e3, ".3f"),
+    ("effort_pma", "effort PMA (N^2 s)", 1.0, ".4g"), ("tv_u_pma", "TV u PMA (N)", 1.0, ".4g"),
+    ("effort_scara", "effort SCARA (N^2 m^2 s)", 1.0, ".4g"),
+    ("tv_u_scara", "TV u SCARA (N m)", 1.0, ".4g"), ("rate_pma", "rate", 1.0, ".3f"),
+    ("psi_violations", ">=psi (all trials)", 1.0, "d"),
+    ("rms_force_error", "RMS |F-F_id| (N)", 1.0, ".3g"),
+)
 
 
 def trial_table(name: str, ds: xr.Dataset) -> str:
@@ -72,4 +85,32 @@ def paper_comparison(results: dict[str, xr.Dataset]) -> str:
         lines.append(f"(pmarm: learning between trials)               | max PMA |s1| on [rho,T] "
                      f"{first:.2e} -> {final:.2e} m in {m.sizes['trial']} trials "
                      f"({first / final:.1f}x), {int(m.psi_violations.sum())} samples at psi")
+    return "\n".join(lines)
+
+
+def comparison_table(results: dict[str, xr.Dataset]) -> str:
+    """Every controller's last trial side by side (markdown): RMS, peak and final error on
+    ``[rho, T]`` for the PMAs and the SCARA joints, effort, total variation of ``u``, the last
+    trial's convergence rate, samples at ``psi`` over all trials and, where a force loop ran,
+    the force error. Errors and effort say where a law wins and where it loses: no single
+    figure ranks them."""
+    ms = {name: metrics(ds) for name, ds in results.items()}
+    cols = [c for c in _COMPARE if any(c[0] in m for m in ms.values())]
+    lines = ["| controller | " + " | ".join(c[1] for c in cols) + " |",
+             "|---" * (len(cols) + 1) + "|"]
+    for name, m in ms.items():
+        cells = []
+        for key, _, scale, fmt in cols:
+            if key not in m:
+                cells.append("-")
+                continue
+            v = m[key].sum() if key == "psi_violations" else m[key].isel(trial=-1)
+            v = float(v)
+            if not np.isfinite(v):
+                cells.append("-")
+            elif fmt == "d":
+                cells.append(str(int(v)))
+            else:
+                cells.append(format(v * scale, fmt))
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
