@@ -38,6 +38,9 @@ def param(default: Any, *, check: str | None = "finite", length: int | None = No
             "item": item, "item_label": item_label}
     if isinstance(default, Config):
         return dataclasses.field(default_factory=lambda: default, metadata=meta)
+    if isinstance(default, dict):  # a table of free-form tables (validated by the record)
+        return dataclasses.field(default_factory=lambda: dict(default), metadata=meta,
+                                 hash=False)
     return dataclasses.field(default=default, metadata=meta)
 
 
@@ -173,6 +176,14 @@ def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
         if choices and v not in choices:
             raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {v!r}")
         return v
+    if isinstance(default, dict):
+        if not isinstance(v, dict):
+            raise ValueError(f"{name} must be a table of tables, got {_describe(v)}")
+        for key, table in v.items():
+            if not isinstance(table, dict):
+                raise ValueError(f"{name}.{key} must be a table of settings, got "
+                                 f"{_describe(table)}")
+        return {str(k): dict(t) for k, t in v.items()}
     if meta.get("item") is not None:
         return _records(meta["item"], meta.get("item_label", "entry"), v, name)
     if isinstance(default, tuple):

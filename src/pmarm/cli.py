@@ -112,7 +112,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     from pathlib import Path
 
     from ._io import write_atomic
-    from .control import CONTROLLERS
+    from .control import check_name
     from .experiment import SCENARIOS, Scenario, load, run_trials, save
 
     if args.jobs is not None and args.jobs < 1:
@@ -145,9 +145,14 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
         controllers, trials = args.controllers, args.trials
         for name in controllers:
-            if name not in CONTROLLERS:
-                raise ValueError(f"--controllers: unknown controller {name!r}; known: "
-                                 f"{', '.join(CONTROLLERS)}")
+            try:
+                check_name(name)
+            except ValueError as exc:
+                raise ValueError(f"--controllers: {exc}") from None
+        twice = sorted({c for c in controllers if controllers.count(c) > 1})
+        if twice:
+            raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller "
+                             f"once")
         if trials is not None and trials < 1:
             raise ValueError(f"--trials must be >= 1, got {trials}")
         out = Path(args.out)
@@ -163,11 +168,12 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
              f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}")
     def one(name: str):
-        final = out / f"{name}.nc"
+        stem = name.replace(":", ".")  # a class of your own, package.module:Class
+        final = out / f"{stem}.nc"
         if args.resume is not None and final.is_file():
             progress(f"{name}: complete in {final}")
             return load(final)
-        ckpt = out / "checkpoints" / name
+        ckpt = out / "checkpoints" / stem
         ds = run_trials(scenario, name, trials=trials, progress=progress, checkpoint=ckpt,
                         resume=args.resume is not None, engine=args.engine)
         save(ds, final)
@@ -283,7 +289,8 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
         sp.add_argument("--controllers", nargs="+",
                         default=["ilbc", "iilsmc", "pd", "ilbc_practical"], metavar="NAME",
-                        help="controllers to run (default: ilbc iilsmc pd ilbc_practical)")
+                        help="controllers to run: registered names or package.module:Class of "
+                             "your own (default: ilbc iilsmc pd ilbc_practical)")
         sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
         sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
                         help="plant to run on (default: the scenario's)")

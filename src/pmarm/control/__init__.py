@@ -1,4 +1,13 @@
-"""Controllers (Sec. 3) behind one protocol, and the registry by name."""
+"""Controllers (Sec. 3) behind one protocol, and the registry by name.
+
+Besides the registered names, ``"package.module:Class"`` names a controller of your own
+anywhere a name is accepted (``run_trials``, ``--controllers``, a sweep's ``controller``): the
+module is imported (it must be on ``sys.path``/``PYTHONPATH``) and the class built as
+``Class(scenario, **settings)``, ``settings`` the scenario's ``[controllers."package.module:Class"]``
+table (empty when there is none). It implements the protocol of :mod:`.base`.
+"""
+
+import importlib
 
 from .barrier import Bound, blf
 from .base import Controller, Memory, RefSample
@@ -11,19 +20,65 @@ from .reconstruction import reconstruct
 
 __all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "PracticalILBC",
            "ImpedanceFilter",
-           "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller"]
+           "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller", "check_name",
+           "user_class"]
 
 #: name -> (class, attribute of the Scenario holding its settings)
 CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd"),
                "ilbc_practical": (PracticalILBC, "practical")}
 
 
+def user_class(name: str) -> type:
+    """The class ``"package.module:Class"`` names, or a one-line ValueError saying why not."""
+    module, _, attr = name.partition(":")
+    if not module or not attr:
+        raise ValueError(f"controller {name!r} must be a registered name "
+                         f"({', '.join(CONTROLLERS)}) or 'package.module:Class'")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise ValueError(f"controller {name!r}: module {module!r} cannot be imported ({exc}); "
+                         f"is it on PYTHONPATH?") from None
+    cls = getattr(mod, attr, None)
+    if not isinstance(cls, type):
+        raise ValueError(f"controller {name!r}: module {module!r} has no class {attr!r}")
+    for method in ("start", "step", "finish"):
+        if not callable(getattr(cls, method, None)):
+            raise ValueError(f"controller {name!r}: {attr} does not implement the controller "
+                             f"protocol (no {method}(); see pmarm.control.base)")
+    return cls
+
+
+def check_name(name: str) -> str:
+    """``name`` when it names a controller (registered, or a class that imports), else a
+    one-line ValueError."""
+    if not isinstance(name, str):
+        raise ValueError(f"controller must be a name, got {name!r}")
+    if ":" in name:
+        user_class(name)
+    elif name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}, or "
+                         f"'package.module:Class' for your own")
+    return name
+
+
 def make_controller(name: str, scenario) -> Controller:
     """Controller ``name`` configured from ``scenario`` (one clear error for unknown names)."""
+    if isinstance(name, str) and ":" in name:
+        cls = user_class(name)
+        settings = getattr(scenario, "controllers", {}).get(name, {})
+        try:
+            ctrl = cls(scenario, **settings)
+        except TypeError as exc:
+            raise ValueError(f"controllers.{name!r}: {exc}") from None
+        if not getattr(ctrl, "name", None):
+            ctrl.name = name
+        return ctrl
     try:
         cls, attr = CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}") from None
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}, or "
+                         f"'package.module:Class' for your own") from None
     if getattr(cls, "uses_actuator", False):  # laws that keep within the PMAs' forces
         act = getattr(scenario, "actuator", None)
         return cls(scenario.n, getattr(scenario, attr), n_base=scenario.n_base,

@@ -29,13 +29,21 @@ __all__ = ["RefSample", "Memory", "Controller", "switch", "dot", "memory_owner"]
 
 
 class RefSample(NamedTuple):
-    """Reference at one control sample: ``x_g, x_g', x_g''`` (n,) and ``psi, psi'``."""
+    """Reference at one control sample: ``x_g, x_g', x_g''`` (n,) and ``psi, psi'``; and, for
+    controllers of one's own (the trial loop fills them, ``None`` where there is nothing):
+    ``xc, xcd`` the desired trajectory before reconstruction and its derivative (n,), ``xr``
+    the impedance loop's desired ``x_r`` (m, Eq. (49)), ``force`` the measured tip force (N,
+    on a plant with a contact surface)."""
 
     xg: np.ndarray
     xgd: np.ndarray
     xgdd: np.ndarray
     psi: float
     psid: float
+    xc: np.ndarray | None = None
+    xcd: np.ndarray | None = None
+    xr: float | None = None
+    force: float | None = None
 
 
 @dataclass

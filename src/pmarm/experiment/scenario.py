@@ -581,6 +581,9 @@ class Scenario(Config):
     iilsmc: IILSMCConfig = param(IILSMCConfig(), check=None)
     pd: PDConfig = param(PDConfig(), check=None)
     practical: PracticalConfig = param(PracticalConfig(), check=None)
+    controllers: dict = param({}, check=None,
+                              doc='settings of your own controllers: [controllers."module:Class"] '
+                                  "tables, passed to the class as keyword arguments")
     divergence_bound: float = param(1.0, check="positive",
                                     doc="a trial diverged when some |s1| exceeds this (m or rad)")
     u_max: float = param(1e4, check="positive", doc="a trial stops when some |u| exceeds this")

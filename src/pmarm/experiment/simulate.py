@@ -184,8 +184,14 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                 break
         if k == n_samples - 1:
             break
+        if online is not None:  # the contact scenario: measured force, online x_r
+            xr, force = float(rec.x_r[k]), float(rec.force[k])
+        else:
+            xr, force = float(reference.x_r[k]), None
         u, state = controller.step(k, t, q_m, qd_m,
-                                   RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k]), state)
+                                   RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k],
+                                             reference.xc[k], reference.xcd[k], xr, force),
+                                   state)
         bad = ~np.isfinite(u)
         if bad.any():
             status = status_message("bad command", t, sc, channel=int(np.argmax(bad)))

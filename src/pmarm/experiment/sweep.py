@@ -49,7 +49,7 @@ import xarray as xr
 
 from .._config import Config
 from .._io import write_npz
-from ..control import CONTROLLERS, make_controller
+from ..control import check_name, make_controller
 from ..control.base import Memory
 from ..sensors import noise_generator
 from .reference import build_reference
@@ -152,9 +152,7 @@ class Sweep:
         if not isinstance(self.scenario, Scenario):
             raise ValueError(f"scenario must be a pmarm.Scenario, got "
                              f"{type(self.scenario).__name__}")
-        if self.controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {self.controller!r}; known: "
-                             f"{', '.join(CONTROLLERS)}")
+        check_name(self.controller)
         if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
             raise ValueError(f"trials must be a whole number >= 1, got {self.trials!r}")
         if len(self.cases) == 0:
