@@ -18,7 +18,8 @@ def _rel(a, b):
     return float(np.abs(a[fin] - b[fin]).max() / scale)
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("name", sorted(n for n, (cls, _) in CONTROLLERS.items()
+                                         if hasattr(cls, "kernel")))  # computed_torque: Python only
 def test_compiled_matches_reference_on_the_paper_scenario(name):
     """Two full 5 s trials of the paper scenario (the second one uses what the first learned):
     every recorded array agrees to <= 1e-9 relative (in practice q, qd, u bit for bit)."""

@@ -11,6 +11,7 @@ import importlib
 
 from .barrier import Bound, blf
 from .base import Controller, Memory, RefSample
+from .computed_torque import ComputedTorque
 from .ilbc import ILBC
 from .ilsmc import IILSMC
 from .impedance import ImpedanceFilter
@@ -19,13 +20,15 @@ from .practical import PracticalILBC
 from .reconstruction import reconstruct
 
 __all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "PracticalILBC",
+           "ComputedTorque",
            "ImpedanceFilter",
            "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller", "check_name",
            "user_class"]
 
 #: name -> (class, attribute of the Scenario holding its settings)
 CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd"),
-               "ilbc_practical": (PracticalILBC, "practical")}
+               "ilbc_practical": (PracticalILBC, "practical"),
+               "computed_torque": (ComputedTorque, "computed_torque")}
 
 
 def user_class(name: str) -> type:
@@ -79,6 +82,8 @@ def make_controller(name: str, scenario) -> Controller:
     except (KeyError, TypeError):
         raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}, or "
                          f"'package.module:Class' for your own") from None
+    if getattr(cls, "needs_scenario", False):  # the model-based bound reads the arm's model
+        return cls(scenario, getattr(scenario, attr))
     if getattr(cls, "uses_actuator", False):  # laws that keep within the PMAs' forces
         act = getattr(scenario, "actuator", None)
         return cls(scenario.n, getattr(scenario, attr), n_base=scenario.n_base,

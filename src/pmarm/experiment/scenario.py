@@ -33,7 +33,7 @@ else:  # pragma: no cover
 __all__ = [
     "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
     "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
-    "ActuatorConfig",
+    "ActuatorConfig", "ComputedTorqueConfig",
     "CHANNEL_DEFAULTS", "channel_defaults",
     "Scenario", "SCENARIOS",
 ]
@@ -545,6 +545,17 @@ class PDConfig(Config):
 
 
 @dataclass(frozen=True)
+class ComputedTorqueConfig(Config):
+    """The model-based upper bound (``"computed_torque"``, :mod:`pmarm.control.computed_torque`):
+    acceleration gains ``kp`` (1/s^2), ``kd`` (1/s), ``ki`` (1/s^3) on every channel; the
+    defaults are a loop of 30 rad/s, critically damped, with a slow integral."""
+
+    kp: float = param(900.0, check="nonneg", doc="1/s^2")
+    kd: float = param(60.0, check="nonneg", doc="1/s")
+    ki: float = param(2700.0, check="nonneg", doc="1/s^3")
+
+
+@dataclass(frozen=True)
 class Scenario(Config):
     """Everything one experiment needs; built once, validated once.
 
@@ -581,6 +592,7 @@ class Scenario(Config):
     iilsmc: IILSMCConfig = param(IILSMCConfig(), check=None)
     pd: PDConfig = param(PDConfig(), check=None)
     practical: PracticalConfig = param(PracticalConfig(), check=None)
+    computed_torque: ComputedTorqueConfig = param(ComputedTorqueConfig(), check=None)
     controllers: dict = param({}, check=None,
                               doc='settings of your own controllers: [controllers."module:Class"] '
                                   "tables, passed to the class as keyword arguments")

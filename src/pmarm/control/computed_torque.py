@@ -1,0 +1,66 @@
+"""A model-based upper bound: computed torque on the analytic model (not model-free).
+
+Every other controller of pmarm identifies what it needs from the run's own data. This one reads
+the scenario's analytic model -- ``M(q)``, ``C(q, q') q'``, ``G(q)`` and the viscous damping of
+:class:`pmarm.plants.AnalyticPlant` -- and cancels it, the way a controller that knew the arm
+exactly would:
+
+    e = x_g - x1,   a = x_g'' + kd e' + kp e + ki int e dt
+    u = M(x1) a + C(x1, x2) x2 + G(x1) + c o x2
+
+(Spong, Hutchinson & Vidyasagar, *Robot Modeling and Control*, ch. 8: inverse dynamics with an
+outer PID on the acceleration). The lumped disturbance ``d(t)`` is not in the model; the
+integral takes it. On the analytic plant the model is exact, on MuJoCo it is the analytic
+model of the same arm (a mismatch). Gains are in acceleration units per channel (1/s^2, 1/s,
+1/s^3), the same for every channel: a closed loop of natural frequency ``omega`` for
+``kp = omega^2``, ``kd = 2 omega``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .base import Memory, RefSample
+
+__all__ = ["ComputedTorque"]
+
+
+@dataclass
+class _State:
+    integral: np.ndarray
+    dt: float
+
+
+class ComputedTorque:
+    name = "computed_torque"
+    uses_barrier = False
+    #: make_controller passes the scenario (the model it cancels)
+    needs_scenario = True
+
+    def __init__(self, scenario, cfg):
+        from ..plants.analytic import AnalyticPlant
+
+        self.n = scenario.n
+        self.cfg = cfg
+        self.model = AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=None,
+                                   base=scenario.base.kind)
+        a = scenario.analytic
+        nb = scenario.n_base
+        self.damping = np.r_[np.full(nb, a.scara_damping), np.full(self.n - nb, a.pma_damping)]
+
+    def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
+        return _State(np.zeros(self.n), float(dt))
+
+    def step(self, k, t, x1, x2, ref: RefSample, st: _State):
+        c = self.cfg
+        e = ref.xg - x1
+        a = ref.xgdd + c.kd * (ref.xgd - x2) + c.kp * e + c.ki * st.integral
+        m = self.model
+        u = m.mass_matrix(x1) @ a + m.bias(x1, x2) + m.gravity(x1) + self.damping * x2
+        st.integral = st.integral + st.dt * e
+        return u, st
+
+    def finish(self, memory: Memory, st: _State) -> Memory:
+        return Memory({}, memory.trials + 1)
