@@ -62,6 +62,11 @@ def test_as_printed_variant_reproduces_the_input_growth_errata_c3():
     assert np.all(np.diff(printed) > 0)
     assert printed[-1] - printed[0] > 2 * (corrected[-1] - corrected[0])
     assert printed[0] > 1.5 * corrected[0]  # the printed Gamma_1 kicks harder at t = 0
+    # the growth is the learning's (C6): with varsigma = 0 it is about 120x smaller (1.87 N
+    # against 0.016 N over 6 trials)
+    frozen = _initial_input_growth(sc.replace(reconstruction="as_printed", ilbc=sc.ilbc.replace(
+        variant="as_printed", varsigma=0.0)))
+    assert printed[-1] - printed[0] > 20 * (frozen[-1] - frozen[0])
 
 
 def test_two_runs_with_one_seed_are_bit_identical():

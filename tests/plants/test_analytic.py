@@ -57,6 +57,23 @@ def test_mass_matrix_symmetric_positive_definite(conservative):
         assert np.linalg.eigvalsh(M).min() > 1e-3
 
 
+def test_the_rigid_body_inertia_is_positive_semidefinite_and_scales_with_mass():
+    """Without the added diagonal (the PMAs' axial masses, the rotors' inertia) the mass matrix
+    is the rigid bodies' own: positive semidefinite, not zero, and linear in every mass."""
+    rng = np.random.default_rng(4)
+    p1 = AnalyticParams(pma_axial_mass=1e-9, scara_rotor_inertia=0.0)
+    p2 = p1.replace(mass_scale=2.0)
+    one, two = AnalyticPlant(params=p1), AnalyticPlant(params=p2)
+    for _ in range(20):
+        q, _ = random_state(rng, Arm.paper())
+        M1, M2 = one.mass_matrix(q), two.mass_matrix(q)
+        extra = np.diag([0.0, 0.0] + [1e-9] * 8)
+        rigid = M1 - extra
+        w = np.linalg.eigvalsh(rigid)
+        assert w.min() > -1e-12 * w.max() and w.max() > 0.1
+        np.testing.assert_allclose(M2 - 2 * extra, 2 * rigid, rtol=1e-10, atol=1e-14)
+
+
 def test_mdot_minus_2c_is_skew_and_c_qd_is_the_bias(conservative):
     """Property 2 (Eq. (35)): with Mdot from an independent finite difference along qd."""
     rng = np.random.default_rng(3)
