@@ -8,6 +8,7 @@ unknown keys, so a typo in a TOML file is an error, not a silently ignored setti
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import numbers
@@ -70,6 +71,8 @@ class Config:
                 out[f.name] = v.to_dict()
             elif isinstance(v, tuple):
                 out[f.name] = [x.to_dict() if isinstance(x, Config) else x for x in v]
+            elif isinstance(v, dict):
+                out[f.name] = copy.deepcopy(v)  # the record's own tables stay its own
             else:
                 out[f.name] = v
         return out
@@ -183,7 +186,7 @@ def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
             if not isinstance(table, dict):
                 raise ValueError(f"{name}.{key} must be a table of settings, got "
                                  f"{_describe(table)}")
-        return {str(k): dict(t) for k, t in v.items()}
+        return copy.deepcopy({str(k): dict(t) for k, t in v.items()})
     if meta.get("item") is not None:
         return _records(meta["item"], meta.get("item_label", "entry"), v, name)
     if isinstance(default, tuple):

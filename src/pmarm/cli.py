@@ -167,6 +167,10 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
 
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
              f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}")
+    for key in scenario.controllers:
+        if key not in controllers:  # a typo would otherwise run the class with its defaults
+            progress(f"note: the scenario's [controllers.{json.dumps(key)}] names no "
+                     f"controller of this run")
     def one(name: str):
         stem = name.replace(":", ".")  # a class of your own, package.module:Class
         final = out / f"{stem}.nc"

@@ -104,7 +104,7 @@ def test_the_cli_runs_an_own_controller_from_a_scenario_file(own, tmp_path):
     assert "module 'pilc' has no class 'Nope'" in r.stderr
 
 
-def test_a_sweep_runs_an_own_controller(own):
+def test_a_sweep_runs_an_own_controller(own, tmp_path):
     sw = Sweep(SHORT.replace(T=0.6), "pilc:PTypeILC",
                ({"controllers": {"pilc:PTypeILC": {"gain": 0.0}}},
                 {"controllers": {"pilc:PTypeILC": {"gain": 0.2}}}), trials=2)
@@ -112,3 +112,8 @@ def test_a_sweep_runs_an_own_controller(own):
     rms = ds["rms_s1_pma"].values
     assert rms.shape == (2, 2) and rms[0, 0] == pytest.approx(rms[0, 1])
     assert rms[1, 1] < rms[1, 0]
+    from pmarm.experiment.sweep import load_sweep, save_sweep
+
+    save_sweep(ds, tmp_path / "sweep.nc")  # the tables as text coordinates
+    back = load_sweep(tmp_path / "sweep.nc")
+    assert '"gain": 0.0' in str(back["controllers"].values[0])

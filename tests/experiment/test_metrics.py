@@ -62,3 +62,28 @@ def test_the_comparison_table_has_a_row_per_controller_and_every_figure(run):
     for head in ("RMS PMA (mm)", "effort PMA", "TV u PMA", "rate", ">=psi"):
         assert head in lines[0]
     assert lines[0].count("|") == lines[2].count("|")
+
+
+def test_effort_and_variation_of_a_trial_that_ended_early_count_its_held_steps():
+    sc = Scenario.paper().replace(T=1.5, barrier=Scenario.paper().barrier.replace(
+        psi0=0.01, psi_inf=3e-4))
+    ds = run_trials(sc, "ilbc", trials=1)
+    n = int(ds["n_valid"][0])
+    assert n < ds.sizes["time"]
+    m = metrics(ds)
+    u = ds["u"].values[0, : n - 1]  # held over a whole step: samples 0 .. n-2
+    pma = ds["group"].values == "pma"
+    np.testing.assert_allclose(float(m["effort_pma"][0]), sc.dt * (u[:, pma] ** 2).sum(),
+                               rtol=1e-12)
+    np.testing.assert_allclose(float(m["tv_u_pma"][0]),
+                               np.abs(np.diff(u[:, pma], axis=0)).sum(), rtol=1e-12)
+    text = comparison_table({"ilbc": ds})
+    assert "ended early: psi reached at t=1.1120 s" in text
+
+
+def test_the_rate_is_nan_without_a_warning_where_a_trial_has_no_window(recwarn):
+    sc = Scenario.paper().replace(trials=2, T=1.0)
+    ds = run_trials(sc, "pd")  # diverges before rho: no sample on [rho, T]
+    m = metrics(ds)
+    assert np.isnan(m["rate_pma"].values).all()
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]

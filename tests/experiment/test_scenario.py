@@ -159,3 +159,22 @@ def test_a_memory_loads_only_into_the_controller_and_channels_that_wrote_it(tmp_
     with pytest.raises(ValueError, match="this run is controller 'ilbc' on 14 channels"):
         run_trials(sc.with_sections(3), "ilbc", trials=1, memory=loaded)
     run_trials(sc, "iilsmc", trials=1, memory=Memory())  # a fresh memory has no owner
+
+
+def test_a_run_leaves_the_owner_of_the_memory_it_was_given_alone():
+    from pmarm import run_trials
+    from pmarm.control.base import Memory
+
+    sc = Scenario.paper().replace(T=0.6, rho=0.2)
+    mine = Memory()
+    out = run_trials(sc, "pd", trials=1, memory=mine).attrs["memory"]
+    assert mine.owner == "" and out.owner.startswith("controller 'pd'")
+    run_trials(sc, "ilbc", trials=1, memory=mine)  # still nobody's
+
+
+def test_the_scenarios_controller_tables_are_its_own():
+    sc = Scenario.paper().replace(controllers={"m:C": {"gain": 1.0}})
+    d = sc.to_dict()
+    d["controllers"]["m:C"]["gain"] = 5.0
+    assert sc.controllers["m:C"]["gain"] == 1.0
+    assert Scenario.from_toml_text(sc.toml()) == sc

@@ -8,6 +8,7 @@ table (empty when there is none). It implements the protocol of :mod:`.base`.
 """
 
 import importlib
+import inspect
 
 from .barrier import Bound, blf
 from .base import Controller, Memory, RefSample
@@ -42,6 +43,9 @@ def user_class(name: str) -> type:
     except ImportError as exc:
         raise ValueError(f"controller {name!r}: module {module!r} cannot be imported ({exc}); "
                          f"is it on PYTHONPATH?") from None
+    except Exception as exc:  # the module itself fails: say so on one line
+        raise ValueError(f"controller {name!r}: importing module {module!r} failed: "
+                         f"{type(exc).__name__}: {exc}") from None
     cls = getattr(mod, attr, None)
     if not isinstance(cls, type):
         raise ValueError(f"controller {name!r}: module {module!r} has no class {attr!r}")
@@ -70,12 +74,19 @@ def make_controller(name: str, scenario) -> Controller:
     if isinstance(name, str) and ":" in name:
         cls = user_class(name)
         settings = getattr(scenario, "controllers", {}).get(name, {})
-        try:
-            ctrl = cls(scenario, **settings)
+        try:  # the settings against the constructor's signature (its own errors pass through)
+            inspect.signature(cls).bind(scenario, **settings)
         except TypeError as exc:
-            raise ValueError(f"controllers.{name!r}: {exc}") from None
-        if not getattr(ctrl, "name", None):
-            ctrl.name = name
+            raise ValueError(f"controllers.{name!r}: {cls.__name__}(scenario, **settings) "
+                             f"does not take these settings: {exc}") from None
+        ctrl = cls(scenario, **settings)
+        for attr, default in (("name", name), ("uses_barrier", False)):
+            if not hasattr(ctrl, attr):
+                try:
+                    setattr(ctrl, attr, default)
+                except AttributeError:
+                    raise ValueError(f"controller {name!r}: {cls.__name__} needs an attribute "
+                                     f"{attr!r} (pmarm.control.base)") from None
         return ctrl
     try:
         cls, attr = CONTROLLERS[name]

@@ -241,7 +241,9 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
                     ds["time"].values >= ds.attrs["rho"] - 1e-12, np.asarray(ds["group"].values),
                     ds["psi"].values, float(ds.attrs["dt"]), force, float(ds.attrs.get("F_id", 0)))
     rms = figs["rms_s1_pma"]
-    figs["rate_pma"] = np.concatenate([[np.nan], rms[1:] / rms[:-1]]) if len(rms) else rms
+    with np.errstate(divide="ignore", invalid="ignore"):  # NaN where a trial has no window
+        figs["rate_pma"] = (np.concatenate([[np.nan], rms[1:] / rms[:-1]]) if len(rms)
+                            else rms)
     out = {k: ("trial", v, METRIC_ATTRS.get(k, {})) for k, v in figs.items()}
     if "n_saturated" in ds:  # pneumatic actuators
         valid = ds["valid"].values.astype(bool)[:, :, None]

@@ -184,14 +184,15 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                 break
         if k == n_samples - 1:
             break
-        if online is not None:  # the contact scenario: measured force, online x_r
+        if online is not None:  # the contact scenario: measured force, online x_r and x_c
             xr, force = float(rec.x_r[k]), float(rec.force[k])
+            xc, xcd = online.xc, online.xcd
         else:
             xr, force = float(reference.x_r[k]), None
+            xc, xcd = reference.xc[k], reference.xcd[k]
         u, state = controller.step(k, t, q_m, qd_m,
-                                   RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k],
-                                             reference.xc[k], reference.xcd[k], xr, force),
-                                   state)
+                                   RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k], xc, xcd,
+                                             xr, force), state)
         bad = ~np.isfinite(u)
         if bad.any():
             status = status_message("bad command", t, sc, channel=int(np.argmax(bad)))
@@ -221,11 +222,11 @@ def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, stat
     if callable(ended):
         ended(state, rec.status)
     new = controller.finish(memory, state)
-    new.owner = owner
     info = getattr(new, "info", None)
     if info and new is not memory and info is not memory.info:
         rec.info = dict(info)
-    return rec, new
+    # a new object: the memory the caller passed in (which finish() may return) keeps its owner
+    return rec, Memory(new.arrays, new.trials, new.info, owner)
 
 
 #: steps before the end of a trial in which an actuator's saturation is named in its status
@@ -286,6 +287,7 @@ class _OnlineOuterLoop:
         xc = ref.xc[k] - self.g * xr
         xcd = ref.xcd[k] - self.g * xrd
         xcdd = ref.xcdd[k] - self.g * xrdd
+        self.xc, self.xcd = xc, xcd  # the desired trajectory before reconstruction, now
         if self.e0 is None:
             self.e0, self.e0d = xc - self.x1_0, xcd - self.x2_0
         G = self.G[:, :, k]

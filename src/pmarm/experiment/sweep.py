@@ -431,8 +431,10 @@ def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
     coords = {"case": np.arange(len(sweep.cases)), "trial": np.arange(sweep.trials)}
     for path in sweep.cases[0]:
         values = [c[path] for c in sweep.cases]
-        coords[path] = ("case", np.asarray(values) if not isinstance(values[0], tuple | list)
-                        else np.asarray([str(v) for v in values]))
+        coords[path] = ("case", np.asarray(values)
+                        if not isinstance(values[0], tuple | list | dict)  # tables: as text
+                        else np.asarray([json.dumps(v, sort_keys=True) if isinstance(v, dict)
+                                         else str(v) for v in values]))
     ds = xr.Dataset(data, coords=coords,
                     attrs={"controller": sweep.controller, "scenario": sweep.scenario.toml(),
                            "trials": sweep.trials, "settings": json.dumps(list(sweep.cases[0])),

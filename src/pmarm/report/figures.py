@@ -20,7 +20,8 @@ from .._io import write_atomic  # noqa: E402
 __all__ = ["write_all", "FIGURES", "actuator_force"]
 
 _LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
-          "ilbc_practical": "ILBC, learning between trials"}
+          "ilbc_practical": "ILBC, learning between trials",
+          "computed_torque": "computed torque (model-based)"}
 
 
 def _last(ds: xr.Dataset) -> xr.Dataset:

@@ -96,8 +96,8 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
     figure ranks them."""
     ms = {name: metrics(ds) for name, ds in results.items()}
     cols = [c for c in _COMPARE if any(c[0] in m for m in ms.values())]
-    lines = ["| controller | " + " | ".join(c[1] for c in cols) + " |",
-             "|---" * (len(cols) + 1) + "|"]
+    lines = ["| controller | " + " | ".join(c[1] for c in cols) + " | last trial |",
+             "|---" * (len(cols) + 2) + "|"]
     for name, m in ms.items():
         cells = []
         for key, _, scale, fmt in cols:
@@ -112,5 +112,8 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
                 cells.append(str(int(v)))
             else:
                 cells.append(format(v * scale, fmt))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        status = str(m["status"].values[-1])
+        ended = "ok" if status == "ok" else "ended early: " + status.split(":")[0]
+        label = f"{name} (model-based)" if name == "computed_torque" else name
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {ended} |")
     return "\n".join(lines)
