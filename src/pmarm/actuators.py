@@ -254,7 +254,7 @@ STAGE_LAYOUT = "on n_base c b2 end kr lr p_max tau slew dt a_model l_lo l_hi"
 
 
 @njit(cache=True)
-def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
+def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc, rec_sat):
     """Sample ``k`` of the actuator stage, shared by the Python and the compiled trial loop.
 
     ``u (n,)`` the controller's command, ``qm, q (n,)`` the measured and the true state;
@@ -263,14 +263,15 @@ def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
     length. The valve command comes from :func:`drive` at the measured lengths and the
     chambers' pressures ``st (m,)`` (a pressure sensor per PMA), the chamber from
     :func:`chamber`; at ``k = 0`` the chambers start at the pressure of the first command (the
-    arm held at its initial state). Records ``p`` (the chamber at ``t_k``) and ``p_cmd`` (the
-    valve command) into row ``k`` of ``rec_p, rec_pc``; returns the infeasible forces' count.
+    arm held at its initial state). Records ``p`` (the chamber at ``t_k``), ``p_cmd`` (the
+    valve command) and how many of the forces cannot be made into row ``k`` of ``rec_p, rec_pc,
+    rec_sat`` (nothing for the ideal actuator).
     """
     n = u.shape[0]
     if prm[0] == 0.0:
         for j in range(n):
             out[j] = u[j]
-        return 0
+        return
     nb = int(prm[1])
     m = n - nb
     c, b2, end, kr, lr = prm[2], prm[3], prm[4], prm[5], prm[6]
@@ -281,7 +282,7 @@ def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
         held[11] = 1.0  # no lead: the pressure of the command itself
         drive(u[nb:], qm[nb:], st, held, st, ok)
     cmd = np.empty(m)
-    bad = drive(u[nb:], qm[nb:], st, prm, cmd, ok)
+    rec_sat[k] = drive(u[nb:], qm[nb:], st, prm, cmd, ok)
     for j in range(nb):
         out[j] = u[j]
     for j in range(m):
@@ -290,7 +291,6 @@ def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc):
         p1, pm = chamber(st[j], cmd[j], dt, tau, slew)
         st[j] = p1
         out[nb + j] = _force_nb(pm, q[nb + j], c, b2, end, kr, lr)
-    return bad
 
 
 def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.inf,
@@ -377,11 +377,9 @@ class Stage:
         """What acts on the plant over step ``k`` for the command ``u`` (call once per step,
         in order)."""
         out = np.empty(u.shape[0])
-        bad = actuate(k, np.ascontiguousarray(u, float), np.ascontiguousarray(qm, float),
-                      np.ascontiguousarray(q, float), self.prm, self.st, out, self.p,
-                      self.p_cmd)
-        if not self.ideal:
-            self.saturated[k] = bad
+        actuate(k, np.ascontiguousarray(u, float), np.ascontiguousarray(qm, float),
+                np.ascontiguousarray(q, float), self.prm, self.st, out, self.p, self.p_cmd,
+                self.saturated)
         return out
 
 

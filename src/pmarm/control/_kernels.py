@@ -36,6 +36,10 @@ LAYOUT = {
 }
 
 
+#: where the actuator's parameters start in ``ilbc_practical``'s ``p`` (``act c b2 ...``)
+_ACT = LAYOUT[PRACTICAL][0].split().index("act")
+
+
 @njit(cache=True)
 def bending_damping(ed, vf, a, c, nb, out):
     """Low-frequency damping of ``ilbc_practical`` (docs/learning.md, "Long arms"): the velocity
@@ -156,7 +160,7 @@ def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, U
         R[4, k, j] = x1[j]
     # the integrators stop winding a command past what the PMA can make (pneumatic actuators)
     sat = fd  # scratch from here on
-    saturation(u, x1, p, 11, sat)
+    saturation(u, x1, p, _ACT, sat)
     for j in range(n):
         inc = dt * gam * R[1, k, j]
         if sat[j] * inc <= 0.0:

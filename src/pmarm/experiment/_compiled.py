@@ -130,9 +130,7 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
         for j in range(n):
             rec_u[k, j] = u[j]
         applied = k + 1
-        bad = actuate(k, u, qm, q, aprm, ast, force, rec_p, rec_pc)
-        if aprm[0] != 0.0:
-            rec_sat[k] = bad
+        actuate(k, u, qm, q, aprm, ast, force, rec_p, rec_pc, rec_sat)
         if not _kernel.rk4_into(t_plant, q, qd, force, dt, n_sub, model, work, scratch):
             code = PLANT
             break

@@ -663,12 +663,13 @@ class Scenario(Config):
                     f"{name}.Q1 must be >= sup|psi'/psi| = {sup:.4g} for the barrier to hold "
                     f"(ERRATA C2), got {cfg.Q1}"
                 )
-        self.actuator.model(self.arm)  # a braid that cannot extend over the arm's lengths
-        if self.actuator.pneumatic:
-            from ..actuators import check_driver
+        if self.actuator.pneumatic:  # the stage's own checks: the braid, the chamber, the driver
+            from ..actuators import stage_params
 
+            a = self.actuator
+            model = a.model(self.arm)
             try:
-                check_driver(self.actuator.tau, self.actuator.driver_lag(), self.dt)
+                stage_params(model, self.n_base, self.dt, a.tau, a.slew, a.driver_lag())
             except ValueError as exc:
                 raise ValueError(f"actuator.{exc}") from None
         delay_steps(self.sensor.delay, self.dt)
