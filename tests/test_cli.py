@@ -72,3 +72,13 @@ def test_reproduce_on_the_mujoco_plant(tmp_path, capsys):
                  "--out", str(out)]) == 0
     assert 'plant = "mujoco"' in (out / "scenario.toml").read_text()
     assert "ilbc" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [["run", "--actuator", "hydraulic"], ["reproduce", "--plant", "x"],
+                                  ["run", "--engine", "fast"], ["fk", "--bogus"], []])
+def test_usage_errors_are_one_line_with_status_2(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "error:" in err and "--help" in err

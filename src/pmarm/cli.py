@@ -252,8 +252,16 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as every other error of the CLI: one line, exit status 2 (``--help`` shows
+    the usage)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
     )
