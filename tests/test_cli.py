@@ -82,3 +82,44 @@ def test_usage_errors_are_one_line_with_status_2(capsys, argv):
     assert info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "error:" in err and "--help" in err
+
+
+def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_path, capsys):
+    """One table: the printed and the tuned gains, the model-based bound, and the contact run's
+    force error (the impedance loop closed on the analytic floor; on MuJoCo when installed)."""
+    out = tmp_path / "out"
+    assert main(["reproduce", "--controllers", "pd", "--trials", "1", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    table = text[text.index("| controller |"):].split("\n\n")[0].splitlines()
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table[2:]}
+    assert {"pd, printed gains", "pd, tuned gains", "computed_torque, tuned gains (model-based)",
+            "ilbc_practical, contact, analytic"} <= set(rows)
+    assert "RMS |F-F_id| (N)" in table[0]
+    force = table[0].split(" | ").index("RMS |F-F_id| (N)")
+    assert float(rows["ilbc_practical, contact, analytic"].split(" | ")[force]) < 0.5
+    assert rows["pd, printed gains"].split(" | ")[force] == "-"
+    assert rows["pd, printed gains"].endswith("ended early: diverged at t=0.4355 s |")
+    assert rows["pd, tuned gains"].endswith("| ok |")
+    for folder in ("tuned", "contact"):
+        assert (out / folder / "summary.txt").is_file() and (out / folder / "run.json").is_file()
+    assert (out / "tuned" / "computed_torque.nc").is_file()
+    assert "contact_analytic" in (out / "contact" / "scenario.toml").read_text()
+    # resuming the whole reproduction runs nothing again
+    assert main(["reproduce", "--resume", str(out)]) == 0
+    assert capsys.readouterr().err.count("complete in") == len(rows)
+
+
+def test_tune_writes_the_tuned_gains_as_a_partial_scenario(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text("T = 0.6\nrho = 0.2\ntrials = 1\n")
+    out = tmp_path / "tuning"
+    assert main(["tune", "--scenario", str(path), "--controllers", "pd", "--budget", "6",
+                 "--out", str(out)]) == 0
+    assert "| pd |" in capsys.readouterr().out
+    from pmarm.experiment import Scenario
+
+    tuned = Scenario.from_toml(out / "tuned.toml")
+    assert tuned.pd != Scenario.paper().pd and tuned.ilbc == Scenario.paper().ilbc
+    assert (out / "pd_history.nc").is_file()
+    assert main(["tune", "--controllers", "mpc", "--out", str(out)]) == 2
+    assert "--controllers: unknown controller 'mpc'" in capsys.readouterr().err

@@ -108,12 +108,11 @@ def _cmd_ik(args: argparse.Namespace) -> int:
 
 def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     import time
-    from concurrent.futures import ThreadPoolExecutor
     from pathlib import Path
 
     from ._io import write_atomic
     from .control import check_name
-    from .experiment import SCENARIOS, Scenario, load, run_trials, save
+    from .experiment import SCENARIOS, Scenario
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
@@ -123,13 +122,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
                 raise ValueError(f"--resume continues the run saved in its folder (its "
                                  f"scenario.toml); do not pass --{flag} with it")
         out = Path(args.resume)
-        try:
-            plan = json.loads((out / "run.json").read_text())
-        except (OSError, ValueError):
-            raise ValueError(f"--resume: {str(out)!r} holds no resumable run (run.json missing "
-                             f"or unreadable)") from None
-        scenario = Scenario.from_toml(out / "scenario.toml")
-        controllers, trials = plan["controllers"], plan["trials"]
+        scenario, plan = _saved_plan(out)
     else:
         if args.scenario is None and args.command == "run":
             raise ValueError("run needs --scenario FILE (or --resume DIR)")
@@ -155,22 +148,110 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
                              f"once")
         if trials is not None and trials < 1:
             raise ValueError(f"--trials must be >= 1, got {trials}")
+        extras = (_reproduction_extras(controllers, trials)
+                  if compare_with_paper and args.scenario in (None, "paper")
+                  and args.plant is None and args.actuator is None
+                  and not getattr(args, "no_extras", False)
+                  else [])
+        plan = {"controllers": controllers, "trials": trials, "label": "printed gains",
+                "extras": [e[0] for e in extras]}
         out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        scenario.to_toml(out / "scenario.toml")
-        write_atomic(out / "run.json",
-                     json.dumps({"controllers": controllers, "trials": trials}).encode())
+        _save_plan(out, scenario, plan)
+        for folder, sc, sub in extras:
+            _save_plan(out / folder, sc, sub)
     start = time.perf_counter()
 
     def progress(msg: str) -> None:
         print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
+    results = _run_set(args, scenario, plan, out, progress)
+    from .report.table import comparison_table, paper_comparison, trial_table
+
+    text = [trial_table(name, ds) for name, ds in results.items()]
+    rows = {_row_label(name, plan): ds for name, ds in results.items()}
+    for folder in plan.get("extras", []):
+        sc, sub = _saved_plan(out / folder)
+        progress(f"{folder}: {sub['label']}")
+        more = _run_set(args, sc, sub, out / folder, progress)
+        rows.update({_row_label(name, sub): ds for name, ds in more.items()})
+    text.append("last trial of each controller (samples at psi: all trials)\n"
+                + comparison_table(rows))
+    if compare_with_paper:
+        text.append(paper_comparison(results))
+    report = "\n\n".join(text)
+    write_atomic(out / "summary.txt", (report + "\n").encode())
+    print(report)
+    progress("done")
+    return 0
+
+
+def _reproduction_extras(controllers, trials) -> list:
+    """The runs ``pmarm reproduce`` adds to the paper's: the same controllers with the gains of
+    the equal-effort tuning (``paper_tuned``) and the model-based bound, and the impedance loop
+    closed on a compliant surface (analytic plant; MuJoCo when installed)."""
+    import importlib.util
+
+    from .experiment import Scenario
+    from .experiment.tuning import GAINS
+
+    tuned = [c for c in controllers if c in GAINS and c != "computed_torque"]
+    out = [("tuned", Scenario.paper_tuned(),
+            {"controllers": tuned + ["computed_torque"], "trials": trials,
+             "trials_by": {"computed_torque": 1}, "label": "tuned gains"})]
+    contact = {"controllers": ["ilbc_practical"], "trials": trials or CONTACT_TRIALS}
+    out.append(("contact", Scenario.contact_analytic(), dict(contact, label="contact, analytic")))
+    if importlib.util.find_spec("mujoco") is not None:
+        out.append(("contact_mujoco", Scenario.contact_demo(),
+                    dict(contact, label="contact, MuJoCo")))
+    return out
+
+
+#: trials of each contact run in ``pmarm reproduce`` (its force loop, not its learning)
+CONTACT_TRIALS = 3
+
+
+def _row_label(name: str, plan: dict) -> str:
+    return f"{name}, {plan['label']}" if plan.get("label") else name
+
+
+def _save_plan(out, scenario, plan: dict) -> None:
+    from ._io import write_atomic
+
+    out.mkdir(parents=True, exist_ok=True)
+    scenario.to_toml(out / "scenario.toml")
+    write_atomic(out / "run.json", json.dumps(plan).encode())
+
+
+def _saved_plan(out):
+    from .experiment import Scenario
+
+    try:
+        plan = json.loads((out / "run.json").read_text())
+    except (OSError, ValueError):
+        raise ValueError(f"--resume: {str(out)!r} holds no resumable run (run.json missing "
+                         f"or unreadable)") from None
+    return Scenario.from_toml(out / "scenario.toml"), plan
+
+
+def _run_set(args, scenario, plan: dict, out, progress) -> dict:
+    """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
+    and summary; return ``{controller: dataset}``."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ._io import write_atomic
+    from .experiment import load, run_trials, save
+
+    controllers, trials = plan["controllers"], plan["trials"]
+    by = plan.get("trials_by", {})
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
-             f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}")
+             f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}"
+             + "".join(f" ({k}: {v} trial{'s' * (v != 1)}, it does not learn)"
+                       for k, v in by.items()))
     for key in scenario.controllers:
         if key not in controllers:  # a typo would otherwise run the class with its defaults
             progress(f"note: the scenario's [controllers.{json.dumps(key)}] names no "
                      f"controller of this run")
+
     def one(name: str):
         stem = name.replace(":", ".")  # a class of your own, package.module:Class
         final = out / f"{stem}.nc"
@@ -178,8 +259,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             progress(f"{name}: complete in {final}")
             return load(final)
         ckpt = out / "checkpoints" / stem
-        ds = run_trials(scenario, name, trials=trials, progress=progress, checkpoint=ckpt,
-                        resume=args.resume is not None, engine=args.engine)
+        ds = run_trials(scenario, name, trials=by.get(name, trials), progress=progress,
+                        checkpoint=ckpt, resume=args.resume is not None, engine=args.engine)
         save(ds, final)
         for p in ckpt.glob("trial_*.npz"):  # the assembled file holds them now
             p.unlink()
@@ -191,7 +272,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = {name: pool.submit(one, name) for name in controllers}
         from .report.figures import write_all  # matplotlib loads while the trials run
-        from .report.table import comparison_table, paper_comparison, trial_table
+        from .report.table import comparison_table, trial_table
 
         results = {name: futures[name].result() for name in controllers}
     figs = write_all(results, out)
@@ -199,13 +280,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     text = [trial_table(name, ds) for name, ds in results.items()]
     text.append("last trial of each controller (samples at psi: all trials)\n"
                 + comparison_table(results))
-    if compare_with_paper:
-        text.append(paper_comparison(results))
-    report = "\n\n".join(text)
-    write_atomic(out / "summary.txt", (report + "\n").encode())
-    print(report)
-    progress("done")
-    return 0
+    write_atomic(out / "summary.txt", ("\n\n".join(text) + "\n").encode())
+    return results
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -214,6 +290,66 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     return _experiment(args, compare_with_paper=False)
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from ._io import write_atomic
+    from .control import check_name
+    from .experiment import SCENARIOS, Scenario
+    from .experiment.tuning import tune, tuned_settings
+
+    if args.scenario in SCENARIOS:
+        scenario = Scenario.named(args.scenario)
+    else:
+        scenario = Scenario.from_toml(args.scenario)
+    for name in args.controllers:
+        try:
+            check_name(name)
+        except ValueError as exc:
+            raise ValueError(f"--controllers: {exc}") from None
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    progress(f"tuning {', '.join(args.controllers)} on scenario {scenario.name!r}: "
+             f"{args.budget} runs of {args.trials or scenario.trials} trials each")
+    results = []
+    for name in dict.fromkeys(args.controllers):
+        t = tune(scenario, name, budget=args.budget, trials=args.trials, workers=args.workers,
+                 out=out, progress=progress)
+        results.append(t)
+        write_atomic(out / f"{name.replace(':', '.')}_history.nc",
+                     bytes(t.history.assign(status=t.history.status.astype(str))
+                           .to_netcdf(None, engine="scipy")))
+        progress(f"{name}: cost {t.start_cost:.4g} -> {t.cost:.4g} in {t.runs} runs")
+    # tuned.toml: the tuned gains as a partial scenario (merged with what the folder holds)
+    import tomli_w
+
+    from .experiment.scenario import tomllib
+
+    path = out / "tuned.toml"
+    table = tomllib.loads(path.read_text()) if path.is_file() else {}
+    table.update(tuned_settings(results))
+    write_atomic(path, tomli_w.dumps(table).encode())
+    lines = ["| controller | cost, given gains | cost, tuned | runs | gain scales |",
+             "|---|---|---|---|---|"]
+    for t in results:
+        scales = ", ".join(f"{g} x{10 ** x:.3g}" for g, x in
+                           zip(t.gains, t.history.log10_scale.values[
+                               int(np.argmin(t.history.cost.values))], strict=True))
+        lines.append(f"| {t.controller} | {t.start_cost:.4g} | {t.cost:.4g} | {t.runs} | "
+                     f"{scales} |")
+    print("\n".join(lines))
+    progress(f"wrote {path} (the tuned gains: pmarm run --scenario with them merged in)")
+    return 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -316,7 +452,28 @@ def _parser() -> argparse.ArgumentParser:
                              "reference loop")
         sp.add_argument("--jobs", type=int, default=None,
                         help="controllers run side by side (default: all of them)")
+        if name == "reproduce":
+            sp.add_argument("--no-extras", action="store_true",
+                            help="only the paper's run: without the tuned gains and the "
+                                 "contact runs (tuned/, contact/, contact_mujoco/)")
         sp.set_defaults(func=func)
+
+    tu = sub.add_parser("tune", help="tune controllers' gains with equal effort (compass search, "
+                                     "one cost, one budget; pmarm.experiment.tuning)")
+    tu.add_argument("--scenario", metavar="FILE", default="paper",
+                    help="scenario TOML or a registered name (default: paper)")
+    tu.add_argument("--controllers", nargs="+", metavar="NAME",
+                    default=["ilbc", "iilsmc", "pd", "ilbc_practical"],
+                    help="controllers to tune (default: ilbc iilsmc pd ilbc_practical)")
+    tu.add_argument("--budget", type=int, default=40, help="runs per controller (default: 40)")
+    tu.add_argument("--trials", type=int, default=None,
+                    help="trials per run (default: the scenario's)")
+    tu.add_argument("--workers", type=int, default=None,
+                    help="runs side by side (default: one per core)")
+    tu.add_argument("--out", default="tuning", metavar="DIR",
+                    help="output folder: tuned.toml, each controller's history; a rerun "
+                         "resumes from it (default: tuning)")
+    tu.set_defaults(func=_cmd_tune)
 
     sw = sub.add_parser("sweep", help="run many cases (gains, disturbances, seeds) of a scenario "
                                       "on Dask; one labelled dataset")

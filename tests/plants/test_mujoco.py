@@ -110,8 +110,6 @@ def test_contact_force_closes_the_impedance_loop_online(tmp_path):
     np.testing.assert_allclose(ds["x_r_measured"].values[0], -x_e, atol=1e-15)
     again = run_trials(sc, "ilbc_practical", checkpoint=tmp_path, resume=True)
     np.testing.assert_array_equal(again["F_measured"].values, ds["F_measured"].values)
-    with pytest.raises(ValueError, match="contact.enabled needs plant"):
-        sc.replace(plant="analytic")
 
 
 def test_contact_demo_holds_the_force_near_f_id():

@@ -277,7 +277,7 @@ class ReferenceConfig(Config):
 
 @dataclass(frozen=True)
 class ContactConfig(Config):
-    """A compliant surface under the tip (MuJoCo plant): the measured contact force is the
+    """A compliant surface under the tip (either plant): the measured contact force is the
     ``F_int`` of the impedance outer loop (Eqs. (47)-(49)), closed online at every control
     step. The tip is commanded along the arm axis by ``x_r = x_d - x_e`` (``x`` counted away
     from the surface, as in Remark 8), mapped to PMA lengths by the minimum-norm inverse of the
@@ -653,9 +653,6 @@ class Scenario(Config):
         # no check of psi0 against ||x_c(0) - q0||: the barrier acts on s1 = x_g - x1, and the
         # reconstruction (Eq. (50), every variant) starts x_g at the measured x1(0), s1(0) = 0
         self._check_ranges()
-        if self.contact.enabled and self.plant != "mujoco":
-            raise ValueError(f"contact.enabled needs plant = \"mujoco\" (a measured contact "
-                             f"force), got plant = {self.plant!r}")
         sup = self.barrier.build().sup_log_rate()
         for name, cfg in (("ilbc", self.ilbc), ("practical", self.practical)):
             if getattr(cfg, "variant", "corrected") == "corrected" and cfg.Q1 < sup * (1 - 1e-12):
@@ -777,6 +774,24 @@ class Scenario(Config):
         )
 
     @classmethod
+    def contact_analytic(cls) -> Scenario:
+        """:meth:`contact_demo` on the analytic plant: the tip presses a Kelvin-Voigt floor of
+        5000 N/m and 20 N s/m (:class:`~pmarm.plants.AnalyticPlant`'s ``surface``), the impedance
+        loop closed online on its measured force."""
+        return cls.contact_demo().replace(name="contact_analytic", plant="analytic")
+
+    @classmethod
+    def paper_tuned(cls) -> Scenario:
+        """The paper's scenario with every controller's gains tuned with equal effort on it
+        (:mod:`pmarm.experiment.tuning`: the same compass search, cost and budget of 40 runs
+        for each; docs/reproduction.md). The gains are in ``paper_tuned.toml`` beside this
+        module, as ``pmarm tune`` wrote them."""
+        from importlib import resources
+
+        text = resources.files(__package__).joinpath("paper_tuned.toml").read_text()
+        return cls.from_toml_text(text, "the packaged paper_tuned.toml")
+
+    @classmethod
     def named(cls, name: str) -> Scenario:
         """A registered scenario by name (see :data:`SCENARIOS`)."""
         try:
@@ -845,4 +860,5 @@ class Scenario(Config):
 
 
 SCENARIOS = {"paper": Scenario.paper, "paper_1khz": Scenario.paper_1khz,
-             "contact": Scenario.contact_demo}
+             "paper_tuned": Scenario.paper_tuned, "contact": Scenario.contact_demo,
+             "contact_analytic": Scenario.contact_analytic}

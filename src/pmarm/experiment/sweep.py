@@ -53,7 +53,7 @@ from ..control import check_name, make_controller
 from ..control.base import Memory
 from ..sensors import noise_generator
 from .reference import build_reference
-from .results import read_netcdf, record_metrics, write_netcdf
+from .results import METRIC_ATTRS, read_netcdf, record_metrics, write_netcdf
 from .scenario import SCENARIOS, Scenario, tomllib
 from .simulate import simulate_trial
 from .trials import make_plant
@@ -61,7 +61,8 @@ from .trials import make_plant
 __all__ = ["Sweep", "apply_settings", "make_cases", "run_sweep", "save_sweep", "load_sweep"]
 
 _METRICS = ("max_s1_pma", "rms_s1_pma", "final_s1_pma", "max_u_pma", "max_s1_scara",
-            "rms_s1_scara", "final_s1_scara", "max_u_scara")
+            "rms_s1_scara", "final_s1_scara", "max_u_scara", "effort_pma", "effort_scara",
+            "tv_u_pma", "tv_u_scara")
 
 
 def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenario:
@@ -439,10 +440,8 @@ def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
                     attrs={"controller": sweep.controller, "scenario": sweep.scenario.toml(),
                            "trials": sweep.trials, "settings": json.dumps(list(sweep.cases[0])),
                            "pmarm_version": __version__})
-    for name in ("max_s1_pma", "rms_s1_pma", "final_s1_pma"):
-        ds[name].attrs["units"] = "m"
-    for name in ("max_s1_scara", "rms_s1_scara", "final_s1_scara"):
-        ds[name].attrs["units"] = "rad"
+    for name in ds.data_vars:
+        ds[name].attrs.update(METRIC_ATTRS.get(name, {}))
     return ds
 
 

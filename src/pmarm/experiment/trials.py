@@ -39,11 +39,15 @@ def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Pl
                            disturbance_phase=phase, n_disks=scenario.mujoco_disks,
                            physics_dt=scenario.physics_dt, base=scenario.base.kind,
                            axial_rest="l_rest" if scenario.actuator.pneumatic else "nominal",
-                           surface=((c.gap, c.stiffness, c.damping) if (c := scenario.contact).enabled
-                                    else None))
+                           surface=_surface(scenario))
     return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
                          tip_force=scenario.force, physics_dt=scenario.physics_dt,
-                         disturbance_phase=phase, base=scenario.base.kind)
+                         disturbance_phase=phase, base=scenario.base.kind, surface=_surface(scenario))
+
+
+def _surface(scenario: Scenario) -> tuple[float, float, float] | None:
+    c = scenario.contact
+    return (c.gap, c.stiffness, c.damping) if c.enabled else None
 
 
 def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",

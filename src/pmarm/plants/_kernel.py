@@ -385,8 +385,27 @@ def _cholesky_solve(A, b, y):
 #: kernel coordinates and is block diagonal: ``I_nb`` for the ``nb`` base joints (2 on the SCARA
 #: base; 0 on a fixed base, whose kernel angles stay 0), then per section the (3, 4) map from
 #: its four PMA lengths to its arc coordinates (:func:`accel_into` relies on it). ``rest (4N,)``:
-#: each PMA's unloaded length.
-Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g dist force")
+#: each PMA's unloaded length. ``surface (4,)``: the compliant floor of :func:`surface_force`.
+Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g dist force surface")
+
+
+@njit(cache=True)
+def surface_force(tip_y, tip_vy, surface):
+    """Normal force (N, along ``+Y``) of a horizontal compliant floor on the tip.
+
+    ``surface = [on, y_s, k, c]``: a Kelvin-Voigt floor at height ``y_s`` (m), stiffness ``k``
+    (N/m) and damping ``c`` (N s/m). With penetration ``delta = y_s - y_tip > 0`` the floor
+    pushes ``F = max(k delta - c y_tip', 0)`` (it never pulls: the tip leaves it freely);
+    ``F = 0`` out of contact or with ``on = 0``. ``F`` is the ``F_int`` the impedance loop
+    measures (Eqs. (47)-(49)).
+    """
+    if surface[0] == 0.0:
+        return 0.0
+    delta = surface[1] - tip_y
+    if delta <= 0.0:
+        return 0.0
+    f = surface[2] * delta - surface[3] * tip_vy
+    return f if f > 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -400,8 +419,10 @@ def accel_into(t, q, qd, u, model, work, out):
     lumped disturbance ``d(t) = c0 + c1 t + a sin(w t + phi)`` per channel.
     ``model.force (7,)``: mean, amplitude, angular frequency of ``F_int(t)``, the unit direction
     ``e`` along which the tip pushes on the environment (which pushes back with ``-F_int e``),
-    and a flag (1 = on). Equation: ``M qdd = u - C qd - G - D qd - d(t) + J_tip^T (-F_int e)``
-    (Eqs. (32)-(33)). Returns False when ``M`` is not numerically positive definite.
+    and a flag (1 = on). ``model.surface``: a compliant floor (:func:`surface_force`), whose
+    normal force ``F_s`` acts on the tip along ``+Y``. Equation:
+    ``M qdd = u - C qd - G - D qd - d(t) + J_tip^T (-F_int e + F_s e_y)`` (Eqs. (32)-(33)).
+    Returns False when ``M`` is not numerically positive definite.
     """
     P, Tm, dist, force = model.P, model.Tm, model.dist, model.force
     n = q.shape[0]
@@ -424,9 +445,15 @@ def accel_into(t, q, qd, u, model, work, out):
     f = 0.0
     if force[6] != 0.0:
         f = force[0] + force[1] * math.sin(force[2] * t)
+    fs = 0.0
+    if model.surface[0] != 0.0:
+        vy = 0.0
+        for i in range(nx):
+            vy += Jtip[1, i] * xd[i]
+        fs = surface_force(work.tip[1], vy, model.surface)
     for i in range(nx):
         fx[i] = -(h[i] + G[i]) - f * (Jtip[0, i] * force[3] + Jtip[1, i] * force[4]
-                                      + Jtip[2, i] * force[5])
+                                      + Jtip[2, i] * force[5]) + fs * Jtip[1, i]
     # Mq = Tm^T M Tm; Tm = blockdiag(I_nb, A_1, .., A_N), A_i (3, 4) per section
     nb = model.nb
     MT, Mq, rhs = work.MT, work.Mq, work.rhs

@@ -12,7 +12,8 @@ Potential: gravity along ``-Y`` (Sec. 5) and a linear spring per PMA,
 ``V = sum_b m_b g y_b + 1/2 k sum_j (l_j - l_0,j)^2`` about each section's ``l_rest``.
 ``D`` is viscous damping of each PMA and SCARA joint. ``d(t)`` is the lumped disturbance of
 Table 2, and ``f_env = -F_int(t) e`` the reaction of the environment that the tip pushes along
-``e`` (Eq. (32): ``d_em = J^T F_int``).
+``e`` (Eq. (32): ``d_em = J^T F_int``): a prescribed force (``tip_force``), or the reaction of
+a compliant floor the tip presses (``surface``), which ``contact_force()`` measures.
 
 The paper gives none of these values (ERRATA S3); :class:`AnalyticParams` holds plausible ones
 in one place. ``C`` is the Christoffel-symbol matrix of ``M`` (``M' - 2C`` skew, Property 2);
@@ -129,13 +130,17 @@ class AnalyticPlant:
     """The analytic plant behind the :class:`~pmarm.plants.Plant` protocol.
 
     ``physics_dt`` is the integration step (classical RK4, input held); ``step(u, dt)`` needs
-    ``dt`` to be an integer multiple of it. Model terms (``mass_matrix``, ``coriolis``,
+    ``dt`` to be an integer multiple of it. ``surface = (gap, stiffness, damping)`` (m, N/m,
+    N s/m) adds a horizontal Kelvin-Voigt floor ``gap`` metres below the tip of the straight
+    mid-range arm (as :class:`~pmarm.plants.mujoco.MujocoPlant`'s surface), pushing the tip up
+    with ``max(k delta - c y', 0)`` at penetration ``delta``. Model terms (``mass_matrix``, ``coriolis``,
     ``gravity``, ``energy``) are public for analysis and tests; controllers must not use them.
     """
 
     def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
                  disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
-                 physics_dt: float = 1e-4, disturbance_phase: float = 0.0, base: str = "scara"):
+                 physics_dt: float = 1e-4, disturbance_phase: float = 0.0, base: str = "scara",
+                 surface: tuple[float, float, float] | None = None):
         self.arm = Arm.paper() if arm is None else arm
         if not isinstance(self.arm, Arm):
             raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
@@ -187,12 +192,29 @@ class AnalyticPlant:
                                     e[0], e[1], e[2], 1.0])
         else:
             self._force = np.zeros(7)
+        self._surface = self._floor(surface)
         self._model = _kernel.Model(self._P, self._Tm, int(N), int(nb), self._rest, self._conn,
                                     self._com, self._a1, self._a2, self._mass, self._inertia,
-                                    float(p.gravity), self._dist, self._force)
+                                    float(p.gravity), self._dist, self._force, self._surface)
         self._t = 0.0
         self._q = np.concatenate([np.zeros(nb), arm.neutral()])
         self._qd = np.zeros(self.n)
+
+    def _floor(self, surface) -> np.ndarray:
+        """``[on, y_s, k, c]`` of the kernel's floor (:func:`._kernel.surface_force`)."""
+        if surface is None:
+            return np.zeros(4)
+        try:
+            gap, k, c = (float(v) for v in surface)
+        except (TypeError, ValueError):
+            raise ValueError(f"surface must be (gap, stiffness, damping) in m, N/m, N s/m, got "
+                             f"{surface!r}") from None
+        if not (math.isfinite(gap) and k > 0 and math.isfinite(k) and c >= 0
+                and math.isfinite(c)):
+            raise ValueError(f"surface must be (gap, stiffness > 0, damping >= 0), finite, got "
+                             f"{surface!r}")
+        reach = sum(s.nominal for s in self.arm.sections) + sum(self.arm.connectors)
+        return np.array([1.0, -reach - gap, k, c])
 
     # -------------------------------------------------------------- protocol
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
@@ -215,6 +237,14 @@ class AnalyticPlant:
     @property
     def time(self) -> float:
         return self._t
+
+    def contact_force(self) -> float:
+        """Normal force (N) of the floor on the tip now; 0 without a surface
+        (:func:`._kernel.surface_force`, the force the simulation applies)."""
+        if self._surface[0] == 0.0:
+            return 0.0
+        tip, J = self.tip_jacobian(self._q)
+        return float(_kernel.surface_force(tip[1], J[1] @ self._qd, self._surface))
 
     # -------------------------------------------------------------- model terms (analysis)
     @property

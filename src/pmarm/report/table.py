@@ -93,7 +93,8 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
     ``[rho, T]`` for the PMAs and the SCARA joints, effort, total variation of ``u``, the last
     trial's convergence rate, samples at ``psi`` over all trials and, where a force loop ran,
     the force error. Errors and effort say where a law wins and where it loses: no single
-    figure ranks them."""
+    figure ranks them. ``results`` maps a row label to a dataset (the label may say more than
+    the controller, e.g. ``"ilbc, tuned gains"``)."""
     ms = {name: metrics(ds) for name, ds in results.items()}
     cols = [c for c in _COMPARE if any(c[0] in m for m in ms.values())]
     lines = ["| controller | " + " | ".join(c[1] for c in cols) + " | last trial |",
@@ -114,6 +115,7 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
                 cells.append(format(v * scale, fmt))
         status = str(m["status"].values[-1])
         ended = "ok" if status == "ok" else "ended early: " + status.split(":")[0]
-        label = f"{name} (model-based)" if name == "computed_torque" else name
+        model_based = results[name].attrs.get("controller") == "computed_torque"
+        label = f"{name} (model-based)" if model_based else name
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {ended} |")
     return "\n".join(lines)
