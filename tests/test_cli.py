@@ -93,6 +93,7 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
     table = text[text.index("| controller |"):].split("\n\n")[0].splitlines()
     rows = {line.split(" | ")[0].lstrip("| "): line for line in table[2:]}
     assert {"pd, printed gains", "pd, tuned gains", "computed_torque, tuned gains (model-based)",
+            "computed_torque, default gains (model-based)",
             "ilbc_practical, contact, analytic"} <= set(rows)
     assert "RMS |F-F_id| (N)" in table[0]
     force = table[0].split(" | ").index("RMS |F-F_id| (N)")
@@ -100,7 +101,7 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
     assert rows["pd, printed gains"].split(" | ")[force] == "-"
     assert rows["pd, printed gains"].endswith("ended early: diverged at t=0.4355 s |")
     assert rows["pd, tuned gains"].endswith("| ok |")
-    for folder in ("tuned", "contact"):
+    for folder in ("bound", "tuned", "contact"):
         assert (out / folder / "summary.txt").is_file() and (out / folder / "run.json").is_file()
     assert (out / "tuned" / "computed_torque.nc").is_file()
     assert "contact_analytic" in (out / "contact" / "scenario.toml").read_text()

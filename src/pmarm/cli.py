@@ -186,18 +186,22 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
 
 
 def _reproduction_extras(controllers, trials) -> list:
-    """The runs ``pmarm reproduce`` adds to the paper's: the same controllers with the gains of
-    the equal-effort tuning (``paper_tuned``) and the model-based bound, and the impedance loop
-    closed on a compliant surface (analytic plant; MuJoCo when installed)."""
+    """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
+    gains, the same controllers and the bound with the gains of the equal-effort tuning
+    (``paper_tuned``), and the impedance loop closed on a compliant surface (analytic plant;
+    MuJoCo when installed)."""
     import importlib.util
 
     from .experiment import Scenario
     from .experiment.tuning import GAINS
 
     tuned = [c for c in controllers if c in GAINS and c != "computed_torque"]
-    out = [("tuned", Scenario.paper_tuned(),
+    once = {"computed_torque": 1}
+    out = [("bound", Scenario.paper(), {"controllers": ["computed_torque"], "trials": trials,
+                                        "trials_by": once, "label": "default gains"}),
+           ("tuned", Scenario.paper_tuned(),
             {"controllers": tuned + ["computed_torque"], "trials": trials,
-             "trials_by": {"computed_torque": 1}, "label": "tuned gains"})]
+             "trials_by": once, "label": "tuned gains"})]
     contact = {"controllers": ["ilbc_practical"], "trials": trials or CONTACT_TRIALS}
     out.append(("contact", Scenario.contact_analytic(), dict(contact, label="contact, analytic")))
     if importlib.util.find_spec("mujoco") is not None:
@@ -454,8 +458,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="controllers run side by side (default: all of them)")
         if name == "reproduce":
             sp.add_argument("--no-extras", action="store_true",
-                            help="only the paper's run: without the tuned gains and the "
-                                 "contact runs (tuned/, contact/, contact_mujoco/)")
+                            help="only the paper's run: without the model-based bound, the "
+                                 "tuned gains and the contact runs (bound/, tuned/, contact/, "
+                                 "contact_mujoco/)")
         sp.set_defaults(func=func)
 
     tu = sub.add_parser("tune", help="tune controllers' gains with equal effort (compass search, "
