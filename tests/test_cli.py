@@ -84,9 +84,16 @@ def test_usage_errors_are_one_line_with_status_2(capsys, argv):
     assert len(err.splitlines()) == 1 and "error:" in err and "--help" in err
 
 
-def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_path, capsys):
+def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_path, capsys,
+                                                                         monkeypatch):
     """One table: the printed and the tuned gains, the model-based bound, and the contact run's
     force error (the impedance loop closed on the analytic floor; on MuJoCo when installed)."""
+    from pmarm.experiment import Scenario
+
+    for name in ("paper", "paper_tuned", "contact_analytic", "contact_demo"):  # 1.5 s trials
+        full = getattr(Scenario, name)
+        monkeypatch.setattr(Scenario, name, classmethod(
+            lambda cls, full=full: full().replace(T=1.5, rho=0.2)))
     out = tmp_path / "out"
     assert main(["reproduce", "--controllers", "pd", "--trials", "1", "--out", str(out)]) == 0
     text = capsys.readouterr().out
@@ -97,7 +104,8 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
             "ilbc_practical, contact, analytic"} <= set(rows)
     assert "RMS |F-F_id| (N)" in table[0]
     force = table[0].split(" | ").index("RMS |F-F_id| (N)")
-    assert float(rows["ilbc_practical, contact, analytic"].split(" | ")[force]) < 0.5
+    # measured (its size after the transient is asserted in tests/experiment/test_contact.py)
+    assert 0.0 < float(rows["ilbc_practical, contact, analytic"].split(" | ")[force]) < 2.0
     assert rows["pd, printed gains"].split(" | ")[force] == "-"
     assert rows["pd, printed gains"].endswith("ended early: diverged at t=0.4355 s |")
     assert rows["pd, tuned gains"].endswith("| ok |")

@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_atomic", "write_npz"]
+__all__ = ["write_atomic", "write_with", "write_npz"]
 
 
 def write_atomic(path: str | os.PathLike, data: bytes) -> None:
@@ -22,6 +22,28 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> None:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_with(path: str | os.PathLike, write) -> None:
+    """Atomic write by a library that writes files itself: ``write(tmp)`` writes a temporary
+    file in the same folder, which is fsynced and renamed to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        os.unlink(tmp)  # the library creates it
+        write(tmp)
+        os.chmod(tmp, 0o666 & ~umask)
+        with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:

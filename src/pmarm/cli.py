@@ -303,6 +303,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from ._io import write_atomic
     from .control import check_name
     from .experiment import SCENARIOS, Scenario
+    from .experiment.results import write_netcdf
     from .experiment.tuning import tune, tuned_settings
 
     if args.scenario in SCENARIOS:
@@ -330,9 +331,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         t = tune(scenario, name, budget=args.budget, trials=args.trials, workers=args.workers,
                  out=out, progress=progress)
         results.append(t)
-        write_atomic(out / f"{name.replace(':', '.')}_history.nc",
-                     bytes(t.history.assign(status=t.history.status.astype(str))
-                           .to_netcdf(None, engine="scipy")))
+        write_netcdf(t.history, out / f"{name.replace(':', '.')}_history.nc")
         progress(f"{name}: cost {t.start_cost:.4g} -> {t.cost:.4g} in {t.runs} runs")
     # tuned.toml: the tuned gains as a partial scenario (merged with what the folder holds)
     import tomli_w

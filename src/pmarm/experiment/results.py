@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .._io import write_atomic
+from .._io import write_with
 from .scenario import Scenario
 
 __all__ = ["trial_dataset", "metrics", "masked", "save", "load", "channel_names"]
@@ -54,11 +54,9 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
             "qd": (dims3, stack["qd"], {"long_name": "velocity (the plant's state)",
                                          "units": "rad/s | m/s"}),
             "q_meas": (dims3, _measured(records, "q_meas", stack["q"]),
-                       {"long_name": "position the controller measured (sensor stage)",
-                        "units": "rad | m"}),
+                       _MEASURED_ATTRS["q_meas"]),
             "qd_meas": (dims3, _measured(records, "qd_meas", stack["qd"]),
-                        {"long_name": "velocity the controller measured (sensor stage)",
-                         "units": "rad/s | m/s"}),
+                        _MEASURED_ATTRS["qd_meas"]),
             "x_ref": (dims3, stack["x_ref"], {"long_name": "reconstructed reference x_g (Eq. 50)"}),
             "x_ref_d": (dims3, stack["x_ref_d"], {"long_name": "derivative of x_g"}),
             "u": (dims3, stack["u"], {"long_name": "command", "units": "N m | N"}),
@@ -289,8 +287,9 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
 
 
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write ``ds`` as netCDF (atomic): ``status`` as text, booleans as int8 (netCDF3 has none),
-    Python objects in the attributes left out."""
+    """Write ``ds`` as netCDF-4 (HDF5) with lossless zlib compression, atomically: ``status``
+    as text, booleans as int8, Python objects in the attributes left out. netCDF-4 reads in
+    Python (xarray, netCDF4, h5py) and MATLAB (``ncread``)."""
     path = Path(path)
     clean = ds.copy()
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
@@ -299,21 +298,45 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
             clean[name] = var.astype(str)
         elif var.dtype == bool:
             clean[name] = var.astype(np.int8)
-    write_atomic(path, bytes(clean.to_netcdf(None, engine="scipy")))
+    for name, true in _SAME_AS.items():  # an exact sensor: the measurement is the state
+        if name in clean and np.array_equal(clean[name].values, clean[true].values):
+            clean = clean.drop_vars(name)
+            clean.attrs[f"{name}_is"] = true
+    encoding = {name: {"zlib": True, "complevel": 4, "shuffle": True}
+                for name, var in clean.data_vars.items() if var.dtype.kind in "fiu" and var.ndim}
+    write_with(path, lambda tmp: clean.to_netcdf(tmp, engine="netcdf4", encoding=encoding))
     return path
 
 
 def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
-    """Read a file of :func:`write_netcdf` fully into memory (``what`` names it in errors)."""
+    """Read a file of :func:`write_netcdf` (or an older netCDF-3 one) fully into memory
+    (``what`` names it in errors)."""
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"{what} file {str(p)!r} does not exist")
-    with xr.open_dataset(p, engine="scipy") as ds:
+    with open(p, "rb") as f:
+        magic = f.read(4)
+    engine = "scipy" if magic[:3] == b"CDF" else "netcdf4"
+    with xr.open_dataset(p, engine=engine) as ds:
         out = ds.load()
     for name, var in out.data_vars.items():
         if var.dtype.kind in "US":
             out[name] = var.astype(object)
+    for name, true in _SAME_AS.items():
+        if out.attrs.get(f"{name}_is") == true and true in out:
+            out[name] = out[true].copy()
+            out[name].attrs.update(_MEASURED_ATTRS[name])
+            del out.attrs[f"{name}_is"]
     return out
+
+
+#: variables a file leaves out when they equal another (exact sensing), restored on reading
+_SAME_AS = {"q_meas": "q", "qd_meas": "qd"}
+_MEASURED_ATTRS = {
+    "q_meas": {"long_name": "position the controller measured (sensor stage)", "units": "rad | m"},
+    "qd_meas": {"long_name": "velocity the controller measured (sensor stage)",
+                "units": "rad/s | m/s"},
+}
 
 
 def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
