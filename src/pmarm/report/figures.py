@@ -8,20 +8,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
-
-from .._io import write_atomic  # noqa: E402
+from .._io import write_atomic
 
 __all__ = ["write_all", "FIGURES", "actuator_force"]
 
 _LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
           "ilbc_practical": "ILBC, learning between trials",
           "computed_torque": "computed torque (model-based)"}
+
+
+def _subplots(*args, figsize=None, **kw):
+    """``(Figure, axes)`` like ``pyplot.subplots``, without pyplot: the figures of this module
+    never touch the user's backend or pyplot's list of open figures (matplotlib's advice for
+    library code); ``Figure.savefig`` renders them with Agg."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kw)
 
 
 def _last(ds: xr.Dataset) -> xr.Dataset:
@@ -35,9 +40,9 @@ def _proposed(results: dict[str, xr.Dataset]) -> xr.Dataset:
     return results.get("ilbc", next(iter(results.values())))
 
 
-def fig11_reconstruction(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig11_reconstruction(results: dict[str, xr.Dataset]) -> Figure:
     ds = _last(next(iter(results.values())))
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _subplots(figsize=(6, 3.5))
     t = ds["time"]
     ax.plot(t, ds["x_c"].sel(channel="pma1"), label="desired $x_c$ (before)", color="tab:blue")
     ax.plot(t, ds["x_ref"].sel(channel="pma1"), label="reconstructed $x_g$", color="tab:red",
@@ -66,15 +71,15 @@ def _grid(k: int, width: float = 4.0, height: float = 3.5):
     """``k`` axes, at most four a row."""
     cols = min(k, 4)
     rows = -(-k // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    fig, axes = _subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
     for ax in axes.ravel()[k:]:
         ax.set_visible(False)
     return fig, list(axes.ravel()[:k])
 
 
-def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig12_tracking(results: dict[str, xr.Dataset]) -> Figure:
     ds = _last(_proposed(results))
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+    fig, axes = _subplots(1, 3, figsize=(12, 3.5))
     t = ds["time"]
     first = "scara1" if "scara1" in ds["channel"] else "pma2"
     for ax, ch in zip(axes, (first, "pma1", "pma3"), strict=True):
@@ -88,7 +93,7 @@ def fig12_tracking(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
-def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig13_errors(results: dict[str, xr.Dataset]) -> Figure:
     """One panel for the SCARA joints (if any) and one per section."""
     ds = _last(_proposed(results))
     panels = _panels(ds, base=True)
@@ -110,9 +115,9 @@ def fig13_errors(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
-def fig14_force(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig14_force(results: dict[str, xr.Dataset]) -> Figure:
     ds = next(iter(results.values()))
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _subplots(figsize=(6, 3.5))
     if "F_measured" in ds:  # contact scenario: the force measured at the tip, last trial
         ax.plot(ds["time"], _last(ds)["F_measured"], label="$F_{int}$ measured (last trial)")
     else:
@@ -124,9 +129,9 @@ def fig14_force(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
-def fig15_impedance(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig15_impedance(results: dict[str, xr.Dataset]) -> Figure:
     ds = next(iter(results.values()))
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _subplots(figsize=(6, 3.5))
     ax.plot(ds["time"], ds["x_d"], label="command $x_d$")
     ax.plot(ds["time"], ds["x_r"], label="desired $x_r = x_d - x_e$", ls="--")
     ax.set(xlabel="t (s)", ylabel="tip position (m)", title="Fig. 15 - impedance outer loop")
@@ -135,7 +140,7 @@ def fig15_impedance(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
-def fig16_inputs(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig16_inputs(results: dict[str, xr.Dataset]) -> Figure:
     """One panel per section."""
     ds = _last(_proposed(results))
     panels = _panels(ds, base=False)
@@ -157,7 +162,7 @@ def _pneumatic(results: dict[str, xr.Dataset]) -> xr.Dataset | None:
     return next((results[n] for n in order if n in results and "p" in results[n]), None)
 
 
-def fig16_pressures(results: dict[str, xr.Dataset]) -> plt.Figure:
+def fig16_pressures(results: dict[str, xr.Dataset]) -> Figure:
     """Fig. 16 with pneumatic actuators: every PMA's chamber pressure (kPa), last trial, one
     panel per section, the supply's ``p_max`` dashed."""
     full = _pneumatic(results)
@@ -178,8 +183,8 @@ def fig16_pressures(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
-def fig17_comparison(results: dict[str, xr.Dataset]) -> plt.Figure:
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+def fig17_comparison(results: dict[str, xr.Dataset]) -> Figure:
+    fig, axes = _subplots(1, 2, figsize=(10, 3.5))
     for ax, ch in zip(axes, ("pma1", "pma3"), strict=True):
         for name, ds in results.items():
             d = _last(ds)
@@ -196,14 +201,14 @@ def fig17_comparison(results: dict[str, xr.Dataset]) -> plt.Figure:
     return fig
 
 
-def learning_curve(results: dict[str, xr.Dataset]) -> plt.Figure:
+def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
     """Peak error per trial (PMA, SCARA); trials a safeguard rejected are ringed. Where a
     controller identifies the elongation stiffness, a third panel shows the estimate per
     section and the learning step."""
     from ..experiment.results import metrics
 
     learners = {n: ds for n, ds in results.items() if "k_axial" in ds}
-    fig, axes = plt.subplots(1, 3 if learners else 2, figsize=(15 if learners else 10, 3.5))
+    fig, axes = _subplots(1, 3 if learners else 2, figsize=(15 if learners else 10, 3.5))
     ringed = False
     for name, ds in results.items():
         m = metrics(ds)
@@ -251,7 +256,7 @@ FIGURES = {
 }
 
 
-def actuator_force(model, pressures=None, lengths=None) -> plt.Figure:
+def actuator_force(model, pressures=None, lengths=None) -> Figure:
     """A PMA model's axial force against length at several pressures (docs/actuation.md):
     ``model`` has ``force(p, l)``, ``p_max`` and ``length_range`` (e.g.
     :class:`pmarm.actuators.ExtensorMcKibben`); ``pressures`` in Pa (default: 5 from 0 to
@@ -260,7 +265,7 @@ def actuator_force(model, pressures=None, lengths=None) -> plt.Figure:
         pressures = np.linspace(0.0, model.p_max, 5)
     if lengths is None:
         lengths = np.linspace(*model.length_range, 101)
-    fig, ax = plt.subplots(figsize=(6, 3.8))
+    fig, ax = _subplots(figsize=(6, 3.8))
     for p in pressures:
         ax.plot(lengths, model.force(p, lengths), label=f"{p / 1e3:.0f} kPa")
     ax.set_xlabel("PMA length (m)")
@@ -280,7 +285,6 @@ def _write(results: dict[str, xr.Dataset], out: Path, names: list[str]) -> list[
         fig = FIGURES[name](results)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
         path = out / f"{name}.png"
         write_atomic(path, buf.getvalue())
         paths.append(path)
