@@ -499,7 +499,8 @@ def _parser() -> argparse.ArgumentParser:
 
     an = sub.add_parser("animate", help="render a saved trial to PNG frames and a GIF (MuJoCo)")
     an.add_argument("results", metavar="RESULTS.nc", help="a results file of run/reproduce")
-    an.add_argument("--trial", type=int, default=-1, help="trial to render (default: last)")
+    an.add_argument("--trial", type=int, default=None,
+                    help="trial number to render, from 1 as in the tables (default: the last)")
     an.add_argument("--fps", type=float, default=15.0, help="frames per simulated second")
     an.add_argument("--out", default="animation", metavar="DIR", help="output folder")
     an.set_defaults(func=_cmd_animate)

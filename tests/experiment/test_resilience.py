@@ -84,7 +84,7 @@ def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     a, b = load(ref_dir / "ilbc.nc"), load(run_dir / "ilbc.nc")
-    assert list(b["trial"].values) == list(range(8))  # no trial missing or duplicated
+    assert list(b["trial"].values) == list(range(1, 9))  # no trial missing or duplicated
     for name in a.data_vars:
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
     assert (ref_dir / "ilbc.nc").read_bytes() == (run_dir / "ilbc.nc").read_bytes()
@@ -194,5 +194,5 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):
         run_trials(sc, "iilsmc", checkpoint=tmp_path, resume=True)
     (tmp_path / ".trial_0001.npz.abc.tmp").write_bytes(b"half a file")
     ds = run_trials(sc, "ilbc", checkpoint=tmp_path, resume=True)
-    assert list(ds["trial"].values) == [0, 1]
+    assert list(ds["trial"].values) == [1, 2]
     assert not list(tmp_path.glob(".*.tmp"))

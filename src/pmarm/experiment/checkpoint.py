@@ -41,7 +41,7 @@ class Checkpoint:
         self.controller = controller
 
     def _trial_path(self, k: int) -> Path:
-        return self.folder / f"trial_{k:04d}.npz"
+        return self.folder / f"trial_{k + 1:04d}.npz"  # named by trial number, from 1
 
     def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
         arrays = {name: getattr(record, name) for name in _FIELDS}

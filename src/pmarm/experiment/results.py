@@ -39,6 +39,12 @@ def channel_groups(n: int, n_base: int = 2) -> np.ndarray:
     return np.array(["scara"] * n_base + ["pma"] * (n - n_base))
 
 
+def trial_numbers(n: int) -> np.ndarray:
+    """The ``trial`` coordinate of ``n`` trials: 1..n, as every table, figure, file and CLI
+    option of pmarm counts them (positions, ``isel(trial=0)``, still start at 0)."""
+    return np.arange(1, n + 1)
+
+
 def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Dataset:
     from .. import __version__
 
@@ -57,23 +63,31 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                        _MEASURED_ATTRS["q_meas"]),
             "qd_meas": (dims3, _measured(records, "qd_meas", stack["qd"]),
                         _MEASURED_ATTRS["qd_meas"]),
-            "x_ref": (dims3, stack["x_ref"], {"long_name": "reconstructed reference x_g (Eq. 50)"}),
-            "x_ref_d": (dims3, stack["x_ref_d"], {"long_name": "derivative of x_g"}),
+            "x_ref": (dims3, stack["x_ref"], {"long_name": "reconstructed reference x_g (Eq. 50)",
+                                               "units": "rad | m"}),
+            "x_ref_d": (dims3, stack["x_ref_d"], {"long_name": "derivative of x_g",
+                                                   "units": "rad/s | m/s"}),
             "u": (dims3, stack["u"], {"long_name": "command", "units": "N m | N"}),
-            "blf": (("trial", "time"), stack["blf"], {"long_name": "barrier V1 (Eq. 54)"}),
-            "status": ("trial", np.array([r.status for r in records], dtype=object)),
-            "n_valid": ("trial", np.array([r.n_valid for r in records], dtype=np.int64)),
+            "blf": (("trial", "time"), stack["blf"],
+                    {"long_name": "barrier V1 (Eq. 54), inf outside its domain",
+                     "units": "1 (log of a ratio)"}),
+            "status": ("trial", np.array([r.status for r in records], dtype=object),
+                       {"long_name": "how the trial ended: ok, or why it ended early"}),
+            "n_valid": ("trial", np.array([r.n_valid for r in records], dtype=np.int64),
+                        {"long_name": "samples the trial ran", "units": "1"}),
             "valid": (("trial", "time"), np.arange(len(reference.t))[None, :]
-                      < np.array([r.n_valid for r in records])[:, None]),
-            "x_c": (("time", "channel"), reference.xc, {"long_name": "desired trajectory x_c"}),
-            "psi": ("time", psi, {"long_name": "bound psi(t)"}),
+                      < np.array([r.n_valid for r in records])[:, None],
+                      {"long_name": "the sample ran (after a trial's end: not)"}),
+            "x_c": (("time", "channel"), reference.xc,
+                    {"long_name": "desired trajectory x_c", "units": "rad | m"}),
+            "psi": ("time", psi, {"long_name": "bound psi(t) on ||s1||", "units": "rad | m"}),
             "x_d": ("time", reference.x_d, {"long_name": "command x_d (Eq. 92)", "units": "m"}),
             "x_e": ("time", reference.x_e, {"long_name": "impedance correction x_e (Eq. 48)",
                                             "units": "m"}),
             "x_r": ("time", reference.x_r, {"long_name": "desired x_r (Eq. 49)", "units": "m"}),
             "F_int": ("time", reference.F_int, {"long_name": "interaction force", "units": "N"}),
         },
-        coords={"trial": np.arange(len(records)), "time": reference.t, "channel": ch,
+        coords={"trial": trial_numbers(len(records)), "time": reference.t, "channel": ch,
                 "group": ("channel", channel_groups(sc.n, sc.n_base))},
         attrs={"controller": controller, "scenario": sc.toml(),
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
@@ -90,7 +104,9 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                             {"long_name": "measured contact force F_int", "units": "N"})
         ds["x_r_measured"] = (("trial", "time"), np.stack([r.x_r for r in records]),
                               {"long_name": "online x_r = x_d - x_e", "units": "m"})
-    ds["time"].attrs["units"] = "s"
+    ds["time"].attrs.update(units="s", long_name="time in the trial")
+    ds["trial"].attrs.update(long_name="trial number, from 1")
+    ds["channel"].attrs.update(long_name="SCARA joints (rad), then PMAs (m)")
     return ds
 
 
@@ -275,12 +291,17 @@ def _check_results(ds: object) -> xr.Dataset:
     return ds
 
 
+#: what a trial measured or commanded: NaN after its end in :func:`masked` data
+_MASKED = ("q", "qd", "q_meas", "qd_meas", "u", "blf", "p", "p_cmd", "F_measured",
+           "x_r_measured")
+
+
 def masked(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` with the measured and commanded samples after each trial's end set to NaN (for
-    statistics and plots; the saved arrays hold zeros there)."""
+    statistics and plots; the saved arrays hold zeros there). :func:`load` returns this."""
     out = _check_results(ds).copy()
     valid = ds["valid"].astype(bool)
-    for name in ("q", "qd", "q_meas", "qd_meas", "u", "blf", "p", "p_cmd"):
+    for name in _MASKED:
         if name in ds:
             out[name] = ds[name].where(valid)
     return out
@@ -293,6 +314,11 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     path = Path(path)
     clean = ds.copy()
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
+    if "valid" in clean:  # samples after a trial's end are 0 in the file (masked data: NaN)
+        valid = clean["valid"].astype(bool)
+        for name in _MASKED:
+            if name in clean:
+                clean[name] = clean[name].where(valid, 0.0)
     for name, var in clean.data_vars.items():
         if var.dtype == object:
             clean[name] = var.astype(str)
@@ -317,8 +343,15 @@ def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
     with open(p, "rb") as f:
         magic = f.read(4)
     engine = "scipy" if magic[:3] == b"CDF" else "netcdf4"
-    with xr.open_dataset(p, engine=engine) as ds:
-        out = ds.load()
+    if engine == "netcdf4" and magic != b"\x89HDF":
+        raise ValueError(f"{what} file {str(p)!r} cannot be read as netCDF (it is neither "
+                         f"netCDF-4 nor netCDF-3)")
+    try:
+        with xr.open_dataset(p, engine=engine) as ds:
+            out = ds.load()
+    except (OSError, ValueError, TypeError) as exc:
+        raise ValueError(f"{what} file {str(p)!r} cannot be read as netCDF: "
+                         f"{' '.join(str(exc).split())}") from None
     for name, var in out.data_vars.items():
         if var.dtype.kind in "US":
             out[name] = var.astype(object)
@@ -344,8 +377,16 @@ def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     return write_netcdf(_check_results(ds), path)
 
 
-def load(path: str | os.PathLike) -> xr.Dataset:
-    """Read a dataset written by :func:`save` (fully into memory)."""
+def load(path: str | os.PathLike, *, mask: bool = True) -> xr.Dataset:
+    """Read a dataset written by :func:`save` (fully into memory). By default the samples
+    after each trial's end (a trial that diverged or reached ``psi``) are NaN in what was
+    measured and commanded (:func:`masked`), so they cannot pass for data; ``mask=False``
+    gives the arrays as saved (zeros there)."""
     out = read_netcdf(path, "results")
+    try:
+        _check_results(out)
+    except ValueError:
+        raise ValueError(f"{str(path)!r} is not a results file of pmarm run/reproduce (no "
+                         f"q, x_ref, u, psi, valid, status variables)") from None
     out["valid"] = out["valid"].astype(bool)
-    return out
+    return masked(out) if mask else out

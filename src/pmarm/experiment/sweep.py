@@ -53,7 +53,7 @@ from ..control import check_name, make_controller
 from ..control.base import Memory
 from ..sensors import noise_generator
 from .reference import build_reference
-from .results import METRIC_ATTRS, read_netcdf, record_metrics, write_netcdf
+from .results import METRIC_ATTRS, read_netcdf, record_metrics, trial_numbers, write_netcdf
 from .scenario import SCENARIOS, Scenario, tomllib
 from .simulate import simulate_trial
 from .trials import make_plant
@@ -429,7 +429,7 @@ def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
     dims = ("case", "trial")
     data = {k: (dims, v) for k, v in cat.items() if k != "status"}
     data["status"] = (dims, cat["status"].astype(str).astype(object))
-    coords = {"case": np.arange(len(sweep.cases)), "trial": np.arange(sweep.trials)}
+    coords = {"case": np.arange(len(sweep.cases)), "trial": trial_numbers(sweep.trials)}
     for path in sweep.cases[0]:
         values = [c[path] for c in sweep.cases]
         coords[path] = ("case", np.asarray(values)

@@ -33,9 +33,10 @@ def _camera_xml(model_xml: str) -> str:
     return model_xml.replace("<worldbody>", sky + "<worldbody>" + cam, 1)
 
 
-def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15.0,
+def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: float = 15.0,
             size: tuple[int, int] = (480, 360)) -> list[Path]:
-    """Render ``trial`` of a results dataset to ``out/frame_XXXX.png`` and ``out/trial.gif``.
+    """Render trial number ``trial`` (1..N as in the tables; ``None``: the last) of a results
+    dataset to ``out/frame_XXXX.png`` and ``out/trial.gif``.
 
     Returns the paths written. ``fps`` frames per simulated second.
     """
@@ -47,11 +48,13 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
     if not fps > 0:
         raise ValueError(f"fps must be > 0, got {fps!r}")
     n_trials = ds.sizes["trial"]
-    if not -n_trials <= trial < n_trials:
-        raise ValueError(f"trial must be in [{-n_trials}, {n_trials - 1}], got {trial}")
+    if trial is None:
+        trial = n_trials
+    if isinstance(trial, bool) or not isinstance(trial, int) or not 1 <= trial <= n_trials:
+        raise ValueError(f"trial must be a trial number of the run, 1..{n_trials}, got {trial!r}")
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
-        from PIL import Image
+        from PIL import Image, ImageDraw
     except ImportError as exc:
         raise ValueError(f"animation needs the render extra: pip install 'pmarm[render]' "
                          f"({exc})") from None
@@ -76,12 +79,13 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
         renderer = mujoco.Renderer(model, height, width)
     except Exception as exc:  # the backend could not make a context
         raise ValueError(_NO_GL + " ".join(str(exc).split())) from None
-    d = masked(ds).isel(trial=trial)
+    d = masked(ds).isel(trial=trial - 1)
     n_valid = int(d["n_valid"])
     step = max(int(round(1.0 / (fps * float(ds.attrs["dt"])))), 1)
     out = Path(out)
     paths, frames = [], []
     q_all = d["q"].values
+    times = d["time"].values
     for k in range(0, n_valid, step):
         q = q_all[k]
         plant.reset(q, np.zeros_like(q))
@@ -89,6 +93,9 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int = -1, fps: float = 15
         img = renderer.render()
         buf = io.BytesIO()
         frame = Image.fromarray(img)
+        ImageDraw.Draw(frame).text(  # what and when, on every frame
+            (8, 8), f"{ds.attrs.get('controller', '')}, trial {trial}, t = {times[k]:.2f} s",
+            fill=(255, 255, 255))
         frame.save(buf, format="png")
         path = out / f"frame_{len(frames):04d}.png"
         write_atomic(path, buf.getvalue())
