@@ -1,8 +1,10 @@
-"""The figures: drawn without touching the user's matplotlib state."""
+"""The figures: drawn without touching the user's matplotlib state, saying what they show."""
 
 import subprocess
 import sys
 import textwrap
+
+import numpy as np
 
 
 def test_figures_leave_the_users_backend_and_open_figures_alone(tmp_path):
@@ -25,3 +27,19 @@ def test_figures_leave_the_users_backend_and_open_figures_alone(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert int(proc.stdout.strip()) >= 7
     assert (tmp_path / "fig13_errors.png").stat().st_size > 10_000
+
+
+def test_figures_name_the_controller_and_trial_and_say_what_is_missing():
+    from pmarm import Scenario, run_trials
+    from pmarm.report.figures import fig13_errors, fig16_inputs, learning_curve
+
+    sc = Scenario.paper().replace(T=0.6, trials=2)  # PD diverges at 0.44 s, before rho = 0.5 s
+    results = {"ilbc": run_trials(sc, "ilbc"), "pd": run_trials(sc, "pd")}
+    for fig in (fig13_errors(results), fig16_inputs(results)):
+        assert "proposed (ILBC), trial 2" in fig._suptitle.get_text()
+    only_pd = fig13_errors({"pd": results["pd"]})._suptitle.get_text()
+    assert "impedance PD, trial 2" in only_pd and "ended early: diverged" in only_pd
+    legend = [t.get_text() for t in learning_curve(results).axes[0].get_legend().get_texts()]
+    assert "impedance PD: no trial reached rho (nothing to draw)" in legend
+    ticks = learning_curve(results).axes[0].get_xticks()
+    assert np.allclose(ticks, np.round(ticks))  # whole trials

@@ -29,6 +29,18 @@ def _subplots(*args, figsize=None, **kw):
     return fig, fig.subplots(*args, **kw)
 
 
+def _which(ds: xr.Dataset) -> str:
+    """``"<controller>, trial <k> of <n>"`` of a trial from :func:`_last`."""
+    name = ds.attrs.get("controller", "")
+    return f"{_LABEL.get(name, name)}, trial {int(ds['trial'])}"
+
+
+def _ended(ds: xr.Dataset) -> str:
+    """``""``, or how the trial ended when it ended early (said on the figure)."""
+    status = str(ds["status"].values)
+    return "" if status == "ok" else f"\nthe trial ended early: {status.split(':')[0]}"
+
+
 def _last(ds: xr.Dataset) -> xr.Dataset:
     from ..experiment.results import masked
 
@@ -88,7 +100,7 @@ def fig12_tracking(results: dict[str, xr.Dataset]) -> Figure:
         ax.plot(t, ds["q"].sel(channel=ch), label="measured", color="tab:blue", ls="--")
         ax.set(xlabel="t (s)", ylabel=f"{ch} ({unit})", title=ch)
     axes[0].legend()
-    fig.suptitle(f"Fig. 12 - tracking, trial {int(ds['trial']) + 1} ({ds.attrs['controller']})")
+    fig.suptitle(f"Fig. 12 - tracking ({_which(ds)}){_ended(ds)}")
     fig.tight_layout()
     return fig
 
@@ -110,7 +122,8 @@ def fig13_errors(results: dict[str, xr.Dataset]) -> Figure:
             ax.set_ylim(-1.5 * lim, 1.5 * lim)
         ax.set(xlabel="t (s)", title=title + (" (m)" if chans[0].startswith("pma") else ""))
         ax.legend(fontsize=7)
-    fig.suptitle("Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$")
+    fig.suptitle(f"Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$ ({_which(ds)})"
+                 + _ended(ds))
     fig.tight_layout()
     return fig
 
@@ -123,7 +136,8 @@ def fig14_force(results: dict[str, xr.Dataset]) -> Figure:
     else:
         ax.plot(ds["time"], ds["F_int"], label="$F_{int}$")
     ax.axhline(ds.attrs["F_id"], color="tab:red", ls="--", label="$F_{id}$")
-    ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 14 - ISBF and interaction force")
+    ax.set(xlabel="t (s)", ylabel="force (N)",
+           title="Fig. 14 - ideal static balance force $F_{id}$ (ISBF) and $F_{int}$")
     ax.legend()
     fig.tight_layout()
     return fig
@@ -150,7 +164,7 @@ def fig16_inputs(results: dict[str, xr.Dataset]) -> Figure:
             ax.plot(ds["time"], ds["u"].sel(channel=ch), label=ch, lw=1)
         ax.set(xlabel="t (s)", ylabel="u (N)", title=title)
         ax.legend(fontsize=7)
-    fig.suptitle("Fig. 16 - input of each PMA")
+    fig.suptitle(f"Fig. 16 - input of each PMA ({_which(ds)}){_ended(ds)}")
     fig.tight_layout()
     return fig
 
@@ -177,8 +191,7 @@ def fig16_pressures(results: dict[str, xr.Dataset]) -> Figure:
         ax.set(xlabel="t (s)", ylabel="chamber pressure (kPa)", title=title)
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=7)
-    fig.suptitle(f"Fig. 16 - pressure of each PMA ({full.attrs['controller']}, trial "
-                 f"{full.sizes['trial']})")
+    fig.suptitle(f"Fig. 16 - pressure of each PMA ({_which(ds)}){_ended(ds)}")
     fig.tight_layout()
     return fig
 
@@ -216,7 +229,10 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
         bad = np.array([s != "learned" for s in ds["learning"].values] if "learning" in ds
                        else [False] * len(k), dtype=bool)
         for ax, var in zip(axes[:2], ("max_s1_pma", "max_s1_scara"), strict=True):
-            ax.semilogy(k, m[var], "o-", label=_LABEL.get(name, name))
+            label = _LABEL.get(name, name)
+            if not np.isfinite(m[var].values).any():  # said, not drawn as nothing
+                label += ": no trial reached rho (nothing to draw)"
+            ax.semilogy(k, m[var], "o-", label=label)
             if bad.any():
                 ax.semilogy(k[bad], m[var].values[bad], "o", ms=11, mfc="none", color="red",
                             label=None if ringed else "rejected by the safeguard")
