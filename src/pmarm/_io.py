@@ -32,10 +32,12 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> None:
 
 def write_with(path: str | os.PathLike, write) -> None:
     """Atomic write by a library that writes files itself: ``write(tmp)`` writes a temporary
-    file in the same folder, which is fsynced and renamed to ``path``."""
+    file in the same folder (with ``path``'s suffix, for writers that go by it), which is
+    fsynced and renamed to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                               suffix=f".tmp{path.suffix}")
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)

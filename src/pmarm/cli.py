@@ -391,6 +391,27 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plot_arm(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ._io import write_atomic
+    from .experiment import load
+    from .report.arm_view import animate_arm, plot_arm
+
+    ds = load(args.results)
+    out = Path(args.out)
+    if out.suffix.lower() == ".gif":
+        animate_arm(ds, out, trial=args.trial, fps=args.fps)
+    else:
+        import io
+
+        buf = io.BytesIO()
+        plot_arm(ds, trial=args.trial, times=args.times).savefig(buf, format="png", dpi=110)
+        write_atomic(out, buf.getvalue())
+    print(f"wrote {out}")
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as every other error of the CLI: one line, exit status 2 (``--help`` shows
     the usage)."""
@@ -496,6 +517,18 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--inprocess", action="store_true", help="run here, without Dask")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_cmd_sweep)
+
+    pa = sub.add_parser("plot-arm", help="draw a saved trial's backbone in 3D (PNG) or animate "
+                                         "it (GIF), measured beside the reference; no MuJoCo")
+    pa.add_argument("results", metavar="RESULTS.nc", help="a results file of run/reproduce")
+    pa.add_argument("--trial", type=int, default=None,
+                    help="trial number, from 1 as in the tables (default: the last)")
+    pa.add_argument("--times", nargs="+", type=float, default=None, metavar="T",
+                    help="times to draw, s (default: five over the trial; PNG only)")
+    pa.add_argument("--fps", type=float, default=15.0, help="GIF frames per simulated second")
+    pa.add_argument("--out", default="arm.png", metavar="FILE",
+                    help="FILE.png (a picture) or FILE.gif (an animation) (default: arm.png)")
+    pa.set_defaults(func=_cmd_plot_arm)
 
     an = sub.add_parser("animate", help="render a saved trial to PNG frames and a GIF (MuJoCo)")
     an.add_argument("results", metavar="RESULTS.nc", help="a results file of run/reproduce")

@@ -5,6 +5,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 
 def test_figures_leave_the_users_backend_and_open_figures_alone(tmp_path):
@@ -43,3 +44,33 @@ def test_figures_name_the_controller_and_trial_and_say_what_is_missing():
     assert "impedance PD: no trial reached rho (nothing to draw)" in legend
     ticks = learning_curve(results).axes[0].get_xticks()
     assert np.allclose(ticks, np.round(ticks))  # whole trials
+
+
+def test_plot_arm_draws_measured_beside_reference_and_refuses_bad_times(tmp_path, capsys):
+    from pmarm import Scenario, run_trials, save
+    from pmarm.cli import main
+    from pmarm.report.arm_view import plot_arm
+
+    ds = run_trials(Scenario.paper().replace(T=0.6, trials=2), "ilbc")
+    fig = plot_arm(ds, trial=1, times=[0.0, 0.3])
+    ax = fig.axes[0]
+    drawn = [line for line in ax.get_lines() if len(line.get_xdata())]
+    assert len(drawn) == 4  # 2 times x (measured, reference)
+    assert {line.get_linestyle() for line in drawn} == {"-", "--"}
+    assert "trial 1" in fig._suptitle.get_text()
+    # the drawn tip is the forward kinematics of the measured lengths
+    arm = Scenario.paper().arm_model()
+    tip = arm.forward(ds["q"].values[0, 0, 2:])[:3, 3]
+    x, y, z = drawn[0].get_data_3d()
+    np.testing.assert_allclose([x[-1], y[-1], z[-1]], tip, atol=1e-12)
+    with pytest.raises(ValueError, match=r"times must lie in the samples the trial ran"):
+        plot_arm(ds, times=[2.0])
+    with pytest.raises(ValueError, match=r"trial must be a trial number of the run, 1..2"):
+        plot_arm(ds, trial=0)
+    path = save(ds, tmp_path / "ilbc.nc")
+    assert main(["plot-arm", str(path), "--times", "0", "0.5", "--out", str(tmp_path / "a.png")]) == 0
+    assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["plot-arm", str(path), "--fps", "5", "--out", str(tmp_path / "a.gif")]) == 0
+    assert (tmp_path / "a.gif").read_bytes()[:3] == b"GIF"
+    assert main(["plot-arm", str(tmp_path / "a.png")]) == 2
+    assert "cannot be read as netCDF" in capsys.readouterr().err
