@@ -132,3 +132,25 @@ def test_tune_writes_the_tuned_gains_as_a_partial_scenario(tmp_path, capsys):
     assert (out / "pd_history.nc").is_file()
     assert main(["tune", "--controllers", "mpc", "--out", str(out)]) == 2
     assert "--controllers: unknown controller 'mpc'" in capsys.readouterr().err
+
+
+def test_the_first_run_says_it_is_compiling(tmp_path):
+    """A fresh numba cache: the notice, once; a cache that holds the trial loop: none."""
+    import os
+
+    code = ("from pmarm.experiment import Scenario, _compiled\n"
+            "from pmarm.experiment.trials import make_plant\n"
+            "from pmarm.control import make_controller\n"
+            "sc = Scenario.paper()\n"
+            "args = (make_plant(sc), make_controller('ilbc', sc), sc)\n"
+            "print(_compiled.compile_notice(*args)); print(_compiled.compile_notice(*args))\n")
+    fresh = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=300)
+    assert fresh.returncode == 0, fresh.stderr
+    first, second = fresh.stdout.strip().splitlines()
+    assert first.startswith("compiling the trial loop with numba (first run only") and second == "None"
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "_compiled.trial_loop-49.py311.nbi").write_bytes(b"")
+    cached = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=300)
+    assert cached.stdout.strip().splitlines() == ["None", "None"]

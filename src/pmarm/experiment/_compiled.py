@@ -143,6 +143,26 @@ _KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant",
           "psi measured")
 
 
+_SAID = []  # the first-compile notice, once per process
+
+
+def compile_notice(plant, controller, scenario) -> str | None:
+    """A one-line notice when this trial is about to compile the trial loop (first use on
+    this install: numba writes it to its cache, later runs load it in a moment), else None."""
+    import os
+    from pathlib import Path
+
+    if _SAID or supports(plant, controller, scenario) is not None or trial_loop.signatures:
+        return None
+    where = os.environ.get("NUMBA_CACHE_DIR")  # numba's cache: there, or beside the module
+    folder = Path(where) if where else Path(__file__).parent / "__pycache__"
+    if folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi")):
+        return None
+    _SAID.append(True)
+    return ("compiling the trial loop with numba (first run only, about 20-40 s; cached for "
+            "every later run)")
+
+
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
                  scenario, rec, sensor, stage, measured_barrier: bool = False) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``;

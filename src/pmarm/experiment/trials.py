@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -24,6 +25,8 @@ from .scenario import Scenario
 from .simulate import check_engine, simulate_trial
 
 __all__ = ["run_trials", "make_plant"]
+
+_NOTICE = threading.Lock()  # controllers run side by side: one first-compile notice
 
 
 def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Plant:
@@ -133,6 +136,13 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         raise ValueError("resume=True needs a checkpoint folder")
     for k in range(start, int(trials)):
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
+        if progress is not None and k == start and engine != "reference":
+            from . import _compiled
+
+            with _NOTICE:
+                notice = _compiled.compile_notice(p, ctrl, scenario)
+            if notice is not None:
+                progress(notice)
         rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine,
                                   rng=noise_generator(scenario.seed, k))
         records.append(rec)
