@@ -153,7 +153,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
                   and args.plant is None and args.actuator is None
                   and not getattr(args, "no_extras", False)
                   else [])
-        plan = {"controllers": controllers, "trials": trials, "label": "printed gains",
+        plan = {"controllers": controllers, "trials": trials,  # rows say whose gains when
+                "label": "printed gains" if extras else "",       # the table mixes sets
                 "extras": [e[0] for e in extras]}
         out = Path(args.out)
         _save_plan(out, scenario, plan)
