@@ -53,7 +53,8 @@ def test_compass_search_finds_gains_for_the_diverging_printed_pd_within_its_budg
     finally:
         tuning.run_batch = real
     assert t.runs == 14 == len(calls) == t.history.sizes["evaluation"]
-    assert math.isfinite(t.cost) and t.cost < 1e4 < t.start_cost  # completes; the printed did not
+    B = tuning.fail_cost(SHORT)  # completes; the printed did not
+    assert math.isfinite(t.cost) and t.cost < B < t.start_cost
     best = int(np.argmin(t.history.cost.values))
     assert t.history.status.values[best] == "ok"
     tuned = t.scenario(SHORT)  # stiffer and more damped than printed, the pattern kept
@@ -70,6 +71,37 @@ def test_compass_search_finds_gains_for_the_diverging_printed_pd_within_its_budg
     finally:
         tuning.run_batch = real
     assert calls == [] and again.settings == t.settings and again.cost == t.cost
+
+
+def _stand_in(scenario, controller, cases, trials, engine="auto"):
+    """A cheap run_batch: a smooth cost of the PD gains, every trial ok."""
+    P, D = cases[0]["pd.P"][2], cases[0]["pd.D"][2]
+    e = 1e-3 * (1 + (np.log10(P) - 1.3) ** 2 + (np.log10(D) + 0.6) ** 2)
+    one = lambda v: np.full((1, trials), v)  # noqa: E731
+    out = {k: one(e) for k in ("rms_s1_pma", "rms_s1_scara", "max_s1_pma", "max_s1_scara")}
+    out.update({k: one(0.0) for k in ("effort_pma", "effort_scara", "tv_u_pma", "tv_u_scara")})
+    out["n_valid"] = one(1201)
+    out["status"] = np.full((1, trials), "ok", dtype=object)
+    return out
+
+
+@pytest.mark.parametrize("budget", range(3, 30))
+def test_a_rerun_of_a_finished_tuning_spends_no_more_and_finds_the_same(tmp_path, budget,
+                                                                        monkeypatch):
+    monkeypatch.setattr(tuning, "run_batch", _stand_in)
+    first = tune(SHORT, "pd", budget=budget, out=tmp_path, workers=1)
+    again = tune(SHORT, "pd", budget=budget, out=tmp_path, workers=1)
+    fresh = tune(SHORT, "pd", budget=budget, workers=1)
+    assert first.runs <= budget and again.runs == first.runs == fresh.runs
+    assert again.settings == first.settings == fresh.settings and again.cost == first.cost
+
+
+def test_a_failed_run_costs_more_than_the_worst_run_that_completes():
+    worst = _figs(rms_s1_pma=[SHORT.divergence_bound], rms_s1_scara=[SHORT.divergence_bound],
+                  effort_pma=[8 * 0.6 * SHORT.u_max ** 2], effort_scara=[2 * 0.6 * SHORT.u_max ** 2],
+                  tv_u_pma=[8 * 1200 * 2 * SHORT.u_max], tv_u_scara=[2 * 1200 * 2 * SHORT.u_max])
+    failed = _figs(n_valid=[1200], status=["diverged at t=0.5995 s"])
+    assert cost(worst, SHORT) <= tuning.fail_cost(SHORT) < cost(failed, SHORT)
 
 
 def test_points_the_scenario_refuses_cost_nothing_of_the_budget():

@@ -23,10 +23,12 @@ registered controller):
   much as 1 mm). Without the chattering term the search buys accuracy with an input that
   switches by newtons every step (the paper's law tuned so: ``k3 x10, gamma x1000``, 21 kN/s
   per PMA), which no valve follows. A run in which some trial ended early (``psi``
-  reached, diverged, ...) costs ``1e4 (2 - f)``, ``f`` the fraction of its samples that ran:
-  worse than any run that completes, and better the longer it lasts (so a search that starts
-  from diverging gains finds the way out). Samples at ``psi`` are not in the cost; the
-  comparison reports them.
+  reached, diverged, ...) costs ``B (2 - f)``, ``f`` the fraction of its samples that ran and
+  ``B`` (:func:`fail_cost`) the largest cost a run that completes can have: worse than any run
+  that completes, and better the longer it lasts (so a search that starts from diverging gains
+  finds the way out). Samples at ``psi`` are not in the cost; the comparison reports them
+  (a barrier law that reaches ``psi`` ends its trial and pays ``B``, a law without a barrier
+  pays nothing for leaving it: the cost is not neutral about the constraint).
 
 Every controller gets the same ``budget`` of runs. The result (:class:`Tuning`) holds every
 evaluation; ``out`` saves it after each poll (atomically), and a rerun with the same arguments
@@ -53,7 +55,7 @@ from ..control import check_name
 from .scenario import Scenario
 from .sweep import apply_settings, run_batch
 
-__all__ = ["GAINS", "Tuning", "tune", "cost", "COST_WEIGHT", "tuned_settings"]
+__all__ = ["GAINS", "Tuning", "tune", "cost", "fail_cost", "COST_WEIGHT", "tuned_settings"]
 
 #: the gains :func:`tune` scales, per registered controller (dotted paths of the scenario)
 GAINS = {
@@ -68,7 +70,6 @@ GAINS = {
 #: ``(w_u, w_v)`` of :func:`cost`: the weights of 1 N (N m) of RMS input and of 1 N/s (N m/s)
 #: of its total variation, against 1 mm (1 mrad) of RMS error
 COST_WEIGHT = (0.1, 1e-3)
-_FAIL = 1e4
 
 
 def cost(figures: Mapping[str, np.ndarray], scenario: Scenario, *,
@@ -81,14 +82,25 @@ def cost(figures: Mapping[str, np.ndarray], scenario: Scenario, *,
     n_samples = int(round(scenario.T / scenario.dt)) + 1
     if not all(str(s) == "ok" for s in status):
         ran = float(np.sum(figures["n_valid"])) / (n_samples * len(status))
-        return _FAIL * (2.0 - min(max(ran, 0.0), 1.0))
+        return fail_cost(scenario, weight) * (2.0 - min(max(ran, 0.0), 1.0))
     J = 0.0
     for group, n in (("pma", scenario.n - scenario.n_base), ("scara", scenario.n_base)):
         if n:
             J += float(figures[f"rms_s1_{group}"][-1]) / 1e-3
             J += w_u * math.sqrt(float(figures[f"effort_{group}"][-1]) / (n * scenario.T))
             J += w_v * float(figures[f"tv_u_{group}"][-1]) / (n * scenario.T)
-    return J if math.isfinite(J) else _FAIL * 2.0
+    return J if math.isfinite(J) else 2.0 * fail_cost(scenario, weight)
+
+
+def fail_cost(scenario: Scenario, weight: tuple[float, float] = COST_WEIGHT) -> float:
+    """``B``, the largest cost a run whose trials all complete can have: every error at
+    ``divergence_bound`` (larger ends the trial), every input at ``u_max`` and switching
+    between ``+-u_max`` every step. A run in which some trial ended early costs
+    ``B (2 - f)``, more than any run that completes."""
+    w_u, w_v = weight
+    groups = sum(1 for n in (scenario.n - scenario.n_base, scenario.n_base) if n)
+    return groups * (scenario.divergence_bound / 1e-3 + w_u * scenario.u_max
+                     + w_v * 2.0 * scenario.u_max / scenario.dt)
 
 
 def _scaled(scenario: Scenario, gains: Sequence[str], x: np.ndarray) -> dict:
@@ -168,7 +180,10 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
     workers = workers or os.cpu_count() or 1
     d = len(gains)
     log = Path(out) / f"{controller.replace(':', '.')}.json" if out is not None else None
-    key = json.dumps([scenario.toml(), controller, trials, gains, weight], sort_keys=True)
+    from .. import __version__
+
+    key = json.dumps([scenario.toml(), controller, trials, gains, weight, __version__],
+                     sort_keys=True)
     done: dict[tuple, dict] = {}
     if log is not None and log.is_file():
         try:
@@ -211,6 +226,13 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
             write_atomic(log, json.dumps({"key": key, "evaluations": list(done.values())},
                                          default=float).encode())
 
+    def _accepted(p: tuple) -> bool:
+        try:
+            apply_settings(scenario, _scaled(scenario, gains, np.array(p)))
+        except ValueError:
+            return False
+        return True
+
     def runs() -> int:
         return sum(1 for x in order if done[x]["run"])
 
@@ -225,21 +247,17 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
                 p = list(x)
                 p[i] = round(p[i] + sign * s, 12)
                 poll.append(tuple(p))
-        # within the budget: the points still to run, in order
+        # within the budget, in order: a point costs one run the first time this search
+        # visits it (whether it runs now or its run is in the saved history), unless the
+        # scenario refuses it
         left = budget - runs()
         chosen = []
         for p in poll:
-            if p in done:
-                chosen.append(p)
-                continue
-            if left <= 0:
-                break
-            chosen.append(p)
-            try:
-                apply_settings(scenario, _scaled(scenario, gains, np.array(p)))
+            if p not in order and (done[p]["run"] if p in done else _accepted(p)):
+                if left <= 0:
+                    break
                 left -= 1
-            except ValueError:
-                pass
+            chosen.append(p)
         evaluate(chosen)
         best = min(chosen, key=lambda p: done[p]["cost"]) if chosen else x
         if done[best]["cost"] < done[x]["cost"]:
