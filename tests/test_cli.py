@@ -154,3 +154,19 @@ def test_the_first_run_says_it_is_compiling(tmp_path):
     cached = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=300)
     assert cached.stdout.strip().splitlines() == ["None", "None"]
+
+
+def test_tune_and_plot_arm_refuse_what_they_cannot_do_on_one_line(tmp_path, capsys):
+    out = tmp_path / "tuning"
+    out.mkdir()
+    (out / "tuned.toml").write_text('name = "paper_1khz_tuned"\n')
+    for argv, match in (
+            (["tune", "--out", str(out)], "holds the tuned gains of scenario 'paper_1khz'"),
+            (["tune", "--budget", "0", "--out", str(out)], "--budget must be >= 1, got 0"),
+            (["tune", "--controllers", "pilc:X", "--out", str(out)], "cannot be imported"),
+            (["plot-arm", "x.nc", "--out", str(tmp_path / "a.jpg")], "--out must end in .png"),
+            (["reproduce", "--resume", str(out), "--no-extras"], "do not pass --no-extras")):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert match in err and len(err.splitlines()) == 1, err
+    assert (out / "tuned.toml").read_text() == 'name = "paper_1khz_tuned"\n'

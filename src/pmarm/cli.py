@@ -121,6 +121,9 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             if getattr(args, flag) is not None:
                 raise ValueError(f"--resume continues the run saved in its folder (its "
                                  f"scenario.toml); do not pass --{flag} with it")
+        if getattr(args, "no_extras", False):
+            raise ValueError("--resume continues the run saved in its folder, with the sets it "
+                             "began; do not pass --no-extras with it")
         out = Path(args.resume)
         scenario, plan = _saved_plan(out)
     else:
@@ -305,8 +308,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from .control import check_name
     from .experiment import SCENARIOS, Scenario
     from .experiment.results import write_netcdf
-    from .experiment.tuning import tune, tuned_settings
+    from .experiment.tuning import GAINS, tune, tuned_settings
 
+    for flag, v in (("--budget", args.budget), ("--trials", args.trials),
+                    ("--workers", args.workers)):
+        if v is not None and v < 1:
+            raise ValueError(f"{flag} must be >= 1, got {v}")
     if args.scenario in SCENARIOS:
         scenario = Scenario.named(args.scenario)
     else:
@@ -316,9 +323,27 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             check_name(name)
         except ValueError as exc:
             raise ValueError(f"--controllers: {exc}") from None
+        if args.gains is None and name not in GAINS:
+            raise ValueError(f"--controllers: {name!r} has no default gains to tune; name them "
+                             f"with --gains (dotted paths, e.g. controllers.{name}.gain)")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} is not a folder")
+    path = out / "tuned.toml"
+    mine = f"{scenario.name}_tuned"
+    table = {}
+    if path.is_file():  # the folder's tuned gains so far: of this scenario only
+        from .experiment.scenario import tomllib
+
+        try:
+            table = tomllib.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raise ValueError(f"--out: {str(path)!r} cannot be read as TOML ({exc}); move it "
+                             f"away or choose another --out") from None
+        if table.get("name") != mine:
+            raise ValueError(f"--out: {str(path)!r} holds the tuned gains of scenario "
+                             f"{str(table.get('name'))[:-6]!r}, not {scenario.name!r}; choose "
+                             f"another --out")
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
 
@@ -330,18 +355,16 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     results = []
     for name in dict.fromkeys(args.controllers):
         t = tune(scenario, name, budget=args.budget, trials=args.trials, workers=args.workers,
-                 out=out, progress=progress)
+                 gains=args.gains, out=out, progress=progress)
         results.append(t)
         write_netcdf(t.history, out / f"{name.replace(':', '.')}_history.nc")
         progress(f"{name}: cost {t.start_cost:.4g} -> {t.cost:.4g} in {t.runs} runs")
     # tuned.toml: the tuned gains as a partial scenario (merged with what the folder holds)
     import tomli_w
 
-    from .experiment.scenario import tomllib
-
-    path = out / "tuned.toml"
-    table = tomllib.loads(path.read_text()) if path.is_file() else {}
-    table.update(tuned_settings(results))
+    table["name"] = mine
+    for head, values in tuned_settings(results).items():
+        table.setdefault(head, {}).update(values)
     write_atomic(path, tomli_w.dumps(table).encode())
     lines = ["| controller | cost, given gains | cost, tuned | runs | gain scales |",
              "|---|---|---|---|---|"]
@@ -399,8 +422,11 @@ def _cmd_plot_arm(args: argparse.Namespace) -> int:
     from .experiment import load
     from .report.arm_view import animate_arm, plot_arm
 
-    ds = load(args.results)
     out = Path(args.out)
+    if out.suffix.lower() not in (".png", ".gif"):
+        raise ValueError(f"--out must end in .png (a picture) or .gif (an animation), got "
+                         f"{str(out)!r}")
+    ds = load(args.results)
     if out.suffix.lower() == ".gif":
         animate_arm(ds, out, trial=args.trial, fps=args.fps)
     else:
@@ -422,6 +448,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .experiment.scenario import SCENARIOS
+
     p = _Parser(
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
@@ -456,8 +484,7 @@ def _parser() -> argparse.ArgumentParser:
     ):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", metavar="FILE",
-                        help="scenario TOML" + (" or a registered name (paper, paper_1khz, "
-                                                "contact); "
+                        help="scenario TOML" + (f" or a registered name ({', '.join(SCENARIOS)}); "
                                                 "default: paper" if name == "reproduce" else ""))
         sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
         sp.add_argument("--controllers", nargs="+",
@@ -492,6 +519,9 @@ def _parser() -> argparse.ArgumentParser:
                     default=["ilbc", "iilsmc", "pd", "ilbc_practical"],
                     help="controllers to tune (default: ilbc iilsmc pd ilbc_practical)")
     tu.add_argument("--budget", type=int, default=40, help="runs per controller (default: 40)")
+    tu.add_argument("--gains", nargs="+", default=None, metavar="PATH",
+                    help="dotted paths of the gains to tune, e.g. ilbc.k1 (default: each "
+                         "registered controller's, pmarm.experiment.tuning.GAINS)")
     tu.add_argument("--trials", type=int, default=None,
                     help="trials per run (default: the scenario's)")
     tu.add_argument("--workers", type=int, default=None,

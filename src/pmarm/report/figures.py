@@ -30,7 +30,7 @@ def _subplots(*args, figsize=None, **kw):
 
 
 def _which(ds: xr.Dataset) -> str:
-    """``"<controller>, trial <k> of <n>"`` of a trial from :func:`_last`."""
+    """``"<controller>, trial <k>"`` of a trial from :func:`_last`."""
     name = ds.attrs.get("controller", "")
     return f"{_LABEL.get(name, name)}, trial {int(ds['trial'])}"
 
