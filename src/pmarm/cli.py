@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from collections.abc import Sequence
 
@@ -40,6 +42,22 @@ def _arm(args: argparse.Namespace) -> tuple[Arm, str]:
     return sc.arm_model(), f"arm of {args.scenario}"
 
 
+def _strict(obj):
+    """``obj`` with every float that is not finite (a straight section's radius) as None, so
+    that ``--json`` writes strict JSON (``null``, never ``Infinity`` or ``NaN``)."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(_strict(obj), allow_nan=False))
+
+
 def _describe_arm(arm: Arm, what: str) -> str:
     N = arm.n_sections
     geo = ", ".join(f"d = {s.d:.3f} m, [{s.l_min:.3f}, {s.l_max:.3f}] m" for s in arm.sections)
@@ -67,7 +85,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
             "sections": [{k: float(v) for k, v in a.items()} for a in arcs],
             "manifold_residual": residual.tolist(),
         }
-        print(json.dumps(out))
+        _print_json(out)
         return 0
     print(f"pmarm fk -- {_describe_arm(arm, what)}")
     print(f"lengths (m):   {_fmt(lengths, 4)}")
@@ -98,8 +116,8 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     err = (np.linalg.norm(T[:3, 3] - target[:3, 3]) if target.ndim == 2
            else np.linalg.norm(T[:3, 3] - target))
     if args.json:
-        print(json.dumps({"lengths": lengths.tolist(), "tip_pose": T.tolist(),
-                          "position_error": float(err)}))
+        _print_json({"lengths": lengths.tolist(), "tip_pose": T.tolist(),
+                     "position_error": float(err)})
         return 0
     print(f"lengths (m): {_fmt(lengths)}")
     print(f"tip position (m): {_fmt(T[:3, 3])}   error {err:.2e} m")
@@ -405,8 +423,13 @@ def _parser() -> argparse.ArgumentParser:
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
     )
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"pmarm {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
+    json_help = ("machine-readable output on stdout: strict JSON, a value that is not finite "
+                 "(the radius of a straight section) is null")
     arm_help = ("scenario TOML (or a registered name) whose arm to use (default: the paper's "
                 "two-section arm)")
     fk = sub.add_parser("fk", help="forward kinematics: 4N PMA lengths -> tip pose")
@@ -416,7 +439,7 @@ def _parser() -> argparse.ArgumentParser:
     fk.add_argument("--scenario", metavar="FILE", default=None, help=arm_help)
     fk.add_argument("--no-limits", action="store_true",
                     help="do not check the lengths against [l_min, l_max]")
-    fk.add_argument("--json", action="store_true", help="machine-readable output")
+    fk.add_argument("--json", action="store_true", help=json_help)
     fk.set_defaults(func=_cmd_fk)
 
     ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 4N PMA lengths")
@@ -426,7 +449,7 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--pose", nargs=16, type=float, metavar="T", help="4x4 pose, row-major")
     ik.add_argument("--initial", nargs="+", type=float, metavar="L",
                     help="4N reference lengths: the solution changes them least")
-    ik.add_argument("--json", action="store_true", help="machine-readable output")
+    ik.add_argument("--json", action="store_true", help=json_help)
     ik.set_defaults(func=_cmd_ik)
 
     for name, func, helptext in (
@@ -508,6 +531,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        status = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
+    except BrokenPipeError:
+        # the reader went away (``pmarm fk | head``): stop quietly, as the Python docs advise
+        # (https://docs.python.org/3/library/signal.html#note-on-sigpipe)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = _parser().parse_args(argv)
     if getattr(args, "lengths", None) == []:
         args.lengths = None

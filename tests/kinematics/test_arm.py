@@ -144,6 +144,33 @@ def test_bad_input_is_a_value_error_naming_the_argument(call, match):
 
 
 @pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda a: a.forward([-0.1] * 8),
+         r"lengths\[\.\.\., 0\] \(PMA 1 of section 1\) must be > 0 m.*got -0.1"),
+        (lambda a: a.forward([0.2] * 5 + [0.0, 0.2, 0.2]),
+         r"lengths\[\.\.\., 5\] \(PMA 2 of section 2\) must be > 0 m.*got 0.0"),
+        (lambda a: a.frames([[0.2] * 8, [0.2] * 7 + [-1e-3]]), r"lengths\[\.\.\., 7\].*entry \(1,\)"),
+        (lambda a: a.jacobian([-0.2] * 8), r"lengths\[\.\.\., 0\] .*must be > 0 m"),
+        (lambda a: a.backbone([-0.2] * 8), r"must be > 0 m"),
+        (lambda a: a.project([-0.2] * 8), r"must be > 0 m"),
+        (lambda a: a.inverse([0.0, 0.0, 0.45], initial=[0.2] * 7 + [-0.2]),
+         r"initial\[\.\.\., 7\] \(PMA 4 of section 2\) must be > 0 m"),
+        (lambda a: a.inverse_section([0.01, 0.0, 0.001], 1),
+         r"position of section 2 needs its PMA 1 at -0.08812 m; a PMA length must be > 0 m"),
+    ],
+)
+def test_non_positive_lengths_are_refused_with_or_without_limits(call, match):
+    """A PMA of length <= 0 is never meaningful: FK and IK refuse it even without check_limits."""
+    with pytest.raises(ValueError, match=match):
+        call(Arm.paper())
+    from pmarm.kinematics import forward_batch
+
+    with pytest.raises(ValueError, match=r"lengths\[\.\.\., 2\].*must be > 0 m.*got -0.3"):
+        forward_batch(Arm.paper(), [0.2, 0.2, -0.3] + [0.2] * 5)
+
+
+@pytest.mark.parametrize(
     "make, match",
     [
         (lambda: Section(d=0.0, l_min=0.1, l_max=0.2), r"Section.d must be a finite number > 0, got 0.0"),

@@ -141,10 +141,12 @@ class Arm:
     # ------------------------------------------------------------------ checks
     def check_lengths(self, lengths: object, *, check_limits: bool = False,
                       name: str = "lengths") -> np.ndarray:
-        """Validated float array of shape (..., 4N); with ``check_limits``, inside the bounds."""
+        """Validated float array of shape (..., 4N): finite and positive (a PMA length <= 0 is
+        never meaningful, whatever ``check_limits``); with ``check_limits``, inside the bounds."""
         arr = as_float_array(name, lengths)
         check_last_axis(name, arr, self.n_pma, f"{self.n_pma} PMA lengths in metres")
         check_finite(name, arr)
+        _check_positive_lengths(name, arr)
         if check_limits:
             lo, hi = self.l_min, self.l_max
             bad = (arr < lo) | (arr > hi)
@@ -282,8 +284,15 @@ class Arm:
 
         ``position (..., 3) -> lengths (..., 4)`` (Eqs. (21)-(31) corrected: ERRATA K1, K2, K8).
         """
-        s = self.sections[range(self.n_sections)[section]]
-        return pcc.lengths_from_arc(pcc.arc_from_position(position), s.d)
+        section = range(self.n_sections)[section]
+        s = self.sections[section]
+        lengths = pcc.lengths_from_arc(pcc.arc_from_position(position), s.d)
+        first = _first_nonpositive(lengths)
+        if first is not None:  # the arc exists, but not with PMAs of positive length
+            j, value, where = first
+            raise ValueError(f"position{where} of section {section + 1} needs its PMA {j + 1} "
+                             f"at {value:.4g} m; a PMA length must be > 0 m")
+        return lengths
 
     def inverse_from_frames(self, frames: object) -> np.ndarray:
         """Closed-form chain IK given every top-plate frame (ERRATA K10).
@@ -321,6 +330,25 @@ class Arm:
         from .ik import solve
 
         return solve(self, target, initial=initial, tol=tol, max_iter=max_iter)
+
+
+def _first_nonpositive(arr: np.ndarray) -> tuple[int, float, str] | None:
+    """The first PMA length <= 0 in ``arr (..., 4k)``: ``(index on the last axis, value, " (entry
+    (i, ...))" for a batch)``, or None when every length is positive."""
+    bad = ~(arr > 0)
+    if not bad.any():
+        return None
+    idx = tuple(int(i) for i in np.argwhere(bad)[0])
+    return idx[-1], float(arr[idx]), "" if arr.ndim == 1 else f" (entry {idx[:-1]})"
+
+
+def _check_positive_lengths(name: str, arr: np.ndarray) -> None:
+    """Raise unless every PMA length in ``arr (..., 4N)`` is > 0, naming the first offender."""
+    first = _first_nonpositive(arr)
+    if first is not None:
+        j, value, where = first
+        raise ValueError(f"{name}[..., {j}] (PMA {j % 4 + 1} of section {j // 4 + 1}) must be "
+                         f"> 0 m (a PMA length), got {value}{where}")
 
 
 def _check_poses(name: str, value: object, atol: float = 1e-9) -> np.ndarray:
