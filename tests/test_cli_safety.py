@@ -36,11 +36,12 @@ def test_fk_json_is_strict_json_with_null_for_a_straight_section(capsys):
     json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(c))
 
 
-def test_version():
+def test_version(capsys):
     from pmarm import __version__
 
-    proc = _cli("--version")
-    assert proc.returncode == 0 and proc.stdout.strip() == f"pmarm {__version__}"
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.strip() == f"pmarm {__version__}"
 
 
 def test_a_closed_pipe_is_no_traceback():
@@ -53,7 +54,276 @@ def test_a_closed_pipe_is_no_traceback():
     assert proc.returncode == 1 and proc.stderr == ""
 
 
-def test_fk_refuses_a_non_positive_length_even_without_limits():
-    proc = _cli("fk", "--no-limits", *["-0.1"] * 8)
-    _one_line_error(proc, "lengths[..., 0] (PMA 1 of section 1) must be > 0 m (a PMA length), "
-                          "got -0.1")
+def test_fk_refuses_a_non_positive_length_even_without_limits(capsys):
+    _main_error(capsys, ["fk", "--no-limits", *["-0.1"] * 8],
+                "lengths[..., 0] (PMA 1 of section 1) must be > 0 m (a PMA length), got -0.1")
+
+
+# ------------------------------------------------------------------ output folders, resources
+@pytest.fixture
+def no_figures(monkeypatch):
+    """The figures are drawn from saved results and tested elsewhere; these tests skip them."""
+    monkeypatch.setattr("pmarm.report.figures.write_all", lambda results, out: [])
+
+
+def _scenario(tmp_path, text="T = 0.6\ntrials = 1\n", name="short.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _snapshot(folder):
+    return {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def _main_error(capsys, argv, match):
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "error:" in err and match in err, err
+    return err
+
+
+def test_out_of_another_run_is_refused_untouched_unless_overwrite(tmp_path, capsys, no_figures):
+    mine, other = _scenario(tmp_path), _scenario(tmp_path, "T = 0.6\ntrials = 1\n[ilbc]\n"
+                                                           "k1 = 3.0\n", "other.toml")
+    out = tmp_path / "out"
+    assert main(["run", "--scenario", str(mine), "--controllers", "ilbc", "pd",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    before = _snapshot(out)
+    _main_error(capsys, ["run", "--scenario", other, "--controllers", "ilbc", "pd", "--out", out],
+                "holds the results of another run (another scenario: ilbc.k1 = 10.0, not 3.0)")
+    _main_error(capsys, ["run", "--scenario", mine, "--controllers", "ilbc", "--out", out],
+                'controllers ["ilbc", "pd"], not ["ilbc"]')
+    _main_error(capsys, ["reproduce", "--controllers", "ilbc", "pd", "--out", out],
+                "--overwrite to replace them")
+    assert _snapshot(out) == before  # nothing touched
+    # the same run again writes the same files
+    assert main(["run", "--scenario", str(mine), "--controllers", "ilbc", "pd",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert {p: c for p, (_, c) in _snapshot(out).items() if p.suffix == ".nc"} == {
+        p: c for p, (_, c) in before.items() if p.suffix == ".nc"}
+    # --overwrite replaces that run: none of its files is left to mix with the new one
+    (out / "notes.txt").write_text("mine")
+    assert main(["run", "--scenario", str(other), "--controllers", "ilbc", "--out", str(out),
+                 "--overwrite"]) == 0
+    assert not (out / "pd.nc").exists() and not (out / "checkpoints" / "pd").exists()
+    assert "k1 = 3.0" in (out / "scenario.toml").read_text()
+    assert (out / "notes.txt").read_text() == "mine"
+    capsys.readouterr()
+
+
+def test_help_shows_every_default(capsys):
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for default in ("(default: results)", "(default: ilbc iilsmc pd ilbc_practical)",
+                    "(default: auto)", "(default: the scenario's)", "(default: a new run)"):
+        assert default in text, default
+
+
+@pytest.mark.parametrize("case", ["file", "under a file", "proc", "proc itself", "empty",
+                                  "unwritable"])
+def test_out_path_problems_are_one_line_and_create_nothing(tmp_path, capsys, monkeypatch, case):
+    monkeypatch.chdir(tmp_path)
+    sc = _scenario(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    out, match = {
+        "file": ("afile", "--out 'afile' is a file, not a folder"),
+        "under a file": ("afile/sub/dir", "lies under 'afile', which is a file"),
+        "proc": ("/proc/pmarm_results", "is in /proc, a system folder"),
+        "proc itself": ("/proc", "is in /proc"),
+        "empty": ("", "--out '' is empty; name an output folder"),
+        "unwritable": (str(locked / "out"), "cannot be written"),
+    }[case]
+    if case == "unwritable":
+        if os.geteuid() == 0:
+            pytest.skip("root writes in any folder")
+        locked.chmod(0o500)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    try:
+        _main_error(capsys, ["run", "--scenario", sc, "--controllers", "ilbc", "--out", out], match)
+    finally:
+        locked.chmod(0o700)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and not any(locked.iterdir())
+
+
+def test_out_problems_in_the_other_commands(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    spec = tmp_path / "sweep.toml"
+    spec.write_text('trials = 1\n[base]\nT = 0.6\n[grid]\n"ilbc.k2" = [10.0]\n')
+    for argv in (["sweep", spec, "--inprocess", "--out", tmp_path / "afile"],
+                 ["tune", "--controllers", "pd", "--out", tmp_path / "afile"]):
+        _main_error(capsys, argv, "is a file, not a folder")
+
+
+def test_a_run_that_cannot_fit_is_refused_before_it_starts(tmp_path, capsys):
+    out = tmp_path / "out"
+    err = _main_error(capsys, ["run", "--scenario", _scenario(tmp_path, "T = 100000\n"),
+                               "--out", out], "the run needs about")
+    assert "of memory (T = 100000 s at dt = 0.0005 s: 200000001 samples x 10 channels" in err
+    _main_error(capsys, ["run", "--scenario", _scenario(tmp_path, "trials = 1000000000\n"),
+                         "--out", out], "1000000000 trials")
+    assert not out.exists()
+
+
+def test_disk_estimate_refuses_a_run_larger_than_the_free_disk(tmp_path, capsys, monkeypatch):
+    import shutil
+
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: shutil._ntuple_diskusage(1, 1, 10**6))
+    _main_error(capsys, ["run", "--scenario", _scenario(tmp_path), "--out", tmp_path / "out"],
+                "of disk in")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_same_controller_twice_is_refused(tmp_path, capsys):
+    _main_error(capsys, ["run", "--scenario", _scenario(tmp_path), "--controllers", "ilbc", "ilbc",
+                         "--out", tmp_path / "out"],
+                "--controllers names 'ilbc' twice; give each controller once")
+    assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------------------------ files that are no results
+def test_animate_and_resume_refuse_files_that_hold_no_results(tmp_path, capsys):
+    import numpy as np
+    import xarray as xr
+
+    from pmarm.experiment.sweep import save_sweep
+
+    toml = _scenario(tmp_path)
+    garbage = tmp_path / "garbage.nc"
+    garbage.write_bytes(b"\x00\x01 not a netCDF file")
+    sweep = tmp_path / "sweep.nc"
+    save_sweep(xr.Dataset({"status": (("case", "trial"), np.array([["ok"]], dtype=object)),
+                           "max_s1_pma": (("case", "trial"), [[0.1]])}), sweep)
+    for path, what in ((toml, "it is a TOML file"), (garbage, "it is not netCDF"),
+                       (sweep, "it is a sweep"), (tmp_path / "missing.nc", "is not a file")):
+        _main_error(capsys, ["animate", path, "--out", tmp_path / "anim"], what)
+    assert not (tmp_path / "anim").exists()
+    # a folder whose results file was replaced by something else
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.json").write_text(json.dumps({"controllers": ["ilbc"], "trials": 1}))
+    (out / "scenario.toml").write_text(toml.read_text())
+    (out / "ilbc.nc").write_text("not results")
+    _main_error(capsys, ["run", "--resume", out], "is not a results file")
+
+
+# ------------------------------------------------------------------ resume, extend, interrupt
+def _same_results(a, b, names):
+    for name in names:
+        assert (a / f"{name}.nc").read_bytes() == (b / f"{name}.nc").read_bytes(), name
+
+
+def test_resume_with_trials_extends_a_finished_run_bit_identically(tmp_path, capsys, no_figures):
+    """The learning carries on: 1 trial, then extended to 3, equals 3 trials run at once
+    (ilbc_practical: its per-trial diagnostics come back from the results file)."""
+    sc = _scenario(tmp_path)
+    short, whole = tmp_path / "short", tmp_path / "whole"
+    names = ["ilbc_practical", "pd"]
+    assert main(["run", "--scenario", str(sc), "--controllers", *names, "--out", str(short)]) == 0
+    assert not list((short / "checkpoints").rglob("trial_*.npz"))  # the results hold them
+    assert main(["run", "--resume", str(short), "--trials", "3"]) == 0
+    assert main(["run", "--scenario", str(sc), "--controllers", *names, "--trials", "3",
+                 "--out", str(whole)]) == 0
+    _same_results(short, whole, names)
+    assert json.loads((short / "run.json").read_text())["trials"] == 3
+    capsys.readouterr()
+    assert main(["run", "--resume", str(short)]) == 0  # complete: nothing runs again
+    assert capsys.readouterr().err.count("complete in") == 2
+    _main_error(capsys, ["run", "--resume", short, "--trials", "2"],
+                "already holds 3 trials of ilbc_practical; --trials with --resume can only extend")
+
+
+@pytest.mark.parametrize("flag", [["--out", "elsewhere"], ["--controllers", "pd"],
+                                  ["--scenario", "x.toml"], ["--plant", "mujoco"],
+                                  ["--actuator", "pma"], ["--overwrite"]])
+def test_resume_refuses_flags_that_conflict_with_the_saved_run(tmp_path, capsys, flag):
+    _main_error(capsys, ["run", "--resume", tmp_path, *flag],
+                f"do not pass {flag[0]} with it (--trials N extends it to N trials)")
+
+
+def test_resume_extends_the_sub_folders_of_a_reproduction(tmp_path, capsys, no_figures):
+    """``pmarm reproduce`` lists its sub-folders in run.json "extras"; resuming (and extending)
+    goes through each, and a controller with fixed trials (``trials_by``) keeps them."""
+    sc = _scenario(tmp_path)
+    out = tmp_path / "out"
+    assert main(["run", "--scenario", str(sc), "--controllers", "pd", "--out", str(out)]) == 0
+    assert main(["run", "--scenario", str(sc), "--controllers", "ilbc", "computed_torque",
+                 "--out", str(out / "tuned")]) == 0
+    plan = json.loads((out / "run.json").read_text())
+    (out / "run.json").write_text(json.dumps(dict(plan, extras=["tuned"])))
+    sub = json.loads((out / "tuned" / "run.json").read_text())
+    (out / "tuned" / "run.json").write_text(json.dumps(dict(
+        sub, label="tuned gains", trials_by={"computed_torque": 1})))
+    assert main(["run", "--resume", str(out), "--trials", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "ilbc, tuned gains" in text and "pd, printed gains" in text
+    from pmarm.experiment import load
+
+    assert load(out / "pd.nc").sizes["trial"] == 2
+    assert load(out / "tuned" / "ilbc.nc").sizes["trial"] == 2
+    assert load(out / "tuned" / "computed_torque.nc").sizes["trial"] == 1  # it does not learn
+    assert json.loads((out / "tuned" / "run.json").read_text())["trials"] == 2
+
+
+def _interrupt(tmp_path, out, signals=1, trials=6):
+    """Start ``pmarm run`` of ``trials`` trials, send SIGINT ``signals`` times once trial 1 is
+    done; return (exit status, seconds from the signal to the exit, stderr)."""
+    import signal
+    import time
+
+    sc = _scenario(tmp_path, f"T = 0.6\ntrials = {trials}\n", "six.toml")
+    proc = subprocess.Popen([sys.executable, "-m", "pmarm.cli", "run", "--scenario", str(sc),
+                             "--controllers", "ilbc", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err, sent, trial_time = [], None, None
+    for line in proc.stderr:
+        err.append(line)
+        if sent is None and "trial 1/" in line:
+            assert line.rstrip().endswith(": ok"), line
+            trial_time = float(line[1:8])  # "[    0.4 s] ...": the run's start to trial 1's end
+            sent = time.perf_counter()
+            for _ in range(signals):
+                proc.send_signal(signal.SIGINT)
+                time.sleep(0.05)
+    rc = proc.wait(timeout=60)
+    proc.stdout.close()
+    assert sent is not None, "".join(err)
+    return rc, time.perf_counter() - sent, trial_time, "".join(err)
+
+
+def test_ctrl_c_stops_after_the_current_trial_and_the_printed_resume_completes_it(
+        tmp_path, capsys, no_figures):
+    import shlex
+
+    from pmarm.experiment import load
+
+    out = tmp_path / "out"
+    rc, waited, trial_time, err = _interrupt(tmp_path, out)
+    assert rc == 130 and waited < trial_time + 5, (waited, trial_time, err)
+    assert "Traceback" not in err and "stopping after the current trial" in err
+    line = [ln for ln in err.splitlines() if "continue with:" in ln][-1]
+    cmd = shlex.split(line.split("continue with: ")[1])
+    assert cmd[:3] == ["pmarm", "run", "--resume"] and cmd[3] == str(out)
+    kept = load(out / "ilbc.nc").sizes["trial"]
+    assert 1 <= kept < 6 and len(list((out / "checkpoints" / "ilbc").glob("trial_*.npz"))) == kept
+    proc = _cli(*cmd[1:])
+    assert proc.returncode == 0, proc.stderr
+    assert f"resuming after trial {kept}/6" in proc.stderr
+    assert main(["run", "--scenario", str(tmp_path / "six.toml"), "--controllers", "ilbc",
+                 "--out", str(tmp_path / "whole")]) == 0
+    capsys.readouterr()
+    _same_results(out, tmp_path / "whole", ["ilbc"])
+
+
+def test_a_second_ctrl_c_stops_at_once(tmp_path):
+    out = tmp_path / "out"
+    rc, waited, trial_time, err = _interrupt(tmp_path, out, signals=2, trials=40)
+    assert rc == 130 and waited < trial_time + 5 and "interrupted again: stopped now" in err
+    assert "continue with: pmarm run --resume" in err and "Traceback" not in err
+    assert (out / "checkpoints" / "ilbc" / "state.npz").is_file()

@@ -125,82 +125,463 @@ def _cmd_ik(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
+    import shlex
     import time
-    from pathlib import Path
 
     from ._io import write_atomic
-    from .control import check_name
-    from .experiment import SCENARIOS, Scenario
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.trials is not None and args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
     if args.resume is not None:
-        for flag in ("scenario", "plant", "actuator"):
-            if getattr(args, flag) is not None:
-                raise ValueError(f"--resume continues the run saved in its folder (its "
-                                 f"scenario.toml); do not pass --{flag} with it")
-        out = Path(args.resume)
-        scenario, plan = _saved_plan(out)
+        out, sets = _resumed_sets(args)
     else:
-        if args.scenario is None and args.command == "run":
-            raise ValueError("run needs --scenario FILE (or --resume DIR)")
-        if not args.scenario:
-            scenario = Scenario.paper()
-        elif args.command == "reproduce" and args.scenario in SCENARIOS:
-            scenario = Scenario.named(args.scenario)
-        else:
-            scenario = Scenario.from_toml(args.scenario)
-        if args.plant is not None:
-            scenario = scenario.replace(plant=args.plant)
-        if args.actuator is not None:
-            scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
-        controllers, trials = args.controllers, args.trials
-        for name in controllers:
-            try:
-                check_name(name)
-            except ValueError as exc:
-                raise ValueError(f"--controllers: {exc}") from None
-        twice = sorted({c for c in controllers if controllers.count(c) > 1})
-        if twice:
-            raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller "
-                             f"once")
-        if trials is not None and trials < 1:
-            raise ValueError(f"--trials must be >= 1, got {trials}")
-        extras = (_reproduction_extras(controllers, trials)
-                  if compare_with_paper and args.scenario in (None, "paper")
-                  and args.plant is None and args.actuator is None
-                  and not getattr(args, "no_extras", False)
-                  else [])
-        plan = {"controllers": controllers, "trials": trials, "label": "printed gains",
-                "extras": [e[0] for e in extras]}
-        out = Path(args.out)
-        _save_plan(out, scenario, plan)
-        for folder, sc, sub in extras:
-            _save_plan(out / folder, sc, sub)
+        out, sets = _new_sets(args, compare_with_paper)
+    _check_resources(sets, args.jobs)
+    if args.resume is None:
+        _make_folder(out, "--out")
+        if args.overwrite:
+            _clear_run(out)
+        for folder, sc, plan in sets:
+            _save_plan(folder, sc, plan)
+    elif args.trials is not None:  # the run grows to --trials: its plans say so from now on
+        for folder, _, plan in sets:
+            write_atomic(folder / "run.json", json.dumps(plan).encode())
     start = time.perf_counter()
 
-    def progress(msg: str) -> None:
-        print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
+    def progress(msg: str) -> None:  # one write per line: controllers report side by side
+        sys.stderr.write(f"[{time.perf_counter() - start:7.1f} s] {msg}\n")
+        sys.stderr.flush()
 
-    results = _run_set(args, scenario, plan, out, progress)
+    resume_cmd = f"pmarm {args.command} --resume {shlex.quote(str(out))}"
     from .report.table import comparison_table, paper_comparison, trial_table
 
-    text = [trial_table(name, ds) for name, ds in results.items()]
-    rows = {_row_label(name, plan): ds for name, ds in results.items()}
-    for folder in plan.get("extras", []):
-        sc, sub = _saved_plan(out / folder)
-        progress(f"{folder}: {sub['label']}")
-        more = _run_set(args, sc, sub, out / folder, progress)
-        rows.update({_row_label(name, sub): ds for name, ds in more.items()})
-    text.append("last trial of each controller (samples at psi: all trials)\n"
-                + comparison_table(rows))
-    if compare_with_paper:
+    text, rows, results = [], {}, {}
+    with _Interrupt(args.command, resume_cmd) as interrupt:
+        for i, (folder, sc, plan) in enumerate(sets):
+            if interrupt.is_set():
+                break
+            if i:
+                progress(f"{folder.relative_to(out)}: {plan['label']}")
+            done = _run_set(args, sc, plan, folder, progress, interrupt.is_set)
+            if i == 0:
+                results = done
+                text = [trial_table(name, ds) for name, ds in done.items()]
+            rows.update({_row_label(name, plan): ds for name, ds in done.items()})
+    if rows:
+        text.append("last trial of each controller (samples at psi: all trials)\n"
+                    + comparison_table(rows))
+    if compare_with_paper and results and not interrupt.is_set():
         text.append(paper_comparison(results))
     report = "\n\n".join(text)
+    if interrupt.is_set():
+        report += ("\n\n" if report else "") + (
+            f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
     write_atomic(out / "summary.txt", (report + "\n").encode())
     print(report)
+    if interrupt.is_set():
+        print(f"pmarm {args.command}: interrupted; continue with: {resume_cmd}", file=sys.stderr,
+              flush=True)
+        return 130
     progress("done")
     return 0
+
+
+class _Interrupt:
+    """SIGINT during a run: the first stops every controller after its current trial (the
+    finished trials are checkpointed, the run is resumable), the second stops at once."""
+
+    def __init__(self, command: str, resume_cmd: str):
+        import threading
+
+        self.command, self.resume_cmd = command, resume_cmd
+        self.event = threading.Event()
+        self.previous = None
+        self.main = threading.current_thread() is threading.main_thread()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+    def __enter__(self):
+        import signal
+
+        if self.main:  # signal handlers live in the main thread only
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        if self.main:
+            signal.signal(signal.SIGINT, self.previous)
+
+    def _handle(self, signum, frame) -> None:
+        if self.event.is_set():
+            sys.stdout.flush()
+            print(f"pmarm {self.command}: interrupted again: stopped now; the trials finished "
+                  f"before are kept; continue with: {self.resume_cmd}", file=sys.stderr,
+                  flush=True)
+            os._exit(130)
+        self.event.set()
+        print(f"pmarm {self.command}: interrupted: stopping after the current trial "
+              f"(Ctrl-C again stops at once)", file=sys.stderr, flush=True)
+
+
+def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
+    """The output folder and ``[(folder, scenario, plan)]`` of a new run, checked: the
+    controllers, the folder (a folder that can be written, holding no other run)."""
+
+    from .control import check_name
+    from .experiment import SCENARIOS, Scenario
+
+    if args.scenario is None and args.command == "run":
+        raise ValueError("run needs --scenario FILE (or --resume DIR)")
+    if not args.scenario:
+        scenario = Scenario.paper()
+    elif args.command == "reproduce" and args.scenario in SCENARIOS:
+        scenario = Scenario.named(args.scenario)
+    else:
+        scenario = Scenario.from_toml(args.scenario)
+    if args.plant is not None:
+        scenario = scenario.replace(plant=args.plant)
+    if args.actuator is not None:
+        scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
+    controllers = args.controllers or list(CONTROLLERS)
+    trials = args.trials
+    for name in controllers:
+        try:
+            check_name(name)
+        except ValueError as exc:
+            raise ValueError(f"--controllers: {exc}") from None
+    twice = sorted({c for c in controllers if controllers.count(c) > 1})
+    if twice:
+        raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller once")
+    extras = (_reproduction_extras(controllers, trials)
+              if compare_with_paper and args.scenario in (None, "paper")
+              and args.plant is None and args.actuator is None
+              and not getattr(args, "no_extras", False)
+              else [])
+    plan = {"controllers": controllers, "trials": trials, "label": "printed gains",
+            "extras": [e[0] for e in extras]}
+    out = _check_folder(args.out if args.out is not None else OUT, "--out")
+    if not args.overwrite:
+        _refuse_another_run(out, scenario, plan, args.command)
+    return out, [(out, scenario, plan)] + [(out / f, sc, sub) for f, sc, sub in extras]
+
+
+def _resumed_sets(args: argparse.Namespace) -> tuple:
+    """The folder and ``[(folder, scenario, plan)]`` of ``--resume DIR`` (with ``--trials N``:
+    every plan extended to N trials)."""
+    from pathlib import Path
+
+    given = [f"--{f.replace('_', '-')}" for f in ("scenario", "plant", "actuator", "out",
+                                                   "controllers", "overwrite", "no_extras")
+             if getattr(args, f, None) not in (None, False)]
+    if given:
+        raise ValueError(f"--resume continues the run saved in its folder (its scenario.toml "
+                         f"and run.json); do not pass {given[0]} with it (--trials N extends "
+                         f"it to N trials)")
+    if not args.resume or not Path(args.resume).is_dir():
+        raise ValueError(f"--resume {args.resume!r} is not a folder of pmarm run or reproduce")
+    out = Path(args.resume)
+    scenario, plan = _saved_plan(out)
+    sets = [(out, scenario, plan)] + [(out / f, *_saved_plan(out / f))
+                                      for f in plan.get("extras", [])]
+    for folder, sc, p in sets:
+        for name in p["controllers"]:
+            have = _trials_done(folder, sc, name)  # also: its results file is one
+            if args.trials is not None and name not in p.get("trials_by", {}):
+                # (a controller with trials_by runs its fixed trials: it does not learn)
+                if have > args.trials:
+                    raise ValueError(f"--trials {args.trials}: {str(folder)!r} already holds "
+                                     f"{have} trials of {name}; --trials with --resume can only "
+                                     f"extend a run")
+        if args.trials is not None:
+            p["trials"] = args.trials
+    return out, sets
+
+
+def _trials_done(folder, scenario, name: str) -> int:
+    """Trials of ``name`` finished in ``folder``: its results file's, else its checkpoint's."""
+    stem = name.replace(":", ".")
+    final = folder / f"{stem}.nc"
+    if final.is_file():
+        return int(_load_results(final, "--resume").sizes["trial"])
+    state = folder / "checkpoints" / stem / "state.npz"
+    if state.is_file():
+        try:
+            with np.load(state) as z:
+                return int(z["next_trial"])
+        except (OSError, ValueError, KeyError):
+            return 0
+    return 0
+
+
+#: the controllers of ``pmarm run`` and ``pmarm reproduce`` without ``--controllers``
+CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
+#: the output folder without ``--out``
+OUT = "results"
+#: folders that hold no files of the user's (pseudo file systems)
+_SYSTEM = ("/proc", "/sys", "/dev")
+
+
+def _check_folder(value: str, flag: str):
+    """``value`` as an output folder that can be written (it need not exist yet; nothing is
+    created here), or a ValueError naming ``flag``."""
+    from pathlib import Path
+
+    if not value or not value.strip():
+        raise ValueError(f"{flag} {value!r} is empty; name an output folder")
+    out = Path(value)
+    resolved = out.resolve()
+    for root in _SYSTEM:
+        if resolved == Path(root) or Path(root) in resolved.parents:
+            raise ValueError(f"{flag} {value!r} is in {root}, a system folder that cannot hold "
+                             f"results; choose another folder")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{flag} {value!r} is a file, not a folder")
+    there = out
+    while not there.exists():  # the nearest part of the path that exists
+        there = there.parent
+    if not there.is_dir():
+        raise ValueError(f"{flag} {value!r} lies under {str(there)!r}, which is a file, not a "
+                         f"folder")
+    if not os.access(there, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {value!r} cannot be written: {str(there)!r} is not writable "
+                         f"(permission denied or a read-only file system)")
+    return out
+
+
+def _make_folder(out, flag: str) -> None:
+    """Create ``out`` (checked by :func:`_check_folder`) and prove a file can be written in it;
+    on failure remove what was created and raise a one-line ValueError."""
+    import tempfile
+
+    made = []
+    there = out
+    while not there.exists():
+        made.append(there)
+        there = there.parent
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".pmarm.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        for folder in made:
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
+        raise ValueError(f"{flag} {str(out)!r} cannot be written: {exc.strerror}") from None
+
+
+def _refuse_another_run(out, scenario, plan: dict, command: str) -> None:
+    """Refuse an ``--out`` that holds the results of another run (another scenario, other
+    controllers or trials): the folder would mix two runs. The same run again is fine (it
+    writes the same files)."""
+    stems = [c.replace(":", ".") for c in plan["controllers"]]
+    markers = [out / "run.json", out / "scenario.toml"] + [out / f"{s}.nc" for s in stems]
+    if not any(p.exists() for p in markers):
+        return
+    why = _differs(out, scenario, plan)
+    if why is None:
+        return
+    raise ValueError(f"--out {str(out)!r} holds the results of another run ({why}); nothing was "
+                     f"written: pass --overwrite to replace them, continue that run with pmarm "
+                     f"{command} --resume {str(out)!r}, or choose another --out")
+
+
+def _differs(out, scenario, plan: dict) -> str | None:
+    """How the run saved in ``out`` differs from ``scenario`` and ``plan``; None if it is the
+    same run."""
+    from .experiment import Scenario
+
+    try:
+        saved = json.loads((out / "run.json").read_text())
+        if not isinstance(saved, dict):
+            raise ValueError
+    except (OSError, ValueError):
+        return "its run.json is missing or unreadable"
+    try:
+        before = Scenario.from_toml(out / "scenario.toml")
+    except ValueError:
+        return "its scenario.toml is missing or unreadable"
+    if before.toml() != scenario.toml():
+        if before.name != scenario.name:
+            return f"scenario {before.name!r}, not {scenario.name!r}"
+        return f"another scenario: {_first_difference(before.to_dict(), scenario.to_dict())}"
+    for key in ("controllers", "trials", "extras", "trials_by"):
+        if saved.get(key) != json.loads(json.dumps(plan.get(key))):
+            return f"{key} {json.dumps(saved.get(key))}, not {json.dumps(plan.get(key))}"
+    return None
+
+
+def _first_difference(before: dict, now: dict, path: str = "") -> str:
+    """The first setting where two scenario tables differ, in words."""
+    for key in sorted(set(before) | set(now), key=str):
+        a, b = before.get(key), now.get(key)
+        if a == b:
+            continue
+        name = f"{path}{key}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            return _first_difference(a, b, name + ".")
+        return f"{name} = {json.dumps(a, default=str)}, not {json.dumps(b, default=str)}"
+    return "other settings"
+
+
+def _clear_run(out) -> None:
+    """Remove the files a run of pmarm wrote in ``out`` (``--overwrite``): its results,
+    checkpoints, figures, tables and plans, and those of its sub-folders; nothing else."""
+    import shutil
+
+    try:
+        saved = json.loads((out / "run.json").read_text())
+        controllers = saved.get("controllers", None)
+        extras = saved.get("extras", [])
+    except (OSError, ValueError, AttributeError):
+        controllers, extras = None, []
+    stems = (None if not isinstance(controllers, list)
+             else [str(c).replace(":", ".") for c in controllers])
+    for p in out.glob("*.nc"):
+        if stems is None or p.stem in stems:
+            p.unlink()
+    ckpts = out / "checkpoints"
+    if ckpts.is_dir():
+        for p in ckpts.iterdir():
+            if p.is_dir() and (stems is None or p.name in stems):
+                shutil.rmtree(p)
+        if not any(ckpts.iterdir()):
+            ckpts.rmdir()
+    from .report.figures import FIGURES
+
+    for name in list(FIGURES) + ["learning_curve"]:
+        (out / f"{name}.png").unlink(missing_ok=True)
+    for name in ("summary.txt", "scenario.toml", "run.json"):
+        (out / name).unlink(missing_ok=True)
+    for folder in extras if isinstance(extras, list) else []:
+        sub = out / str(folder)
+        if sub.is_dir() and sub.resolve().parent == out.resolve():
+            _clear_run(sub)
+            if not any(sub.iterdir()):
+                sub.rmdir()
+
+
+def _available_memory() -> int:
+    """Bytes of memory available to a new allocation (MemAvailable, else free pages)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
+        return 1 << 62
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} EiB"  # pragma: no cover
+
+
+def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
+    """Memory (the largest folder's controllers side by side) and disk (every folder) a run
+    needs, in bytes, and the largest trial's size in words: from the samples, channels and
+    variables of each trial, and the trials of each controller.
+
+    Per controller a run holds every trial's record, its stack in the dataset and the netCDF
+    bytes (3 copies), one trial being recorded and the reference (about 6 channels' worth of
+    arrays); on disk each trial is in its checkpoint and in the results file."""
+    memory = disk = 0.0
+    what = ""
+    for _, sc, plan in sets:
+        samples = sc.n_steps + 1
+        n, pmas = sc.n, sc.n - sc.n_base
+        per_sample = 8 * (7 * n + 4) + (8 * (2 * pmas + 1) if sc.actuator.pneumatic else 0)
+        trial = per_sample * samples
+        reference = 8 * samples * (6 * n + 10)
+        by = plan.get("trials_by", {})
+        counts = [by.get(c, plan["trials"]) or sc.trials for c in plan["controllers"]]
+        side = min(jobs or len(counts), len(counts))
+        each = sorted((trial * (3 * t + 1) + reference for t in counts), reverse=True)
+        if sum(each[:side]) > memory:
+            memory = sum(each[:side])
+            what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {samples} samples x {n} channels, "
+                    f"{max(counts)} trials, {side} controller{'s' * (side > 1)} side by side")
+        disk += sum(2 * trial * t for t in counts)
+    return memory, disk, what
+
+
+def _check_resources(sets, jobs: int | None) -> None:
+    """Refuse a run that cannot fit in the memory available or on the free disk (estimated
+    before it starts; :func:`_estimate`)."""
+    import shutil
+
+    memory, disk, what = _estimate(sets, jobs)
+    free_mem = _available_memory()
+    if memory > free_mem:
+        raise ValueError(f"the run needs about {_bytes(memory)} of memory ({what}), more than "
+                         f"the {_bytes(free_mem)} available; shorten T, run fewer trials, or "
+                         f"fewer controllers side by side (--jobs 1)")
+    out = sets[0][0]
+    there = out
+    while not there.exists():
+        there = there.parent
+    free_disk = shutil.disk_usage(there).free
+    if disk > free_disk:
+        raise ValueError(f"the run needs about {_bytes(disk)} of disk in {str(out)!r} (each "
+                         f"trial's checkpoint and results), more than the {_bytes(free_disk)} "
+                         f"free; shorten T, run fewer trials, or choose another --out")
+
+
+def _load_results(path, flag: str):
+    """A results file of ``pmarm run`` / ``reproduce`` (``<controller>.nc``), or a one-line
+    ValueError naming ``flag`` and saying what the file is instead."""
+    from pathlib import Path
+
+    from .experiment import load
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{flag} {str(p)!r} is not a file")
+    try:
+        ds = load(p)
+    except Exception:  # noqa: BLE001 - whatever the reader says, the file holds no results
+        ds = None
+    needed = ("q", "x_ref", "u", "psi", "valid", "status")
+    if ds is not None and "case" not in ds.dims and all(v in ds for v in needed):
+        return ds
+    raise ValueError(f"{flag} {str(p)!r} is not a results file of pmarm run or reproduce "
+                     f"({_what_file(p)}); give <controller>.nc from their output folder")
+
+
+def _what_file(p) -> str:
+    """What a file that holds no results is, in a few words."""
+    try:
+        with open(p, "rb") as f:
+            head = f.read(8)
+    except OSError as exc:
+        return f"it cannot be read: {exc.strerror}"
+    if head.startswith((b"CDF", b"\x89HDF")):
+        try:
+            import xarray as xr
+
+            with xr.open_dataset(p) as ds:
+                if "case" in ds.dims:
+                    return "it is a sweep; read it with pmarm.experiment.load_sweep"
+        except Exception:  # noqa: BLE001 - only to say what the file is
+            pass
+        return "netCDF without the variables of results"
+    if p.suffix.lower() == ".toml":
+        return "it is a TOML file"
+    return "it is not netCDF"
 
 
 def _reproduction_extras(controllers, trials) -> list:
@@ -255,16 +636,19 @@ def _saved_plan(out):
     return Scenario.from_toml(out / "scenario.toml"), plan
 
 
-def _run_set(args, scenario, plan: dict, out, progress) -> dict:
+def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
     """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
-    and summary; return ``{controller: dataset}``."""
+    and summary; return ``{controller: dataset}``. Once ``stop()`` is true no controller starts
+    another trial: the finished ones are saved (and checkpointed, so ``--resume`` continues)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from ._io import write_atomic
-    from .experiment import load, run_trials, save
+    from .experiment import run_trials, save
+    from .experiment.checkpoint import Checkpoint
 
     controllers, trials = plan["controllers"], plan["trials"]
     by = plan.get("trials_by", {})
+    stop = stop or (lambda: False)
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
              f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}"
              + "".join(f" ({k}: {v} trial{'s' * (v != 1)}, it does not learn)"
@@ -273,19 +657,25 @@ def _run_set(args, scenario, plan: dict, out, progress) -> dict:
         if key not in controllers:  # a typo would otherwise run the class with its defaults
             progress(f"note: the scenario's [controllers.{json.dumps(key)}] names no "
                      f"controller of this run")
+    resuming = args.resume is not None
 
     def one(name: str):
         stem = name.replace(":", ".")  # a class of your own, package.module:Class
         final = out / f"{stem}.nc"
-        if args.resume is not None and final.is_file():
-            progress(f"{name}: complete in {final}")
-            return load(final)
+        want = by.get(name, trials) or scenario.trials
+        if resuming and final.is_file():
+            ds = _load_results(final, "--resume")
+            if ds.sizes["trial"] >= want:
+                progress(f"{name}: complete in {final}")
+                return ds
+        if stop():
+            return None  # interrupted before it started
         ckpt = out / "checkpoints" / stem
-        ds = run_trials(scenario, name, trials=by.get(name, trials), progress=progress,
-                        checkpoint=ckpt, resume=args.resume is not None, engine=args.engine)
+        ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
+                        resume=resuming, engine=args.engine, stop=stop)
         save(ds, final)
-        for p in ckpt.glob("trial_*.npz"):  # the assembled file holds them now
-            p.unlink()
+        if ds.sizes["trial"] == want:  # the assembled file holds the trials now
+            Checkpoint(ckpt, scenario.toml(), name).compact(final)
         return ds
 
     # controllers run side by side: the compiled trial loop releases the GIL, so threads share
@@ -297,8 +687,15 @@ def _run_set(args, scenario, plan: dict, out, progress) -> dict:
         from .report.table import comparison_table, trial_table
 
         results = {name: futures[name].result() for name in controllers}
-    figs = write_all(results, out)
-    progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
+    results = {name: ds for name, ds in results.items() if ds is not None}
+    if not results:
+        return results
+    if stop():  # interrupted: what is finished is saved; drawing waits for the whole run
+        progress(f"wrote {len(results)} netCDF files to {out}/ (the figures follow when the "
+                 f"run completes)")
+    else:
+        figs = write_all(results, out)
+        progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
     text = [trial_table(name, ds) for name, ds in results.items()]
     text.append("last trial of each controller (samples at psi: all trials)\n"
                 + comparison_table(results))
@@ -316,7 +713,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_tune(args: argparse.Namespace) -> int:
     import time
-    from pathlib import Path
 
     from ._io import write_atomic
     from .control import check_name
@@ -332,10 +728,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             check_name(name)
         except ValueError as exc:
             raise ValueError(f"--controllers: {exc}") from None
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    out = _check_folder(args.out, "--out")
+    _make_folder(out, "--out")
     start = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -376,11 +770,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
-    from pathlib import Path
 
     from .experiment.sweep import Sweep, run_sweep
 
     sweep = Sweep.from_toml(args.spec)
+    out = _check_folder(args.out, "--out")
     if args.controller is not None:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
@@ -389,30 +783,50 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
              f"on {scheduler}" if scheduler else "on an embedded Dask LocalCluster")
     print(f"pmarm sweep: {n} cases x {sweep.trials} trials of {sweep.controller!r} {where}",
           file=sys.stderr, flush=True)
+    _make_folder(out, "--out")
     t0 = time.perf_counter()
     ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers, batch_size=args.batch,
-                   processes=args.processes, out=args.out, progress=not args.quiet)
+                   processes=args.processes, out=out, progress=not args.quiet)
     wall = time.perf_counter() - t0
     total = n * sweep.trials
     ok = int((ds["status"].values == "ok").sum())
     print(f"{total} trials in {wall:.1f} s ({total / wall:.1f} trials/s); {ok} ok, "
-          f"{total - ok} ended early; wrote {Path(args.out) / 'sweep.nc'}")
+          f"{total - ok} ended early; wrote {out / 'sweep.nc'}")
     return 0
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from .experiment import load
     from .report.animation import animate
 
-    ds = load(args.results)
-    paths = animate(ds, args.out, trial=args.trial, fps=args.fps)
+    ds = _load_results(args.results, "RESULTS.nc")
+    out = _check_folder(args.out, "--out")
+    _make_folder(out, "--out")
+    paths = animate(ds, out, trial=args.trial, fps=args.fps)
     print(f"wrote {len(paths) - 1} frames and {paths[-1]}")
     return 0
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Help that shows every default: ``(default: ...)`` is added where the text does not give
+    it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if ("default" in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.option_strings == [] and action.nargs not in ("?", "*")):
+            return text
+        value = (" ".join(map(str, action.default)) if isinstance(action.default, list | tuple)
+                 else str(action.default))
+        return f"{text} (default: {value.replace('%', '%%')})"
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as every other error of the CLI: one line, exit status 2 (``--help`` shows
-    the usage)."""
+    the usage); help that shows every default."""
+
+    def __init__(self, *a, **kw):
+        kw.setdefault("formatter_class", _Formatter)
+        super().__init__(*a, **kw)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -448,7 +862,8 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"))
     g.add_argument("--pose", nargs=16, type=float, metavar="T", help="4x4 pose, row-major")
     ik.add_argument("--initial", nargs="+", type=float, metavar="L",
-                    help="4N reference lengths: the solution changes them least")
+                    help="4N reference lengths: the solution changes them least (default: the "
+                         "straight mid-range arm)")
     ik.add_argument("--json", action="store_true", help=json_help)
     ik.set_defaults(func=_cmd_ik)
 
@@ -459,24 +874,34 @@ def _parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", metavar="FILE",
                         help="scenario TOML" + (" or a registered name (paper, paper_1khz, "
-                                                "contact); "
-                                                "default: paper" if name == "reproduce" else ""))
-        sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
-        sp.add_argument("--controllers", nargs="+",
-                        default=["ilbc", "iilsmc", "pd", "ilbc_practical"], metavar="NAME",
+                                                "contact); default: paper"
+                                                if name == "reproduce" else
+                                                " (required unless --resume)"))
+        sp.add_argument("--out", default=None, metavar="DIR",
+                        help=f"output folder (default: {OUT}); one that holds another run (of "
+                             f"another scenario, other controllers or trials) is refused "
+                             f"unless --overwrite; the same run again is fine")
+        sp.add_argument("--overwrite", action="store_true",
+                        help="replace the run saved in --out (its results, checkpoints, "
+                             "figures, tables; nothing else in the folder)")
+        sp.add_argument("--controllers", nargs="+", default=None, metavar="NAME",
                         help="controllers to run: registered names or package.module:Class of "
-                             "your own (default: ilbc iilsmc pd ilbc_practical)")
-        sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
+                             f"your own (default: {' '.join(CONTROLLERS)})")
+        sp.add_argument("--trials", type=int, default=None,
+                        help="trials (default: the scenario's); with --resume, extend the run "
+                             "to this many trials")
         sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
                         help="plant to run on (default: the scenario's)")
         sp.add_argument("--actuator", choices=["ideal", "pma"], default=None,
                         help="ideal forces, or extensor PMAs fed through lagged chambers "
                              "(docs/actuation.md; default: the scenario's)")
         sp.add_argument("--resume", metavar="DIR", default=None,
-                        help="continue an interrupted run from its output folder")
+                        help="continue an interrupted run (or extend a finished one with "
+                             "--trials) from its output folder, with its saved scenario and "
+                             "controllers (default: a new run)")
         sp.add_argument("--engine", choices=["auto", "compiled", "reference"], default="auto",
                         help="trial loop: compiled where it applies (auto), or the Python "
-                             "reference loop")
+                             "reference loop (default: auto)")
         sp.add_argument("--jobs", type=int, default=None,
                         help="controllers run side by side (default: all of them)")
         if name == "reproduce":
@@ -508,7 +933,8 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("spec", metavar="SWEEP.toml", help="sweep file (see pmarm.experiment.sweep)")
     sw.add_argument("--out", default="sweep", metavar="DIR",
                     help="output folder: sweep.nc, and parts/ for resuming (default: sweep)")
-    sw.add_argument("--controller", default=None, help="override the file's controller")
+    sw.add_argument("--controller", default=None,
+                    help="override the file's controller (default: the file's)")
     sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a Dask scheduler, e.g. tcp://host:8786 (default: an embedded "
                          "LocalCluster)")

@@ -10,16 +10,22 @@ rename):
 ``state.npz`` is written last, so it never points at a trial file that is not complete. A run
 killed at any moment resumes from the last complete trial; a trial that was being written is
 simply run again (from the same memory and generator state, so it comes out identical).
+
+Once the trials are assembled into a results file (:func:`.results.save`), :meth:`Checkpoint.
+compact` deletes the trial files and notes the results file in ``assembled.json``; the memory
+and generator state stay, so a finished run can still be extended: its records are read back
+from the results file (bit for bit: netCDF keeps float64).
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
-from .._io import write_npz
+from .._io import write_atomic, write_npz
 from ..control.base import Memory
 from .simulate import TrialRecord
 
@@ -50,6 +56,8 @@ class Checkpoint:
                 arrays[name] = getattr(record, name)
         for name, value in (record.info or {}).items():
             arrays[f"info_{name}"] = np.asarray(value)
+        if k == 0:  # a new run in this folder: the results file of an earlier one is not it
+            (self.folder / "assembled.json").unlink(missing_ok=True)
         write_npz(self._trial_path(k), status=np.array(record.status),
                   n_valid=np.array(record.n_valid), **arrays)
         write_npz(
@@ -62,6 +70,26 @@ class Checkpoint:
             controller=np.array(self.controller),
             **{f"mem_{name}": v for name, v in memory.arrays.items()},
         )
+
+    def compact(self, results: str | os.PathLike) -> None:
+        """The results file ``results`` holds every trial now: delete the trial files, and note
+        the file so that :meth:`load` reads the records from it (to extend the run)."""
+        rel = os.path.relpath(Path(results).resolve(), self.folder.resolve())
+        write_atomic(self.folder / "assembled.json", json.dumps({"results": rel}).encode())
+        for p in self.folder.glob("trial_*.npz"):
+            p.unlink()
+
+    def _assembled(self):
+        """The results dataset noted by :meth:`compact`, or None."""
+        note = self.folder / "assembled.json"
+        if not note.is_file():
+            return None
+        from .results import load
+
+        try:
+            return load(self.folder / json.loads(note.read_text())["results"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
 
     def load(self) -> tuple[int, Memory, dict, list[TrialRecord]] | None:
         """``(next_trial, memory, rng_state, records)``, or None when nothing was saved yet."""
@@ -83,8 +111,14 @@ class Checkpoint:
                             owner=str(z["memory_owner"]) if "memory_owner" in z.files else "")
             rng_state = json.loads(str(z["rng"]))
         records = []
+        assembled = None
         for k in range(next_trial):
             p = self._trial_path(k)
+            if not p.is_file() and assembled is None:
+                assembled = self._assembled()
+            if not p.is_file() and assembled is not None and assembled.sizes["trial"] > k:
+                records.append(records_from_results(assembled, k))
+                continue
             if not p.is_file():
                 raise ValueError(f"checkpoint {str(self.folder)!r} lacks {p.name}; it cannot be "
                                  f"resumed")
@@ -96,6 +130,33 @@ class Checkpoint:
                                            **{name: z[name] if name in z.files else None
                                               for name in _OPTIONAL}))
         return next_trial, memory, rng_state, records
+
+
+#: variables of a results dataset over ``trial`` that are no learning diagnostics (``info``)
+_RECORDED = {"q", "qd", "q_meas", "qd_meas", "x_ref", "x_ref_d", "u", "blf", "status", "n_valid",
+             "valid", "p", "p_cmd", "saturated", "n_saturated", "F_measured", "x_r_measured"}
+
+
+def records_from_results(ds, k: int) -> TrialRecord:
+    """The record of trial ``k`` of a results dataset (from :func:`.results.load`), as
+    :func:`.results.trial_dataset` assembles it again into the same dataset."""
+    info = {}
+    for name in ds.data_vars:
+        if name not in _RECORDED and ds[name].dims and ds[name].dims[0] == "trial":
+            v = ds[name].values[k]
+            info[name] = str(v) if ds[name].dtype.kind in "OUS" else np.asarray(v, float).copy()
+
+    def opt(name, dtype=None):
+        if name not in ds:
+            return None
+        a = ds[name].values[k].copy()
+        return a if dtype is None else a.astype(dtype)
+
+    return TrialRecord(
+        *(ds[name].values[k].copy() for name in _FIELDS), status=str(ds["status"].values[k]),
+        n_valid=int(ds["n_valid"].values[k]), q_meas=opt("q_meas"), qd_meas=opt("qd_meas"),
+        force=opt("F_measured"), x_r=opt("x_r_measured"), info=info or None, p=opt("p"),
+        p_cmd=opt("p_cmd"), saturated=opt("saturated", np.int64))
 
 
 def _info_value(a: np.ndarray):

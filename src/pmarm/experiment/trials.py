@@ -55,7 +55,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                memory: Memory | None = None,
                progress: Callable[[str], None] | None = None,
                checkpoint: str | os.PathLike | None = None, resume: bool = False,
-               engine: str = "auto") -> xr.Dataset:
+               engine: str = "auto", stop: Callable[[], bool] | None = None) -> xr.Dataset:
     """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
 
     ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``, ``"ilbc_practical"``)
@@ -74,6 +74,11 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     loop, ``"compiled"`` insists on the compiled loop (see :func:`.simulate.simulate_trial`).
     The final iteration memory is in ``ds.attrs["memory"]`` (a :class:`Memory`; it is not
     written to netCDF -- save it with ``Memory.save``).
+    ``stop``: a callable (e.g. ``threading.Event().is_set``) asked between trials; once it
+    returns True no further trial starts and the dataset holds the trials done (at least one),
+    with ``ds.attrs["stopped"] = 1``; with a checkpoint, ``resume=True`` continues from there.
+    Resuming with a larger ``trials`` extends a finished run: the memory of its last trial
+    carries on, bit-identical to a run of that many trials.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
@@ -131,7 +136,14 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                 progress(f"{name}: resuming after trial {start}/{trials} from {checkpoint}")
     elif resume:
         raise ValueError("resume=True needs a checkpoint folder")
+    if stop is not None and not callable(stop):
+        raise ValueError(f"stop must be a callable returning True to stop, got "
+                         f"{type(stop).__name__}")
+    stopped = False
     for k in range(start, int(trials)):
+        if records and stop is not None and stop():
+            stopped = True
+            break
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
         rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine,
                                   rng=noise_generator(scenario.seed, k))
@@ -142,4 +154,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             progress(f"{name}: trial {k + 1}/{trials}: {rec.status}")
     ds = trial_dataset(scenario, name, reference, records)
     ds.attrs["memory"] = mem
+    if stopped:
+        ds.attrs["stopped"] = 1
+        if progress is not None:
+            progress(f"{name}: stopped after trial {len(records)}/{trials}")
     return ds
