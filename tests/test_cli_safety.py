@@ -327,3 +327,61 @@ def test_a_second_ctrl_c_stops_at_once(tmp_path):
     assert rc == 130 and waited < trial_time + 5 and "interrupted again: stopped now" in err
     assert "continue with: pmarm run --resume" in err and "Traceback" not in err
     assert (out / "checkpoints" / "ilbc" / "state.npz").is_file()
+
+
+# ------------------------------------------------------------------ sweeps
+_SWEEP = ('trials = 2\n[base]\nT = 0.6\n[grid]\n"ilbc.k2" = [10.0, 12.0, 14.0, 16.0, 18.0, 20.0, '
+          '22.0, 24.0, 26.0, 28.0, 30.0, 32.0]\n')
+
+
+def test_a_stopped_sweep_keeps_its_batches_and_the_rerun_counts_only_its_own_trials(tmp_path):
+    import io
+
+    from pmarm.experiment.sweep import Sweep, SweepInterrupted, _Bar, run_sweep
+
+    sweep = Sweep.from_toml_text(_SWEEP.replace("12.0, 14.0, 16.0, 18.0, 20.0, 22.0, 24.0, 26.0, "
+                                                "28.0, 30.0, 32.0", "12.0, 14.0"))
+    seen = []
+    with pytest.raises(SweepInterrupted, match="after 2 of 6 trials") as info:
+        run_sweep(sweep, scheduler="inprocess", batch_size=1, out=tmp_path,
+                  progress=seen.append, stop=lambda: len(seen) >= 1)
+    assert (info.value.done, info.value.run) == (2, 2)
+    ds = run_sweep(sweep, scheduler="inprocess", batch_size=1, out=tmp_path)
+    assert ds.attrs["this_run"] == {"trials": 4, "resumed": 2} and ds.sizes["case"] == 3
+    bar = _Bar(10, stream=io.StringIO())
+    bar.skip(8)  # resumed from parts: done, not in the rate
+    assert "8/10 trials (8 resumed), 0.0 trials/s" in bar.stream.getvalue()
+
+
+def test_ctrl_c_during_a_dask_sweep_is_quiet_and_the_printed_command_resumes_it(tmp_path):
+    import shlex
+    import signal
+
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(_SWEEP)
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "pmarm.cli", "sweep", str(spec), "--batch",
+                             "1", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    err, sent = b"", False
+    while chunk := proc.stderr.read(1):
+        err += chunk
+        if not sent and b" 2/24 trials" in err:
+            proc.send_signal(signal.SIGINT)
+            sent = True
+    assert proc.wait(timeout=60) == 130
+    proc.stdout.close()
+    text = err.decode()
+    for noise in ("WARNING", "CancelledError", "Traceback", "Error"):
+        assert noise not in text, text
+    lines = text.splitlines()
+    assert any(line.startswith("pmarm sweep: interrupted: stopping") for line in lines), text
+    last = lines[-1]
+    assert last.startswith("pmarm sweep: interrupted after ") and "continue with: " in last
+    cmd = shlex.split(last.split("continue with: ")[1])
+    assert cmd[:2] == ["pmarm", "sweep"]
+    again = _cli(*cmd[1:], "--quiet")
+    assert again.returncode == 0, again.stderr
+    ran, resumed = (int(again.stdout.split(" trials in ")[0]),
+                    int(again.stdout.split(", ")[1].split(" resumed")[0]))
+    assert ran + resumed == 24 and resumed >= 2

@@ -192,10 +192,12 @@ class _Interrupt:
     """SIGINT during a run: the first stops every controller after its current trial (the
     finished trials are checkpointed, the run is resumable), the second stops at once."""
 
-    def __init__(self, command: str, resume_cmd: str):
+    def __init__(self, command: str, resume_cmd: str, *, newline: bool = False,
+                 what: str = "stopping after the current trial"):
         import threading
 
         self.command, self.resume_cmd = command, resume_cmd
+        self.newline, self.what = newline, what  # newline: a progress bar may hold the line
         self.event = threading.Event()
         self.previous = None
         self.main = threading.current_thread() is threading.main_thread()
@@ -217,15 +219,16 @@ class _Interrupt:
             signal.signal(signal.SIGINT, self.previous)
 
     def _handle(self, signum, frame) -> None:
+        nl = "\n" if self.newline else ""
         if self.event.is_set():
             sys.stdout.flush()
-            print(f"pmarm {self.command}: interrupted again: stopped now; the trials finished "
-                  f"before are kept; continue with: {self.resume_cmd}", file=sys.stderr,
-                  flush=True)
+            print(f"{nl}pmarm {self.command}: interrupted again: stopped now; the trials "
+                  f"finished before are kept; continue with: {self.resume_cmd}",
+                  file=sys.stderr, flush=True)
             os._exit(130)
         self.event.set()
-        print(f"pmarm {self.command}: interrupted: stopping after the current trial "
-              f"(Ctrl-C again stops at once)", file=sys.stderr, flush=True)
+        print(f"{nl}pmarm {self.command}: interrupted: {self.what} (Ctrl-C again stops at "
+              f"once)", file=sys.stderr, flush=True)
 
 
 def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
@@ -769,9 +772,10 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    import shlex
     import time
 
-    from .experiment.sweep import Sweep, run_sweep
+    from .experiment.sweep import Sweep, SweepInterrupted, run_sweep
 
     sweep = Sweep.from_toml(args.spec)
     out = _check_folder(args.out, "--out")
@@ -784,14 +788,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(f"pmarm sweep: {n} cases x {sweep.trials} trials of {sweep.controller!r} {where}",
           file=sys.stderr, flush=True)
     _make_folder(out, "--out")
+    again = ["pmarm", "sweep", args.spec, "--out", str(out)]
+    for flag in ("controller", "scheduler", "workers", "batch"):
+        if getattr(args, flag) is not None:
+            again += [f"--{flag}", str(getattr(args, flag))]
+    again += [f"--{flag}" for flag in ("processes", "inprocess", "quiet") if getattr(args, flag)]
+    again = " ".join(shlex.quote(a) for a in again)
     t0 = time.perf_counter()
-    ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers, batch_size=args.batch,
-                   processes=args.processes, out=out, progress=not args.quiet)
+    try:
+        with _Interrupt("sweep", again, newline=not args.quiet,
+                        what="stopping; the finished batches are kept") as interrupt:
+            ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers,
+                           batch_size=args.batch, processes=args.processes, out=out,
+                           progress=not args.quiet, stop=interrupt.is_set)
+    except SweepInterrupted as exc:
+        print(f"pmarm sweep: interrupted after {exc.done} of {exc.total} trials; the finished "
+              f"ones are kept in {out}/parts/; continue with: {again}", file=sys.stderr,
+              flush=True)
+        return 130
     wall = time.perf_counter() - t0
     total = n * sweep.trials
+    ran, resumed = ds.attrs["this_run"]["trials"], ds.attrs["this_run"]["resumed"]
     ok = int((ds["status"].values == "ok").sum())
-    print(f"{total} trials in {wall:.1f} s ({total / wall:.1f} trials/s); {ok} ok, "
-          f"{total - ok} ended early; wrote {out / 'sweep.nc'}")
+    rate = f"{ran} trials in {wall:.1f} s ({ran / wall:.1f} trials/s)"
+    if resumed:
+        rate += f", {resumed} resumed from {out}/parts/"
+    print(f"{rate}; {ok} of {total} ok, {total - ok} ended early; wrote {out / 'sweep.nc'}")
     return 0
 
 

@@ -58,7 +58,8 @@ from .scenario import SCENARIOS, Scenario, tomllib
 from .simulate import simulate_trial
 from .trials import make_plant
 
-__all__ = ["Sweep", "apply_settings", "make_cases", "run_sweep", "save_sweep", "load_sweep"]
+__all__ = ["Sweep", "SweepInterrupted", "apply_settings", "make_cases", "run_sweep", "save_sweep",
+           "load_sweep"]
 
 _METRICS = ("max_s1_pma", "rms_s1_pma", "final_s1_pma", "max_u_pma", "max_s1_scara",
             "rms_s1_scara", "final_s1_scara", "max_u_scara", "effort_pma", "effort_scara",
@@ -298,32 +299,59 @@ def _load_part(path: Path) -> dict | None:
     return part
 
 
+class SweepInterrupted(Exception):
+    """:func:`run_sweep` stopped (its ``stop`` returned True): ``done`` trials of ``total`` are
+    finished, the batches among them saved under ``out/parts/`` when ``out`` was given (a rerun
+    of the same sweep resumes from them); ``run`` of them ran in this call."""
+
+    def __init__(self, done: int, total: int, run: int):
+        super().__init__(f"sweep interrupted after {done} of {total} trials")
+        self.done, self.total, self.run = done, total, run
+
+
 class _Bar:
-    """A one-line text progress bar on stderr: completed trials, rate, time left."""
+    """A one-line text progress bar on stderr: completed trials, rate, time left. Trials
+    resumed from saved parts (:meth:`skip`) count as done, not in the rate."""
 
     def __init__(self, total: int, stream=None, width: int = 30):
-        self.total, self.done, self.width = total, 0, width
+        self.total, self.done, self.width, self.skipped = total, 0, width, 0
         self.stream = sys.stderr if stream is None else stream
         self.t0 = time.perf_counter()
+        self.open = False  # a line is on the terminal, not ended yet
+
+    def skip(self, n: int) -> None:
+        self.skipped += n
+        self.update(n)
 
     def update(self, n: int) -> None:
         self.done += n
         el = time.perf_counter() - self.t0
-        rate = self.done / el if el > 0 else 0.0
+        ran = self.done - self.skipped
+        rate = ran / el if el > 0 and ran > 0 else 0.0
         left = (self.total - self.done) / rate if rate > 0 else math.inf
         fill = int(self.width * self.done / max(self.total, 1))
+        resumed = f" ({self.skipped} resumed)" if self.skipped else ""
         self.stream.write(f"\rsweep [{'#' * fill}{'.' * (self.width - fill)}] {self.done}/"
-                          f"{self.total} trials, {rate:.1f} trials/s, "
+                          f"{self.total} trials{resumed}, {rate:.1f} trials/s, "
                           f"{'?' if math.isinf(left) else f'{left:.0f}'} s left ")
-        if self.done >= self.total:
+        self.open = self.done < self.total
+        if not self.open:
             self.stream.write("\n")
         self.stream.flush()
+
+    def end_line(self) -> None:
+        """End the bar's line (before a message of its own)."""
+        if self.open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.open = False
 
 
 def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | None = None,
               processes: bool = False, batch_size: int | None = None,
               out: str | os.PathLike | None = None,
-              progress: bool | Callable[[int], None] = False, engine: str = "auto") -> xr.Dataset:
+              progress: bool | Callable[[int], None] = False, engine: str = "auto",
+              stop: Callable[[], bool] | None = None) -> xr.Dataset:
     """Run every case of ``sweep``; returns the ``(case, trial)`` dataset (and writes it to
     ``out/sweep.nc`` when ``out`` is given).
 
@@ -333,7 +361,13 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | No
     or, with ``processes=True``, as many single-threaded worker processes; an address
     (``"tcp://host:8786"``) uses that cluster; ``"inprocess"`` runs here without Dask.
     ``batch_size``: cases per task (default: about four tasks per worker).
-    ``progress``: True for a text bar on stderr, or a callable given the trials just finished.
+    ``progress``: True for a text bar on stderr, or a callable given the trials just finished
+    (first, when resuming, the trials found in ``out/parts/``).
+    ``stop``: a callable asked between batches (e.g. ``threading.Event().is_set``); once it
+    returns True no further batch starts, the batches still running are abandoned, and
+    :class:`SweepInterrupted` is raised (the finished batches are saved: a rerun resumes).
+    ``ds.attrs["this_run"]`` says how many trials ran in this call and how many were resumed
+    (not written to the file).
     """
     if not isinstance(sweep, Sweep):
         raise ValueError(f"sweep must be a pmarm Sweep, got {type(sweep).__name__}")
@@ -354,15 +388,22 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | No
     if out is not None:
         pdir = _parts_dir(Path(out), sweep)
         pdir.mkdir(parents=True, exist_ok=True)
-        for start, _ in batches:
+        for start, cases in batches:
             part = _load_part(pdir / f"batch_{start:07d}.npz")
-            if part is not None:
+            if part is not None and len(part["status"]) == len(cases):  # (another batch size)
                 parts[start] = part
+    if stop is not None and not callable(stop):
+        raise ValueError(f"stop must be a callable returning True to stop, got "
+                         f"{type(stop).__name__}")
+    stop = stop or (lambda: False)
     todo = [(s, c) for s, c in batches if s not in parts]
     bar = _Bar(n_cases * sweep.trials) if progress is True else None
     report = (bar.update if bar is not None else progress) if progress else None
-    if report is not None and parts:
-        report(sum(len(p["status"]) for p in parts.values()) * sweep.trials)
+    resumed = sum(len(p["status"]) for p in parts.values()) * sweep.trials
+    if parts and bar is not None:
+        bar.skip(resumed)
+    elif parts and report is not None:
+        report(resumed)
 
     def done(start, part):
         parts[start] = part
@@ -373,12 +414,20 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | No
 
     if todo and scheduler == "inprocess":
         for start, cases in todo:
+            if stop():
+                break
             done(start, run_batch(sweep.scenario, sweep.controller, cases, sweep.trials, engine))
     elif todo:
-        _run_dask(sweep, todo, scheduler, workers, processes, engine, done)
+        _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop)
+    finished = sum(len(p["status"]) for p in parts.values()) * sweep.trials
+    if len(parts) < len(batches):
+        if bar is not None:
+            bar.end_line()
+        raise SweepInterrupted(finished, n_cases * sweep.trials, finished - resumed)
     result = _assemble(sweep, [parts[s] for s, _ in batches])
     if out is not None:
         save_sweep(result, Path(out) / "sweep.nc")
+    result.attrs["this_run"] = {"trials": finished - resumed, "resumed": resumed}
     return result
 
 
@@ -389,13 +438,15 @@ def _warm_up(sweep: Sweep, engine: str) -> None:
     run_batch(short, sweep.controller, [{}], 1, engine)
 
 
-def _run_dask(sweep, todo, scheduler, workers, processes, engine, done) -> None:
+def _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop) -> None:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, LocalCluster, wait
     except ImportError:  # pragma: no cover - the [sweep] extra is missing
         raise ValueError("a Dask sweep needs dask.distributed: pip install 'pmarm[sweep]' "
                          "(or use scheduler='inprocess')") from None
     _warm_up(sweep, engine)
+    if stop():
+        return
     cluster = None
     if scheduler is None:
         if processes:
@@ -410,16 +461,43 @@ def _run_dask(sweep, todo, scheduler, workers, processes, engine, done) -> None:
             client = Client(scheduler, timeout="10s")
         except OSError as exc:
             raise ValueError(f"scheduler {scheduler!r} cannot be reached: {exc}") from None
+    pending: set = set()
     try:
         sc = client.scatter(sweep.scenario, broadcast=True)
         futures = {client.submit(run_batch, sc, sweep.controller, list(cases), sweep.trials,
                                  engine, pure=False): start for start, cases in todo}
-        for fut in as_completed(futures):
-            done(futures[fut], fut.result())
+        pending = set(futures)
+        while pending and not stop():
+            try:  # a short wait, so that stop() is asked while the batches run
+                finished, pending = wait(pending, timeout=0.2, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                continue
+            for fut in finished:
+                done(futures[fut], fut.result())
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with _quiet_dask():  # a stop abandons running batches: Dask would warn about each
+            if pending:
+                client.cancel(list(pending))
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+class _quiet_dask:
+    """Dask's log of cancelled tasks silenced while a stopped sweep shuts its cluster down."""
+
+    def __enter__(self):
+        import logging
+
+        self.loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+        self.levels = [lg.level for lg in self.loggers]
+        for lg in self.loggers:
+            lg.setLevel(logging.CRITICAL)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for lg, level in zip(self.loggers, self.levels, strict=True):
+            lg.setLevel(level)
 
 
 def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
