@@ -107,11 +107,12 @@ def test_out_of_another_run_is_refused_untouched_unless_overwrite(tmp_path, caps
         p: c for p, (_, c) in before.items() if p.suffix == ".nc"}
     # --overwrite replaces that run: none of its files is left to mix with the new one
     (out / "notes.txt").write_text("mine")
+    (out / "mine.nc").write_text("mine")
     assert main(["run", "--scenario", str(other), "--controllers", "ilbc", "--out", str(out),
                  "--overwrite"]) == 0
     assert not (out / "pd.nc").exists() and not (out / "checkpoints" / "pd").exists()
     assert "k1 = 3.0" in (out / "scenario.toml").read_text()
-    assert (out / "notes.txt").read_text() == "mine"
+    assert (out / "notes.txt").read_text() == "mine" == (out / "mine.nc").read_text()
     capsys.readouterr()
 
 
@@ -385,3 +386,23 @@ def test_ctrl_c_during_a_dask_sweep_is_quiet_and_the_printed_command_resumes_it(
     ran, resumed = (int(again.stdout.split(" trials in ")[0]),
                     int(again.stdout.split(", ")[1].split(" resumed")[0]))
     assert ran + resumed == 24 and resumed >= 2
+
+
+def test_a_sweep_that_cannot_fit_is_refused_in_one_line(tmp_path, capsys):
+    spec = tmp_path / "big.toml"
+    spec.write_text('trials = 1\n[base]\nT = 100000.0\n[grid]\n"ilbc.k2" = [10.0]\n')
+    _main_error(capsys, ["sweep", spec, "--out", tmp_path / "out"], "the sweep needs about")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_folder_that_cannot_be_written_is_one_line_and_left_as_it_was(tmp_path, capsys,
+                                                                        monkeypatch):
+    import tempfile
+
+    def refuse(*a, **kw):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    _main_error(capsys, ["run", "--scenario", _scenario(tmp_path), "--out",
+                         tmp_path / "new" / "out"], "cannot be written: Permission denied")
+    assert not (tmp_path / "new").exists()

@@ -142,7 +142,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     if args.resume is None:
         _make_folder(out, "--out")
         if args.overwrite:
-            _clear_run(out)
+            _clear_run(out, sets[0][2]["controllers"])
         for folder, sc, plan in sets:
             _save_plan(folder, sc, plan)
     elif args.trials is not None:  # the run grows to --trials: its plans say so from now on
@@ -216,7 +216,8 @@ class _Interrupt:
         import signal
 
         if self.main:
-            signal.signal(signal.SIGINT, self.previous)
+            signal.signal(signal.SIGINT, self.previous if self.previous is not None
+                          else signal.default_int_handler)
 
     def _handle(self, signum, frame) -> None:
         nl = "\n" if self.newline else ""
@@ -434,29 +435,27 @@ def _first_difference(before: dict, now: dict, path: str = "") -> str:
     return "other settings"
 
 
-def _clear_run(out) -> None:
-    """Remove the files a run of pmarm wrote in ``out`` (``--overwrite``): its results,
-    checkpoints, figures, tables and plans, and those of its sub-folders; nothing else."""
+def _clear_run(out, controllers=()) -> None:
+    """Remove the files a run of pmarm wrote in ``out`` (``--overwrite``): the results and
+    checkpoints of its controllers (those its run.json names, and ``controllers``), its
+    figures, tables and plans, and the same in its sub-folders; nothing else."""
     import shutil
 
     try:
         saved = json.loads((out / "run.json").read_text())
-        controllers = saved.get("controllers", None)
-        extras = saved.get("extras", [])
+        named, extras = saved.get("controllers", []), saved.get("extras", [])
     except (OSError, ValueError, AttributeError):
-        controllers, extras = None, []
-    stems = (None if not isinstance(controllers, list)
-             else [str(c).replace(":", ".") for c in controllers])
-    for p in out.glob("*.nc"):
-        if stems is None or p.stem in stems:
-            p.unlink()
-    ckpts = out / "checkpoints"
-    if ckpts.is_dir():
-        for p in ckpts.iterdir():
-            if p.is_dir() and (stems is None or p.name in stems):
-                shutil.rmtree(p)
-        if not any(ckpts.iterdir()):
-            ckpts.rmdir()
+        named, extras = [], []
+    stems = {str(c).replace(":", ".") for c in [*controllers, *(
+        named if isinstance(named, list) else [])]}
+    for stem in stems:
+        if "/" in stem or os.sep in stem or stem.startswith("."):
+            continue  # not a controller's file name: nothing of a run
+        (out / f"{stem}.nc").unlink(missing_ok=True)
+        if (out / "checkpoints" / stem).is_dir():
+            shutil.rmtree(out / "checkpoints" / stem)
+    if (out / "checkpoints").is_dir() and not any((out / "checkpoints").iterdir()):
+        (out / "checkpoints").rmdir()
     from .report.figures import FIGURES
 
     for name in list(FIGURES) + ["learning_curve"]:
@@ -494,6 +493,14 @@ def _bytes(n: float) -> str:
     return f"{n:.3g} EiB"  # pragma: no cover
 
 
+def _trial_bytes(sc) -> tuple[int, int]:
+    """Bytes of one trial's record and of the reference of scenario ``sc``: samples x channels
+    x variables (q, qd, measured q, qd, x_ref, x_ref_d, u; the pressures with PMAs) x 8."""
+    samples, n, pmas = sc.n_steps + 1, sc.n, sc.n - sc.n_base
+    per_sample = 8 * (7 * n + 4) + (8 * (2 * pmas + 1) if sc.actuator.pneumatic else 0)
+    return per_sample * samples, 8 * samples * (6 * n + 10)
+
+
 def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
     """Memory (the largest folder's controllers side by side) and disk (every folder) a run
     needs, in bytes, and the largest trial's size in words: from the samples, channels and
@@ -505,11 +512,8 @@ def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
     memory = disk = 0.0
     what = ""
     for _, sc, plan in sets:
-        samples = sc.n_steps + 1
-        n, pmas = sc.n, sc.n - sc.n_base
-        per_sample = 8 * (7 * n + 4) + (8 * (2 * pmas + 1) if sc.actuator.pneumatic else 0)
-        trial = per_sample * samples
-        reference = 8 * samples * (6 * n + 10)
+        samples, n = sc.n_steps + 1, sc.n
+        trial, reference = _trial_bytes(sc)
         by = plan.get("trials_by", {})
         counts = [by.get(c, plan["trials"]) or sc.trials for c in plan["controllers"]]
         side = min(jobs or len(counts), len(counts))
@@ -542,6 +546,26 @@ def _check_resources(sets, jobs: int | None) -> None:
         raise ValueError(f"the run needs about {_bytes(disk)} of disk in {str(out)!r} (each "
                          f"trial's checkpoint and results), more than the {_bytes(free_disk)} "
                          f"free; shorten T, run fewer trials, or choose another --out")
+
+
+def _check_sweep_memory(sweep, workers: int | None) -> None:
+    """Refuse a sweep whose trials side by side cannot fit in the memory available: each worker
+    holds a reference and one trial's record (a sweep keeps only per-trial figures)."""
+    from .experiment.sweep import apply_settings
+
+    need, what = 0.0, ""
+    side = workers or os.cpu_count() or 1
+    for case in sweep.cases:
+        sc = apply_settings(sweep.scenario, case)
+        memory = sum(_trial_bytes(sc))
+        if side * memory > need:
+            need = side * memory
+            what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {sc.n_steps + 1} samples x {sc.n} "
+                    f"channels, {side} trials side by side")
+    free = _available_memory()
+    if need > free:
+        raise ValueError(f"the sweep needs about {_bytes(need)} of memory ({what}), more than "
+                         f"the {_bytes(free)} available; shorten T or use fewer --workers")
 
 
 def _load_results(path, flag: str):
@@ -782,6 +806,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.controller is not None:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
+    _check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
     n = len(sweep.cases)
     where = ("in this process" if scheduler == "inprocess" else
              f"on {scheduler}" if scheduler else "on an embedded Dask LocalCluster")
