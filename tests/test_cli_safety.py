@@ -313,6 +313,8 @@ def test_ctrl_c_stops_after_the_current_trial_and_the_printed_resume_completes_i
     assert cmd[:3] == ["pmarm", "run", "--resume"] and cmd[3] == str(out)
     kept = load(out / "ilbc.nc").sizes["trial"]
     assert 1 <= kept < 6 and len(list((out / "checkpoints" / "ilbc").glob("trial_*.npz"))) == kept
+    _main_error(capsys, ["run", "--scenario", tmp_path / "six.toml", "--controllers", "ilbc",
+                         "--out", out], f"holds this run unfinished (ilbc: {kept} of 6 trials)")
     proc = _cli(*cmd[1:])
     assert proc.returncode == 0, proc.stderr
     assert f"resuming after trial {kept}/6" in proc.stderr

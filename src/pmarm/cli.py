@@ -391,10 +391,28 @@ def _refuse_another_run(out, scenario, plan: dict, command: str) -> None:
         return
     why = _differs(out, scenario, plan)
     if why is None:
-        return
+        unfinished = _unfinished(out, scenario, plan)
+        if unfinished is None:
+            return  # the same run, finished: running it again writes the same files
+        raise ValueError(f"--out {str(out)!r} holds this run unfinished ({unfinished}); nothing "
+                         f"was written: continue it with pmarm {command} --resume "
+                         f"{str(out)!r}, pass --overwrite to start it again, or choose another "
+                         f"--out")
     raise ValueError(f"--out {str(out)!r} holds the results of another run ({why}); nothing was "
                      f"written: pass --overwrite to replace them, continue that run with pmarm "
                      f"{command} --resume {str(out)!r}, or choose another --out")
+
+
+def _unfinished(out, scenario, plan: dict) -> str | None:
+    """Which controller of the run saved in ``out`` (the same run as ``plan``) has not finished
+    its trials, in words; None when every one has (or none has started)."""
+    by = plan.get("trials_by", {})
+    for name in plan["controllers"]:
+        want = by.get(name, plan["trials"]) or scenario.trials
+        have = _trials_done(out, scenario, name)
+        if 0 < have < want:
+            return f"{name}: {have} of {want} trials"
+    return None
 
 
 def _differs(out, scenario, plan: dict) -> str | None:
@@ -493,6 +511,10 @@ def _bytes(n: float) -> str:
     return f"{n:.3g} EiB"  # pragma: no cover
 
 
+#: memory of the Python process itself, its libraries and compiled kernels (measured: ~350 MB)
+_BASE = 256 * 2**20
+
+
 def _trial_bytes(sc) -> tuple[int, int]:
     """Bytes of one trial's record and of the reference of scenario ``sc``: samples x channels
     x variables (q, qd, measured q, qd, x_ref, x_ref_d, u; the pressures with PMAs) x 8."""
@@ -518,8 +540,8 @@ def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
         counts = [by.get(c, plan["trials"]) or sc.trials for c in plan["controllers"]]
         side = min(jobs or len(counts), len(counts))
         each = sorted((trial * (3 * t + 1) + reference for t in counts), reverse=True)
-        if sum(each[:side]) > memory:
-            memory = sum(each[:side])
+        if _BASE + sum(each[:side]) > memory:
+            memory = _BASE + sum(each[:side])
             what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {samples} samples x {n} channels, "
                     f"{max(counts)} trials, {side} controller{'s' * (side > 1)} side by side")
         disk += sum(2 * trial * t for t in counts)
@@ -927,7 +949,8 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--out", default=None, metavar="DIR",
                         help=f"output folder (default: {OUT}); one that holds another run (of "
                              f"another scenario, other controllers or trials) is refused "
-                             f"unless --overwrite; the same run again is fine")
+                             f"unless --overwrite; the same run again is fine once it has "
+                             f"finished (an unfinished one: --resume)")
         sp.add_argument("--overwrite", action="store_true",
                         help="replace the run saved in --out (its results, checkpoints, "
                              "figures, tables; nothing else in the folder)")
