@@ -378,7 +378,8 @@ def test_ctrl_c_during_a_dask_sweep_is_quiet_and_the_printed_command_resumes_it(
     for noise in ("WARNING", "CancelledError", "Traceback", "Error"):
         assert noise not in text, text
     lines = text.splitlines()
-    assert any(line.startswith("pmarm sweep: interrupted: stopping") for line in lines), text
+    assert any(line.startswith("pmarm sweep: interrupted: stopping after the batches running")
+               for line in lines), text
     last = lines[-1]
     assert last.startswith("pmarm sweep: interrupted after ") and "continue with: " in last
     cmd = shlex.split(last.split("continue with: ")[1])

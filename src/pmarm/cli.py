@@ -844,7 +844,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         with _Interrupt("sweep", again, newline=not args.quiet,
-                        what="stopping; the finished batches are kept") as interrupt:
+                        what="stopping after the batches running now") as interrupt:
             ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers,
                            batch_size=args.batch, processes=args.processes, out=out,
                            progress=not args.quiet, stop=interrupt.is_set)

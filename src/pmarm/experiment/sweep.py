@@ -364,8 +364,9 @@ def run_sweep(sweep: Sweep, *, scheduler: str | None = None, n_workers: int | No
     ``progress``: True for a text bar on stderr, or a callable given the trials just finished
     (first, when resuming, the trials found in ``out/parts/``).
     ``stop``: a callable asked between batches (e.g. ``threading.Event().is_set``); once it
-    returns True no further batch starts, the batches still running are abandoned, and
+    returns True no further batch starts, the batches running finish (and are kept), and
     :class:`SweepInterrupted` is raised (the finished batches are saved: a rerun resumes).
+    Each worker thread is given one batch at a time, so nothing is queued to cancel.
     ``ds.attrs["this_run"]`` says how many trials ran in this call and how many were resumed
     (not written to the file).
     """
@@ -450,8 +451,9 @@ def _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop) ->
     cluster = None
     if scheduler is None:
         if processes:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            with _workers_ignore_sigint():  # Ctrl-C is for this process: it stops the sweep
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
         else:
             cluster = LocalCluster(n_workers=1, threads_per_worker=workers, processes=False,
                                    dashboard_address=None)
@@ -461,26 +463,62 @@ def _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop) ->
             client = Client(scheduler, timeout="10s")
         except OSError as exc:
             raise ValueError(f"scheduler {scheduler!r} cannot be reached: {exc}") from None
-    pending: set = set()
     try:
         sc = client.scatter(sweep.scenario, broadcast=True)
-        futures = {client.submit(run_batch, sc, sweep.controller, list(cases), sweep.trials,
-                                 engine, pure=False): start for start, cases in todo}
-        pending = set(futures)
-        while pending and not stop():
-            try:  # a short wait, so that stop() is asked while the batches run
-                finished, pending = wait(pending, timeout=0.2, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                continue
-            for fut in finished:
-                done(futures[fut], fut.result())
+        _feed(client, sc, sweep, list(todo), engine, done, stop, wait)
     finally:
-        with _quiet_dask():  # a stop abandons running batches: Dask would warn about each
-            if pending:
-                client.cancel(list(pending))
+        with _quiet_dask():
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _feed(client, sc, sweep, queue: list, engine, done, stop, wait) -> None:
+    """Keep every worker thread busy with one batch, no more: a stopped sweep then only waits
+    for the batches running (and keeps them) and has nothing queued to cancel."""
+    running: dict = {}
+
+    def refill():
+        window = max(1, sum(client.nthreads().values()))
+        while queue and len(running) < window and not stop():
+            start, cases = queue.pop(0)
+            running[client.submit(run_batch, sc, sweep.controller, list(cases), sweep.trials,
+                                  engine, pure=False)] = start
+
+    refill()
+    while running:
+        try:  # a short wait, so that stop() is asked while the batches run
+            finished, _ = wait(list(running), timeout=0.2, return_when="FIRST_COMPLETED")
+            for fut in finished:
+                done(running.pop(fut), fut.result())
+        except TimeoutError:
+            continue
+        except Exception:
+            if stop():  # the workers went with the interrupt: what is saved stays
+                return
+            raise
+        refill()
+
+
+class _workers_ignore_sigint:
+    """SIGINT ignored while worker processes start (they inherit it), so that Ctrl-C in a
+    terminal, which reaches the whole process group, stops the sweep here and not its workers
+    mid-batch (with their tracebacks)."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
 
 
 class _quiet_dask:
