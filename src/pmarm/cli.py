@@ -158,13 +158,17 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     from .report.table import comparison_table, paper_comparison, trial_table
 
     text, rows, results = [], {}, {}
+    short = False  # a controller or a folder was left unfinished by an interrupt
     with _Interrupt(args.command, resume_cmd) as interrupt:
         for i, (folder, sc, plan) in enumerate(sets):
             if interrupt.is_set():
+                short = True
                 break
             if i:
                 progress(f"{folder.relative_to(out)}: {plan['label']}")
             done = _run_set(args, sc, plan, folder, progress, interrupt.is_set)
+            short = short or len(done) < len(plan["controllers"]) or any(
+                ds.attrs.get("stopped") for ds in done.values())
             if i == 0:
                 results = done
                 text = [trial_table(name, ds) for name, ds in done.items()]
@@ -172,15 +176,15 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     if rows:
         text.append("last trial of each controller (samples at psi: all trials)\n"
                     + comparison_table(rows))
-    if compare_with_paper and results and not interrupt.is_set():
+    if compare_with_paper and results and not short:
         text.append(paper_comparison(results))
     report = "\n\n".join(text)
-    if interrupt.is_set():
+    if short:
         report += ("\n\n" if report else "") + (
             f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
     write_atomic(out / "summary.txt", (report + "\n").encode())
     print(report)
-    if interrupt.is_set():
+    if short:
         print(f"pmarm {args.command}: interrupted; continue with: {resume_cmd}", file=sys.stderr,
               flush=True)
         return 130
@@ -201,6 +205,7 @@ class _Interrupt:
         self.event = threading.Event()
         self.previous = None
         self.main = threading.current_thread() is threading.main_thread()
+        self.pid = os.getpid()  # a forked child (drawing figures) inherits the handler
 
     def is_set(self) -> bool:
         return self.event.is_set()
@@ -220,6 +225,8 @@ class _Interrupt:
                           else signal.default_int_handler)
 
     def _handle(self, signum, frame) -> None:
+        if os.getpid() != self.pid:
+            return  # the Ctrl-C of the terminal reached a child too: the parent handles it
         nl = "\n" if self.newline else ""
         if self.event.is_set():
             sys.stdout.flush()
@@ -739,7 +746,9 @@ def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
     results = {name: ds for name, ds in results.items() if ds is not None}
     if not results:
         return results
-    if stop():  # interrupted: what is finished is saved; drawing waits for the whole run
+    if len(results) < len(controllers) or any(ds.attrs.get("stopped") for ds in
+                                               results.values()):
+        # interrupted: what is finished is saved; drawing waits for the whole run
         progress(f"wrote {len(results)} netCDF files to {out}/ (the figures follow when the "
                  f"run completes)")
     else:
