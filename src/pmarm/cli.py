@@ -334,7 +334,7 @@ CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
 #: the output folder without ``--out``
 OUT = "results"
 #: folders that hold no files of the user's (pseudo file systems)
-_SYSTEM = ("/proc", "/sys", "/dev")
+_SYSTEM = ("/proc", "/sys")
 
 
 def _check_folder(value: str, flag: str):
@@ -442,7 +442,7 @@ def _differs(out, scenario, plan: dict) -> str | None:
             return f"scenario {before.name!r}, not {scenario.name!r}"
         return f"another scenario: {_first_difference(before.to_dict(), scenario.to_dict())}"
     for key in ("controllers", "trials", "extras", "trials_by"):
-        if saved.get(key) != json.loads(json.dumps(plan.get(key))):
+        if (saved.get(key) or None) != (json.loads(json.dumps(plan.get(key))) or None):
             return f"{key} {json.dumps(saved.get(key))}, not {json.dumps(plan.get(key))}"
     return None
 
