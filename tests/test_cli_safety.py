@@ -409,3 +409,16 @@ def test_a_folder_that_cannot_be_written_is_one_line_and_left_as_it_was(tmp_path
     _main_error(capsys, ["run", "--scenario", _scenario(tmp_path), "--out",
                          tmp_path / "new" / "out"], "cannot be written: Permission denied")
     assert not (tmp_path / "new").exists()
+
+
+def test_extension_keeps_pressures_and_measurements_bit_identical(tmp_path, capsys, no_figures):
+    sc = _scenario(tmp_path, 'T = 0.6\ntrials = 1\n[actuator]\nkind = "pma"\n[sensor]\n'
+                             'delay = 0.001\nposition_noise = 1e-4\nvelocity = "differentiated"\n')
+    short, whole = tmp_path / "short", tmp_path / "whole"
+    assert main(["run", "--scenario", str(sc), "--controllers", "ilbc_practical",
+                 "--out", str(short)]) == 0
+    assert main(["run", "--resume", str(short), "--trials", "2"]) == 0
+    assert main(["run", "--scenario", str(sc), "--controllers", "ilbc_practical", "--trials", "2",
+                 "--out", str(whole)]) == 0
+    capsys.readouterr()
+    _same_results(short, whole, ["ilbc_practical"])

@@ -149,11 +149,13 @@ def records_from_results(ds, k: int) -> TrialRecord:
     def opt(name, dtype=None):
         if name not in ds:
             return None
-        a = ds[name].values[k].copy()
-        return a if dtype is None else a.astype(dtype)
+        a = ds[name].values[k]
+        if a.dtype.kind == "f" and np.isnan(a).any():  # a reader that masks the samples after
+            a = np.where(np.isnan(a), 0.0, a)           # the trial's end: saved, they are 0
+        return a.copy() if dtype is None else a.astype(dtype)
 
     return TrialRecord(
-        *(ds[name].values[k].copy() for name in _FIELDS), status=str(ds["status"].values[k]),
+        *(opt(name) for name in _FIELDS), status=str(ds["status"].values[k]),
         n_valid=int(ds["n_valid"].values[k]), q_meas=opt("q_meas"), qd_meas=opt("qd_meas"),
         force=opt("F_measured"), x_r=opt("x_r_measured"), info=info or None, p=opt("p"),
         p_cmd=opt("p_cmd"), saturated=opt("saturated", np.int64))
