@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from . import _outputs as outputs
 from .kinematics import Arm, pcc
 
 __all__ = ["main"]
@@ -138,11 +139,11 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
         out, sets = _resumed_sets(args)
     else:
         out, sets = _new_sets(args, compare_with_paper)
-    _check_resources(sets, args.jobs)
+    outputs.check_resources(sets, args.jobs)
     if args.resume is None:
-        _make_folder(out, "--out")
+        outputs.make_folder(out, "--out")
         if args.overwrite:
-            _clear_run(out, sets[0][2]["controllers"])
+            outputs.clear_run(out, sets[0][2]["controllers"])
         for folder, sc, plan in sets:
             _save_plan(folder, sc, plan)
     elif args.trials is not None:  # the run grows to --trials: its plans say so from now on
@@ -159,7 +160,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
 
     text, rows, results = [], {}, {}
     short = False  # a controller or a folder was left unfinished by an interrupt
-    with _Interrupt(args.command, resume_cmd) as interrupt:
+    with outputs.Interrupt(args.command, resume_cmd) as interrupt:
         for i, (folder, sc, plan) in enumerate(sets):
             if interrupt.is_set():
                 short = True
@@ -190,53 +191,6 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
         return 130
     progress("done")
     return 0
-
-
-class _Interrupt:
-    """SIGINT during a run: the first stops every controller after its current trial (the
-    finished trials are checkpointed, the run is resumable), the second stops at once."""
-
-    def __init__(self, command: str, resume_cmd: str, *, newline: bool = False,
-                 what: str = "stopping after the current trial"):
-        import threading
-
-        self.command, self.resume_cmd = command, resume_cmd
-        self.newline, self.what = newline, what  # newline: a progress bar may hold the line
-        self.event = threading.Event()
-        self.previous = None
-        self.main = threading.current_thread() is threading.main_thread()
-        self.pid = os.getpid()  # a forked child (drawing figures) inherits the handler
-
-    def is_set(self) -> bool:
-        return self.event.is_set()
-
-    def __enter__(self):
-        import signal
-
-        if self.main:  # signal handlers live in the main thread only
-            self.previous = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        import signal
-
-        if self.main:
-            signal.signal(signal.SIGINT, self.previous if self.previous is not None
-                          else signal.default_int_handler)
-
-    def _handle(self, signum, frame) -> None:
-        if os.getpid() != self.pid:
-            return  # the Ctrl-C of the terminal reached a child too: the parent handles it
-        nl = "\n" if self.newline else ""
-        if self.event.is_set():
-            sys.stdout.flush()
-            print(f"{nl}pmarm {self.command}: interrupted again: stopped now; the trials "
-                  f"finished before are kept; continue with: {self.resume_cmd}",
-                  file=sys.stderr, flush=True)
-            os._exit(130)
-        self.event.set()
-        print(f"{nl}pmarm {self.command}: interrupted: {self.what} (Ctrl-C again stops at "
-              f"once)", file=sys.stderr, flush=True)
 
 
 def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
@@ -275,9 +229,9 @@ def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
               else [])
     plan = {"controllers": controllers, "trials": trials, "label": "printed gains",
             "extras": [e[0] for e in extras]}
-    out = _check_folder(args.out if args.out is not None else OUT, "--out")
+    out = outputs.check_folder(args.out if args.out is not None else OUT, "--out")
     if not args.overwrite:
-        _refuse_another_run(out, scenario, plan, args.command)
+        outputs.refuse_another_run(out, scenario, plan, args.command)
     return out, [(out, scenario, plan)] + [(out / f, sc, sub) for f, sc, sub in extras]
 
 
@@ -301,7 +255,7 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
                                       for f in plan.get("extras", [])]
     for folder, sc, p in sets:
         for name in p["controllers"]:
-            have = _trials_done(folder, sc, name)  # also: its results file is one
+            have = outputs.trials_done(folder, sc, name)  # also: its results file is one
             if args.trials is not None and name not in p.get("trials_by", {}):
                 # (a controller with trials_by runs its fixed trials: it does not learn)
                 if have > args.trials:
@@ -313,333 +267,10 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
     return out, sets
 
 
-def _trials_done(folder, scenario, name: str) -> int:
-    """Trials of ``name`` finished in ``folder``: its results file's, else its checkpoint's."""
-    stem = name.replace(":", ".")
-    final = folder / f"{stem}.nc"
-    if final.is_file():
-        return int(_load_results(final, "--resume").sizes["trial"])
-    state = folder / "checkpoints" / stem / "state.npz"
-    if state.is_file():
-        try:
-            with np.load(state) as z:
-                return int(z["next_trial"])
-        except (OSError, ValueError, KeyError):
-            return 0
-    return 0
-
-
 #: the controllers of ``pmarm run`` and ``pmarm reproduce`` without ``--controllers``
 CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
 #: the output folder without ``--out``
 OUT = "results"
-#: folders that hold no files of the user's (pseudo file systems)
-_SYSTEM = ("/proc", "/sys")
-
-
-def _check_folder(value: str, flag: str):
-    """``value`` as an output folder that can be written (it need not exist yet; nothing is
-    created here), or a ValueError naming ``flag``."""
-    from pathlib import Path
-
-    if not value or not value.strip():
-        raise ValueError(f"{flag} {value!r} is empty; name an output folder")
-    out = Path(value)
-    resolved = out.resolve()
-    for root in _SYSTEM:
-        if resolved == Path(root) or Path(root) in resolved.parents:
-            raise ValueError(f"{flag} {value!r} is in {root}, a system folder that cannot hold "
-                             f"results; choose another folder")
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{flag} {value!r} is a file, not a folder")
-    there = out
-    while not there.exists():  # the nearest part of the path that exists
-        there = there.parent
-    if not there.is_dir():
-        raise ValueError(f"{flag} {value!r} lies under {str(there)!r}, which is a file, not a "
-                         f"folder")
-    if not os.access(there, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {value!r} cannot be written: {str(there)!r} is not writable "
-                         f"(permission denied or a read-only file system)")
-    return out
-
-
-def _make_folder(out, flag: str) -> None:
-    """Create ``out`` (checked by :func:`_check_folder`) and prove a file can be written in it;
-    on failure remove what was created and raise a one-line ValueError."""
-    import tempfile
-
-    made = []
-    there = out
-    while not there.exists():
-        made.append(there)
-        there = there.parent
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=out, prefix=".pmarm.", suffix=".tmp")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        for folder in made:
-            try:
-                folder.rmdir()
-            except OSError:
-                pass
-        raise ValueError(f"{flag} {str(out)!r} cannot be written: {exc.strerror}") from None
-
-
-def _refuse_another_run(out, scenario, plan: dict, command: str) -> None:
-    """Refuse an ``--out`` that holds the results of another run (another scenario, other
-    controllers or trials): the folder would mix two runs. The same run again is fine (it
-    writes the same files)."""
-    stems = [c.replace(":", ".") for c in plan["controllers"]]
-    markers = [out / "run.json", out / "scenario.toml"] + [out / f"{s}.nc" for s in stems]
-    if not any(p.exists() for p in markers):
-        return
-    why = _differs(out, scenario, plan)
-    if why is None:
-        unfinished = _unfinished(out, scenario, plan)
-        if unfinished is None:
-            return  # the same run, finished: running it again writes the same files
-        raise ValueError(f"--out {str(out)!r} holds this run unfinished ({unfinished}); nothing "
-                         f"was written: continue it with pmarm {command} --resume "
-                         f"{str(out)!r}, pass --overwrite to start it again, or choose another "
-                         f"--out")
-    raise ValueError(f"--out {str(out)!r} holds the results of another run ({why}); nothing was "
-                     f"written: pass --overwrite to replace them, continue that run with pmarm "
-                     f"{command} --resume {str(out)!r}, or choose another --out")
-
-
-def _unfinished(out, scenario, plan: dict) -> str | None:
-    """Which controller of the run saved in ``out`` (the same run as ``plan``) has not finished
-    its trials, in words; None when every one has (or none has started)."""
-    by = plan.get("trials_by", {})
-    for name in plan["controllers"]:
-        want = by.get(name, plan["trials"]) or scenario.trials
-        have = _trials_done(out, scenario, name)
-        if 0 < have < want:
-            return f"{name}: {have} of {want} trials"
-    return None
-
-
-def _differs(out, scenario, plan: dict) -> str | None:
-    """How the run saved in ``out`` differs from ``scenario`` and ``plan``; None if it is the
-    same run."""
-    from .experiment import Scenario
-
-    try:
-        saved = json.loads((out / "run.json").read_text())
-        if not isinstance(saved, dict):
-            raise ValueError
-    except (OSError, ValueError):
-        return "its run.json is missing or unreadable"
-    try:
-        before = Scenario.from_toml(out / "scenario.toml")
-    except ValueError:
-        return "its scenario.toml is missing or unreadable"
-    if before.toml() != scenario.toml():
-        if before.name != scenario.name:
-            return f"scenario {before.name!r}, not {scenario.name!r}"
-        return f"another scenario: {_first_difference(before.to_dict(), scenario.to_dict())}"
-    for key in ("controllers", "trials", "extras", "trials_by"):
-        if (saved.get(key) or None) != (json.loads(json.dumps(plan.get(key))) or None):
-            return f"{key} {json.dumps(saved.get(key))}, not {json.dumps(plan.get(key))}"
-    return None
-
-
-def _first_difference(before: dict, now: dict, path: str = "") -> str:
-    """The first setting where two scenario tables differ, in words."""
-    for key in sorted(set(before) | set(now), key=str):
-        a, b = before.get(key), now.get(key)
-        if a == b:
-            continue
-        name = f"{path}{key}"
-        if isinstance(a, dict) and isinstance(b, dict):
-            return _first_difference(a, b, name + ".")
-        return f"{name} = {json.dumps(a, default=str)}, not {json.dumps(b, default=str)}"
-    return "other settings"
-
-
-def _clear_run(out, controllers=()) -> None:
-    """Remove the files a run of pmarm wrote in ``out`` (``--overwrite``): the results and
-    checkpoints of its controllers (those its run.json names, and ``controllers``), its
-    figures, tables and plans, and the same in its sub-folders; nothing else."""
-    import shutil
-
-    try:
-        saved = json.loads((out / "run.json").read_text())
-        named, extras = saved.get("controllers", []), saved.get("extras", [])
-    except (OSError, ValueError, AttributeError):
-        named, extras = [], []
-    stems = {str(c).replace(":", ".") for c in [*controllers, *(
-        named if isinstance(named, list) else [])]}
-    for stem in stems:
-        if "/" in stem or os.sep in stem or stem.startswith("."):
-            continue  # not a controller's file name: nothing of a run
-        (out / f"{stem}.nc").unlink(missing_ok=True)
-        if (out / "checkpoints" / stem).is_dir():
-            shutil.rmtree(out / "checkpoints" / stem)
-    if (out / "checkpoints").is_dir() and not any((out / "checkpoints").iterdir()):
-        (out / "checkpoints").rmdir()
-    from .report.figures import FIGURES
-
-    for name in list(FIGURES) + ["learning_curve"]:
-        (out / f"{name}.png").unlink(missing_ok=True)
-    for name in ("summary.txt", "scenario.toml", "run.json"):
-        (out / name).unlink(missing_ok=True)
-    for folder in extras if isinstance(extras, list) else []:
-        sub = out / str(folder)
-        if sub.is_dir() and sub.resolve().parent == out.resolve():
-            _clear_run(sub)
-            if not any(sub.iterdir()):
-                sub.rmdir()
-
-
-def _available_memory() -> int:
-    """Bytes of memory available to a new allocation (MemAvailable, else free pages)."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
-        return 1 << 62
-
-
-def _bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024 or unit == "PiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024
-    return f"{n:.3g} EiB"  # pragma: no cover
-
-
-#: memory of the Python process itself, its libraries and compiled kernels (measured: ~350 MB)
-_BASE = 256 * 2**20
-
-
-def _trial_bytes(sc) -> tuple[int, int]:
-    """Bytes of one trial's record and of the reference of scenario ``sc``: samples x channels
-    x variables (q, qd, measured q, qd, x_ref, x_ref_d, u; the pressures with PMAs) x 8."""
-    samples, n, pmas = sc.n_steps + 1, sc.n, sc.n - sc.n_base
-    per_sample = 8 * (7 * n + 4) + (8 * (2 * pmas + 1) if sc.actuator.pneumatic else 0)
-    return per_sample * samples, 8 * samples * (6 * n + 10)
-
-
-def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
-    """Memory (the largest folder's controllers side by side) and disk (every folder) a run
-    needs, in bytes, and the largest trial's size in words: from the samples, channels and
-    variables of each trial, and the trials of each controller.
-
-    Per controller a run holds every trial's record, its stack in the dataset and the netCDF
-    bytes (3 copies), one trial being recorded and the reference (about 6 channels' worth of
-    arrays); on disk each trial is in its checkpoint and in the results file."""
-    memory = disk = 0.0
-    what = ""
-    for _, sc, plan in sets:
-        samples, n = sc.n_steps + 1, sc.n
-        trial, reference = _trial_bytes(sc)
-        by = plan.get("trials_by", {})
-        counts = [by.get(c, plan["trials"]) or sc.trials for c in plan["controllers"]]
-        side = min(jobs or len(counts), len(counts))
-        each = sorted((trial * (3 * t + 1) + reference for t in counts), reverse=True)
-        if _BASE + sum(each[:side]) > memory:
-            memory = _BASE + sum(each[:side])
-            what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {samples} samples x {n} channels, "
-                    f"{max(counts)} trials, {side} controller{'s' * (side > 1)} side by side")
-        disk += sum(2 * trial * t for t in counts)
-    return memory, disk, what
-
-
-def _check_resources(sets, jobs: int | None) -> None:
-    """Refuse a run that cannot fit in the memory available or on the free disk (estimated
-    before it starts; :func:`_estimate`)."""
-    import shutil
-
-    memory, disk, what = _estimate(sets, jobs)
-    free_mem = _available_memory()
-    if memory > free_mem:
-        raise ValueError(f"the run needs about {_bytes(memory)} of memory ({what}), more than "
-                         f"the {_bytes(free_mem)} available; shorten T, run fewer trials, or "
-                         f"fewer controllers side by side (--jobs 1)")
-    out = sets[0][0]
-    there = out
-    while not there.exists():
-        there = there.parent
-    free_disk = shutil.disk_usage(there).free
-    if disk > free_disk:
-        raise ValueError(f"the run needs about {_bytes(disk)} of disk in {str(out)!r} (each "
-                         f"trial's checkpoint and results), more than the {_bytes(free_disk)} "
-                         f"free; shorten T, run fewer trials, or choose another --out")
-
-
-def _check_sweep_memory(sweep, workers: int | None) -> None:
-    """Refuse a sweep whose trials side by side cannot fit in the memory available: each worker
-    holds a reference and one trial's record (a sweep keeps only per-trial figures)."""
-    from .experiment.sweep import apply_settings
-
-    need, what = 0.0, ""
-    side = workers or os.cpu_count() or 1
-    for case in sweep.cases:
-        sc = apply_settings(sweep.scenario, case)
-        memory = sum(_trial_bytes(sc))
-        if side * memory > need:
-            need = side * memory
-            what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {sc.n_steps + 1} samples x {sc.n} "
-                    f"channels, {side} trials side by side")
-    free = _available_memory()
-    if need > free:
-        raise ValueError(f"the sweep needs about {_bytes(need)} of memory ({what}), more than "
-                         f"the {_bytes(free)} available; shorten T or use fewer --workers")
-
-
-def _load_results(path, flag: str):
-    """A results file of ``pmarm run`` / ``reproduce`` (``<controller>.nc``), or a one-line
-    ValueError naming ``flag`` and saying what the file is instead."""
-    from pathlib import Path
-
-    from .experiment import load
-
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"{flag} {str(p)!r} is not a file")
-    try:
-        ds = load(p)
-    except Exception:  # noqa: BLE001 - whatever the reader says, the file holds no results
-        ds = None
-    needed = ("q", "x_ref", "u", "psi", "valid", "status")
-    if ds is not None and "case" not in ds.dims and all(v in ds for v in needed):
-        return ds
-    raise ValueError(f"{flag} {str(p)!r} is not a results file of pmarm run or reproduce "
-                     f"({_what_file(p)}); give <controller>.nc from their output folder")
-
-
-def _what_file(p) -> str:
-    """What a file that holds no results is, in a few words."""
-    try:
-        with open(p, "rb") as f:
-            head = f.read(8)
-    except OSError as exc:
-        return f"it cannot be read: {exc.strerror}"
-    if head.startswith((b"CDF", b"\x89HDF")):
-        try:
-            import xarray as xr
-
-            with xr.open_dataset(p) as ds:
-                if "case" in ds.dims:
-                    return "it is a sweep; read it with pmarm.experiment.load_sweep"
-        except Exception:  # noqa: BLE001 - only to say what the file is
-            pass
-        return "netCDF without the variables of results"
-    if p.suffix.lower() == ".toml":
-        return "it is a TOML file"
-    return "it is not netCDF"
-
-
 def _reproduction_extras(controllers, trials) -> list:
     """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
     gains, the same controllers and the bound with the gains of the equal-effort tuning
@@ -720,7 +351,7 @@ def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
         final = out / f"{stem}.nc"
         want = by.get(name, trials) or scenario.trials
         if resuming and final.is_file():
-            ds = _load_results(final, "--resume")
+            ds = outputs.load_results(final, "--resume")
             if ds.sizes["trial"] >= want:
                 progress(f"{name}: complete in {final}")
                 return ds
@@ -786,8 +417,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             check_name(name)
         except ValueError as exc:
             raise ValueError(f"--controllers: {exc}") from None
-    out = _check_folder(args.out, "--out")
-    _make_folder(out, "--out")
+    out = outputs.check_folder(args.out, "--out")
+    outputs.make_folder(out, "--out")
     start = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -833,17 +464,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .experiment.sweep import Sweep, SweepInterrupted, run_sweep
 
     sweep = Sweep.from_toml(args.spec)
-    out = _check_folder(args.out, "--out")
+    out = outputs.check_folder(args.out, "--out")
     if args.controller is not None:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
-    _check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
+    outputs.check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
     n = len(sweep.cases)
     where = ("in this process" if scheduler == "inprocess" else
              f"on {scheduler}" if scheduler else "on an embedded Dask LocalCluster")
     print(f"pmarm sweep: {n} cases x {sweep.trials} trials of {sweep.controller!r} {where}",
           file=sys.stderr, flush=True)
-    _make_folder(out, "--out")
+    outputs.make_folder(out, "--out")
     again = ["pmarm", "sweep", args.spec, "--out", str(out)]
     for flag in ("controller", "scheduler", "workers", "batch"):
         if getattr(args, flag) is not None:
@@ -852,7 +483,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     again = " ".join(shlex.quote(a) for a in again)
     t0 = time.perf_counter()
     try:
-        with _Interrupt("sweep", again, newline=not args.quiet,
+        with outputs.Interrupt("sweep", again, newline=not args.quiet,
                         what="stopping after the batches running now") as interrupt:
             ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers,
                            batch_size=args.batch, processes=args.processes, out=out,
@@ -876,9 +507,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .report.animation import animate
 
-    ds = _load_results(args.results, "RESULTS.nc")
-    out = _check_folder(args.out, "--out")
-    _make_folder(out, "--out")
+    ds = outputs.load_results(args.results, "RESULTS.nc")
+    out = outputs.check_folder(args.out, "--out")
+    outputs.make_folder(out, "--out")
     paths = animate(ds, out, trial=args.trial, fps=args.fps)
     print(f"wrote {len(paths) - 1} frames and {paths[-1]}")
     return 0
