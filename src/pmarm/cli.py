@@ -358,6 +358,10 @@ def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
         if stop():
             return None  # interrupted before it started
         ckpt = out / "checkpoints" / stem
+        if (resuming and final.is_file() and not (ckpt / "assembled.json").is_file()
+                and not (ckpt / "trial_0000.npz").is_file()):
+            # finished by an earlier pmarm, which deleted the trial files without a note
+            Checkpoint(ckpt, scenario.toml(), name).compact(final)
         ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
                         resume=resuming, engine=args.engine, stop=stop)
         save(ds, final)
