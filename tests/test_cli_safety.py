@@ -422,3 +422,21 @@ def test_extension_keeps_pressures_and_measurements_bit_identical(tmp_path, caps
                  "--out", str(whole)]) == 0
     capsys.readouterr()
     _same_results(short, whole, ["ilbc_practical"])
+
+
+def test_run_trials_stops_between_trials_and_resumes_bit_identically(tmp_path):
+    import xarray as xr
+
+    from pmarm import Scenario, run_trials
+
+    sc = Scenario.paper().replace(T=0.6, trials=3)
+    done = []
+    part = run_trials(sc, "ilbc", checkpoint=tmp_path, progress=done.append,
+                      stop=lambda: len(done) >= 1)
+    assert part.sizes["trial"] == 1 and part.attrs["stopped"] == 1
+    rest = run_trials(sc, "ilbc", checkpoint=tmp_path, resume=True)
+    whole = run_trials(sc, "ilbc")
+    assert "stopped" not in rest.attrs
+    xr.testing.assert_identical(rest.drop_attrs(), whole.drop_attrs())
+    with pytest.raises(ValueError, match="stop must be a callable"):
+        run_trials(sc, "ilbc", stop=True)
