@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from collections.abc import Sequence
 
 import numpy as np
 
+from . import _outputs as outputs
 from .kinematics import Arm, pcc
 
 __all__ = ["main"]
@@ -38,6 +41,22 @@ def _arm(args: argparse.Namespace) -> tuple[Arm, str]:
         raise ValueError(f"--scenario {args.scenario!r} is neither a scenario file nor a "
                          f"registered scenario ({', '.join(SCENARIOS)})")
     return sc.arm_model(), f"arm of {args.scenario}"
+
+
+def _strict(obj):
+    """``obj`` with every float that is not finite (a straight section's radius) as None, so
+    that ``--json`` writes strict JSON (``null``, never ``Infinity`` or ``NaN``)."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(_strict(obj), allow_nan=False))
 
 
 def _describe_arm(arm: Arm, what: str) -> str:
@@ -67,7 +86,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
             "sections": [{k: float(v) for k, v in a.items()} for a in arcs],
             "manifold_residual": residual.tolist(),
         }
-        print(json.dumps(out))
+        _print_json(out)
         return 0
     print(f"pmarm fk -- {_describe_arm(arm, what)}")
     print(f"lengths (m):   {_fmt(lengths, 4)}")
@@ -98,8 +117,8 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     err = (np.linalg.norm(T[:3, 3] - target[:3, 3]) if target.ndim == 2
            else np.linalg.norm(T[:3, 3] - target))
     if args.json:
-        print(json.dumps({"lengths": lengths.tolist(), "tip_pose": T.tolist(),
-                          "position_error": float(err)}))
+        _print_json({"lengths": lengths.tolist(), "tip_pose": T.tolist(),
+                     "position_error": float(err)})
         return 0
     print(f"lengths (m): {_fmt(lengths)}")
     print(f"tip position (m): {_fmt(T[:3, 3])}   error {err:.2e} m")
@@ -107,88 +126,152 @@ def _cmd_ik(args: argparse.Namespace) -> int:
 
 
 def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
+    import shlex
     import time
-    from pathlib import Path
 
     from ._io import write_atomic
-    from .control import check_name
-    from .experiment import SCENARIOS, Scenario
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.trials is not None and args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
     if args.resume is not None:
-        for flag in ("scenario", "plant", "actuator"):
-            if getattr(args, flag) is not None:
-                raise ValueError(f"--resume continues the run saved in its folder (its "
-                                 f"scenario.toml); do not pass --{flag} with it")
-        if getattr(args, "no_extras", False):
-            raise ValueError("--resume continues the run saved in its folder, with the sets it "
-                             "began; do not pass --no-extras with it")
-        out = Path(args.resume)
-        scenario, plan = _saved_plan(out)
+        out, sets = _resumed_sets(args)
     else:
-        if args.scenario is None and args.command == "run":
-            raise ValueError("run needs --scenario FILE (or --resume DIR)")
-        if not args.scenario:
-            scenario = Scenario.paper()
-        elif args.command == "reproduce" and args.scenario in SCENARIOS:
-            scenario = Scenario.named(args.scenario)
-        else:
-            scenario = Scenario.from_toml(args.scenario)
-        if args.plant is not None:
-            scenario = scenario.replace(plant=args.plant)
-        if args.actuator is not None:
-            scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
-        controllers, trials = args.controllers, args.trials
-        for name in controllers:
-            try:
-                check_name(name)
-            except ValueError as exc:
-                raise ValueError(f"--controllers: {exc}") from None
-        twice = sorted({c for c in controllers if controllers.count(c) > 1})
-        if twice:
-            raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller "
-                             f"once")
-        if trials is not None and trials < 1:
-            raise ValueError(f"--trials must be >= 1, got {trials}")
-        extras = (_reproduction_extras(controllers, trials)
-                  if compare_with_paper and args.scenario in (None, "paper")
-                  and args.plant is None and args.actuator is None
-                  and not getattr(args, "no_extras", False)
-                  else [])
-        plan = {"controllers": controllers, "trials": trials,  # rows say whose gains when
-                "label": "printed gains" if extras else "",       # the table mixes sets
-                "extras": [e[0] for e in extras]}
-        out = Path(args.out)
-        _save_plan(out, scenario, plan)
-        for folder, sc, sub in extras:
-            _save_plan(out / folder, sc, sub)
+        out, sets = _new_sets(args, compare_with_paper)
+    outputs.check_resources(sets, args.jobs)
+    if args.resume is None:
+        outputs.make_folder(out, "--out")
+        if args.overwrite:
+            outputs.clear_run(out, sets[0][2]["controllers"])
+        for folder, sc, plan in sets:
+            _save_plan(folder, sc, plan)
+    elif args.trials is not None:  # the run grows to --trials: its plans say so from now on
+        for folder, _, plan in sets:
+            write_atomic(folder / "run.json", json.dumps(plan).encode())
     start = time.perf_counter()
 
-    def progress(msg: str) -> None:
-        print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
+    def progress(msg: str) -> None:  # one write per line: controllers report side by side
+        sys.stderr.write(f"[{time.perf_counter() - start:7.1f} s] {msg}\n")
+        sys.stderr.flush()
 
-    results = _run_set(args, scenario, plan, out, progress)
+    resume_cmd = f"pmarm {args.command} --resume {shlex.quote(str(out))}"
     from .report.table import comparison_table, paper_comparison, trial_table
 
-    text = [trial_table(name, ds) for name, ds in results.items()]
-    rows = {_row_label(name, plan): ds for name, ds in results.items()}
-    for folder in plan.get("extras", []):
-        sc, sub = _saved_plan(out / folder)
-        progress(f"{folder}: {sub['label']}")
-        more = _run_set(args, sc, sub, out / folder, progress)
-        rows.update({_row_label(name, sub): ds for name, ds in more.items()})
-    text.append("last trial of each controller (samples at psi: all trials)\n"
-                + comparison_table(rows))
-    if compare_with_paper:
+    text, rows, results = [], {}, {}
+    short = False  # a controller or a folder was left unfinished by an interrupt
+    with outputs.Interrupt(args.command, resume_cmd) as interrupt:
+        for i, (folder, sc, plan) in enumerate(sets):
+            if interrupt.is_set():
+                short = True
+                break
+            if i:
+                progress(f"{folder.relative_to(out)}: {plan['label']}")
+            done = _run_set(args, sc, plan, folder, progress, interrupt.is_set)
+            short = short or len(done) < len(plan["controllers"]) or any(
+                ds.attrs.get("stopped") for ds in done.values())
+            if i == 0:
+                results = done
+                text = [trial_table(name, ds) for name, ds in done.items()]
+            rows.update({_row_label(name, plan): ds for name, ds in done.items()})
+    if rows:
+        text.append("last trial of each controller (samples at psi: all trials)\n"
+                    + comparison_table(rows))
+    if compare_with_paper and results and not short:
         text.append(paper_comparison(results))
     report = "\n\n".join(text)
+    if short:
+        report += ("\n\n" if report else "") + (
+            f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
     write_atomic(out / "summary.txt", (report + "\n").encode())
     print(report)
+    if short:
+        print(f"pmarm {args.command}: interrupted; continue with: {resume_cmd}", file=sys.stderr,
+              flush=True)
+        return 130
     progress("done")
     return 0
 
 
+def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
+    """The output folder and ``[(folder, scenario, plan)]`` of a new run, checked: the
+    controllers, the folder (a folder that can be written, holding no other run)."""
+
+    from .control import check_name
+    from .experiment import SCENARIOS, Scenario
+
+    if args.scenario is None and args.command == "run":
+        raise ValueError("run needs --scenario FILE (or --resume DIR)")
+    if not args.scenario:
+        scenario = Scenario.paper()
+    elif args.command == "reproduce" and args.scenario in SCENARIOS:
+        scenario = Scenario.named(args.scenario)
+    else:
+        scenario = Scenario.from_toml(args.scenario)
+    if args.plant is not None:
+        scenario = scenario.replace(plant=args.plant)
+    if args.actuator is not None:
+        scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
+    controllers = args.controllers or list(CONTROLLERS)
+    trials = args.trials
+    for name in controllers:
+        try:
+            check_name(name)
+        except ValueError as exc:
+            raise ValueError(f"--controllers: {exc}") from None
+    twice = sorted({c for c in controllers if controllers.count(c) > 1})
+    if twice:
+        raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller once")
+    extras = (_reproduction_extras(controllers, trials)
+              if compare_with_paper and args.scenario in (None, "paper")
+              and args.plant is None and args.actuator is None
+              and not getattr(args, "no_extras", False)
+              else [])
+    plan = {"controllers": controllers, "trials": trials,  # rows say whose gains when the
+            "label": "printed gains" if extras else "",       # table mixes given and tuned
+            "extras": [e[0] for e in extras]}
+    out = outputs.check_folder(args.out if args.out is not None else OUT, "--out")
+    if not args.overwrite:
+        outputs.refuse_another_run(out, scenario, plan, args.command)
+    return out, [(out, scenario, plan)] + [(out / f, sc, sub) for f, sc, sub in extras]
+
+
+def _resumed_sets(args: argparse.Namespace) -> tuple:
+    """The folder and ``[(folder, scenario, plan)]`` of ``--resume DIR`` (with ``--trials N``:
+    every plan extended to N trials)."""
+    from pathlib import Path
+
+    given = [f"--{f.replace('_', '-')}" for f in ("scenario", "plant", "actuator", "out",
+                                                   "controllers", "overwrite", "no_extras")
+             if getattr(args, f, None) not in (None, False)]
+    if given:
+        raise ValueError(f"--resume continues the run saved in its folder (its scenario.toml "
+                         f"and run.json); do not pass {given[0]} with it (--trials N extends "
+                         f"it to N trials)")
+    if not args.resume or not Path(args.resume).is_dir():
+        raise ValueError(f"--resume {args.resume!r} is not a folder of pmarm run or reproduce")
+    out = Path(args.resume)
+    scenario, plan = _saved_plan(out)
+    sets = [(out, scenario, plan)] + [(out / f, *_saved_plan(out / f))
+                                      for f in plan.get("extras", [])]
+    for folder, sc, p in sets:
+        for name in p["controllers"]:
+            have = outputs.trials_done(folder, sc, name)  # also: its results file is one
+            if args.trials is not None and name not in p.get("trials_by", {}):
+                # (a controller with trials_by runs its fixed trials: it does not learn)
+                if have > args.trials:
+                    raise ValueError(f"--trials {args.trials}: {str(folder)!r} already holds "
+                                     f"{have} trials of {name}; --trials with --resume can only "
+                                     f"extend a run")
+        if args.trials is not None:
+            p["trials"] = args.trials
+    return out, sets
+
+
+#: the controllers of ``pmarm run`` and ``pmarm reproduce`` without ``--controllers``
+CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
+#: the output folder without ``--out``
+OUT = "results"
 def _reproduction_extras(controllers, trials) -> list:
     """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
     gains, the same controllers and the bound with the gains of the equal-effort tuning
@@ -241,16 +324,19 @@ def _saved_plan(out):
     return Scenario.from_toml(out / "scenario.toml"), plan
 
 
-def _run_set(args, scenario, plan: dict, out, progress) -> dict:
+def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
     """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
-    and summary; return ``{controller: dataset}``."""
+    and summary; return ``{controller: dataset}``. Once ``stop()`` is true no controller starts
+    another trial: the finished ones are saved (and checkpointed, so ``--resume`` continues)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from ._io import write_atomic
-    from .experiment import load, run_trials, save
+    from .experiment import run_trials, save
+    from .experiment.checkpoint import Checkpoint
 
     controllers, trials = plan["controllers"], plan["trials"]
     by = plan.get("trials_by", {})
+    stop = stop or (lambda: False)
     progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
              f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}"
              + "".join(f" ({k}: {v} trial{'s' * (v != 1)}, it does not learn)"
@@ -259,19 +345,29 @@ def _run_set(args, scenario, plan: dict, out, progress) -> dict:
         if key not in controllers:  # a typo would otherwise run the class with its defaults
             progress(f"note: the scenario's [controllers.{json.dumps(key)}] names no "
                      f"controller of this run")
+    resuming = args.resume is not None
 
     def one(name: str):
         stem = name.replace(":", ".")  # a class of your own, package.module:Class
         final = out / f"{stem}.nc"
-        if args.resume is not None and final.is_file():
-            progress(f"{name}: complete in {final}")
-            return load(final)
+        want = by.get(name, trials) or scenario.trials
+        if resuming and final.is_file():
+            ds = outputs.load_results(final, "--resume")
+            if ds.sizes["trial"] >= want:
+                progress(f"{name}: complete in {final}")
+                return ds
+        if stop():
+            return None  # interrupted before it started
         ckpt = out / "checkpoints" / stem
-        ds = run_trials(scenario, name, trials=by.get(name, trials), progress=progress,
-                        checkpoint=ckpt, resume=args.resume is not None, engine=args.engine)
+        if (resuming and final.is_file() and not (ckpt / "assembled.json").is_file()
+                and not (ckpt / "trial_0000.npz").is_file()):
+            # finished by an earlier pmarm, which deleted the trial files without a note
+            Checkpoint(ckpt, scenario.toml(), name).compact(final)
+        ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
+                        resume=resuming, engine=args.engine, stop=stop)
         save(ds, final)
-        for p in ckpt.glob("trial_*.npz"):  # the assembled file holds them now
-            p.unlink()
+        if ds.sizes["trial"] == want:  # the assembled file holds the trials now
+            Checkpoint(ckpt, scenario.toml(), name).compact(final)
         return ds
 
     # controllers run side by side: the compiled trial loop releases the GIL, so threads share
@@ -283,8 +379,17 @@ def _run_set(args, scenario, plan: dict, out, progress) -> dict:
         from .report.table import comparison_table, trial_table
 
         results = {name: futures[name].result() for name in controllers}
-    figs = write_all(results, out)
-    progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
+    results = {name: ds for name, ds in results.items() if ds is not None}
+    if not results:
+        return results
+    if len(results) < len(controllers) or any(ds.attrs.get("stopped") for ds in
+                                               results.values()):
+        # interrupted: what is finished is saved; drawing waits for the whole run
+        progress(f"wrote {len(results)} netCDF files to {out}/ (the figures follow when the "
+                 f"run completes)")
+    else:
+        figs = write_all(results, out)
+        progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
     text = [trial_table(name, ds) for name, ds in results.items()]
     text.append("last trial of each controller (samples at psi: all trials)\n"
                 + comparison_table(results))
@@ -302,7 +407,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_tune(args: argparse.Namespace) -> int:
     import time
-    from pathlib import Path
 
     from ._io import write_atomic
     from .control import check_name
@@ -326,9 +430,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         if args.gains is None and name not in GAINS:
             raise ValueError(f"--controllers: {name!r} has no default gains to tune; name them "
                              f"with --gains (dotted paths, e.g. controllers.{name}.gain)")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} is not a folder")
+    out = outputs.check_folder(args.out, "--out")
     path = out / "tuned.toml"
     mine = f"{scenario.name}_tuned"
     table = {}
@@ -344,7 +446,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             raise ValueError(f"--out: {str(path)!r} holds the tuned gains of scenario "
                              f"{str(table.get('name'))[:-6]!r}, not {scenario.name!r}; choose "
                              f"another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    outputs.make_folder(out, "--out")
     start = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -380,37 +482,59 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    import shlex
     import time
-    from pathlib import Path
 
-    from .experiment.sweep import Sweep, run_sweep
+    from .experiment.sweep import Sweep, SweepInterrupted, run_sweep
 
     sweep = Sweep.from_toml(args.spec)
+    out = outputs.check_folder(args.out, "--out")
     if args.controller is not None:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
+    outputs.check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
     n = len(sweep.cases)
     where = ("in this process" if scheduler == "inprocess" else
              f"on {scheduler}" if scheduler else "on an embedded Dask LocalCluster")
     print(f"pmarm sweep: {n} cases x {sweep.trials} trials of {sweep.controller!r} {where}",
           file=sys.stderr, flush=True)
+    outputs.make_folder(out, "--out")
+    again = ["pmarm", "sweep", args.spec, "--out", str(out)]
+    for flag in ("controller", "scheduler", "workers", "batch"):
+        if getattr(args, flag) is not None:
+            again += [f"--{flag}", str(getattr(args, flag))]
+    again += [f"--{flag}" for flag in ("processes", "inprocess", "quiet") if getattr(args, flag)]
+    again = " ".join(shlex.quote(a) for a in again)
     t0 = time.perf_counter()
-    ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers, batch_size=args.batch,
-                   processes=args.processes, out=args.out, progress=not args.quiet)
+    try:
+        with outputs.Interrupt("sweep", again, newline=not args.quiet,
+                        what="stopping after the batches running now") as interrupt:
+            ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers,
+                           batch_size=args.batch, processes=args.processes, out=out,
+                           progress=not args.quiet, stop=interrupt.is_set)
+    except SweepInterrupted as exc:
+        print(f"pmarm sweep: interrupted after {exc.done} of {exc.total} trials; the finished "
+              f"ones are kept in {out}/parts/; continue with: {again}", file=sys.stderr,
+              flush=True)
+        return 130
     wall = time.perf_counter() - t0
     total = n * sweep.trials
+    ran, resumed = ds.attrs["this_run"]["trials"], ds.attrs["this_run"]["resumed"]
     ok = int((ds["status"].values == "ok").sum())
-    print(f"{total} trials in {wall:.1f} s ({total / wall:.1f} trials/s); {ok} ok, "
-          f"{total - ok} ended early; wrote {Path(args.out) / 'sweep.nc'}")
+    rate = f"{ran} trials in {wall:.1f} s ({ran / wall:.1f} trials/s)"
+    if resumed:
+        rate += f", {resumed} resumed from {out}/parts/"
+    print(f"{rate}; {ok} of {total} ok, {total - ok} ended early; wrote {out / 'sweep.nc'}")
     return 0
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from .experiment import load
     from .report.animation import animate
 
-    ds = load(args.results)
-    paths = animate(ds, args.out, trial=args.trial, fps=args.fps)
+    ds = outputs.load_results(args.results, "RESULTS.nc")
+    out = outputs.check_folder(args.out, "--out")
+    outputs.make_folder(out, "--out")
+    paths = animate(ds, out, trial=args.trial, fps=args.fps)
     print(f"wrote {len(paths) - 1} frames and {paths[-1]}")
     return 0
 
@@ -439,9 +563,27 @@ def _cmd_plot_arm(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Help that shows every default: ``(default: ...)`` is added where the text does not give
+    it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if ("default" in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.option_strings == [] and action.nargs not in ("?", "*")):
+            return text
+        value = (" ".join(map(str, action.default)) if isinstance(action.default, list | tuple)
+                 else str(action.default))
+        return f"{text} (default: {value.replace('%', '%%')})"
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as every other error of the CLI: one line, exit status 2 (``--help`` shows
-    the usage)."""
+    the usage); help that shows every default."""
+
+    def __init__(self, *a, **kw):
+        kw.setdefault("formatter_class", _Formatter)
+        super().__init__(*a, **kw)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -454,8 +596,13 @@ def _parser() -> argparse.ArgumentParser:
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
     )
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"pmarm {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
+    json_help = ("machine-readable output on stdout: strict JSON, a value that is not finite "
+                 "(the radius of a straight section) is null")
     arm_help = ("scenario TOML (or a registered name) whose arm to use (default: the paper's "
                 "two-section arm)")
     fk = sub.add_parser("fk", help="forward kinematics: 4N PMA lengths -> tip pose")
@@ -465,7 +612,7 @@ def _parser() -> argparse.ArgumentParser:
     fk.add_argument("--scenario", metavar="FILE", default=None, help=arm_help)
     fk.add_argument("--no-limits", action="store_true",
                     help="do not check the lengths against [l_min, l_max]")
-    fk.add_argument("--json", action="store_true", help="machine-readable output")
+    fk.add_argument("--json", action="store_true", help=json_help)
     fk.set_defaults(func=_cmd_fk)
 
     ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 4N PMA lengths")
@@ -474,8 +621,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"))
     g.add_argument("--pose", nargs=16, type=float, metavar="T", help="4x4 pose, row-major")
     ik.add_argument("--initial", nargs="+", type=float, metavar="L",
-                    help="4N reference lengths: the solution changes them least")
-    ik.add_argument("--json", action="store_true", help="machine-readable output")
+                    help="4N reference lengths: the solution changes them least (default: the "
+                         "straight mid-range arm)")
+    ik.add_argument("--json", action="store_true", help=json_help)
     ik.set_defaults(func=_cmd_ik)
 
     for name, func, helptext in (
@@ -485,23 +633,35 @@ def _parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", metavar="FILE",
                         help="scenario TOML" + (f" or a registered name ({', '.join(SCENARIOS)}); "
-                                                "default: paper" if name == "reproduce" else ""))
-        sp.add_argument("--out", default="results", metavar="DIR", help="output folder")
-        sp.add_argument("--controllers", nargs="+",
-                        default=["ilbc", "iilsmc", "pd", "ilbc_practical"], metavar="NAME",
+                                                "default: paper"
+                                                if name == "reproduce" else
+                                                " (required unless --resume)"))
+        sp.add_argument("--out", default=None, metavar="DIR",
+                        help=f"output folder (default: {OUT}); one that holds another run (of "
+                             f"another scenario, other controllers or trials) is refused "
+                             f"unless --overwrite; the same run again is fine once it has "
+                             f"finished (an unfinished one: --resume)")
+        sp.add_argument("--overwrite", action="store_true",
+                        help="replace the run saved in --out (its results, checkpoints, "
+                             "figures, tables; nothing else in the folder)")
+        sp.add_argument("--controllers", nargs="+", default=None, metavar="NAME",
                         help="controllers to run: registered names or package.module:Class of "
-                             "your own (default: ilbc iilsmc pd ilbc_practical)")
-        sp.add_argument("--trials", type=int, default=None, help="trials (default: scenario's)")
+                             f"your own (default: {' '.join(CONTROLLERS)})")
+        sp.add_argument("--trials", type=int, default=None,
+                        help="trials (default: the scenario's); with --resume, extend the run "
+                             "to this many trials")
         sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
                         help="plant to run on (default: the scenario's)")
         sp.add_argument("--actuator", choices=["ideal", "pma"], default=None,
                         help="ideal forces, or extensor PMAs fed through lagged chambers "
                              "(docs/actuation.md; default: the scenario's)")
         sp.add_argument("--resume", metavar="DIR", default=None,
-                        help="continue an interrupted run from its output folder")
+                        help="continue an interrupted run (or extend a finished one with "
+                             "--trials) from its output folder, with its saved scenario and "
+                             "controllers (default: a new run)")
         sp.add_argument("--engine", choices=["auto", "compiled", "reference"], default="auto",
                         help="trial loop: compiled where it applies (auto), or the Python "
-                             "reference loop")
+                             "reference loop (default: auto)")
         sp.add_argument("--jobs", type=int, default=None,
                         help="controllers run side by side (default: all of them)")
         if name == "reproduce":
@@ -536,7 +696,8 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("spec", metavar="SWEEP.toml", help="sweep file (see pmarm.experiment.sweep)")
     sw.add_argument("--out", default="sweep", metavar="DIR",
                     help="output folder: sweep.nc, and parts/ for resuming (default: sweep)")
-    sw.add_argument("--controller", default=None, help="override the file's controller")
+    sw.add_argument("--controller", default=None,
+                    help="override the file's controller (default: the file's)")
     sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a Dask scheduler, e.g. tcp://host:8786 (default: an embedded "
                          "LocalCluster)")
@@ -572,6 +733,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        status = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
+    except BrokenPipeError:
+        # the reader went away (``pmarm fk | head``): stop quietly, as the Python docs advise
+        # (https://docs.python.org/3/library/signal.html#note-on-sigpipe)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = _parser().parse_args(argv)
     if getattr(args, "lengths", None) == []:
         args.lengths = None
