@@ -257,7 +257,7 @@ def test_resume_extends_the_sub_folders_of_a_reproduction(tmp_path, capsys, no_f
     assert main(["run", "--scenario", str(sc), "--controllers", "ilbc", "computed_torque",
                  "--out", str(out / "tuned")]) == 0
     plan = json.loads((out / "run.json").read_text())
-    (out / "run.json").write_text(json.dumps(dict(plan, extras=["tuned"])))
+    (out / "run.json").write_text(json.dumps(dict(plan, extras=["tuned"], label="printed gains")))
     sub = json.loads((out / "tuned" / "run.json").read_text())
     (out / "tuned" / "run.json").write_text(json.dumps(dict(
         sub, label="tuned gains", trials_by={"computed_torque": 1})))

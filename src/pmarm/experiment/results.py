@@ -18,6 +18,7 @@ plotting reads the dataset and never recomputes a simulation.
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -307,6 +308,11 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
     return out
 
 
+#: the HDF5 library under netCDF-4 is not thread-safe: controllers that run side by side (and
+#: save as they finish) take turns at the files
+HDF5_LOCK = threading.RLock()
+
+
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write ``ds`` as netCDF-4 (HDF5) with lossless zlib compression, atomically: ``status``
     as text, booleans as int8, Python objects in the attributes left out. netCDF-4 reads in
@@ -330,7 +336,8 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
             clean.attrs[f"{name}_is"] = true
     encoding = {name: {"zlib": True, "complevel": 4, "shuffle": True}
                 for name, var in clean.data_vars.items() if var.dtype.kind in "fiu" and var.ndim}
-    write_with(path, lambda tmp: clean.to_netcdf(tmp, engine="netcdf4", encoding=encoding))
+    with HDF5_LOCK:
+        write_with(path, lambda tmp: clean.to_netcdf(tmp, engine="netcdf4", encoding=encoding))
     return path
 
 
@@ -347,7 +354,7 @@ def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
         raise ValueError(f"{what} file {str(p)!r} cannot be read as netCDF (it is neither "
                          f"netCDF-4 nor netCDF-3)")
     try:
-        with xr.open_dataset(p, engine=engine) as ds:
+        with HDF5_LOCK, xr.open_dataset(p, engine=engine) as ds:
             out = ds.load()
     except (OSError, ValueError, TypeError) as exc:
         raise ValueError(f"{what} file {str(p)!r} cannot be read as netCDF: "
