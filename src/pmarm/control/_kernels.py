@@ -24,7 +24,7 @@ from numba import njit
 
 from ..actuators import _force_nb
 
-PD, ILBC, IILSMC, PRACTICAL = 0, 1, 2, 3
+PD, ILBC, IILSMC, PRACTICAL, ILC = 0, 1, 2, 3, 4
 
 #: What ``p`` and ``v`` hold for each kind.
 LAYOUT = {
@@ -33,6 +33,7 @@ LAYOUT = {
     IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
     PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping barrier_stiffness n_base ki_elongation "
                 "ki_bending act c b2 end kr lr p_max l_lo l_hi", "damping bending_cap"),
+    ILC: ("n_base a_damping", "kp kd damping"),
 }
 
 
@@ -168,6 +169,35 @@ def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, U
     arc_integral(s1, p[9], p[10], nb, dt, w, sat)
 
 
+@njit(cache=True)
+def ilc_step(k, x1, x2, xg, xgd, p, v, vf, R, UFF, u):
+    """One sample of the ILC family (:mod:`.ilc`: ``ilc_pd``, ``ilc_norm_optimal``,
+    ``ilc_gradient``), shared by their Python ``step()`` and :func:`control_step`: the learned
+    feedforward plus the one stabilising feedback of the family,
+
+        e = x_g - x1,  u_fb = kp o e + kd o e' + c o P v_f,  u = u_ff,k + u_fb,
+
+    ``v_f`` the low-passed velocity error of :func:`bending_damping` (in place). Writes ``u``
+    and the records ``R[:, k]`` (``e``, ``e'``, ``u_fb``, ``u``, ``x1``). ``p``, ``v`` as
+    :data:`LAYOUT`."""
+    n = x1.shape[0]
+    nb = int(p[0])
+    ed = np.empty(n)
+    for j in range(n):
+        ed[j] = xgd[j] - x2[j]
+    fd = np.empty(n)
+    bending_damping(ed, vf, p[1], v[2], nb, fd)
+    for j in range(n):
+        e = xg[j] - x1[j]
+        u_fb = v[0, j] * e + v[1, j] * ed[j] + fd[j]
+        u[j] = UFF[k, j] + u_fb
+        R[0, k, j] = e
+        R[1, k, j] = ed[j]
+        R[2, k, j] = u_fb
+        R[3, k, j] = u[j]
+        R[4, k, j] = x1[j]
+
+
 @njit(cache=True, inline="always")
 def _sw(s, sign, eps):
     """``sgn(s)`` or ``tanh(s / eps)`` (ERRATA C7)."""
@@ -292,6 +322,9 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
     """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place); the
     controller's state arrays are updated as its Python ``step()`` would."""
     n = x1.shape[0]
+    if kind == ILC:  # the ILC family (docs/ilc.md); phi_last: the damping filter
+        ilc_step(k, x1, x2, xg, xgd, p, v, phi_last, R, UFF, u)
+        return
     if kind == PRACTICAL:  # docs/learning.md; phi_last: the damping filter, Z[0, 0]: the integral
         practical_step(k, x1, x2, xg, xgd, psi, dt, p, v[0], v[1], phi_last, dhat, Z[0, 0], R,
                        UFF, u)

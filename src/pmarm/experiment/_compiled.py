@@ -8,7 +8,8 @@ compiled code, and gives back the same :class:`TrialRecord`. It applies when the
 :class:`~pmarm.plants.AnalyticPlant`, the controller provides ``kernel(state)`` and the outer loop
 is offline (no contact scenario); ``simulate_trial(engine="auto")`` picks it then. The
 controller's per-sample records (``R``: the rows of ``ilbc_practical``'s ``_State.rec``) are
-written by :func:`~pmarm.control._kernels.control_step` inside the loop.
+written by :func:`~pmarm.control._kernels.control_step` inside the loop (the ILC family of
+:mod:`pmarm.control.ilc` records its error, feedback and command there too).
 
 numba caches :func:`trial_loop` with the kernels it calls compiled in; its cache is keyed on
 this file only, so a change to a kernel's arrays must come with a change here (or a cleared

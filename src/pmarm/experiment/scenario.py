@@ -34,6 +34,7 @@ __all__ = [
     "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
     "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
     "ActuatorConfig", "ComputedTorqueConfig",
+    "ILCFeedbackConfig", "ILCPDConfig", "NormOptimalConfig", "GradientILCConfig",
     "CHANNEL_DEFAULTS", "channel_defaults",
     "Scenario", "SCENARIOS",
 ]
@@ -556,6 +557,72 @@ class ComputedTorqueConfig(Config):
 
 
 @dataclass(frozen=True)
+class ILCFeedbackConfig(Config):
+    """The one stabilising feedback of the ILC family (``ilc_pd``, ``ilc_norm_optimal``,
+    ``ilc_gradient``; :mod:`pmarm.control.ilc`, docs/ilc.md):
+    ``u_fb = kp o e + kd o e' + c o P v_f`` with ``e = x_g - x1`` per channel, ``kp, kd`` one
+    value for the base joints and one for the PMAs, and the low-frequency damping of each
+    section's bending directions of ``ilbc_practical`` (``c = damping_per_lever (R_i /
+    d_i)^1.5`` on section ``i``, the lever rule; ``f_damping`` its cut-off). Fixed gains, no
+    plant parameter."""
+
+    kp_pma: float = param(2000.0, check="nonneg", doc="N/m")
+    kd_pma: float = param(20.0, check="nonneg", doc="N s/m")
+    kp_base: float = param(200.0, check="nonneg", doc="N m/rad")
+    kd_base: float = param(20.0, check="nonneg", doc="N m s/rad")
+    damping_per_lever: float = param(DAMPING_PER_LEVER, check="nonneg",
+                                     doc="N s/m per unit of (R_i / d_i)^1.5")
+    f_damping: float = param(1.0, check="positive", doc="Hz")
+
+
+@dataclass(frozen=True)
+class ILCPDConfig(Config):
+    """PD-type ILC (``"ilc_pd"``, the model-free law of MATLAB's Iterative Learning Control
+    block, per channel): ``u_ff,k+1(t) = Q[u_ff,k(t) + g_p e_k(t+1) + g_d (e_k(t+1) - e_k(t))]``
+    with ``g_p = gain_p kp``, ``g_d = gain_d kp`` (shares of the feedback's stiffness) and
+    ``Q`` a zero-phase Butterworth low-pass at ``cutoff`` Hz (docs/ilc.md)."""
+
+    gain_p: float = param(0.5, check="nonneg", doc="share of kp")
+    gain_d: float = param(0.0, check="nonneg", doc="share of kp")
+    cutoff: float = param(2.0, check="positive", doc="Hz, the Q filter")
+
+
+@dataclass(frozen=True)
+class NormOptimalConfig(Config):
+    """Norm-optimal ILC (``"ilc_norm_optimal"``, Amann, Owens & Rogers 1996; docs/ilc.md):
+    ``u_ff,k+1 = u_ff,k + gain (G^T G + weight I)^{-1} G^T e_k`` on the lifted closed loop
+    ``G``, built from a linear model ``M e'' + C e' + K e`` of the arm in PMA-length
+    coordinates that is identified from the run's own trials (``model = ""``; trial 1 adds a
+    band-limited excitation of ``excitation`` N (N m on base joints: a tenth) RMS below
+    ``f_excitation`` Hz), or read from an ``.npz`` file with arrays ``M, C, K`` (``model`` its
+    path). ``weight`` (m^2/N^2, relative to ``1 / kp_pma^2``) penalises the change of the
+    input; ``cutoff`` Hz a zero-phase low-pass on the update; ``cg_iterations`` bounds the
+    conjugate-gradient solve."""
+
+    gain: float = param(1.0, check="nonneg")
+    weight: float = param(0.1, check="positive", doc="relative to 1/kp_pma^2")
+    cutoff: float = param(10.0, check="positive", doc="Hz")
+    excitation: float = param(1.0, check="positive", doc="N RMS per PMA")
+    f_excitation: float = param(5.0, check="positive", doc="Hz")
+    model: str = param("", check=None, doc="'' = identify; or an .npz with M, C, K (n x n)")
+    cg_iterations: int = param(200, check="count")
+    seed: int = param(0, check="count0", doc="of the excitation signal")
+
+
+@dataclass(frozen=True)
+class GradientILCConfig(Config):
+    """Model-free gradient ILC (``"ilc_gradient"``, Huo et al.; docs/ilc.md): per iteration a
+    nominal rollout with ``u_ff,k`` and two with ``u_ff,k +- alpha kp o rev(e_k)``; the
+    gradient ``G^T e_k`` is the time-reversed half difference of their errors, and
+    ``u_ff,k+1 = Q[u_ff,k + (gain / alpha) kp o rev((e_- - e_+) / 2)]`` (``Q`` at ``cutoff``
+    Hz)."""
+
+    gain: float = param(0.8, check="nonneg")
+    alpha: float = param(0.5, check="positive", doc="perturbation, share of kp")
+    cutoff: float = param(10.0, check="positive", doc="Hz, the Q filter")
+
+
+@dataclass(frozen=True)
 class Scenario(Config):
     """Everything one experiment needs; built once, validated once.
 
@@ -593,6 +660,10 @@ class Scenario(Config):
     pd: PDConfig = param(PDConfig(), check=None)
     practical: PracticalConfig = param(PracticalConfig(), check=None)
     computed_torque: ComputedTorqueConfig = param(ComputedTorqueConfig(), check=None)
+    ilc_feedback: ILCFeedbackConfig = param(ILCFeedbackConfig(), check=None)
+    ilc_pd: ILCPDConfig = param(ILCPDConfig(), check=None)
+    ilc_norm_optimal: NormOptimalConfig = param(NormOptimalConfig(), check=None)
+    ilc_gradient: GradientILCConfig = param(GradientILCConfig(), check=None)
     controllers: dict = param({}, check=None,
                               doc='settings of your own controllers: [controllers."module:Class"] '
                                   "tables, passed to the class as keyword arguments")
@@ -682,6 +753,14 @@ class Scenario(Config):
             if not f < nyquist:
                 raise ValueError(f"practical.{name} must be below the Nyquist frequency "
                                  f"1/(2 dt) = {nyquist:g} Hz, got {f:g}")
+        for name, f in (("ilc_feedback.f_damping", self.ilc_feedback.f_damping),
+                        ("ilc_pd.cutoff", self.ilc_pd.cutoff),
+                        ("ilc_norm_optimal.cutoff", self.ilc_norm_optimal.cutoff),
+                        ("ilc_norm_optimal.f_excitation", self.ilc_norm_optimal.f_excitation),
+                        ("ilc_gradient.cutoff", self.ilc_gradient.cutoff)):
+            if not f < nyquist:
+                raise ValueError(f"{name} must be below the Nyquist frequency 1/(2 dt) = "
+                                 f"{nyquist:g} Hz, got {f:g}")
 
     def _check_ranges(self) -> None:
         """``q0`` and the joint reference of every PMA inside its section's length range."""

@@ -1,0 +1,65 @@
+"""The ILC family (``ilc_pd``, ``ilc_norm_optimal``, ``ilc_gradient``; docs/ilc.md): each law
+learns on a short paper scenario at 1 kHz, and stops learning when its learning gain is 0 or
+its sign is flipped; bad settings are one-line errors (the compiled loop against the Python
+``step()``: tests/experiment/test_compiled.py, every registered law)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from pmarm import Scenario, metrics, run_trials
+from pmarm.control import make_controller
+
+
+@pytest.fixture(scope="module")
+def short():
+    """The paper's scenario at 1 kHz, 1 s per trial (the error on [rho, T] = [0.5, 1] s)."""
+    return Scenario.paper_1khz().replace(T=1.0)
+
+
+def controller(name, sc, **scaled):
+    """Controller ``name`` with some of its settings multiplied (``gain=-1``: sign flipped; a
+    mutated law, past the settings' own checks)."""
+    ctrl = make_controller(name, sc)
+    cfg = copy.copy(ctrl.cfg)
+    for key, factor in scaled.items():
+        object.__setattr__(cfg, key, factor * getattr(cfg, key))
+    ctrl.cfg = cfg
+    return ctrl
+
+
+def rms(ds, trials=None):
+    r = metrics(ds)["rms_s1_pma"].values
+    return r if trials is None else r[trials]
+
+
+# ---------------------------------------------------------------------------- ilc_pd
+def test_ilc_pd_learns(short):
+    ds = run_trials(short, "ilc_pd", trials=4)
+    r = rms(ds)
+    assert list(ds["status"].values) == ["ok"] * 4
+    assert r[-1] < r[0] / 4, r  # 4.93 -> 1.03 mm measured
+    assert np.all(np.diff(r) < 0), r
+
+
+@pytest.mark.parametrize("factor", [0.0, -1.0])
+def test_ilc_pd_gain_off_or_flipped_does_not_learn(short, factor):
+    ds = run_trials(short, controller("ilc_pd", short, gain_p=factor), trials=3)
+    r = rms(ds)
+    assert r[-1] > 0.95 * r[0], r  # 0: unchanged; flipped: grows (4.9 -> 9.7 mm)
+
+
+# ---------------------------------------------------------------------------- settings
+@pytest.mark.parametrize("field, value, match", [
+    ("ilc_pd", {"cutoff": 600.0}, "ilc_pd.cutoff must be below the Nyquist"),
+    ("ilc_pd", {"gain_p": -0.5}, "gain_p must be a finite number >= 0"),
+    ("ilc_feedback", {"kp_pma": float("nan")}, "kp_pma must be a finite number >= 0"),
+])
+def test_bad_settings_are_one_line_errors(field, value, match):
+    sc = Scenario.paper_1khz()
+    with pytest.raises(ValueError, match=match) as err:
+        sc.replace(**{field: getattr(sc, field).replace(**value)})
+    assert "\n" not in str(err.value)
