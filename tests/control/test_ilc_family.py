@@ -52,11 +52,48 @@ def test_ilc_pd_gain_off_or_flipped_does_not_learn(short, factor):
     assert r[-1] > 0.95 * r[0], r  # 0: unchanged; flipped: grows (4.9 -> 9.7 mm)
 
 
+# ---------------------------------------------------------------------------- ilc_norm_optimal
+def test_norm_optimal_identifies_and_learns(short):
+    ds = run_trials(short, "ilc_norm_optimal", trials=4)
+    r = rms(ds)
+    assert list(ds["role"].values) == ["nominal", "excitation", "nominal", "nominal"]
+    assert list(ds["status"].values) == ["ok"] * 4
+    assert r[3] < r[0] / 10, r  # 4.93 -> 0.19 mm measured (trial 1 is the excitation)
+    assert r[2] < r[0] / 3, r
+
+
+@pytest.mark.parametrize("factor", [0.0, -1.0])
+def test_norm_optimal_gain_off_or_flipped_does_not_learn(short, factor):
+    ds = run_trials(short, controller("ilc_norm_optimal", short, gain=factor), trials=3)
+    r = rms(ds)
+    assert r[2] > 0.95 * r[0], r
+
+
+def test_norm_optimal_takes_a_given_model(short, tmp_path):
+    """A model passed as ``M, C, K`` (here the one a run identified): no excitation trial."""
+    from pmarm.control.ilc import fit_model
+
+    A = run_trials(short, "ilc_norm_optimal", trials=2).attrs["memory"].arrays
+    M, C, K = fit_model(A["ident_A"], A["ident_B"], short.n)
+    path = tmp_path / "arm.npz"
+    np.savez(path, M=M, C=C, K=K)
+    sc = short.replace(ilc_norm_optimal=short.ilc_norm_optimal.replace(model=str(path)))
+    ds = run_trials(sc, "ilc_norm_optimal", trials=2)
+    assert list(ds["role"].values) == ["nominal", "nominal"]
+    r = rms(ds)
+    assert r[1] < r[0] / 3, r
+    np.savez(path, M=M[:3], C=C, K=K)
+    with pytest.raises(ValueError, match="M must be a finite 10 x 10 matrix"):
+        make_controller("ilc_norm_optimal", sc)
+
+
 # ---------------------------------------------------------------------------- settings
 @pytest.mark.parametrize("field, value, match", [
     ("ilc_pd", {"cutoff": 600.0}, "ilc_pd.cutoff must be below the Nyquist"),
     ("ilc_pd", {"gain_p": -0.5}, "gain_p must be a finite number >= 0"),
     ("ilc_feedback", {"kp_pma": float("nan")}, "kp_pma must be a finite number >= 0"),
+    ("ilc_norm_optimal", {"weight": 0.0}, "weight must be a finite number > 0"),
+    ("ilc_norm_optimal", {"f_excitation": 500.0}, "f_excitation must be below the Nyquist"),
 ])
 def test_bad_settings_are_one_line_errors(field, value, match):
     sc = Scenario.paper_1khz()

@@ -14,7 +14,7 @@ from .barrier import Bound, blf
 from .base import Controller, Memory, RefSample
 from .computed_torque import ComputedTorque
 from .ilbc import ILBC
-from .ilc import ILCPD
+from .ilc import ILCPD, NormOptimalILC
 from .ilsmc import IILSMC
 from .impedance import ImpedanceFilter
 from .pd import PD
@@ -22,7 +22,7 @@ from .practical import PracticalILBC
 from .reconstruction import reconstruct
 
 __all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "PracticalILBC",
-           "ComputedTorque", "ILCPD",
+           "ComputedTorque", "ILCPD", "NormOptimalILC",
            "ImpedanceFilter",
            "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller", "check_name",
            "user_class"]
@@ -31,7 +31,8 @@ __all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "Practic
 CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd"),
                "ilbc_practical": (PracticalILBC, "practical"),
                "computed_torque": (ComputedTorque, "computed_torque"),
-               "ilc_pd": (ILCPD, "ilc_pd")}
+               "ilc_pd": (ILCPD, "ilc_pd"),
+               "ilc_norm_optimal": (NormOptimalILC, "ilc_norm_optimal")}
 
 
 def user_class(name: str) -> type:

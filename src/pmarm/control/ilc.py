@@ -34,7 +34,8 @@ from . import _kernels
 from .base import Memory, RefSample
 from .identify import lowpass
 
-__all__ = ["ILCPD", "feedback_gains"]
+__all__ = ["ILCPD", "NormOptimalILC", "LiftedModel", "feedback_gains", "fit_model",
+           "closed_loop_impulse"]
 
 #: rows of the per-sample record ``_State.rec``
 E, ED, U_FB, U, X1 = range(5)
@@ -153,4 +154,216 @@ class ILCPD(_Family):
         upd = st.u_ff + c.gain_p * kp * lead + c.gain_d * kp * (lead - e)
         u_ff = lowpass(upd, c.cutoff, st.dt)
         return Memory({"u_ff": u_ff}, memory.trials + 1,
-                      {"learning": "learned" if st.ok else "learned (trial ended early)"})
+                      {"role": "nominal",
+                       "learning": "learned" if st.ok else "learned (trial ended early)"})
+
+
+# ---------------------------------------------------------------------------- norm-optimal
+def _midpoints(e: np.ndarray, ed: np.ndarray, dt: float):
+    """From a trial's error records ``e, e' (samples, n)`` (``x = x_g - e``): the regressors of
+    each hold interval ``[t_n, t_{n+1})`` for ``x`` (its mean acceleration, velocity and
+    position, signs of ``x``)."""
+    v = -ed
+    x = -e
+    return ((v[1:] - v[:-1]) / dt, 0.5 * (v[1:] + v[:-1]), 0.5 * (x[1:] + x[:-1]))
+
+
+def fit_model(A: np.ndarray, B: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``M, C, K (n, n)`` from the accumulated normal equations ``A = Phi^T Phi (3n, 3n)``,
+    ``B = Phi^T du (3n, n)`` of ``du = M a + C v + K x`` (columns scaled to unit diagonal, a
+    relative ridge of 1e-9 against directions the data did not excite)."""
+    s = np.sqrt(np.maximum(np.diag(A), 1e-300))
+    An = A / np.outer(s, s) + 1e-9 * np.eye(3 * n)
+    theta = np.linalg.solve(An, B / s[:, None]) / s[:, None]
+    M, C, K = theta[:n].T, theta[n:2 * n].T, theta[2 * n:].T
+    return 0.5 * (M + M.T), C, 0.5 * (K + K.T)
+
+
+def closed_loop_impulse(M, C, K, gains, n_base, a_damping, dt, n_samples) -> np.ndarray:
+    """``H (samples, n, n)``: the sampled closed loop of the linear arm ``M x'' + C x' + K x =
+    u`` (zero-order hold, exact) with the family's feedback (:func:`._kernels.ilc_step`), from
+    the feedforward at ``t_s`` to the arm's ``x`` at ``t_{s+i+1}``: ``H[i]`` (the lifted ``G``
+    with the one-sample lead, ``x_{k+1} - x_k = G (u_ff,k+1 - u_ff,k)``)."""
+    from scipy.linalg import expm
+
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    Ac = np.zeros((2 * n, 2 * n))
+    Ac[:n, n:] = np.eye(n)
+    Ac[n:, :n] = -Minv @ K
+    Ac[n:, n:] = -Minv @ C
+    aug = np.zeros((3 * n, 3 * n))
+    aug[:2 * n, :2 * n] = Ac
+    aug[n:2 * n, 2 * n:] = Minv
+    E = expm(aug * dt)
+    Ad, Bd = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
+    kp, kd, c = gains
+    P = np.zeros((n, n))
+    for j in range(n):
+        unit = np.zeros(n)
+        unit[j] = 1.0
+        out = np.empty(n)
+        _kernels.project_bending(unit, n_base, out)
+        P[:, j] = out
+    P[:n_base, :n_base] = np.eye(n_base)
+    Pc = c[:, None] * P
+    # state w = [x, v, vf_prev] (e = -x, e' = -v); at a sample: vf = (1 - a) vf_prev - a v,
+    # u = u_ff - kp x - kd v + Pc vf; then [x, v] <- Ad [x, v] + Bd u
+    a = a_damping
+    F = np.zeros((n, 3 * n))  # u = F w + u_ff
+    F[:, :n] = -np.diag(kp)
+    F[:, n:2 * n] = -np.diag(kd) - a * Pc
+    F[:, 2 * n:] = (1 - a) * Pc
+    Acl = np.zeros((3 * n, 3 * n))
+    Acl[:2 * n] = np.hstack([Ad, np.zeros((2 * n, n))]) + Bd @ F
+    Acl[2 * n:, n:2 * n] = -a * np.eye(n)
+    Acl[2 * n:, 2 * n:] = (1 - a) * np.eye(n)
+    Bcl = np.vstack([Bd, np.zeros((n, n))])
+    H = np.empty((n_samples, n, n))
+    w = Bcl
+    for i in range(n_samples):
+        H[i] = w[:n]
+        w = Acl @ w
+    return H
+
+
+class LiftedModel:
+    """The lifted ``G`` of an impulse response ``H (N, n, n)`` as fast products (FFT): ``G u``
+    and ``G^T y`` for trajectories ``(N, n)``, and the norm-optimal step."""
+
+    def __init__(self, H: np.ndarray):
+        from scipy.fft import next_fast_len
+
+        self.N, self.n = H.shape[0], H.shape[1]
+        self.nfft = next_fast_len(2 * self.N, real=True)
+        self.Hf = np.fft.rfft(H, self.nfft, axis=0)
+        self.HfT = np.ascontiguousarray(np.conj(self.Hf).transpose(0, 2, 1))
+
+    def _times(self, F: np.ndarray, x: np.ndarray) -> np.ndarray:
+        X = np.fft.rfft(x, self.nfft, axis=0)
+        return np.fft.irfft(np.matmul(F, X[:, :, None])[:, :, 0], self.nfft, axis=0)[:self.N]
+
+    def apply(self, u: np.ndarray) -> np.ndarray:
+        """``G u``: ``y[t] = sum_{s <= t} H[t - s] u[s]``."""
+        return self._times(self.Hf, u)
+
+    def adjoint(self, y: np.ndarray) -> np.ndarray:
+        """``G^T y``: ``x[s] = sum_{t >= s} H[t - s]^T y[t]``."""
+        return self._times(self.HfT, y)
+
+    def norm_optimal_step(self, e: np.ndarray, weight: float, maxiter: int) -> np.ndarray:
+        """``(G^T G + weight I)^{-1} G^T e`` by conjugate gradients (``e (N, n)``)."""
+        from scipy.sparse.linalg import LinearOperator, cg
+
+        shape = (self.N, self.n)
+        size = self.N * self.n
+
+        def mv(v):
+            v = v.reshape(shape)
+            return (self.adjoint(self.apply(v)) + weight * v).ravel()
+
+        op = LinearOperator((size, size), matvec=mv, dtype=float)
+        rhs = self.adjoint(e).ravel()
+        sol, _ = cg(op, rhs, rtol=1e-3, atol=0.0, maxiter=maxiter)
+        return sol.reshape(shape)
+
+
+class NormOptimalILC(_Family):
+    """``"ilc_norm_optimal"``: norm-optimal ILC (Amann, Owens & Rogers 1996) on a lifted model
+    identified from the run's own trials::
+
+        u_ff,k+1 = u_ff,k + gain Q[ (G^T G + w I)^{-1} G^T e_k(t_{n+1}) ],   w = weight / kp_pma^2
+
+    the minimiser of ``||e_k+1||^2 + w ||u_ff,k+1 - u_ff,k||^2`` on ``e_k+1 = e_k - G (u_ff,k+1 -
+    u_ff,k)`` (exact for ``gain = 1`` and no ``Q``). ``G`` is the sampled closed loop of a
+    linear arm ``M x'' + C x' + K x = u`` with the family's feedback, ``M, C, K`` the least-squares
+    fit of every pair of consecutive complete trials (the exogenous forces repeat and cancel in
+    the differences); trial 1 (``role = "excitation"``) adds a band-limited random force to
+    excite every direction, and the first update starts again from trial 0's record. With
+    ``model`` (an ``.npz`` of ``M, C, K``) there is no excitation trial and no fit."""
+
+    name = "ilc_norm_optimal"
+
+    def __init__(self, scenario, cfg):
+        super().__init__(scenario, cfg)
+        self.given = None
+        if cfg.model:
+            try:
+                with np.load(cfg.model) as z:
+                    given = tuple(np.asarray(z[k], float) for k in ("M", "C", "K"))
+            except (OSError, ValueError, KeyError) as exc:
+                raise ValueError(f"ilc_norm_optimal.model {cfg.model!r} must be an .npz file "
+                                 f"with arrays M, C, K ({self.n} x {self.n}): {exc}") from None
+            for key, arr in zip("MCK", given, strict=True):
+                if arr.shape != (self.n, self.n) or not np.all(np.isfinite(arr)):
+                    raise ValueError(f"ilc_norm_optimal.model {cfg.model!r}: {key} must be a "
+                                     f"finite {self.n} x {self.n} matrix, got shape {arr.shape}")
+            self.given = given
+
+    def excitation(self, n_samples: int, dt: float) -> np.ndarray:
+        """The excitation of trial 1: per channel an independent Gaussian sequence (``seed``),
+        zero-phase low-passed at ``f_excitation``, scaled to ``excitation`` N RMS on every PMA
+        and a tenth of it (N m) on the base joints."""
+        c = self.cfg
+        rng = np.random.default_rng(c.seed)
+        x = lowpass(rng.standard_normal((n_samples, self.n)), c.f_excitation, dt)
+        x /= np.sqrt((x ** 2).mean(axis=0))
+        return x * self.gain_vector(0.1 * c.excitation, c.excitation)
+
+    def trial_input(self, memory: Memory, u_ff: np.ndarray) -> np.ndarray:
+        if self.given is None and memory.trials == 1 and "e0" in memory.arrays:
+            return u_ff + self.excitation(*u_ff.shape[:1], self._dt)
+        return u_ff
+
+    def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
+        self._dt = float(dt)
+        return super().start(memory, n_samples, dt)
+
+    def _model(self, A: dict, st: _State) -> LiftedModel | None:
+        if self.given is not None:
+            M, C, K = self.given
+        elif "ident_A" in A:
+            M, C, K = fit_model(A["ident_A"], A["ident_B"], self.n)
+        else:
+            return None
+        H = closed_loop_impulse(M, C, K, self.gains, self.n_base, float(st.p[1]), st.dt,
+                                st.u_ff.shape[0])
+        return LiftedModel(H)
+
+    def finish(self, memory: Memory, st: _State) -> Memory:
+        c = self.cfg
+        A = dict(memory.arrays)
+        trial = memory.trials
+        role = "excitation" if (self.given is None and trial == 1 and "e0" in A) else "nominal"
+        complete = st.ok and st.steps >= st.u_ff.shape[0] - 1
+        info = {"role": role}
+        if not complete:
+            A["u_ff"] = A.get("u_ff", np.zeros_like(st.u_ff))
+            info["learning"] = "kept the memory: the trial ended early"
+            return Memory(A, trial + 1, info)
+        e, lead = self.errors(st)
+        rec = {"e": st.rec[E].copy(), "ed": st.rec[ED].copy(), "u": st.rec[U].copy()}
+        if self.given is None and "prev_e" in A:  # one more pair for the fit
+            m = st.steps  # samples the controller ran at: m - 1 whole hold intervals
+            acc, vel, pos = _midpoints((rec["e"] - A["prev_e"])[:m],
+                                       (rec["ed"] - A["prev_ed"])[:m], st.dt)
+            phi = np.hstack([acc, vel, pos])
+            du = (rec["u"] - A["prev_u"])[:m - 1]
+            A["ident_A"] = A.get("ident_A", 0.0) + phi.T @ phi
+            A["ident_B"] = A.get("ident_B", 0.0) + phi.T @ du
+        A.update(prev_e=rec["e"], prev_ed=rec["ed"], prev_u=rec["u"])
+        if trial == 0 and self.given is None:  # the next trial excites; its update is this one's
+            A["e0"] = lead
+            A["u_ff"] = st.u_ff.copy()
+            info["learning"] = "recorded; the next trial adds the excitation"
+            return Memory(A, trial + 1, info)
+        model = self._model(A, st)
+        if role == "excitation":  # learn from trial 0 (without the excitation)
+            base, err = A["u_ff"], A["e0"]
+        else:
+            base, err = st.u_ff, lead
+        w = c.weight / max(self.fb.kp_pma, 1e-300) ** 2
+        step = model.norm_optimal_step(err, w, c.cg_iterations)
+        A["u_ff"] = base + c.gain * lowpass(step, c.cutoff, st.dt)
+        info["learning"] = "learned"
+        return Memory(A, trial + 1, info)
