@@ -87,12 +87,34 @@ def test_norm_optimal_takes_a_given_model(short, tmp_path):
         make_controller("ilc_norm_optimal", sc)
 
 
+# ---------------------------------------------------------------------------- ilc_gradient
+def nominal(ds):
+    return rms(ds)[ds["role"].values == "nominal"]
+
+
+def test_gradient_marks_roles_and_learns(short):
+    ds = run_trials(short, "ilc_gradient", trials=7)
+    assert list(ds["role"].values) == ["nominal", "perturbed+", "perturbed-"] * 2 + ["nominal"]
+    assert list(ds["iteration"].values) == [0, 0, 0, 1, 1, 1, 2]
+    assert list(ds["status"].values) == ["ok"] * 7
+    r = nominal(ds)
+    assert r[2] < r[0] / 4, r
+
+
+@pytest.mark.parametrize("factor", [0.0, -1.0])
+def test_gradient_gain_off_or_flipped_does_not_learn(short, factor):
+    ds = run_trials(short, controller("ilc_gradient", short, gain=factor), trials=4)
+    r = nominal(ds)
+    assert r[1] > 0.95 * r[0], r
+
+
 # ---------------------------------------------------------------------------- settings
 @pytest.mark.parametrize("field, value, match", [
     ("ilc_pd", {"cutoff": 600.0}, "ilc_pd.cutoff must be below the Nyquist"),
     ("ilc_pd", {"gain_p": -0.5}, "gain_p must be a finite number >= 0"),
     ("ilc_feedback", {"kp_pma": float("nan")}, "kp_pma must be a finite number >= 0"),
     ("ilc_norm_optimal", {"weight": 0.0}, "weight must be a finite number > 0"),
+    ("ilc_gradient", {"alpha": 0.0}, "alpha must be a finite number > 0"),
     ("ilc_norm_optimal", {"f_excitation": 500.0}, "f_excitation must be below the Nyquist"),
 ])
 def test_bad_settings_are_one_line_errors(field, value, match):

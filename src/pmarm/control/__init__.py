@@ -14,7 +14,7 @@ from .barrier import Bound, blf
 from .base import Controller, Memory, RefSample
 from .computed_torque import ComputedTorque
 from .ilbc import ILBC
-from .ilc import ILCPD, NormOptimalILC
+from .ilc import ILCPD, GradientILC, NormOptimalILC
 from .ilsmc import IILSMC
 from .impedance import ImpedanceFilter
 from .pd import PD
@@ -22,7 +22,7 @@ from .practical import PracticalILBC
 from .reconstruction import reconstruct
 
 __all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "PracticalILBC",
-           "ComputedTorque", "ILCPD", "NormOptimalILC",
+           "ComputedTorque", "ILCPD", "NormOptimalILC", "GradientILC",
            "ImpedanceFilter",
            "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller", "check_name",
            "user_class"]
@@ -32,7 +32,8 @@ CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, 
                "ilbc_practical": (PracticalILBC, "practical"),
                "computed_torque": (ComputedTorque, "computed_torque"),
                "ilc_pd": (ILCPD, "ilc_pd"),
-               "ilc_norm_optimal": (NormOptimalILC, "ilc_norm_optimal")}
+               "ilc_norm_optimal": (NormOptimalILC, "ilc_norm_optimal"),
+               "ilc_gradient": (GradientILC, "ilc_gradient")}
 
 
 def user_class(name: str) -> type:

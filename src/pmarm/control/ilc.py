@@ -34,7 +34,7 @@ from . import _kernels
 from .base import Memory, RefSample
 from .identify import lowpass
 
-__all__ = ["ILCPD", "NormOptimalILC", "LiftedModel", "feedback_gains", "fit_model",
+__all__ = ["ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains", "fit_model",
            "closed_loop_impulse"]
 
 #: rows of the per-sample record ``_State.rec``
@@ -367,3 +367,75 @@ class NormOptimalILC(_Family):
         A["u_ff"] = base + c.gain * lowpass(step, c.cutoff, st.dt)
         info["learning"] = "learned"
         return Memory(A, trial + 1, info)
+
+
+# ---------------------------------------------------------------------------- gradient
+#: the roles of ilc_gradient's three rollouts per iteration, in the order they run
+ROLES = ("nominal", "perturbed+", "perturbed-")
+
+
+class GradientILC(_Family):
+    """``"ilc_gradient"``: model-free gradient ILC (Huo et al.), three rollouts per iteration
+    ``i`` on the same reference::
+
+        nominal      u_ff = a_i                     -> e_i     (the trial that counts)
+        perturbed+   u_ff = a_i + S rev(e_i)         -> e_+
+        perturbed-   u_ff = a_i - S rev(e_i)         -> e_-
+        a_i+1 = Q[ a_i + gain S^-1 K^2 rev((e_- - e_+) / 2) ],   S = alpha K,  K = diag(kp)
+
+    (errors one sample ahead, ``rev`` the time reversal over the trial). For the lifted closed
+    loop ``G`` (feedforward to ``x``) ``(e_- - e_+) / 2 = G S rev(e_i)`` up to second order (the
+    central difference), and ``rev G rev = G^T`` where the loop's Markov parameters are
+    symmetric -- collocated forces and lengths, symmetric ``M``, ``K``, feedback -- so the
+    update is ``a_i+1 = a_i + gain K G^T K e_i``: a gradient step on ``||e||^2`` measured by
+    experiment, without a model. Each trial's ``role`` and ``iteration`` are in the results."""
+
+    name = "ilc_gradient"
+
+    def _perturbation(self, memory: Memory) -> np.ndarray:
+        A = memory.arrays
+        s = self.cfg.alpha * float(A.get("alpha_scale", 1.0)) * self.gains[0]
+        return s * A["e_nom"][::-1]
+
+    def _phase(self, memory: Memory) -> int:
+        return int(memory.arrays.get("phase", 0))
+
+    def trial_input(self, memory: Memory, u_ff: np.ndarray) -> np.ndarray:
+        phase = self._phase(memory)
+        if phase == 1:
+            return u_ff + self._perturbation(memory)
+        if phase == 2:
+            return u_ff - self._perturbation(memory)
+        return u_ff
+
+    def finish(self, memory: Memory, st: _State) -> Memory:
+        c = self.cfg
+        A = dict(memory.arrays)
+        phase = self._phase(memory)
+        it = int(A.get("iteration", 0))
+        info = {"role": ROLES[phase], "iteration": np.array(it)}
+        complete = st.ok and st.steps >= st.u_ff.shape[0] - 1
+        A.setdefault("u_ff", np.zeros_like(st.u_ff))
+        if not complete:
+            if phase:  # a perturbation too large: halve it, measure the nominal again
+                A["alpha_scale"] = np.array(0.5 * float(A.get("alpha_scale", 1.0)))
+            A["phase"] = np.array(0)
+            info["learning"] = f"the {ROLES[phase]} trial ended early: next, the nominal again"
+            return Memory(A, memory.trials + 1, info)
+        _, lead = self.errors(st)
+        if phase == 0:
+            A["e_nom"], A["phase"] = lead, np.array(1)
+            info["learning"] = "measured e_i"
+        elif phase == 1:
+            A["e_plus"], A["phase"] = lead, np.array(2)
+            info["learning"] = "measured e_+"
+        else:
+            kp = self.gains[0]
+            s = c.alpha * float(A.get("alpha_scale", 1.0)) * kp
+            grad = (0.5 * (lead - A["e_plus"]))[::-1]  # ~ G^T S e_i
+            A["u_ff"] = lowpass(A["u_ff"] + c.gain * kp * kp / s * grad, c.cutoff, st.dt)
+            A["phase"], A["iteration"] = np.array(0), np.array(it + 1)
+            for key in ("e_nom", "e_plus"):
+                A.pop(key)
+            info["learning"] = "learned"
+        return Memory(A, memory.trials + 1, info)

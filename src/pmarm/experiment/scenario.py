@@ -617,7 +617,7 @@ class GradientILCConfig(Config):
     ``u_ff,k+1 = Q[u_ff,k + (gain / alpha) kp o rev((e_- - e_+) / 2)]`` (``Q`` at ``cutoff``
     Hz)."""
 
-    gain: float = param(0.8, check="nonneg")
+    gain: float = param(1.0, check="nonneg")
     alpha: float = param(0.5, check="positive", doc="perturbation, share of kp")
     cutoff: float = param(10.0, check="positive", doc="Hz, the Q filter")
 

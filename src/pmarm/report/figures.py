@@ -208,10 +208,15 @@ def learning_curve(results: dict[str, xr.Dataset]) -> plt.Figure:
     for name, ds in results.items():
         m = metrics(ds)
         k = m["trial"].values
-        bad = np.array([s != "learned" for s in ds["learning"].values] if "learning" in ds
-                       else [False] * len(k), dtype=bool)
+        # the ILC family marks each trial's role: the curve is the nominal trials', and a law
+        # with several rollouts per iteration counts iterations (docs/ilc.md)
+        keep = (ds["role"].values == "nominal") if "role" in ds else np.ones(len(k), bool)
+        x = ds["iteration"].values[keep] if "iteration" in ds else k[keep]
+        bad = np.array([s != "learned" for s in ds["learning"].values]
+                       if "learning" in ds and "role" not in ds else [False] * len(k), dtype=bool)
+        label = _LABEL.get(name, name) + (" (per iteration)" if "iteration" in ds else "")
         for ax, var in zip(axes[:2], ("max_s1_pma", "max_s1_scara"), strict=True):
-            ax.semilogy(k, m[var], "o-", label=_LABEL.get(name, name))
+            ax.semilogy(x, m[var].values[keep], "o-", label=label)
             if bad.any():
                 ax.semilogy(k[bad], m[var].values[bad], "o", ms=11, mfc="none", color="red",
                             label=None if ringed else "rejected by the safeguard")
