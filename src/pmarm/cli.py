@@ -191,7 +191,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = {name: pool.submit(one, name) for name in controllers}
         from .report.figures import write_all  # matplotlib loads while the trials run
-        from .report.table import comparison_table, paper_comparison, trial_table
+        from .report.table import comparison_table, learning_table, paper_comparison, trial_table
 
         results = {name: futures[name].result() for name in controllers}
     figs = write_all(results, out)
@@ -199,6 +199,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     text = [trial_table(name, ds) for name, ds in results.items()]
     text.append("last trial of each controller (samples at psi: all trials)\n"
                 + comparison_table(results))
+    text.append("learning (the ILC family counts its nominal trials, ilc_gradient its "
+                "iterations; docs/ilc.md)\n" + learning_table(results))
     if compare_with_paper:
         text.append(paper_comparison(results))
     report = "\n\n".join(text)

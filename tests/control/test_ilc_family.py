@@ -71,10 +71,12 @@ def test_norm_optimal_gain_off_or_flipped_does_not_learn(short, factor):
 
 def test_norm_optimal_takes_a_given_model(short, tmp_path):
     """A model passed as ``M, C, K`` (here the one a run identified): no excitation trial."""
-    from pmarm.control.ilc import fit_model
+    from pmarm.control.ilc import fit_model, moving_directions
 
     A = run_trials(short, "ilc_norm_optimal", trials=2).attrs["memory"].arrays
-    M, C, K = fit_model(A["ident_A"], A["ident_B"], short.n)
+    V = moving_directions(A["ident_A"], short.n)
+    assert V.shape == (10, 10)  # the analytic arm moves in every PMA-length direction
+    M, C, K = (V @ X @ V.T for X in fit_model(A["ident_A"], A["ident_B"], short.n, V))
     path = tmp_path / "arm.npz"
     np.savez(path, M=M, C=C, K=K)
     sc = short.replace(ilc_norm_optimal=short.ilc_norm_optimal.replace(model=str(path)))
@@ -99,6 +101,12 @@ def test_gradient_marks_roles_and_learns(short):
     assert list(ds["status"].values) == ["ok"] * 7
     r = nominal(ds)
     assert r[2] < r[0] / 4, r
+    from pmarm.report.table import comparison_table, learning_table
+
+    text = learning_table({"ilc_gradient": ds})
+    assert "| ilc_gradient | 3 iterations |" in text
+    assert f"| {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} |" in text  # the last *nominal* trial
+    assert f"| ilc_gradient | {r[-1] * 1e3:.3f} |" in comparison_table({"ilc_gradient": ds})
 
 
 @pytest.mark.parametrize("factor", [0.0, -1.0])
@@ -106,6 +114,48 @@ def test_gradient_gain_off_or_flipped_does_not_learn(short, factor):
     ds = run_trials(short, controller("ilc_gradient", short, gain=factor), trials=4)
     r = nominal(ds)
     assert r[1] > 0.95 * r[0], r
+
+
+# ---------------------------------------------------------------------------- other plants
+class OwnPlant:
+    """A plant of one's own behind the protocol (the Python trial loop runs it): the analytic
+    arm with PMAs twice as stiff, which no default of the family was tuned on."""
+
+    def __init__(self, sc):
+        from pmarm.experiment.trials import make_plant
+
+        self.inner = make_plant(sc.replace(analytic=sc.analytic.replace(
+            pma_stiffness=2 * sc.analytic.pma_stiffness)))
+        self.n = self.inner.n
+
+    def reset(self, q0, qd0):
+        self.inner.reset(q0, qd0)
+
+    def step(self, u, dt):
+        self.inner.step(u, dt)
+
+    def state(self):
+        return self.inner.state()
+
+
+@pytest.mark.parametrize("name, trials, factor", [("ilc_pd", 4, 3.0),
+                                                  ("ilc_norm_optimal", 4, 5.0),
+                                                  ("ilc_gradient", 7, 3.0)])
+def test_each_law_learns_on_a_plant_behind_the_protocol(short, name, trials, factor):
+    ds = run_trials(short, name, plant=OwnPlant(short), trials=trials)
+    assert list(ds["status"].values) == ["ok"] * trials
+    r = nominal(ds)
+    assert r[-1] < r[0] / factor, r
+
+
+@pytest.mark.parametrize("name, trials", [("ilc_pd", 3), ("ilc_norm_optimal", 3),
+                                          ("ilc_gradient", 4)])
+def test_each_law_learns_on_mujoco(short, name, trials):
+    pytest.importorskip("mujoco")
+    ds = run_trials(short, name, plant="mujoco", trials=trials)
+    assert list(ds["status"].values) == ["ok"] * trials
+    r = nominal(ds)
+    assert r[-1] < r[0] / 1.5, r
 
 
 # ---------------------------------------------------------------------------- settings

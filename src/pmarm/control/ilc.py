@@ -34,8 +34,8 @@ from . import _kernels
 from .base import Memory, RefSample
 from .identify import lowpass
 
-__all__ = ["ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains", "fit_model",
-           "closed_loop_impulse"]
+__all__ = ["ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains",
+           "fit_model", "moving_directions", "closed_loop_impulse"]
 
 #: rows of the per-sample record ``_State.rec``
 E, ED, U_FB, U, X1 = range(5)
@@ -168,36 +168,68 @@ def _midpoints(e: np.ndarray, ed: np.ndarray, dt: float):
     return ((v[1:] - v[:-1]) / dt, 0.5 * (v[1:] + v[:-1]), 0.5 * (x[1:] + x[:-1]))
 
 
-def fit_model(A: np.ndarray, B: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``M, C, K (n, n)`` from the accumulated normal equations ``A = Phi^T Phi (3n, 3n)``,
-    ``B = Phi^T du (3n, n)`` of ``du = M a + C v + K x`` (columns scaled to unit diagonal, a
-    relative ridge of 1e-9 against directions the data did not excite)."""
-    s = np.sqrt(np.maximum(np.diag(A), 1e-300))
-    An = A / np.outer(s, s) + 1e-9 * np.eye(3 * n)
-    theta = np.linalg.solve(An, B / s[:, None]) / s[:, None]
-    M, C, K = theta[:n].T, theta[n:2 * n].T, theta[2 * n:].T
-    return 0.5 * (M + M.T), C, 0.5 * (K + K.T)
+def moving_directions(A: np.ndarray, n: int, floor: float = 1e-6) -> np.ndarray:
+    """``V (n, r)``: an orthonormal basis of the directions of ``x`` the fitted data moved in
+    (eigenvalues of the position block of ``A`` above ``floor`` times the largest). A chain of
+    disks keeps ``l1 + l3 = l2 + l4`` in every section (MuJoCo), the analytic arm does not:
+    the model lives on what the arm can do."""
+    w, V = np.linalg.eigh(A[2 * n:, 2 * n:])
+    return V[:, w > floor * w.max()]
 
 
-def closed_loop_impulse(M, C, K, gains, n_base, a_damping, dt, n_samples) -> np.ndarray:
-    """``H (samples, n, n)``: the sampled closed loop of the linear arm ``M x'' + C x' + K x =
-    u`` (zero-order hold, exact) with the family's feedback (:func:`._kernels.ilc_step`), from
-    the feedforward at ``t_s`` to the arm's ``x`` at ``t_{s+i+1}``: ``H[i]`` (the lifted ``G``
-    with the one-sample lead, ``x_{k+1} - x_k = G (u_ff,k+1 - u_ff,k)``)."""
+def fit_model(A: np.ndarray, B: np.ndarray, n: int, V: np.ndarray | None = None,
+              min_mass: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``M, C, K (r, r)`` in the coordinates ``x = V z`` (``V`` of :func:`moving_directions`,
+    default: all of them) from the accumulated normal equations ``A = Phi^T Phi (3n, 3n)``,
+    ``B = Phi^T du (3n, n)`` of ``du = M a + C v + K x``, ``V^T du = M_r z'' + C_r z' + K_r z``
+    (columns scaled to unit diagonal, a relative ridge of 1e-9); ``M`` and ``C`` projected onto
+    the symmetric positive semidefinite matrices (``M``'s eigenvalues at least ``min_mass`` and
+    1e-3 of its largest), ``K`` symmetrised."""
+    V = moving_directions(A, n) if V is None else V
+    r = V.shape[1]
+    W = np.zeros((3 * n, 3 * r))
+    for b in range(3):
+        W[b * n:(b + 1) * n, b * r:(b + 1) * r] = V
+    Ar, Br = W.T @ A @ W, W.T @ B @ V
+    s = np.sqrt(np.maximum(np.diag(Ar), 1e-300))
+    An = Ar / np.outer(s, s) + 1e-9 * np.eye(3 * r)
+    theta = np.linalg.solve(An, Br / s[:, None]) / s[:, None]
+    M, C, K = theta[:r].T, theta[r:2 * r].T, theta[2 * r:].T
+    return _psd(M, 1e-3, min_mass), _psd(C, 0.0), 0.5 * (K + K.T)
+
+
+def _psd(X: np.ndarray, floor: float, least: float = 0.0) -> np.ndarray:
+    """The symmetric part of ``X`` with its eigenvalues at least ``floor`` times the largest
+    and at least ``least`` (a mass or a damping matrix: what a physical arm has, whatever the
+    fit's errors)."""
+    w, V = np.linalg.eigh(0.5 * (X + X.T))
+    w = np.maximum(w, max(floor * max(w.max(), 0.0), least))
+    return (V * w) @ V.T
+
+
+def closed_loop_impulse(M, C, K, gains, n_base, a_damping, dt, n_samples, V=None) -> np.ndarray:
+    """``H (samples, n, n)``: the sampled closed loop of the linear arm ``M z'' + C z' + K z =
+    V^T u``, ``x = V z`` (``V (n, r)`` orthonormal, default the identity: ``M, C, K`` in
+    PMA-length coordinates), zero-order hold (exact), with the family's feedback
+    (:func:`._kernels.ilc_step`), from the feedforward at ``t_s`` to the arm's ``x`` at
+    ``t_{s+i+1}``: ``H[i]`` (the lifted ``G`` with the one-sample lead, ``x_{k+1} - x_k = G
+    (u_ff,k+1 - u_ff,k)``). A ValueError when that closed loop is unstable."""
     from scipy.linalg import expm
 
-    n = M.shape[0]
-    Minv = np.linalg.inv(M)
-    Ac = np.zeros((2 * n, 2 * n))
-    Ac[:n, n:] = np.eye(n)
-    Ac[n:, :n] = -Minv @ K
-    Ac[n:, n:] = -Minv @ C
-    aug = np.zeros((3 * n, 3 * n))
-    aug[:2 * n, :2 * n] = Ac
-    aug[n:2 * n, 2 * n:] = Minv
-    E = expm(aug * dt)
-    Ad, Bd = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
+    r = M.shape[0]
     kp, kd, c = gains
+    n = kp.shape[0]
+    V = np.eye(n) if V is None else V
+    Minv = np.linalg.inv(M)
+    Ac = np.zeros((2 * r, 2 * r))
+    Ac[:r, r:] = np.eye(r)
+    Ac[r:, :r] = -Minv @ K
+    Ac[r:, r:] = -Minv @ C
+    aug = np.zeros((3 * r, 3 * r))
+    aug[:2 * r, :2 * r] = Ac
+    aug[r:2 * r, 2 * r:] = Minv
+    E = expm(aug * dt)
+    Ad, Bd = E[:2 * r, :2 * r], E[:2 * r, 2 * r:] @ V.T  # input: the force u (n)
     P = np.zeros((n, n))
     for j in range(n):
         unit = np.zeros(n)
@@ -207,22 +239,25 @@ def closed_loop_impulse(M, C, K, gains, n_base, a_damping, dt, n_samples) -> np.
         P[:, j] = out
     P[:n_base, :n_base] = np.eye(n_base)
     Pc = c[:, None] * P
-    # state w = [x, v, vf_prev] (e = -x, e' = -v); at a sample: vf = (1 - a) vf_prev - a v,
-    # u = u_ff - kp x - kd v + Pc vf; then [x, v] <- Ad [x, v] + Bd u
+    # state w = [z, z', vf_prev] (x = V z, e = -x, e' = -V z'); at a sample:
+    # vf = (1 - a) vf_prev - a V z', u = u_ff - kp x - kd x' + Pc vf; then [z, z'] <- Ad [z, z'] + Bd u
     a = a_damping
-    F = np.zeros((n, 3 * n))  # u = F w + u_ff
-    F[:, :n] = -np.diag(kp)
-    F[:, n:2 * n] = -np.diag(kd) - a * Pc
-    F[:, 2 * n:] = (1 - a) * Pc
-    Acl = np.zeros((3 * n, 3 * n))
-    Acl[:2 * n] = np.hstack([Ad, np.zeros((2 * n, n))]) + Bd @ F
-    Acl[2 * n:, n:2 * n] = -a * np.eye(n)
-    Acl[2 * n:, 2 * n:] = (1 - a) * np.eye(n)
+    F = np.zeros((n, 2 * r + n))  # u = F w + u_ff
+    F[:, :r] = -np.diag(kp) @ V
+    F[:, r:2 * r] = (-np.diag(kd) - a * Pc) @ V
+    F[:, 2 * r:] = (1 - a) * Pc
+    Acl = np.zeros((2 * r + n, 2 * r + n))
+    Acl[:2 * r] = np.hstack([Ad, np.zeros((2 * r, n))]) + Bd @ F
+    Acl[2 * r:, r:2 * r] = -a * V
+    Acl[2 * r:, 2 * r:] = (1 - a) * np.eye(n)
     Bcl = np.vstack([Bd, np.zeros((n, n))])
+    radius = float(np.abs(np.linalg.eigvals(Acl)).max())
+    if not radius < 1.0:
+        raise ValueError(f"the model's closed loop is unstable (largest pole |z| = {radius:.6g})")
     H = np.empty((n_samples, n, n))
     w = Bcl
     for i in range(n_samples):
-        H[i] = w[:n]
+        H[i] = V @ w[:r]
         w = Acl @ w
     return H
 
@@ -319,16 +354,52 @@ class NormOptimalILC(_Family):
         self._dt = float(dt)
         return super().start(memory, n_samples, dt)
 
-    def _model(self, A: dict, st: _State) -> LiftedModel | None:
+    def _model(self, A: dict, st: _State) -> tuple[LiftedModel, str]:
+        """The lifted model for this update and where it came from: the given arm, the fit of
+        every pair so far, or -- when a fitted arm's closed loop with the feedback is unstable,
+        which the arm's is not -- the last fit that was stable (kept in the memory)."""
+        N = st.u_ff.shape[0]
+
+        def lifted(M, C, K, V=None):
+            return LiftedModel(closed_loop_impulse(M, C, K, self.gains, self.n_base,
+                                                   float(st.p[1]), st.dt, N, V))
+
         if self.given is not None:
-            M, C, K = self.given
-        elif "ident_A" in A:
-            M, C, K = fit_model(A["ident_A"], A["ident_B"], self.n)
-        else:
-            return None
-        H = closed_loop_impulse(M, C, K, self.gains, self.n_base, float(st.p[1]), st.dt,
-                                st.u_ff.shape[0])
-        return LiftedModel(H)
+            return lifted(*self.given), "given"
+        V = moving_directions(A["ident_A"], self.n)
+        # the arm is stable under the feedback's sampled velocity gain, so no direction of it is
+        # lighter than kd dt (where kd dt / m reaches 1, half the margin of the hold)
+        M, C, K = fit_model(A["ident_A"], A["ident_B"], self.n, V,
+                            min_mass=float(self.gains[1].max()) * st.dt)
+        # and it held still under the feedback's stiffness: K + V^T kp V is positive definite
+        # (at least a tenth of the feedback's least stiffness), whatever a short or transient
+        # trial made of K
+        Kfb = V.T @ (self.gains[0][:, None] * V)
+        K = _psd(K + Kfb, 0.0, 0.1 * float(np.linalg.eigvalsh(Kfb).min())) - Kfb
+        try:
+            model = lifted(M, C, K, V)
+        except ValueError as exc:
+            if "model_M" not in A:
+                raise ValueError(f"ilc_norm_optimal: the identified model cannot be used: {exc}; "
+                                 f"raise excitation or pass a model") from None
+            return (lifted(A["model_M"], A["model_C"], A["model_K"], A["model_V"]),
+                    f"kept the last fit ({exc})")
+        A.update(model_M=M, model_C=C, model_K=K, model_V=V)
+        return model, f"fit ({V.shape[1]} directions)"
+
+    def _add_pair(self, A: dict, rec: dict, st: _State) -> None:
+        """One more pair of consecutive complete trials for the fit (normal equations of
+        ``du = M a + C v + K x`` over every hold interval)."""
+        m = st.steps  # samples the controller ran at: m - 1 whole hold intervals
+        acc, vel, pos = _midpoints((rec["e"] - A["prev_e"])[:m],
+                                   (rec["ed"] - A["prev_ed"])[:m], st.dt)
+        # both sides through the same zero-phase low-pass at the update's cut-off: the fit is of
+        # the band the update uses, not of modes above it that a 10 x 10 arm lacks
+        f = self.cfg.cutoff
+        phi = lowpass(np.hstack([acc, vel, pos]), f, st.dt)
+        y = lowpass((rec["u"] - A["prev_u"])[:m - 1], f, st.dt)
+        A["ident_A"] = A.get("ident_A", 0.0) + phi.T @ phi
+        A["ident_B"] = A.get("ident_B", 0.0) + phi.T @ y
 
     def finish(self, memory: Memory, st: _State) -> Memory:
         c = self.cfg
@@ -343,21 +414,15 @@ class NormOptimalILC(_Family):
             return Memory(A, trial + 1, info)
         e, lead = self.errors(st)
         rec = {"e": st.rec[E].copy(), "ed": st.rec[ED].copy(), "u": st.rec[U].copy()}
-        if self.given is None and "prev_e" in A:  # one more pair for the fit
-            m = st.steps  # samples the controller ran at: m - 1 whole hold intervals
-            acc, vel, pos = _midpoints((rec["e"] - A["prev_e"])[:m],
-                                       (rec["ed"] - A["prev_ed"])[:m], st.dt)
-            phi = np.hstack([acc, vel, pos])
-            du = (rec["u"] - A["prev_u"])[:m - 1]
-            A["ident_A"] = A.get("ident_A", 0.0) + phi.T @ phi
-            A["ident_B"] = A.get("ident_B", 0.0) + phi.T @ du
-        A.update(prev_e=rec["e"], prev_ed=rec["ed"], prev_u=rec["u"])
+        if self.given is None and "prev_e" in A:
+            self._add_pair(A, rec, st)
+        A.update({f"prev_{k}": v for k, v in rec.items()})
         if trial == 0 and self.given is None:  # the next trial excites; its update is this one's
             A["e0"] = lead
             A["u_ff"] = st.u_ff.copy()
             info["learning"] = "recorded; the next trial adds the excitation"
             return Memory(A, trial + 1, info)
-        model = self._model(A, st)
+        model, info["model"] = self._model(A, st)
         if role == "excitation":  # learn from trial 0 (without the excitation)
             base, err = A["u_ff"], A["e0"]
         else:

@@ -7,7 +7,7 @@ import xarray as xr
 
 from ..experiment.results import metrics
 
-__all__ = ["trial_table", "paper_comparison", "comparison_table"]
+__all__ = ["trial_table", "paper_comparison", "comparison_table", "learning_table", "counted"]
 
 #: the columns of :func:`comparison_table`: (metric, header, scale, format)
 _COMPARE = (
@@ -95,6 +95,8 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
     the force error. Errors and effort say where a law wins and where it loses: no single
     figure ranks them."""
     ms = {name: metrics(ds) for name, ds in results.items()}
+    psi = {name: m["psi_violations"].sum() for name, m in ms.items() if "psi_violations" in m}
+    ms = {name: m.isel(trial=counted(results[name])) for name, m in ms.items()}
     cols = [c for c in _COMPARE if any(c[0] in m for m in ms.values())]
     lines = ["| controller | " + " | ".join(c[1] for c in cols) + " | last trial |",
              "|---" * (len(cols) + 2) + "|"]
@@ -104,7 +106,7 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
             if key not in m:
                 cells.append("-")
                 continue
-            v = m[key].sum() if key == "psi_violations" else m[key].isel(trial=-1)
+            v = psi[name] if key == "psi_violations" else m[key].isel(trial=-1)
             v = float(v)
             if not np.isfinite(v):
                 cells.append("-")
@@ -116,4 +118,37 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
         ended = "ok" if status == "ok" else "ended early: " + status.split(":")[0]
         label = f"{name} (model-based)" if name == "computed_torque" else name
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {ended} |")
+    return "\n".join(lines)
+
+
+def counted(ds: xr.Dataset) -> np.ndarray:
+    """The trials a learning curve counts: every trial, or where a controller marks each
+    trial's ``role`` (the ILC family, docs/ilc.md) its nominal ones (``ilc_gradient``: one per
+    iteration; its perturbed rollouts are experiments, not results)."""
+    if "role" in ds:
+        return np.asarray(ds["role"].values == "nominal")
+    return np.ones(ds.sizes["trial"], bool)
+
+
+def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
+    """What each controller's learning did (markdown): RMS and peak PMA error on ``[rho, T]`` of
+    the first and the last counted trial (:func:`counted`; ``ilc_gradient`` counts iterations),
+    their ratio, the first counted trial whose RMS is ``factor`` times lower than the first's
+    (``-``: none in the run) and the trials that ended early."""
+    lines = ["| controller | counted | RMS PMA first (mm) | last | reduction | peak PMA first (mm) "
+             f"| last | reduction | to {factor:g}x RMS | ended early |", "|---" * 10 + "|"]
+    for name, ds in results.items():
+        m = metrics(ds)
+        keep = counted(ds)
+        r, p = m["rms_s1_pma"].values[keep], m["max_s1_pma"].values[keep]
+        what = "iterations" if "iteration" in ds else "trials"
+        early = [k for k, st in enumerate(ds["status"].values) if st != "ok"]
+        if not (r.size and np.isfinite(r[0]) and np.isfinite(r[-1]) and r[-1] > 0):
+            lines.append(f"| {name} | {r.size} {what} | - | - | - | - | - | - | - | {early} |")
+            continue
+        hit = np.nonzero(r <= r[0] / factor)[0]
+        lines.append(f"| {name} | {r.size} {what} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | "
+                     f"{r[0] / r[-1]:.1f}x | {p[0] * 1e3:.3f} | {p[-1] * 1e3:.4f} | "
+                     f"{p[0] / p[-1]:.1f}x | {hit[0] if hit.size else '-'} | "
+                     f"{early if early else 'none'} |")
     return "\n".join(lines)
