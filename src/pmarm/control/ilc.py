@@ -311,11 +311,16 @@ class NormOptimalILC(_Family):
 
     the minimiser of ``||e_k+1||^2 + w ||u_ff,k+1 - u_ff,k||^2`` on ``e_k+1 = e_k - G (u_ff,k+1 -
     u_ff,k)`` (exact for ``gain = 1`` and no ``Q``). ``G`` is the sampled closed loop of a
-    linear arm ``M x'' + C x' + K x = u`` with the family's feedback, ``M, C, K`` the least-squares
-    fit of every pair of consecutive complete trials (the exogenous forces repeat and cancel in
-    the differences); trial 1 (``role = "excitation"``) adds a band-limited random force to
-    excite every direction, and the first update starts again from trial 0's record. With
-    ``model`` (an ``.npz`` of ``M, C, K``) there is no excitation trial and no fit."""
+    linear arm ``M x'' + C x' + K x = u`` with the family's feedback (:func:`closed_loop_impulse`,
+    :class:`LiftedModel`). ``M, C, K`` are the least-squares fit of the differences of two
+    complete trials on the same reference, where the exogenous forces repeat and cancel
+    (:meth:`_add_pair`, :func:`fit_model`): trial 1 (``role = "excitation"``) adds a
+    band-limited random force to excite every direction, the pair (0, 1) is fitted (``refit``:
+    every later pair too) and the first update starts again from trial 0's record. The fit lives
+    on the directions the arm moved in, in the band of the update, with ``M, C >= 0``, no
+    direction lighter than ``kd dt`` and ``K + kp > 0`` (what the trials showed: the arm held
+    under the feedback). With ``model`` (an ``.npz`` of ``M, C, K``) there is no excitation trial
+    and no fit. Where no stable model is at hand the memory is kept (``learning`` says so)."""
 
     name = "ilc_norm_optimal"
 
@@ -354,7 +359,7 @@ class NormOptimalILC(_Family):
         self._dt = float(dt)
         return super().start(memory, n_samples, dt)
 
-    def _model(self, A: dict, st: _State) -> tuple[LiftedModel, str]:
+    def _model(self, A: dict, st: _State) -> tuple[LiftedModel | None, str]:
         """The lifted model for this update and where it came from: the given arm, the fit of
         every pair so far, or -- when a fitted arm's closed loop with the feedback is unstable,
         which the arm's is not -- the last fit that was stable (kept in the memory)."""
@@ -380,8 +385,7 @@ class NormOptimalILC(_Family):
             model = lifted(M, C, K, V)
         except ValueError as exc:
             if "model_M" not in A:
-                raise ValueError(f"ilc_norm_optimal: the identified model cannot be used: {exc}; "
-                                 f"raise excitation or pass a model") from None
+                return None, f"no usable fit yet ({exc})"
             return (lifted(A["model_M"], A["model_C"], A["model_K"], A["model_V"]),
                     f"kept the last fit ({exc})")
         A.update(model_M=M, model_C=C, model_K=K, model_V=V)
@@ -414,7 +418,7 @@ class NormOptimalILC(_Family):
             return Memory(A, trial + 1, info)
         e, lead = self.errors(st)
         rec = {"e": st.rec[E].copy(), "ed": st.rec[ED].copy(), "u": st.rec[U].copy()}
-        if self.given is None and "prev_e" in A:
+        if self.given is None and "prev_e" in A and (self.cfg.refit or trial == 1):
             self._add_pair(A, rec, st)
         A.update({f"prev_{k}": v for k, v in rec.items()})
         if trial == 0 and self.given is None:  # the next trial excites; its update is this one's
@@ -427,10 +431,16 @@ class NormOptimalILC(_Family):
             base, err = A["u_ff"], A["e0"]
         else:
             base, err = st.u_ff, lead
-        w = c.weight / max(self.fb.kp_pma, 1e-300) ** 2
-        step = model.norm_optimal_step(err, w, c.cg_iterations)
-        A["u_ff"] = base + c.gain * lowpass(step, c.cutoff, st.dt)
-        info["learning"] = "learned"
+        step = None
+        if model is not None:
+            w = c.weight / max(self.fb.kp_pma, 1e-300) ** 2
+            step = model.norm_optimal_step(err, w, c.cg_iterations)
+        if step is None or not np.all(np.isfinite(step)):  # nothing to learn with: keep
+            A["u_ff"] = base
+            info["learning"] = "kept the memory: no usable model"
+        else:
+            A["u_ff"] = base + c.gain * lowpass(step, c.cutoff, st.dt)
+            info["learning"] = "learned"
         return Memory(A, trial + 1, info)
 
 

@@ -590,21 +590,22 @@ class ILCPDConfig(Config):
 @dataclass(frozen=True)
 class NormOptimalConfig(Config):
     """Norm-optimal ILC (``"ilc_norm_optimal"``, Amann, Owens & Rogers 1996; docs/ilc.md):
-    ``u_ff,k+1 = u_ff,k + gain (G^T G + weight I)^{-1} G^T e_k`` on the lifted closed loop
-    ``G``, built from a linear model ``M e'' + C e' + K e`` of the arm in PMA-length
-    coordinates that is identified from the run's own trials (``model = ""``; trial 1 adds a
-    band-limited excitation of ``excitation`` N (N m on base joints: a tenth) RMS below
-    ``f_excitation`` Hz), or read from an ``.npz`` file with arrays ``M, C, K`` (``model`` its
-    path). ``weight`` (m^2/N^2, relative to ``1 / kp_pma^2``) penalises the change of the
-    input; ``cutoff`` Hz a zero-phase low-pass on the update; ``cg_iterations`` bounds the
-    conjugate-gradient solve."""
+    ``u_ff,k+1 = u_ff,k + gain Q[(G^T G + w I)^{-1} G^T e_k]``, ``w = weight / kp_pma^2``, on
+    the lifted closed loop ``G`` of a linear arm ``M x'' + C x' + K x = u`` in PMA-length
+    coordinates and the family's feedback. The arm is identified from the run's own trials
+    (``model = ""``): trial 1 adds a band-limited excitation of ``excitation`` N RMS per PMA (a
+    tenth, N m, per base joint) below ``f_excitation`` Hz (``seed``), and the pair (0, 1) is
+    fitted (``refit``: every later pair too); or it is read from an ``.npz`` file with arrays
+    ``M, C, K`` (``model`` its path). ``cutoff`` Hz: ``Q``, a zero-phase low-pass on the update
+    (and the band of the fit); ``cg_iterations`` bounds the conjugate-gradient solve."""
 
     gain: float = param(1.0, check="nonneg")
     weight: float = param(0.1, check="positive", doc="relative to 1/kp_pma^2")
     cutoff: float = param(10.0, check="positive", doc="Hz")
-    excitation: float = param(1.0, check="positive", doc="N RMS per PMA")
+    excitation: float = param(4.0, check="positive", doc="N RMS per PMA")
     f_excitation: float = param(5.0, check="positive", doc="Hz")
     model: str = param("", check=None, doc="'' = identify; or an .npz with M, C, K (n x n)")
+    refit: bool = param(False, check=None, doc="add every later pair of trials to the fit")
     cg_iterations: int = param(200, check="count")
     seed: int = param(0, check="count0", doc="of the excitation signal")
 
