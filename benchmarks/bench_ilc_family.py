@@ -8,7 +8,8 @@ each plant of :func:`pmarm.experiment.robustness_family` (``--protocol`` adds th
 with PMAs twice as stiff behind the plant protocol: a wrapper object, so the Python trial loop
 runs it). Figures: RMS and peak PMA ``|s1|`` on ``[rho, T]`` (``metrics(ds)``) of trial 1 (index
 0) and of the last trial, the reduction of each, the trials to a 10x lower RMS (``-``: not
-within the run), aborted trials, samples at ``psi`` over the run, and the largest ``|u|``. For
+within the run; counting every trial, the excitation trial of ``ilc_norm_optimal`` too),
+aborted trials, samples at ``psi`` over the run, and the largest ``|u|``. For
 ``ilc_gradient`` trial means *iteration*: its nominal rollouts only (``3 N + 1`` trials for
 ``N`` iterations); the other laws run ``N`` trials.
 """
@@ -46,15 +47,17 @@ class WrappedPlant:
 
 
 def curve(ds):
-    """Per counted trial (gradient: per iteration): rms, peak, and the dataset's status."""
+    """Per counted trial (gradient: per iteration): rms, peak, where (trial or iteration
+    number), and the metrics."""
     m = metrics(ds)
     keep = ds["role"].values == "nominal" if "role" in ds else np.ones(ds.sizes["trial"], bool)
-    return m["rms_s1_pma"].values[keep], m["max_s1_pma"].values[keep], m
+    where = ds["iteration"].values[keep] if "iteration" in ds else np.arange(ds.sizes["trial"])[keep]
+    return m["rms_s1_pma"].values[keep], m["max_s1_pma"].values[keep], where, m
 
 
 def row(name, ds, wall):
-    r, p, m = curve(ds)
-    hit = np.nonzero(r <= r[0] / 10)[0]
+    r, p, where, m = curve(ds)
+    hit = where[np.nonzero(r <= r[0] / 10)[0]]
     aborted = [k for k, s in enumerate(ds["status"].values) if s != "ok"]
     u = float(np.nanmax(np.fmax(m["max_u_pma"].values, m["max_u_scara"].values)))
     return (f"| {name} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | {r[0] / r[-1]:.1f}x | "

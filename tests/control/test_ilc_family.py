@@ -104,7 +104,7 @@ def test_gradient_marks_roles_and_learns(short):
     from pmarm.report.table import comparison_table, learning_table
 
     text = learning_table({"ilc_gradient": ds})
-    assert "| ilc_gradient | 3 iterations |" in text
+    assert "| ilc_gradient | 3 nominal (iterations) |" in text
     assert f"| {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} |" in text  # the last *nominal* trial
     assert f"| ilc_gradient | {r[-1] * 1e3:.3f} |" in comparison_table({"ilc_gradient": ds})
 

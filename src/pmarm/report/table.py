@@ -133,20 +133,25 @@ def counted(ds: xr.Dataset) -> np.ndarray:
 def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
     """What each controller's learning did (markdown): RMS and peak PMA error on ``[rho, T]`` of
     the first and the last counted trial (:func:`counted`; ``ilc_gradient`` counts iterations),
-    their ratio, the first counted trial whose RMS is ``factor`` times lower than the first's
-    (``-``: none in the run) and the trials that ended early."""
+    their ratio, the first trial (``ilc_gradient``: iteration) whose RMS is ``factor`` times
+    lower than the first's, numbered among all the run's trials (an excitation trial counts;
+    ``-``: none in the run), and the trials that ended early."""
     lines = ["| controller | counted | RMS PMA first (mm) | last | reduction | peak PMA first (mm) "
              f"| last | reduction | to {factor:g}x RMS | ended early |", "|---" * 10 + "|"]
     for name, ds in results.items():
         m = metrics(ds)
         keep = counted(ds)
         r, p = m["rms_s1_pma"].values[keep], m["max_s1_pma"].values[keep]
-        what = "iterations" if "iteration" in ds else "trials"
+        what = "nominal (iterations)" if "iteration" in ds else "trials"
         early = [k for k, st in enumerate(ds["status"].values) if st != "ok"]
         if not (r.size and np.isfinite(r[0]) and np.isfinite(r[-1]) and r[-1] > 0):
             lines.append(f"| {name} | {r.size} {what} | - | - | - | - | - | - | - | {early} |")
             continue
-        hit = np.nonzero(r <= r[0] / factor)[0]
+        # where: the iteration, or the trial counting every trial the run made (an excitation
+        # trial is one the arm had to run)
+        where = (ds["iteration"].values[keep] if "iteration" in ds
+                 else np.arange(ds.sizes["trial"])[keep])
+        hit = where[np.nonzero(r <= r[0] / factor)[0]]
         lines.append(f"| {name} | {r.size} {what} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | "
                      f"{r[0] / r[-1]:.1f}x | {p[0] * 1e3:.3f} | {p[-1] * 1e3:.4f} | "
                      f"{p[0] / p[-1]:.1f}x | {hit[0] if hit.size else '-'} | "
