@@ -122,12 +122,14 @@ class _Family:
 
     def errors(self, st: _State) -> tuple[np.ndarray, np.ndarray]:
         """``e_k(t_n)`` and ``e_k(t_{n+1})`` at every sample ``n`` (the one-sample lead: the
-        loop has relative degree one under the hold). The controller ran at samples
-        ``0..steps-1``; beyond the last sample it measured the error holds its last value."""
-        m = min(st.steps + 1, st.rec.shape[1])
+        loop has relative degree one under the hold). The controller ran (and recorded) at
+        samples ``0..steps-1``: a complete trial's last sample, at ``T``, holds the error of the
+        one before; a trial that ended early has no error beyond the last sample it measured,
+        and none is learned there (0)."""
+        m = max(min(st.steps, st.rec.shape[1]), 1)
         e = st.rec[E].copy()
-        if m < e.shape[0]:
-            e[m:] = e[m - 1]
+        complete = st.ok and st.steps >= st.rec.shape[1] - 1
+        e[m:] = e[m - 1] if complete else 0.0
         lead = np.empty_like(e)
         lead[:-1] = e[1:]
         lead[-1] = e[-1]
