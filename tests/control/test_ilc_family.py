@@ -158,6 +158,35 @@ def test_each_law_learns_on_mujoco(short, name, trials):
     assert r[-1] < r[0] / 1.5, r
 
 
+# ---------------------------------------------------------------------------- the lifted model
+def test_lifted_model_adjoint_and_time_reversal():
+    """``<G u, y> = <u, G^T y>`` for the FFT products; and where every Markov parameter is
+    symmetric (a collocated loop, what ilc_gradient relies on) ``rev G rev = G^T``."""
+    from pmarm.control.ilc import LiftedModel
+
+    rng = np.random.default_rng(0)
+    N, n = 300, 3
+    H = rng.standard_normal((N, n, n)) * np.exp(-np.arange(N) / 30.0)[:, None, None]
+    G = LiftedModel(H)
+    u, y = rng.standard_normal((N, n)), rng.standard_normal((N, n))
+    assert np.isclose(np.sum(G.apply(u) * y), np.sum(u * G.adjoint(y)), rtol=1e-10)
+    S = LiftedModel(H + H.transpose(0, 2, 1))
+    np.testing.assert_allclose(S.apply(y[::-1])[::-1], S.adjoint(y), atol=1e-10)
+    assert not np.allclose(G.apply(y[::-1])[::-1], G.adjoint(y), atol=1e-3)
+
+
+def test_an_unstable_model_is_refused():
+    from pmarm.control.ilc import closed_loop_impulse, feedback_gains
+
+    sc = Scenario.paper_1khz()
+    g = feedback_gains(sc, sc.ilc_feedback)
+    n = sc.n
+    with pytest.raises(ValueError, match="closed loop is unstable"):
+        closed_loop_impulse(np.eye(n), np.eye(n), -1e4 * np.eye(n), g, 2, 0.006, 1e-3, 10)
+    H = closed_loop_impulse(np.eye(n), np.eye(n), 500 * np.eye(n), g, 2, 0.006, 1e-3, 4000)
+    assert np.abs(H[-1]).max() < 1e-4 * np.abs(H).max()  # stable: the response dies out
+
+
 # ---------------------------------------------------------------------------- settings
 @pytest.mark.parametrize("field, value, match", [
     ("ilc_pd", {"cutoff": 600.0}, "ilc_pd.cutoff must be below the Nyquist"),
