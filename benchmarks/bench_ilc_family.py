@@ -62,7 +62,7 @@ def row(name, ds, wall):
     u = float(np.nanmax(np.fmax(m["max_u_pma"].values, m["max_u_scara"].values)))
     return (f"| {name} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | {r[0] / r[-1]:.1f}x | "
             f"{p[0] * 1e3:.3f} | {p[-1] * 1e3:.4f} | {p[0] / p[-1]:.1f}x | "
-            f"{hit[0] if hit.size else '-'} | {aborted or 'none'} | "
+            f"{int(hit[0]) if hit.size else '-'} | {aborted or 'none'} | "
             f"{int(m['psi_violations'].sum())} | {u:.1f} | {wall:.0f} s |")
 
 

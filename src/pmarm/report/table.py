@@ -154,6 +154,6 @@ def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
         hit = where[np.nonzero(r <= r[0] / factor)[0]]
         lines.append(f"| {name} | {r.size} {what} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | "
                      f"{r[0] / r[-1]:.1f}x | {p[0] * 1e3:.3f} | {p[-1] * 1e3:.4f} | "
-                     f"{p[0] / p[-1]:.1f}x | {hit[0] if hit.size else '-'} | "
+                     f"{p[0] / p[-1]:.1f}x | {int(hit[0]) if hit.size else '-'} | "
                      f"{early if early else 'none'} |")
     return "\n".join(lines)
