@@ -156,7 +156,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
         sys.stderr.flush()
 
     resume_cmd = f"pmarm {args.command} --resume {shlex.quote(str(out))}"
-    from .report.table import comparison_table, paper_comparison, trial_table
+    from .report.table import comparison_table, learning_table, paper_comparison, trial_table
 
     text, rows, results = [], {}, {}
     short = False  # a controller or a folder was left unfinished by an interrupt
@@ -177,6 +177,8 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
     if rows:
         text.append("last trial of each controller (samples at psi: all trials)\n"
                     + comparison_table(rows))
+        text.append("learning (the ILC family counts its nominal trials, ilc_gradient its "
+                    "iterations; docs/ilc.md)\n" + learning_table(rows))
     if compare_with_paper and results and not short:
         text.append(paper_comparison(results))
     report = "\n\n".join(text)
