@@ -316,9 +316,9 @@ class NormOptimalILC(_Family):
     linear arm ``M x'' + C x' + K x = u`` with the family's feedback (:func:`closed_loop_impulse`,
     :class:`LiftedModel`). ``M, C, K`` are the least-squares fit of the differences of two
     complete trials on the same reference, where the exogenous forces repeat and cancel
-    (:meth:`_add_pair`, :func:`fit_model`): trial 1 (``role = "excitation"``) adds a
-    band-limited random force to excite every direction, the pair (0, 1) is fitted (``refit``:
-    every later pair too) and the first update starts again from trial 0's record. The fit lives
+    (:meth:`_add_pair`, :func:`fit_model`): trial 2 (``role = "excitation"``) adds a
+    band-limited random force to excite every direction, the pair (1, 2) is fitted (``refit``:
+    every later pair too) and the first update starts again from trial 1's record. The fit lives
     on the directions the arm moved in, in the band of the update, with ``M, C >= 0``, no
     direction lighter than ``kd dt`` and ``K + kp > 0`` (what the trials showed: the arm held
     under the feedback). With ``model`` (an ``.npz`` of ``M, C, K``) there is no excitation trial
@@ -343,7 +343,7 @@ class NormOptimalILC(_Family):
             self.given = given
 
     def excitation(self, n_samples: int, dt: float) -> np.ndarray:
-        """The excitation of trial 1: per channel an independent Gaussian sequence (``seed``),
+        """The excitation of trial 2: per channel an independent Gaussian sequence (``seed``),
         zero-phase low-passed at ``f_excitation``, scaled to ``excitation`` N RMS on every PMA
         and a tenth of it (N m) on the base joints."""
         c = self.cfg
@@ -429,7 +429,7 @@ class NormOptimalILC(_Family):
             info["learning"] = "recorded; the next trial adds the excitation"
             return Memory(A, trial + 1, info)
         model, info["model"] = self._model(A, st)
-        if role == "excitation":  # learn from trial 0 (without the excitation)
+        if role == "excitation":  # learn from trial 1 (without the excitation)
             base, err = A["u_ff"], A["e0"]
         else:
             base, err = st.u_ff, lead

@@ -593,8 +593,8 @@ class NormOptimalConfig(Config):
     ``u_ff,k+1 = u_ff,k + gain Q[(G^T G + w I)^{-1} G^T e_k]``, ``w = weight / kp_pma^2``, on
     the lifted closed loop ``G`` of a linear arm ``M x'' + C x' + K x = u`` in PMA-length
     coordinates and the family's feedback. The arm is identified from the run's own trials
-    (``model = ""``): trial 1 adds a band-limited excitation of ``excitation`` N RMS per PMA (a
-    tenth, N m, per base joint) below ``f_excitation`` Hz (``seed``), and the pair (0, 1) is
+    (``model = ""``): trial 2 adds a band-limited excitation of ``excitation`` N RMS per PMA (a
+    tenth, N m, per base joint) below ``f_excitation`` Hz (``seed``), and the pair (1, 2) is
     fitted (``refit``: every later pair too); or it is read from an ``.npz`` file with arrays
     ``M, C, K`` (``model`` its path). ``cutoff`` Hz: ``Q``, a zero-phase low-pass on the update
     (and the band of the fit); ``cg_iterations`` bounds the conjugate-gradient solve."""
@@ -837,7 +837,7 @@ class Scenario(Config):
         contact it chatters at a third of the sampling rate (about 1 N at 333 Hz). So is the
         elongation term (``practical.stiffness = "fixed"``, ``k_axial = 0``): it assumes a
         reference that repeats, but here the reference follows the measured force, and the
-        stretch learned in the free trial 0 presses the pad from t = 0.2 s in trial 1; the
+        stretch learned in the free first trial presses the pad from t = 0.2 s in the second; the
         reference then retracts and the peak PMA error stayed at 21-26 mm in trials 4-8
         (without it: 27 mm -> 2 mm by trial 8; both measured with the law before its
         delay-tolerant design, docs/sensors.md).
