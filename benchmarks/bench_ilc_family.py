@@ -7,7 +7,9 @@ Every learner runs with its default settings, unchanged, on ``Scenario.paper_1kh
 each plant of :func:`pmarm.experiment.robustness_family` (``--protocol`` adds the analytic plant
 with PMAs twice as stiff behind the plant protocol: a wrapper object, so the Python trial loop
 runs it). Figures: RMS and peak PMA ``|s1|`` on ``[rho, T]`` (``metrics(ds)``) of trial 1 and of
-the last trial, the reduction of each, the trials to a 10x lower RMS (``-``: not
+the last trial, the reduction of each, the comparison's other figures of the last counted trial
+(final PMA error, RMS SCARA error, effort and chattering of the PMA inputs, the rate of the
+last update), the trials to a 10x lower RMS (``-``: not
 within the run; counting every trial, the excitation trial of ``ilc_norm_optimal`` too),
 aborted trials, samples at ``psi`` over the run, and the largest ``|u|``. For
 ``ilc_gradient`` trial means *iteration*: its nominal rollouts only (``3 N + 1`` trials for
@@ -61,8 +63,16 @@ def row(name, ds, wall):
     aborted = [int(k) for k, s in zip(ds["trial"].values, ds["status"].values, strict=True)
                if s != "ok"]  # trial numbers, from 1
     u = float(np.nanmax(np.fmax(m["max_u_pma"].values, m["max_u_scara"].values)))
+    keep = ds["role"].values == "nominal" if "role" in ds else np.ones(ds.sizes["trial"], bool)
+    last = m.isel(trial=np.nonzero(keep)[0][-1])  # the last counted trial: the comparison's
+    n_pma = int((ds["group"].values == "pma").sum())
+    T = float(ds["time"].values[-1])
+    rate = (r[-1] / r[-2]) if r.size > 1 else float("nan")  # per counted trial (iteration)
     return (f"| {name} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | {r[0] / r[-1]:.1f}x | "
             f"{p[0] * 1e3:.3f} | {p[-1] * 1e3:.4f} | {p[0] / p[-1]:.1f}x | "
+            f"{float(last.final_s1_pma) * 1e3:.4f} | {float(last.rms_s1_scara) * 1e3:.4f} | "
+            f"{float(last.effort_pma):.0f} | {float(last.tv_u_pma) / (n_pma * T):.3g} | "
+            f"{rate:.3f} | "
             f"{int(hit[0]) if hit.size else '-'} | {aborted or 'none'} | "
             f"{int(m['psi_violations'].sum())} | {u:.1f} | {wall:.0f} s |")
 
@@ -85,8 +95,10 @@ def main() -> None:
     if a.cases:
         plants = {k: v for k, v in plants.items() if k in a.cases}
     head = ("| controller | RMS PMA trial 1 (mm) | last | reduction | peak PMA trial 1 (mm) | "
-            "last | reduction | trials to 10x RMS | aborted | samples at psi | max \\|u\\| | "
-            "wall |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+            "last | reduction | final PMA, last (mm) | RMS SCARA, last (mrad) | "
+            "effort PMA, last (N^2 s) | TV u PMA, last (N/s per PMA) | rate, last | "
+            "trials to 10x RMS | aborted | samples at psi | max \\|u\\| | "
+            "wall |\n" + "|---" * 17 + "|")
     for case, (sc, plant) in plants.items():
         print(f"\n**{case}** ({a.iterations} trials; ilc_gradient: iterations, "
               f"{3 * a.iterations + 1} trials)\n\n{head}", flush=True)

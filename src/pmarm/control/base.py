@@ -25,7 +25,7 @@ from numba import vectorize
 
 from .._io import write_npz
 
-__all__ = ["RefSample", "Memory", "Controller", "switch", "dot", "memory_owner"]
+__all__ = ["RefSample", "Memory", "Controller", "switch", "dot", "memory_owner", "stored_trajectory"]
 
 
 class RefSample(NamedTuple):
@@ -91,6 +91,18 @@ class Memory:
             arrays = {k: z[k].copy() for k in z.files if k not in ("__trials__", "__owner__")}
             owner = str(z["__owner__"]) if "__owner__" in z.files else ""
             return cls(arrays, int(z["__trials__"]), owner=owner)
+
+
+def stored_trajectory(memory: Memory, name: str, n_samples: int, n: int) -> np.ndarray:
+    """The memory's ``(n_samples, n)`` trajectory ``name`` (zeros when it holds none, the first
+    trial); one of another shape is refused (a memory of another ``T``, ``dt`` or arm)."""
+    value = memory.arrays.get(name)
+    if value is None:
+        return np.zeros((n_samples, n))
+    if value.shape != (n_samples, n):
+        raise ValueError(f"memory {name} has shape {value.shape}, this trial needs "
+                         f"{(n_samples, n)} (same T, dt and channels)")
+    return value
 
 
 def memory_owner(controller, n: int, n_base: int) -> str:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels
-from .base import Memory, RefSample
+from .base import Memory, RefSample, stored_trajectory
 from .identify import lowpass
 
 __all__ = ["ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains",
@@ -83,12 +83,7 @@ class _Family:
         self.gains = feedback_gains(scenario, self.fb)
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
-        u_ff = memory.arrays.get("u_ff")
-        if u_ff is None:
-            u_ff = np.zeros((n_samples, self.n))
-        elif u_ff.shape != (n_samples, self.n):
-            raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
-                             f"{(n_samples, self.n)} (same T, dt and channels)")
+        u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         u_ff = self.trial_input(memory, u_ff)
         a = float(1.0 - np.exp(-2.0 * np.pi * self.fb.f_damping * dt))
         p = np.array([float(self.n_base), a])

@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels
-from .base import Memory, RefSample
+from .base import Memory, RefSample, stored_trajectory
 from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
 from .safeguard import review
 
@@ -139,12 +139,7 @@ class PracticalILBC:
         self.fit = StiffnessFit(cfg.k_bounds, cfg.excitation)
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
-        u_ff = memory.arrays.get("u_ff")
-        if u_ff is None:
-            u_ff = np.zeros((n_samples, self.n))
-        elif u_ff.shape != (n_samples, self.n):
-            raise ValueError(f"memory u_ff has shape {u_ff.shape}, this trial needs "
-                             f"{(n_samples, self.n)} (same T, dt and channels)")
+        u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         c = self.cfg
         a = float(1.0 - np.exp(-2.0 * np.pi * c.f_damping * dt))
         values = {"k1": c.k1, "Q1": c.Q1, "k2": c.k2, "k3": c.k3, "eps": c.eps,
