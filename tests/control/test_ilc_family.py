@@ -58,7 +58,7 @@ def test_norm_optimal_identifies_and_learns(short):
     r = rms(ds)
     assert list(ds["role"].values) == ["nominal", "excitation", "nominal", "nominal"]
     assert list(ds["status"].values) == ["ok"] * 4
-    assert r[3] < r[0] / 10, r  # 4.93 -> 0.19 mm measured (trial 1 is the excitation)
+    assert r[3] < r[0] / 10, r  # 4.93 -> 0.19 mm measured (trial 2 is the excitation)
     assert r[2] < r[0] / 3, r
 
 
