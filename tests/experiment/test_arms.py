@@ -240,8 +240,10 @@ def test_a_sweep_sets_one_geometry_value_on_every_section():
 
 def test_fk_names_what_a_scenario_argument_may_be(capsys):
     assert main(["fk", "--scenario", "bogus"]) == 2
-    assert "neither a scenario file nor a registered scenario (paper, paper_1khz, contact)" in (
-        capsys.readouterr().err)
+    from pmarm.experiment import SCENARIOS
+
+    assert (f"neither a scenario file nor a registered scenario ({', '.join(SCENARIOS)})"
+            in capsys.readouterr().err)
 
 
 @pytest.mark.parametrize("base, panels13", [("scara", 4), ("fixed", 3)])
