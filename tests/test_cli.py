@@ -163,7 +163,8 @@ def test_tune_and_plot_arm_refuse_what_they_cannot_do_on_one_line(tmp_path, caps
     for argv, match in (
             (["tune", "--out", str(out)], "holds the tuned gains of scenario 'paper_1khz'"),
             (["tune", "--budget", "0", "--out", str(out)], "--budget must be >= 1, got 0"),
-            (["tune", "--controllers", "pilc:X", "--out", str(out)], "cannot be imported"),
+            (["tune", "--controllers", "no_such_pmarm_module:X", "--out", str(out)],
+             "cannot be imported"),
             (["plot-arm", "x.nc", "--out", str(tmp_path / "a.jpg")], "--out must end in .png"),
             (["reproduce", "--resume", str(out), "--no-extras"], "do not pass --no-extras")):
         assert main(argv) == 2, argv

@@ -85,7 +85,10 @@ def test_results_round_trip_through_netcdf(tmp_path):
     assert back.attrs["controller"] == "pd"
     import numpy as np
 
-    np.testing.assert_array_equal(back["q"].values, ds["q"].values)
+    np.testing.assert_array_equal(load(path, mask=False)["q"].values, ds["q"].values)
+    from pmarm.experiment.results import masked  # what load gives: NaN after a trial's end
+
+    np.testing.assert_array_equal(back["q"].values, masked(ds)["q"].values)
     assert Scenario.from_toml_text(back.attrs["scenario"]) == Scenario.paper().replace(T=0.6,
                                                                                      trials=2)
 
