@@ -194,9 +194,9 @@ def test_200_random_valid_scenarios_end_ok_or_with_a_named_failure(tmp_path):
             s = str(s)
             assert s == "ok" or s.startswith(FAILURES), s
             statuses.append(s.split(" at ")[0])
-        back = load(save(ds, tmp_path / "s.nc"), mask=False)  # the file: never NaN
-        for var in back.data_vars:
-            if np.issubdtype(back[var].dtype, np.floating):
+        back = load(save(ds, tmp_path / "s.nc"), mask=False)  # the file's samples: never NaN
+        for var in back.data_vars:  # (a per-trial figure with no sample to count is NaN)
+            if np.issubdtype(back[var].dtype, np.floating) and "time" in back[var].dims:
                 assert not np.isnan(back[var].values).any(), (i, var)
         if name == "ilbc":
             ilbc_violations.append(int(metrics(ds)["psi_violations"].sum()))

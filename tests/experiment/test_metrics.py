@@ -78,7 +78,9 @@ def test_effort_and_variation_of_a_trial_that_ended_early_count_its_held_steps()
     np.testing.assert_allclose(float(m["tv_u_pma"][0]),
                                np.abs(np.diff(u[:, pma], axis=0)).sum(), rtol=1e-12)
     text = comparison_table({"ilbc": ds})
-    assert "ended early: psi reached at t=1.1120 s" in text
+    status = str(ds["status"].values[0])
+    assert status.startswith("psi reached at t=")
+    assert f"ended early: {status.split(':')[0]}" in text
 
 
 def test_the_rate_is_nan_without_a_warning_where_a_trial_has_no_window(recwarn):

@@ -26,10 +26,13 @@ def test_a_file_is_compressed_netcdf4_without_nan_and_loads_masked(tmp_path, pd_
     path = save(pd_run, tmp_path / "pd.nc")
     assert path.read_bytes()[:4] == b"\x89HDF"  # netCDF-4 (HDF5)
     assert path.stat().st_size < 0.5 * pd_run.nbytes  # zlib: the zero tails cost nothing
-    with xr.open_dataset(path, engine="netcdf4") as raw:  # what the file holds: no NaN
+    with xr.open_dataset(path, engine="netcdf4") as raw:  # the file's samples: no NaN
         for name, var in raw.data_vars.items():
-            if var.dtype.kind == "f":
+            if var.dtype.kind == "f" and "time" in var.dims:
                 assert not np.isnan(var.values).any(), name
+        # a per-trial figure with no sample to count is NaN: pd diverges before rho here
+        assert np.isnan(raw["rms_s1_pma"].values).all()
+        assert np.isfinite(raw["max_u_pma"].values).all()
     ds = load(path)
     end = int(ds["n_valid"].values[0])
     assert 0 < end < ds.sizes["time"]

@@ -81,7 +81,8 @@ def test_both_engines_measure_and_control_alike():
 def test_the_barrier_is_checked_on_the_true_error():
     ds = run_trials(short(delay=0.003, position_noise=1e-4), "ilbc_practical", trials=1)
     true = blf((ds["x_ref"] - ds["q"]).values[0], ds["psi"].values)
-    np.testing.assert_array_equal(ds["blf"].values[0], true)
+    # the compiled loop's arithmetic may round the last bit otherwise (fused multiply-adds)
+    np.testing.assert_allclose(ds["blf"].values[0], true, rtol=1e-14, atol=0)
 
 
 def test_a_resumed_noisy_run_is_bit_identical(tmp_path):

@@ -27,6 +27,7 @@ import numpy as np
 
 from .._io import write_atomic, write_npz
 from ..control.base import Memory
+from .results import STORED_METRICS
 from .simulate import TrialRecord
 
 __all__ = ["Checkpoint"]
@@ -49,17 +50,23 @@ class Checkpoint:
     def _trial_path(self, k: int) -> Path:
         return self.folder / f"trial_{k + 1:04d}.npz"  # named by trial number, from 1
 
-    def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
-        arrays = {name: getattr(record, name) for name in _FIELDS}
-        for name in _OPTIONAL:
-            if getattr(record, name) is not None:
-                arrays[name] = getattr(record, name)
+    def save_record(self, k: int, record: TrialRecord) -> None:
+        """Write trial ``k``'s record (again: a trial whose time series are no longer kept,
+        :func:`.results.keep_record`, shrinks to its figures)."""
+        arrays = {name: getattr(record, name) for name in _FIELDS + _OPTIONAL
+                  if getattr(record, name) is not None}
         for name, value in (record.info or {}).items():
             arrays[f"info_{name}"] = np.asarray(value)
+        for name, value in (record.metrics or {}).items():
+            arrays[f"metric_{name}"] = np.asarray(value)
+        write_npz(self._trial_path(k), status=np.array(record.status),
+                  n_valid=np.array(record.n_valid), kept=np.array(record.kept),
+                  every=np.array(record.every), **arrays)
+
+    def save(self, k: int, record: TrialRecord, memory: Memory, rng: np.random.Generator) -> None:
         if k == 0:  # a new run in this folder: the results file of an earlier one is not it
             (self.folder / "assembled.json").unlink(missing_ok=True)
-        write_npz(self._trial_path(k), status=np.array(record.status),
-                  n_valid=np.array(record.n_valid), **arrays)
+        self.save_record(k, record)
         write_npz(
             self.folder / "state.npz",
             next_trial=np.array(k + 1),
@@ -124,17 +131,20 @@ class Checkpoint:
                                  f"resumed")
             with np.load(p) as z:
                 info = {k[5:]: _info_value(z[k]) for k in z.files if k.startswith("info_")}
-                records.append(TrialRecord(*(z[name] for name in _FIELDS),
-                                           status=str(z["status"]), n_valid=int(z["n_valid"]),
-                                           info=info or None,
-                                           **{name: z[name] if name in z.files else None
-                                              for name in _OPTIONAL}))
+                figs = {k[7:]: z[k].item() for k in z.files if k.startswith("metric_")}
+                records.append(TrialRecord(
+                    *(z[name] if name in z.files else None for name in _FIELDS),
+                    status=str(z["status"]), n_valid=int(z["n_valid"]), info=info or None,
+                    metrics=figs or None, kept=bool(z["kept"]) if "kept" in z.files else True,
+                    every=int(z["every"]) if "every" in z.files else 1,
+                    **{name: z[name] if name in z.files else None for name in _OPTIONAL}))
         return next_trial, memory, rng_state, records
 
 
 #: variables of a results dataset over ``trial`` that are no learning diagnostics (``info``)
 _RECORDED = {"q", "qd", "q_meas", "qd_meas", "x_ref", "x_ref_d", "u", "blf", "status", "n_valid",
-             "valid", "p", "p_cmd", "saturated", "n_saturated", "F_measured", "x_r_measured"}
+             "valid", "p", "p_cmd", "saturated", "n_saturated", "F_measured", "x_r_measured",
+             "recorded", *STORED_METRICS}
 
 
 def records_from_results(ds, k: int) -> TrialRecord:
@@ -146,8 +156,11 @@ def records_from_results(ds, k: int) -> TrialRecord:
             v = ds[name].values[k]
             info[name] = str(v) if ds[name].dtype.kind in "OUS" else np.asarray(v, float).copy()
 
+    kept = bool(ds["recorded"].values[k]) if "recorded" in ds else True
+    figs = {name: ds[name].values[k].item() for name in STORED_METRICS if name in ds}
+
     def opt(name, dtype=None):
-        if name not in ds:
+        if name not in ds or not kept:
             return None
         a = ds[name].values[k]
         if a.dtype.kind == "f" and np.isnan(a).any():  # a reader that masks the samples after
@@ -158,7 +171,8 @@ def records_from_results(ds, k: int) -> TrialRecord:
         *(opt(name) for name in _FIELDS), status=str(ds["status"].values[k]),
         n_valid=int(ds["n_valid"].values[k]), q_meas=opt("q_meas"), qd_meas=opt("qd_meas"),
         force=opt("F_measured"), x_r=opt("x_r_measured"), info=info or None, p=opt("p"),
-        p_cmd=opt("p_cmd"), saturated=opt("saturated", np.int64))
+        p_cmd=opt("p_cmd"), saturated=opt("saturated", np.int64), metrics=figs or None,
+        kept=kept, every=int(ds.attrs.get("record_every", 1)))
 
 
 def _info_value(a: np.ndarray):

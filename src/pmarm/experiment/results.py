@@ -46,13 +46,57 @@ def trial_numbers(n: int) -> np.ndarray:
     return np.arange(1, n + 1)
 
 
+#: a trial record's time series (what ``record.every`` thins and ``record.trials`` drops)
+SERIES = ("q", "qd", "x_ref", "x_ref_d", "u", "blf", "q_meas", "qd_meas", "force", "x_r", "p",
+          "p_cmd", "saturated")
+
+
+def keep_record(sc: Scenario, reference, rec, keep: bool):
+    """``rec`` (a :class:`~.simulate.TrialRecord`) as a results file keeps it under
+    ``sc.record``: its figures of merit (:func:`record_metrics`) computed first, from the
+    full-rate arrays, then its time series at every ``record.every``-th sample -- or none, when
+    ``keep`` is false. A record already kept so is returned as it is (or without its series)."""
+    import dataclasses
+
+    every = sc.record.every
+    changes = {}
+    if rec.metrics is None:
+        if rec.every != 1 or not rec.kept:
+            raise ValueError("a record without its figures of merit must hold its full-rate "
+                             "time series")
+        changes["metrics"] = record_metrics(sc, reference, rec)
+    if not keep and rec.kept:
+        changes.update({name: None for name in SERIES}, kept=False)
+    elif keep and rec.kept and rec.every != every:
+        if rec.every != 1:
+            raise ValueError(f"a record kept at every {rec.every}-th sample cannot be kept at "
+                             f"every {every}-th")
+        changes.update({name: getattr(rec, name)[::every] for name in SERIES
+                        if getattr(rec, name) is not None}, every=every)
+    if keep and not rec.kept:
+        raise ValueError("a record whose time series were dropped cannot be kept again")
+    return dataclasses.replace(rec, **changes) if changes else rec
+
+
 def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Dataset:
+    """The results dataset of ``records`` (one per trial), kept as ``sc.record`` says
+    (:func:`keep_record`): the time series on ``t = 0, every dt, ..., T``, zeros (and not
+    ``valid``) for a trial whose series are not kept (``recorded`` says which are); the figures
+    of merit of every trial, computed at the control rate, as per-trial variables."""
     from .. import __version__
 
+    every = sc.record.every
+    records = [keep_record(sc, reference, r, sc.record.keeps(i, len(records)))
+               for i, r in enumerate(records)]
+    t = reference.t[::every]
     ch = channel_names(sc.n, sc.n_base)
-    stack = {name: np.stack([getattr(r, name) for r in records]) for name in
-             ("q", "qd", "x_ref", "x_ref_d", "u", "blf")}
-    psi = sc.barrier.build()(reference.t)
+    zeros = np.zeros((len(t), sc.n))
+    stack = {name: np.stack([zeros if getattr(r, name) is None else getattr(r, name)
+                             for r in records]) for name in ("q", "qd", "x_ref", "x_ref_d", "u")}
+    stack["blf"] = np.stack([zeros[:, 0] if r.blf is None else r.blf for r in records])
+    kept = np.array([r.kept for r in records], bool)
+    n_valid = np.array([r.n_valid for r in records], dtype=np.int64)
+    psi = sc.barrier.build()(reference.t)[::every]
     dims3 = ("trial", "time", "channel")
     ds = xr.Dataset(
         {
@@ -74,36 +118,50 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                      "units": "1 (log of a ratio)"}),
             "status": ("trial", np.array([r.status for r in records], dtype=object),
                        {"long_name": "how the trial ended: ok, or why it ended early"}),
-            "n_valid": ("trial", np.array([r.n_valid for r in records], dtype=np.int64),
-                        {"long_name": "samples the trial ran", "units": "1"}),
-            "valid": (("trial", "time"), np.arange(len(reference.t))[None, :]
-                      < np.array([r.n_valid for r in records])[:, None],
-                      {"long_name": "the sample ran (after a trial's end: not)"}),
-            "x_c": (("time", "channel"), reference.xc,
+            "n_valid": ("trial", n_valid,
+                        {"long_name": "control samples the trial ran", "units": "1"}),
+            "recorded": ("trial", kept, {"long_name": "the trial's time series are kept "
+                                                      "(scenario record.trials)"}),
+            "valid": (("trial", "time"), (np.arange(len(t))[None, :] * every < n_valid[:, None])
+                      & kept[:, None],
+                      {"long_name": "the sample ran and is kept (after a trial's end, or in a "
+                                    "trial whose series are not kept: not)"}),
+            "x_c": (("time", "channel"), reference.xc[::every],
                     {"long_name": "desired trajectory x_c", "units": "rad | m"}),
             "psi": ("time", psi, {"long_name": "bound psi(t) on ||s1||", "units": "rad | m"}),
-            "x_d": ("time", reference.x_d, {"long_name": "command x_d (Eq. 92)", "units": "m"}),
-            "x_e": ("time", reference.x_e, {"long_name": "impedance correction x_e (Eq. 48)",
-                                            "units": "m"}),
-            "x_r": ("time", reference.x_r, {"long_name": "desired x_r (Eq. 49)", "units": "m"}),
-            "F_int": ("time", reference.F_int, {"long_name": "interaction force", "units": "N"}),
+            "x_d": ("time", reference.x_d[::every], {"long_name": "command x_d (Eq. 92)",
+                                                      "units": "m"}),
+            "x_e": ("time", reference.x_e[::every],
+                    {"long_name": "impedance correction x_e (Eq. 48)", "units": "m"}),
+            "x_r": ("time", reference.x_r[::every], {"long_name": "desired x_r (Eq. 49)",
+                                                      "units": "m"}),
+            "F_int": ("time", reference.F_int[::every], {"long_name": "interaction force",
+                                                          "units": "N"}),
         },
-        coords={"trial": trial_numbers(len(records)), "time": reference.t, "channel": ch,
+        coords={"trial": trial_numbers(len(records)), "time": t, "channel": ch,
                 "group": ("channel", channel_groups(sc.n, sc.n_base))},
         attrs={"controller": controller, "scenario": sc.toml(),
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
+               "record_every": every, "record_trials": sc.record.trials,
                "pmarm_version": __version__},
     )
+    for name in STORED_METRICS:
+        if name in records[0].metrics:
+            ds[name] = ("trial", np.array([r.metrics[name] for r in records]),
+                        METRIC_ATTRS.get(name, {}))
     for name, var in _info_variables(records, sc.arm.n_sections).items():
         ds[name] = var
     if "section" in ds.dims:
         ds = ds.assign_coords(section=np.arange(1, ds.sizes["section"] + 1))
-    if records and records[0].p is not None:
+    if records and "saturated_steps" in records[0].metrics:
         _add_pressures(ds, sc, records)
-    if records and records[0].force is not None:
-        ds["F_measured"] = (("trial", "time"), np.stack([r.force for r in records]),
+    if records and "rms_force_error" in records[0].metrics:
+        none = np.zeros(len(t))
+        ds["F_measured"] = (("trial", "time"),
+                            np.stack([none if r.force is None else r.force for r in records]),
                             {"long_name": "measured contact force F_int", "units": "N"})
-        ds["x_r_measured"] = (("trial", "time"), np.stack([r.x_r for r in records]),
+        ds["x_r_measured"] = (("trial", "time"),
+                              np.stack([none if r.x_r is None else r.x_r for r in records]),
                               {"long_name": "online x_r = x_d - x_e", "units": "m"})
     ds["time"].attrs.update(units="s", long_name="time in the trial")
     ds["trial"].attrs.update(long_name="trial number, from 1")
@@ -115,16 +173,19 @@ def _add_pressures(ds: xr.Dataset, sc: Scenario, records) -> None:
     """The pneumatic actuator stage's records (``actuator.kind = "pma"``, docs/actuation.md)."""
     pmas = channel_names(sc.n, sc.n_base)[sc.n_base:]
     dims = ("trial", "time", "pma")
-    ds["p"] = (dims, np.stack([r.p for r in records]),
+    none = np.zeros((ds.sizes["time"], len(pmas)))
+    ds["p"] = (dims, np.stack([none if r.p is None else r.p for r in records]),
                {"long_name": "chamber gauge pressure at the sample", "units": "Pa"})
-    ds["p_cmd"] = (dims, np.stack([r.p_cmd for r in records]),
+    ds["p_cmd"] = (dims, np.stack([none if r.p_cmd is None else r.p_cmd for r in records]),
                    {"long_name": "valve command held over the next step", "units": "Pa"})
-    sat = np.stack([r.saturated for r in records])
+    sat = np.stack([np.zeros(ds.sizes["time"], np.int64) if r.saturated is None
+                    else r.saturated for r in records])
     ds["saturated"] = (("trial", "time"), sat,
                        {"long_name": "PMAs whose commanded force they could not make"})
-    ds["n_saturated"] = ("trial", np.count_nonzero(sat, axis=1),
+    ds["n_saturated"] = ("trial", np.array([r.metrics["saturated_steps"] for r in records],
+                                           dtype=np.int64),
                          {"long_name": "steps on which some PMA could not make its commanded "
-                                       "force"})
+                                       "force (all of the trial's steps)"})
     ds.coords["pma"] = pmas
     ds.attrs["p_max"] = sc.actuator.p_max
 
@@ -241,6 +302,12 @@ METRIC_ATTRS = {
 }
 
 
+#: the figures of merit a results dataset stores per trial (computed at the control rate)
+STORED_METRICS = tuple(k for k in METRIC_ATTRS if k != "rate_pma") + ("saturated_steps", "max_p")
+METRIC_ATTRS["saturated_steps"] = {"long_name": "steps with a force some PMA could not make"}
+METRIC_ATTRS["max_p"] = {"long_name": "peak chamber pressure", "units": "Pa"}
+
+
 def metrics(ds: xr.Dataset) -> xr.Dataset:
     """Per-trial figures: max/RMS ``|s1|`` on ``[rho, T]`` for PMAs (m) and SCARA (rad)
     separately (ERRATA S2), ``|s1(T)|``, samples with ``||s1|| >= psi``, max ``|u|``, the
@@ -248,31 +315,41 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
     convergence rate (RMS PMA error over the previous trial's); with a force loop the peak and
     RMS ``|F_int - F_id|`` on ``[rho, T]``; with pneumatic actuators the steps with a force some
     PMA could not make and the peak pressure (:data:`METRIC_ATTRS`).
-    Only the valid samples of each trial count; a figure with no sample is NaN."""
+    Only the samples each trial ran count; a figure with no sample is NaN. A dataset of
+    :func:`trial_dataset` (``run_trials``, ``load``) holds them, computed at the full control
+    rate while the trials ran -- exact whatever its ``record`` settings kept of the time
+    series; a dataset without them (an older file) gets them from its time series."""
     ds = _check_results(ds)
-    force = ds["F_measured"].values if "F_measured" in ds else None
-    figs = _figures(ds["x_ref"].values - ds["q"].values, ds["u"].values,
-                    ds["valid"].values.astype(bool),
-                    ds["time"].values >= ds.attrs["rho"] - 1e-12, np.asarray(ds["group"].values),
-                    ds["psi"].values, float(ds.attrs["dt"]), force, float(ds.attrs.get("F_id", 0)))
+    if "rms_s1_pma" in ds:
+        figs = {k: ds[k].values for k in STORED_METRICS if k in ds}
+    else:
+        figs = _series_metrics(ds)
     rms = figs["rms_s1_pma"]
     with np.errstate(divide="ignore", invalid="ignore"):  # NaN where a trial has no window
         figs["rate_pma"] = (np.concatenate([[np.nan], rms[1:] / rms[:-1]]) if len(rms)
                             else rms)
     out = {k: ("trial", v, METRIC_ATTRS.get(k, {})) for k, v in figs.items()}
-    if "n_saturated" in ds:  # pneumatic actuators
-        valid = ds["valid"].values.astype(bool)[:, :, None]
-        out["saturated_steps"] = ("trial", ds["n_saturated"].values,
-                                  {"long_name": "steps with a force some PMA could not make"})
-        out["max_p"] = ("trial", np.where(valid, ds["p"].values, 0.0).max(axis=(1, 2)),
-                        {"units": "Pa"})
     out["status"] = ds["status"]
     return xr.Dataset(out, coords={"trial": ds["trial"].values})
 
 
+def _series_metrics(ds: xr.Dataset) -> dict[str, np.ndarray]:
+    """The figures of :func:`metrics` from a dataset's time series (every sample kept)."""
+    force = ds["F_measured"].values if "F_measured" in ds else None
+    valid = ds["valid"].values.astype(bool)
+    figs = _figures(ds["x_ref"].values - ds["q"].values, ds["u"].values, valid,
+                    ds["time"].values >= ds.attrs["rho"] - 1e-12, np.asarray(ds["group"].values),
+                    ds["psi"].values, float(ds.attrs["dt"]), force, float(ds.attrs.get("F_id", 0)))
+    if "n_saturated" in ds:  # pneumatic actuators
+        figs["saturated_steps"] = ds["n_saturated"].values
+        figs["max_p"] = np.where(valid[:, :, None], ds["p"].values, 0.0).max(axis=(1, 2))
+    return figs
+
+
 def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
-    """The figures of :func:`metrics` for one :class:`~.simulate.TrialRecord`, without building
-    a dataset (sweeps compute them for thousands of trials)."""
+    """The figures of :func:`metrics` for one :class:`~.simulate.TrialRecord` on the full
+    control-rate grid, without building a dataset (every trial's, as it ends; sweeps compute
+    them for thousands of trials)."""
     t = reference.t
     group = channel_groups(sc.n, sc.n_base)
     valid = (np.arange(len(t)) < rec.n_valid)[None, :]
@@ -280,6 +357,9 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
                     sc.barrier.build()(t), sc.dt,
                     None if rec.force is None else rec.force[None], sc.reference.F_id)
     out = {k: v[0].item() for k, v in figs.items()}
+    if rec.saturated is not None:  # pneumatic actuators
+        out["saturated_steps"] = int(np.count_nonzero(rec.saturated))
+        out["max_p"] = float(np.where(valid[0][:, None], rec.p, 0.0).max())
     out["n_valid"] = int(rec.n_valid)
     return out
 
@@ -305,6 +385,10 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
     for name in _MASKED:
         if name in ds:
             out[name] = ds[name].where(valid)
+    if "recorded" in ds:  # a trial whose series are not kept has no reference either
+        kept = ds["recorded"].astype(bool)
+        for name in ("x_ref", "x_ref_d"):
+            out[name] = ds[name].where(kept)
     return out
 
 
@@ -325,6 +409,10 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
         for name in _MASKED:
             if name in clean:
                 clean[name] = clean[name].where(valid, 0.0)
+    if "recorded" in clean:
+        kept = clean["recorded"].astype(bool)
+        for name in ("x_ref", "x_ref_d"):
+            clean[name] = clean[name].where(kept, 0.0)
     for name, var in clean.data_vars.items():
         if var.dtype == object:
             clean[name] = var.astype(str)
@@ -396,4 +484,6 @@ def load(path: str | os.PathLike, *, mask: bool = True) -> xr.Dataset:
         raise ValueError(f"{str(path)!r} is not a results file of pmarm run/reproduce (no "
                          f"q, x_ref, u, psi, valid, status variables)") from None
     out["valid"] = out["valid"].astype(bool)
+    if "recorded" in out:
+        out["recorded"] = out["recorded"].astype(bool)
     return masked(out) if mask else out

@@ -33,7 +33,7 @@ else:  # pragma: no cover
 __all__ = [
     "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
     "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
-    "ActuatorConfig", "ComputedTorqueConfig",
+    "ActuatorConfig", "ComputedTorqueConfig", "RecordConfig",
     "ILCFeedbackConfig", "ILCPDConfig", "NormOptimalConfig", "GradientILCConfig",
     "CHANNEL_DEFAULTS", "channel_defaults",
     "Scenario", "SCENARIOS",
@@ -288,6 +288,27 @@ class ContactConfig(Config):
     gap: float = param(0.0, doc="surface distance below the straight mid-range tip (m)")
     stiffness: float = param(2000.0, check="positive", doc="contact stiffness (N/m)")
     damping: float = param(20.0, check="nonneg", doc="contact damping (N s/m)")
+
+
+@dataclass(frozen=True)
+class RecordConfig(Config):
+    """What a results file keeps of every trial (:mod:`pmarm.experiment.results`).
+
+    ``every``: the time series are kept at every ``every``-th control sample (``t = 0, every
+    dt, ..., T``); ``trials``: whose time series are kept -- ``"all"``, ``"first_last"`` (the
+    first and the last trial) or ``"last"``. Every trial keeps its status, the samples it ran,
+    its learning diagnostics and its figures of merit (:func:`~pmarm.experiment.results.metrics`),
+    which are computed at the full control rate while it runs, whatever is kept."""
+
+    every: int = param(1, check="count", doc="keep every k-th control sample of the time series")
+    trials: str = param("all", check=None, choices=("all", "first_last", "last"),
+                        doc="trials whose time series are kept")
+
+    def keeps(self, k: int, done: int) -> bool:
+        """Trial position ``k`` (from 0) of ``done`` trials keeps its time series."""
+        if self.trials == "all":
+            return True
+        return k == done - 1 or (self.trials == "first_last" and k == 0)
 
 
 @dataclass(frozen=True)
@@ -671,6 +692,7 @@ class Scenario(Config):
     divergence_bound: float = param(1.0, check="positive",
                                     doc="a trial diverged when some |s1| exceeds this (m or rad)")
     u_max: float = param(1e4, check="positive", doc="a trial stops when some |u| exceeds this")
+    record: RecordConfig = param(RecordConfig(), check=None)
 
     # ------------------------------------------------------------------ validation
     @property
@@ -712,6 +734,10 @@ class Scenario(Config):
         if abs(steps - round(steps)) > 1e-9 * steps:
             raise ValueError(f"dt must divide T: T / dt = {self.T} / {self.dt} = {steps:.6g} is "
                              f"not a whole number of control steps")
+        if self.n_steps % self.record.every:
+            raise ValueError(f"record.every must divide the trial's {self.n_steps} control "
+                             f"steps (T / dt), so that the recorded samples end at T, got "
+                             f"{self.record.every}")
         sub = self.dt / self.physics_dt
         if round(sub) < 1 or abs(sub - round(sub)) > 1e-9 * max(sub, 1.0):
             raise ValueError(f"dt must be an integer multiple of physics_dt: dt / physics_dt = "

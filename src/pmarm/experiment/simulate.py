@@ -40,7 +40,7 @@ class TrialRecord:
     """Arrays of one trial on the sample grid: ``q, qd`` (true), ``x_ref, x_ref_d, u (T, n)``,
     ``blf (T,)``; ``status`` ("ok" or the failure message) and ``n_valid`` samples (the rest are
     zero-filled); ``q_meas, qd_meas (T, n)`` what the controller measured (``None``: the true
-    state)."""
+    state). A results file may keep less of it (:func:`.results.keep_record`)."""
 
     q: np.ndarray
     qd: np.ndarray
@@ -58,6 +58,10 @@ class TrialRecord:
     p: np.ndarray | None = None  # (T, PMAs) chamber pressures (pneumatic actuators), Pa
     p_cmd: np.ndarray | None = None  # (T, PMAs) valve commands, Pa
     saturated: np.ndarray | None = None  # (T,) PMAs whose commanded force could not be made
+    #: the figures of merit, computed on the full-rate arrays (:func:`.results.keep_record`)
+    metrics: dict | None = None
+    kept: bool = True  # the time series are held (False: dropped, all None)
+    every: int = 1  # the arrays hold every ``every``-th control sample
 
 
 def _channel(j: int, n_base: int) -> str:

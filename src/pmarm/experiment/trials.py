@@ -20,7 +20,7 @@ from ..plants.base import Plant
 from ..sensors import noise_generator
 from .checkpoint import Checkpoint
 from .reference import build_reference
-from .results import trial_dataset
+from .results import keep_record, trial_dataset
 from .scenario import Scenario
 from .simulate import check_engine, simulate_trial
 
@@ -53,6 +53,17 @@ def _surface(scenario: Scenario) -> tuple[float, float, float] | None:
     return (c.gap, c.stiffness, c.damping) if c.enabled else None
 
 
+def _drop_series(scenario: Scenario, reference, records: list, ckpt: Checkpoint | None) -> None:
+    """Drop the time series of the trials that ``scenario.record`` no longer keeps now that
+    another trial has ended (the last trial is no longer the last), in memory and in the
+    checkpoint: a long run holds only what its results file will."""
+    for i, rec in enumerate(records):
+        if rec.kept and not scenario.record.keeps(i, len(records)):
+            records[i] = keep_record(scenario, reference, rec, False)
+            if ckpt is not None:
+                ckpt.save_record(i, records[i])
+
+
 def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                plant: str | Plant | None = None, trials: int | None = None, *,
                memory: Memory | None = None,
@@ -82,6 +93,9 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     with ``ds.attrs["stopped"] = 1``; with a checkpoint, ``resume=True`` continues from there.
     Resuming with a larger ``trials`` extends a finished run: the memory of its last trial
     carries on, bit-identical to a run of that many trials.
+    ``scenario.record`` says what the dataset keeps of each trial's time series (every sample
+    of every trial by default); the figures of merit of every trial are computed at the control
+    rate as it ends, whatever is kept.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
@@ -157,9 +171,10 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                 progress(notice)
         rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine,
                                   rng=noise_generator(scenario.seed, k))
-        records.append(rec)
+        records.append(keep_record(scenario, reference, rec, True))
         if ckpt is not None:
-            ckpt.save(k, rec, mem, rng)
+            ckpt.save(k, records[-1], mem, rng)
+        _drop_series(scenario, reference, records, ckpt)
         if progress is not None:
             progress(f"{name}: trial {k + 1}/{trials}: {rec.status}")
     ds = trial_dataset(scenario, name, reference, records)
