@@ -37,8 +37,8 @@ def max_input(m):
 
 def test_input_settles_without_windup(nominal):
     """max|u| climbs to what the arm needs and stays there: no trial exceeds the last one's by
-    more than 2%, and the last five agree within 1% (measured: trial 1 applies 88% of the
-    converged 15.5 N, trials 16-20 15.48-15.52 N)."""
+    more than 2%, and the last five agree within 1% (measured: trial 2 applies 88% of the
+    converged 15.5 N, trials 17-21 15.48-15.52 N)."""
     u = max_input(metrics(nominal))
     assert np.all(np.isfinite(u))
     assert np.all(u[1:] <= 1.02 * u[-1])
@@ -47,7 +47,7 @@ def test_input_settles_without_windup(nominal):
 
 def test_the_elongation_term_carries_the_learning_past_the_feedback(nominal):
     """The measured reason for the elongation term: it moves the force the PMAs' stretch needs
-    into the memory, where learning from s2 and the folded feedback alone stalls (trial 5:
+    into the memory, where learning from s2 and the folded feedback alone stalls (trial 6:
     0.53 mm against 2.70 mm without it)."""
     sc = Scenario.paper_1khz()
     ds = run_trials(sc.replace(practical=sc.practical.replace(stiffness="fixed", k_axial=0.0)),
@@ -144,18 +144,18 @@ def test_safeguard_reverts_to_the_best_memory_with_a_smaller_step():
     ctl = PracticalILBC(sc.n, sc.practical)
     m0 = ctl.finish(Memory(), _trial_state(ctl, Memory(), 1e-2))
     assert m0.info["learning"] == "learned" and float(m0.info["learning_step"]) == 1.0
-    taught = m0.arrays["u_ff"]  # trial 0 ran u_ff = 0, so this is its whole update
+    taught = m0.arrays["u_ff"]  # trial 1 ran u_ff = 0, so this is its whole update
     assert np.abs(taught).max() > 0.1
     m1 = ctl.finish(m0, _trial_state(ctl, m0, 1.6e-2))  # 1.6x the best trial's peak
-    assert m1.info["learning"].startswith("reverted to trial 0: peak ||s1|| 1.60x")
+    assert m1.info["learning"].startswith("reverted to trial 1: peak ||s1|| 1.60x")
     assert float(m1.info["learning_step"]) == 0.5
     np.testing.assert_allclose(m1.arrays["u_ff"], 0.5 * taught, rtol=0, atol=1e-12)
     m2 = ctl.finish(m1, _trial_state(ctl, m1, 1e-2, steps=300))  # ended early
-    assert m2.info["learning"] == "reverted to trial 0: the trial ended early"
+    assert m2.info["learning"] == "reverted to trial 1: the trial ended early"
     np.testing.assert_allclose(m2.arrays["u_ff"], 0.25 * taught, rtol=0, atol=1e-12)
     m3 = ctl.finish(m2, _trial_state(ctl, m2, 1.4e-2))  # worse, but within 1.5x: learned
     assert m3.info["learning"] == "learned" and float(m3.info["learning_step"]) == 0.25
-    assert int(m3.arrays["best_trial"]) == 0
+    assert int(m3.arrays["best_trial"]) == 0  # its position (the messages number it from 1)
     m4 = ctl.finish(m3, _trial_state(ctl, m3, 0.5e-2))  # better: the new best
     assert int(m4.arrays["best_trial"]) == 4 and float(m4.info["learning_step"]) == 0.25
     off = PracticalILBC(sc.n, sc.practical.replace(safeguard=False))
@@ -166,8 +166,8 @@ def test_safeguard_reverts_to_the_best_memory_with_a_smaller_step():
 @pytest.fixture(scope="module")
 def wrong_fixed_stiffness():
     """A given stiffness 20x the plant's (1000 N/m on 50 N/m PMAs): the elongation update
-    overshoots, and each trial's error grows until trial 15 reaches psi (measured: 3.0 mm at
-    trial 0)."""
+    overshoots, and each trial's error grows until trial 16 reaches psi (measured: 3.0 mm at
+    trial 1)."""
     sc = Scenario.paper_1khz()
     return sc.replace(analytic=sc.analytic.replace(pma_stiffness=50.0),
                       practical=sc.practical.replace(stiffness="fixed", k_axial=1000.0))
@@ -180,7 +180,7 @@ def test_without_the_safeguard_a_failing_trial_repeats(wrong_fixed_stiffness):
     ds = run_trials(sc.replace(practical=sc.practical.replace(safeguard=False)),
                     "ilbc_practical", trials=21)
     status = list(ds["status"].values)
-    first = next(k for k, s in enumerate(status) if s != "ok")  # measured: trial 15
+    first = next(k for k, s in enumerate(status) if s != "ok")  # measured: position 15, trial 16
     assert first >= 3
     assert all(s.startswith("psi reached") for s in status[first:])
     assert len(set(status[first:])) == 1 and len(status) - first >= 3
@@ -188,11 +188,11 @@ def test_without_the_safeguard_a_failing_trial_repeats(wrong_fixed_stiffness):
 
 def test_with_the_safeguard_the_same_plant_converges(wrong_fixed_stiffness):
     """The worse trial is rejected, the next one differs (the best memory at half the step),
-    and learning goes on: >= 10x by trial 20, no trial aborted, no sample at psi."""
+    and learning goes on: >= 10x by trial 21, no trial aborted, no sample at psi."""
     ds = run_trials(wrong_fixed_stiffness, "ilbc_practical", trials=21)
     assert list(ds["status"].values) == ["ok"] * 21
     learning = list(ds["learning"].values)
-    assert learning[0] == "learned" and learning[1].startswith("reverted to trial 0")
+    assert learning[0] == "learned" and learning[1].startswith("reverted to trial 1")
     assert float(ds["learning_step"][0]) == 1.0 and float(ds["learning_step"][1]) == 0.5
     assert not np.array_equal(ds["u"].values[2], ds["u"].values[1])
     m = metrics(ds)
@@ -201,8 +201,8 @@ def test_with_the_safeguard_the_same_plant_converges(wrong_fixed_stiffness):
 
 
 def test_a_first_guess_ten_times_too_high_is_caught_and_corrected():
-    """Identification seeded with 5000 N/m on the nominal 500 N/m plant: trial 1 overshoots
-    and is rejected; the pair (0, 1) already gives the true stiffness, which the reverted
+    """Identification seeded with 5000 N/m on the nominal 500 N/m plant: trial 2 overshoots
+    and is rejected; the pair (1, 2) already gives the true stiffness, which the reverted
     update uses, and the run converges."""
     sc = Scenario.paper_1khz()
     ds = run_trials(sc.replace(practical=sc.practical.replace(k_axial=5000.0)),
@@ -211,7 +211,7 @@ def test_a_first_guess_ten_times_too_high_is_caught_and_corrected():
     assert list(ds["k_axial_source"].values[:2]) == ["given", "pairs"]
     np.testing.assert_allclose(ds["k_axial"].values[0], 5000.0)
     np.testing.assert_allclose(ds["k_axial"].values[1:], 500.0, rtol=0.02)
-    assert ds["learning"].values[1].startswith("reverted to trial 0")
+    assert ds["learning"].values[1].startswith("reverted to trial 1")
     assert not np.array_equal(ds["u"].values[2], ds["u"].values[1])
     m = metrics(ds)
     assert int(m["psi_violations"].sum()) == 0
@@ -281,9 +281,9 @@ def test_a_trial_that_fails_on_its_last_step_is_not_complete():
 
 def test_a_first_trial_that_fails_is_learned_from_up_to_its_end():
     """A thin four-section arm (d = 20 mm) under the pushing tip, with one damping gain of
-    1000 N s/m on every PMA (its geometric default is 6449 to 623), reaches psi in trial 0
+    1000 N s/m on every PMA (its geometric default is 6449 to 623), reaches psi in trial 1
     (measured: t = 3.529 s); with nothing to go back to, learning from the part that ran lets
-    trial 2 complete (keeping the memory instead repeats trial 0's failure in every trial)."""
+    trial 3 complete (keeping the memory instead repeats trial 1's failure in every trial)."""
     sc = Scenario.paper_1khz().replace(arm=ArmConfig.uniform(4, d=0.02, l_min=0.15, l_max=0.25),
                                        base=BaseConfig(kind="fixed"))
     sc = sc.replace(practical=sc.practical.replace(damping=(1000.0,) * 16))
@@ -332,10 +332,10 @@ def test_review_rejects_shrinks_and_regrows_by_its_rule():
 
 
 def test_before_any_complete_trial_a_shorter_trial_goes_back_to_the_longest():
-    """With a third of the PMAs' damping and the measurement 3 ms late and noisy, trial 0 ends
-    at psi (t = 4.848 s) and trial 1, learned from it, sooner (2.649 s): trial 2 starts again
-    from trial 0's update at half the step (learning from each shorter trial ran away to
-    0.1 m by trial 5)."""
+    """With a third of the PMAs' damping and the measurement 3 ms late and noisy, trial 1 ends
+    at psi (t = 4.848 s) and trial 2, learned from it, sooner (2.649 s): trial 3 starts again
+    from trial 1's update at half the step (learning from each shorter trial ran away to
+    0.1 m by trial 6)."""
     from pmarm.experiment import robustness_family
     from pmarm.experiment.scenario import SensorConfig
 
@@ -345,5 +345,5 @@ def test_before_any_complete_trial_a_shorter_trial_goes_back_to_the_longest():
     ds = run_trials(sc, "ilbc_practical", trials=3)
     learning = list(ds["learning"].values)
     assert learning[0].startswith("learned from t < 4.8480 s")
-    assert learning[1].startswith("reverted to trial 0 (it ran longer")
+    assert learning[1].startswith("reverted to trial 1 (it ran longer")
     np.testing.assert_allclose(ds["learning_step"].values, [1.0, 0.5, 0.25])

@@ -2,16 +2,19 @@
 
 Each case of :func:`pmarm.experiment.robustness_family` changes one thing about the plant of
 ``Scenario.paper_1khz()``; nothing of the controller changes. Over 21 trials every case must
-learn: the peak PMA error on ``[rho, T]`` at trial 20 at least 10x lower than at trial 0, no
-recorded sample with ``||s1|| >= psi``, no aborted trial after trial 2, max ``|u|`` of trial 20
-within 1.5x of trial 1's; and the identified elongation stiffness must match the plant's.
+learn: the peak PMA error on ``[rho, T]`` at trial 21 at least 10x lower than at trial 1, no
+recorded sample with ``||s1|| >= psi``, no aborted trial after trial 3, max ``|u|`` of trial 21
+within 1.5x of trial 2's (trials numbered from 1); and the identified elongation stiffness
+must match the plant's.
 """
 
 import numpy as np
 import pytest
+import xarray as xr
 
 from pmarm import run_trials
 from pmarm.experiment import learning_summary, robustness_family, shortfalls
+from pmarm.experiment.results import trial_numbers
 from pmarm.experiment.robustness import true_elongation_stiffness
 
 FAMILY = robustness_family()
@@ -55,5 +58,29 @@ def test_shortfalls_name_each_missed_criterion():
     why = shortfalls(s)
     assert len(why) == 4
     assert "4x, fewer than 10x" in why[0] and "3 samples at psi" in why[1]
-    assert "[5]" in why[2] and "2x over trial 1" in why[3]
-    assert shortfalls({"factor": 12.0, "psi_samples": 0, "aborted": [1, 2], "u_ratio": 1.2}) == []
+    assert "after trial 3: [5]" in why[2] and "2x over trial 2" in why[3]
+    assert shortfalls({"factor": 12.0, "psi_samples": 0, "aborted": [1, 2, 3], "u_ratio": 1.2}) == []
+
+
+def test_learning_summary_takes_positions_and_names_trials_from_1(monkeypatch):
+    """``at`` and the ``e`` keys are positions (``isel``); aborted and rejected trials are trial
+    numbers, from 1 like the ``trial`` coordinate; the input ratio is over trial 2 (position 1)."""
+    import pmarm.experiment.robustness as robustness
+
+    trial = {"trial": trial_numbers(4)}
+    m = xr.Dataset({"max_s1_pma": ("trial", [12.0, 4.0, 2.0, 1.0]),
+                    "max_u_pma": ("trial", [1.0, 2.0, 2.0, 3.0]),
+                    "max_u_scara": ("trial", [0.0] * 4), "psi_violations": ("trial", [0] * 4)},
+                   coords=trial)
+    monkeypatch.setattr(robustness, "metrics", lambda ds: m)
+    ds = xr.Dataset({"status": ("trial", ["ok", "diverged at t=0.1 s", "ok", "ok"]),
+                     "learning": ("trial", ["learned", "learned", "kept the memory: x", "learned"])},
+                    coords=trial)
+    s = learning_summary(ds, (0, 3))
+    assert s["e"] == {0: 12.0, 3: 1.0} and s["factor"] == 12.0
+    assert s["aborted"] == [2] and s["rejected"] == [3]
+    assert s["u_ratio"] == 1.5
+    assert shortfalls(s) == []  # trial 2 ended early: within the first three
+    assert shortfalls(s, abort_after=1) == ["aborted trials after trial 1: [2]"]
+    with pytest.raises(ValueError, match=r"positions of trials in the run \(0\.\.3: trials 1\.\.4\)"):
+        learning_summary(ds, (0, 4))

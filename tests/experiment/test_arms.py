@@ -123,7 +123,7 @@ def _learned(ds):
 
 def assert_learns(sc):
     """The acceptance of a long run: 21 trials all ``ok``, no sample at psi, >= 10x, max|u| of
-    trial 20 <= 1.5x trial 1's."""
+    trial 21 <= 1.5x trial 2's."""
     factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
     assert status == ["ok"] * 21
     assert at_psi == 0
@@ -134,8 +134,8 @@ def assert_learns(sc):
 @pytest.mark.parametrize("path", FILES, ids=[f.stem for f in FILES])
 def test_default_learning_converges_on_every_example_arm(path):
     """``ilbc_practical`` with default settings at the 1 kHz control step, 21 trials on the
-    analytic plant: >= 10x lower PMA error at trial 20 than trial 0, no sample at psi, no
-    aborted trial, max|u| at trial 20 <= 1.5x trial 1's."""
+    analytic plant: >= 10x lower PMA error at trial 21 than trial 1, no sample at psi, no
+    aborted trial, max|u| at trial 21 <= 1.5x trial 2's."""
     sc = Scenario.from_toml(path)
     assert sc.dt == 1e-3 and sc.physics_dt == 5e-4
     assert_learns(sc)

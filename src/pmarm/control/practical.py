@@ -242,7 +242,7 @@ class PracticalILBC:
         c = self.cfg
         A = dict(memory.arrays)
         n_samples = st.u_ff.shape[0]
-        trial = memory.trials
+        trial = memory.trials  # this trial's position, from 0; the messages number it from 1
         complete = st.ok and st.steps >= n_samples - 1
         k_hat, source = self._stiffness(A, st, complete)
         A["k_axial"] = k_hat
@@ -257,12 +257,12 @@ class PracticalILBC:
         if verdict.why and c.safeguard and best is not None:  # back to the best memory
             delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"], self.n_base)
             A["u_ff"] = A["best_u_ff"] + step * delta
-            event = f"reverted to trial {int(A['best_trial'])}: {verdict.why}"
+            event = f"reverted to trial {int(A['best_trial']) + 1}: {verdict.why}"
         elif (verdict.why and c.safeguard and "part_steps" in A
               and st.steps < int(A["part_steps"])):  # shorter than the longest partial trial
             step *= c.shrink
             A["u_ff"] = A["part_u_ff"] + step * A["part_delta"]
-            event = (f"reverted to trial {int(A['part_trial'])} (it ran longer, no trial "
+            event = (f"reverted to trial {int(A['part_trial']) + 1} (it ran longer, no trial "
                      f"complete yet): {verdict.why}")
         elif verdict.why and c.safeguard and st.steps >= _MIN_PART:  # nothing to go back to:
             m = st.steps + 1  # learn from the part of the trial that ran

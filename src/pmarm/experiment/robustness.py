@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .results import metrics
+from .results import metrics, trial_numbers
 from .scenario import Scenario
 
 __all__ = ["robustness_family", "learning_summary", "shortfalls", "true_elongation_stiffness"]
@@ -62,29 +62,37 @@ def true_elongation_stiffness(sc: Scenario) -> float:
 
 
 def learning_summary(ds: xr.Dataset, at: tuple[int, ...] = (0, 10, 20)) -> dict:
-    """The learning figures of one run (``run_trials`` output): ``e`` the peak PMA ``|s1|`` on
-    ``[rho, T]`` at the trials ``at``, ``factor`` (first over last of them), ``psi_samples``,
-    ``aborted`` (trial numbers), ``u`` max ``|u|`` per trial, ``u_ratio`` (at ``at[-1]`` over
-    trial 1), ``rejected`` (trials the learner rejected), ``step`` (the last learning step) and
-    ``k_axial`` (the last stiffness estimate per section) where the controller reports them."""
+    """The learning figures of one run (``run_trials`` output).
+
+    ``at`` are *positions* of trials in the run, from 0 like ``isel(trial=...)`` (the default
+    ``(0, 10, 20)`` is trials 1, 11 and 21 of a 21-trial run). ``e`` the peak PMA ``|s1|`` on
+    ``[rho, T]`` at those positions (keyed by them), ``factor`` (first over last of them),
+    ``psi_samples``, ``aborted`` (trial numbers, from 1 like the ``trial`` coordinate), ``u`` max
+    ``|u|`` per trial (an array by position), ``u_ratio`` (at ``at[-1]`` over trial 2, position 1:
+    the first trial after an update), ``rejected`` (numbers, from 1, of the trials the learner
+    rejected), ``step`` (the last learning step) and ``k_axial`` (the last stiffness estimate
+    per section) where the controller reports them."""
     m = metrics(ds)
     n = ds.sizes["trial"]
     bad = [k for k in at if not 0 <= k < n]
     if bad:
-        raise ValueError(f"at must name trials of the run (0..{n - 1}), got {bad}")
+        raise ValueError(f"at must be positions of trials in the run (0..{n - 1}: trials 1..{n}), "
+                         f"got {bad}")
+    number = ds["trial"].values if "trial" in ds.coords else trial_numbers(n)  # from 1
     e = m["max_s1_pma"].values
     u = np.fmax(m["max_u_pma"].values, m["max_u_scara"].values)
     out = {
         "e": {k: float(e[k]) for k in at},
         "factor": float(e[at[0]] / e[at[-1]]),
         "psi_samples": int(m["psi_violations"].sum()),
-        "aborted": [k for k, s in enumerate(ds["status"].values) if s != "ok"],
+        "aborted": [int(k) for k, s in zip(number, ds["status"].values, strict=True) if s != "ok"],
         "u": u,
         "u_ratio": float(u[at[-1]] / u[1]) if n > 1 else float("nan"),
         "rejected": [], "step": float("nan"), "k_axial": None,
     }
     if "learning" in ds:
-        out["rejected"] = [k for k, s in enumerate(ds["learning"].values) if s != "learned"]
+        out["rejected"] = [int(k) for k, s in zip(number, ds["learning"].values, strict=True)
+                           if s != "learned"]
     if "learning_step" in ds:
         out["step"] = float(ds["learning_step"].values[-1])
     if "k_axial" in ds:
@@ -93,10 +101,11 @@ def learning_summary(ds: xr.Dataset, at: tuple[int, ...] = (0, 10, 20)) -> dict:
 
 
 def shortfalls(summary: dict, *, factor: float = 10.0, u_growth: float = 1.5,
-               abort_after: int = 2) -> list[str]:
+               abort_after: int = 3) -> list[str]:
     """The learning criteria a :func:`learning_summary` misses (empty when it meets them all):
-    a reduction of at least ``factor``, no sample at ``psi``, no aborted trial after
-    ``abort_after``, max ``|u|`` of the last trial at most ``u_growth`` times trial 1's."""
+    a reduction of at least ``factor``, no sample at ``psi``, no aborted trial after trial
+    ``abort_after`` (a trial number, from 1: the first three trials may end early), max ``|u|``
+    of the last trial at most ``u_growth`` times trial 2's."""
     out = []
     if not summary["factor"] >= factor:
         out.append(f"error reduced {summary['factor']:.3g}x, fewer than {factor:g}x")
@@ -106,5 +115,5 @@ def shortfalls(summary: dict, *, factor: float = 10.0, u_growth: float = 1.5,
     if late:
         out.append(f"aborted trials after trial {abort_after}: {late}")
     if not summary["u_ratio"] <= u_growth:
-        out.append(f"max |u| grew {summary['u_ratio']:.3g}x over trial 1 (limit {u_growth:g}x)")
+        out.append(f"max |u| grew {summary['u_ratio']:.3g}x over trial 2 (limit {u_growth:g}x)")
     return out
