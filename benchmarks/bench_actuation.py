@@ -69,7 +69,7 @@ def main() -> None:
         return
     plants = ("analytic",) if args.no_mujoco else ("analytic", "mujoco")
     print(f"ilbc_practical, default settings, {args.trials} trials, Scenario.paper_1khz()\n")
-    print("| actuator | plant | aborted trials | samples at psi | RMS PMA error, trial 0 -> "
+    print("| actuator | plant | aborted trials | samples at psi | RMS PMA error, trial 1 -> "
           "last | reduction | steps saturated (all trials) | peak pressure | wall |")
     print("|---|---|---|---|---|---|---|---|---|")
     for label, act in SETTINGS:

@@ -4,11 +4,12 @@ Run: ``python benchmarks/bench_robustness.py [--trials 21] [--no-mujoco] [--cont
 [--actuator pma]``
 (prints a markdown table; nothing is asserted -- ``tests/control/test_robustness.py`` asserts the
 criteria). Every case runs the controller's default settings on ``Scenario.paper_1khz()`` with
-one change to the plant (:func:`pmarm.experiment.robustness_family`). Columns: peak PMA
-``|s1|`` on ``[rho, T]`` at trials 0, 10 and the last, their ratio, recorded samples with
-``||s1|| >= psi``, aborted trials, max ``|u|`` at trial 1 and the last, the estimated
-elongation stiffness per section against the plant's, the trials the safeguard rejected and the
-final learning step, and the wall time of the run.
+one change to the plant (:func:`pmarm.experiment.robustness_family`). Trials are numbered from 1,
+as in the results. Columns: peak PMA ``|s1|`` on ``[rho, T]`` at trials 1, 11 and the last, their
+ratio, recorded samples with ``||s1|| >= psi``, aborted trials, max ``|u|`` at trial 2 (the first
+after an update) and the last, the estimated elongation stiffness per section against the
+plant's, the trials the safeguard rejected and the final learning step, and the wall time of the
+run.
 """
 
 from __future__ import annotations
@@ -31,11 +32,11 @@ def main() -> None:
                          "(docs/actuation.md)")
     args = ap.parse_args()
     last = args.trials - 1
-    at = (0, min(10, last), last)
+    at = (0, min(10, last), last)  # positions; the labels number trials from 1
     print(f"{args.controller}, default settings, Scenario.paper_1khz(), {args.trials} trials\n")
-    print(f"| case | PMA, trial 0 | trial {at[1]} | trial {last} | reduction | samples at psi | "
-          f"aborted | max \\|u\\|: trial 1 -> {last} | K_hat / true (N/m) | rejected, final step "
-          f"| wall |" + (" saturated steps |" if args.actuator == "pma" else ""))
+    print(f"| case | PMA, trial {at[0] + 1} | trial {at[1] + 1} | trial {last + 1} | reduction | "
+          f"samples at psi | aborted | max \\|u\\|: trial 2 -> {last + 1} | K_hat / true (N/m) | "
+          f"rejected, final step | wall |" + (" saturated steps |" if args.actuator == "pma" else ""))
     print("|---" * (11 + (args.actuator == "pma")) + "|")
     failures = {}
     base = Scenario.paper_1khz()
@@ -62,8 +63,8 @@ def main() -> None:
     for name, why in failures.items():
         print(f"{name}: {'; '.join(why)}")
     if not failures:
-        print("every case: >= 10x, no sample at psi, no aborted trial after trial 2, "
-              "max |u| within 1.5x of trial 1")
+        print("every case: >= 10x, no sample at psi, no aborted trial after trial 3, "
+              "max |u| within 1.5x of trial 2")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ one sensor setting (:mod:`pmarm.sensors`):
 
 A setting is tolerated when no trial of the run ends early (``status != "ok"``); each scan
 stops at the first setting that is not. Columns: the largest tolerated delay and noise, and for
-the acceptance case the aborted trials and the PMA error reduction trial 0 -> last.
+the acceptance case the aborted trials and the PMA error reduction trial 1 -> last (trials
+numbered from 1, as in the results).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def main() -> None:
     print(f"Scenario.paper_1khz(), default settings, {args.trials} trials per run\n")
     print("| controller | plant | largest delay, exact velocity | largest position noise, "
           "differentiated velocity | 3 ms + 1e-4 + differentiated: aborted trials | "
-          "its PMA error, trial 0 -> last | wall |")
+          "its PMA error, trial 1 -> last | wall |")
     print("|---|---|---|---|---|---|---|")
     for controller in args.controllers:
         for plant in plants:
