@@ -12,9 +12,9 @@ import copy
 import dataclasses
 import math
 import numbers
-from typing import Any
+from typing import Any, ClassVar
 
-__all__ = ["Config", "param"]
+__all__ = ["Config", "param", "RULES"]
 
 _CHECKS = {
     "finite": ("a finite number", lambda v: math.isfinite(v)),
@@ -25,18 +25,26 @@ _CHECKS = {
     "count": ("a whole number >= 1", lambda v: v >= 1),
     "count0": ("a whole number >= 0", lambda v: v >= 0),
 }
+#: each rule of :data:`_CHECKS` in a few words, as the reference of scenario keys writes it
+#: (docs/scenario.md, :mod:`pmarm.experiment.keys`)
+RULES = {"finite": "finite", "positive": "> 0", "nonneg": ">= 0",
+         "positive_or_inf": "> 0, inf allowed", "unit": "[0, 1]",
+         "count": "whole number >= 1", "count0": "whole number >= 0"}
 
 
 def param(default: Any, *, check: str | None = "finite", length: int | None = None,
-          choices: tuple[str, ...] | None = None, doc: str = "", auto: bool = False,
-          item: type | None = None, item_label: str = "entry"):
+          choices: tuple[str, ...] | None = None, doc: str = "", unit: str = "",
+          auto: bool = False, item: type | None = None, item_label: str = "entry"):
     """A config field. ``check`` names a rule of :data:`_CHECKS` applied to numbers (and to each
     element of a tuple); ``length`` fixes a tuple's length; ``choices`` lists allowed strings.
-    ``auto``: an empty tuple is allowed and means "derived by the enclosing record".
-    ``item``: the tuple holds records of this :class:`Config` type (tables in TOML, an array of
-    tables ``[[...]]``), each named ``item_label`` 1, 2, ... in errors."""
-    meta = {"check": check, "length": length, "choices": choices, "doc": doc, "auto": auto,
-            "item": item, "item_label": item_label}
+    ``doc`` says what the field is (the paper's equation where one applies) and ``unit`` its SI
+    unit: ``"1"`` a dimensionless number, ``"-"`` text or true/false, ``"m | rad"`` a
+    per-channel setting in metres on the PMAs and radians on the base joints (docs/scenario.md
+    is written from both). ``auto``: an empty tuple is allowed and means "derived by the
+    enclosing record". ``item``: the tuple holds records of this :class:`Config` type (tables
+    in TOML, an array of tables ``[[...]]``), each named ``item_label`` 1, 2, ... in errors."""
+    meta = {"check": check, "length": length, "choices": choices, "doc": doc, "unit": unit,
+            "auto": auto, "item": item, "item_label": item_label}
     if isinstance(default, Config):
         return dataclasses.field(default_factory=lambda: default, metadata=meta)
     if isinstance(default, dict):  # a table of free-form tables (validated by the record)
@@ -51,7 +59,13 @@ def _describe(v: Any) -> str:
 
 
 class Config:
-    """Mixin for frozen dataclasses built from :func:`param` fields."""
+    """Mixin for frozen dataclasses built from :func:`param` fields.
+
+    ``also_checked``: the rules of :meth:`_check` across fields, in words (one line each, the
+    keys in backticks), for the reference of scenario keys (docs/scenario.md).
+    """
+
+    also_checked: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -35,7 +35,7 @@ __all__ = [
     "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
     "ActuatorConfig", "ComputedTorqueConfig",
     "ILCFeedbackConfig", "ILCPDConfig", "NormOptimalConfig", "GradientILCConfig",
-    "CHANNEL_DEFAULTS", "channel_defaults",
+    "CHANNEL_DEFAULTS", "BELOW_NYQUIST", "channel_defaults",
     "Scenario", "SCENARIOS",
 ]
 
@@ -73,6 +73,12 @@ CHANNEL_DEFAULTS = (
     ("practical.damping", (0.0, 0.0), ("lever", DAMPING_PER_LEVER)),
     ("practical.bending_stiffness", (0.0, 0.0), ("lever", BENDING_PER_LEVER)),
 )
+
+#: the frequencies (Hz) a scenario keeps below the Nyquist frequency ``1 / (2 dt)`` of its
+#: control step (the zero-phase filters and the damping run on the sampled records)
+BELOW_NYQUIST = ("practical.f_learn", "practical.f_feedback", "practical.f_damping",
+                 "ilc_feedback.f_damping", "ilc_pd.cutoff", "ilc_norm_optimal.cutoff",
+                 "ilc_norm_optimal.f_excitation", "ilc_gradient.cutoff")
 
 
 def levers(arm: ArmConfig) -> list[float]:
@@ -138,10 +144,18 @@ class SectionConfig(Config):
     the PMAs' unloaded length ``l_rest`` (0: ``l_min + 0.25 (l_max - l_min)``, the paper arm's
     0.19 m). See :class:`pmarm.kinematics.Section`."""
 
-    d: float = param(PAPER_D, check="positive")
-    l_min: float = param(PAPER_L_MIN, check="positive")
-    l_max: float = param(PAPER_L_MAX, check="positive")
-    l_rest: float = param(0.0, check="nonneg", doc="m; 0 = a quarter of the way up the range")
+    d: float = param(PAPER_D, check="positive", unit="m",
+                     doc="radius of the circle the section's four PMAs sit on (Sec. 2.1)")
+    l_min: float = param(PAPER_L_MIN, check="positive", unit="m",
+                         doc="shortest PMA length (Eq. (96): 0.215 - 0.05)")
+    l_max: float = param(PAPER_L_MAX, check="positive", unit="m",
+                         doc="longest PMA length (Eq. (96): 0.215 + 0.05)")
+    l_rest: float = param(0.0, check="nonneg", unit="m",
+                          doc="unloaded length of the section's PMAs (the plants' spring rest); "
+                              "0 = a quarter of the way up the range")
+
+    also_checked = ("`l_max` > `l_min`.",
+                    "`l_rest` is 0 or lies in [`l_min`, `l_max`].")
 
     def _check(self) -> None:
         if not self.l_max > self.l_min:
@@ -170,9 +184,16 @@ class ArmConfig(Config):
     """
 
     sections: tuple = param((SectionConfig(), SectionConfig()), check=None, item=SectionConfig,
-                            item_label="section")
-    connectors: tuple = param((), check="nonneg", auto=True,
-                              doc="m, N - 1 entries; empty = 0.05 m each")
+                            item_label="section",
+                            doc="the sections, base to tip: one [[arm.sections]] table each, at "
+                                "least one (default: two of the paper's)")
+    connectors: tuple = param((), check="nonneg", auto=True, unit="m",
+                              doc="rigid connector lengths, one between each pair of sections "
+                                  "(N - 1 entries); empty = 0.05 m each")
+
+    also_checked = ("`connectors` has one entry fewer than there are sections.",
+                    "the shorthand for identical sections and `[[arm.sections]]` tables are not "
+                    "mixed, nor `connector` and `connectors`.")
 
     def _check(self) -> None:
         n = len(self.sections)
@@ -236,7 +257,9 @@ class BaseConfig(Config):
     channels; its links in ``analytic``) or ``"fixed"`` (Fig. 1: the arm base is the world
     frame; the channels are the PMAs alone)."""
 
-    kind: str = param("scara", check=None, choices=("scara", "fixed"))
+    kind: str = param("scara", check=None, choices=("scara", "fixed"), unit="-",
+                      doc="a 2-DOF SCARA whose joints are channels 1-2 (Sec. 5, Remark 11), or "
+                          "a fixed base (Fig. 1)")
 
     @property
     def n_joints(self) -> int:
@@ -255,20 +278,38 @@ class ReferenceConfig(Config):
     their joint references.
     """
 
-    mode: str = param("joint", check=None, choices=("joint", "cartesian"))
-    offset: tuple = param((), auto=True, doc="per channel; empty = from the arm")
-    amplitude: tuple = param((), auto=True, doc="per channel; empty = from the arm")
-    omega: tuple = param((), check="nonneg", auto=True, doc="rad/s per channel; empty = Eq. (96)")
-    xd_a0: float = param(-0.03537, doc="Eq. (92)")
-    xd_a1: float = param(0.04735)
-    xd_b1: float = param(0.04688)
-    xd_w: float = param(5.7702, check="nonneg")
-    axis: tuple = param((0.0, 0.0, 1.0), length=3, doc="direction of x_d in the arm base frame")
-    F_id: float = param(3.0, doc="ideal static balance force (N)")
-    H: float = param(0.22, check="positive")
-    B: float = param(15.0, check="positive")
-    K: float = param(100.0, check="positive")
-    ik_rate: float = param(100.0, check="positive", doc="IK samples per second (cartesian)")
+    mode: str = param("joint", check=None, choices=("joint", "cartesian"), unit="-",
+                      doc="joint: x_c per channel (Eqs. (95)-(96)); cartesian: the PMA "
+                          "references from inverse kinematics of x_r (Eq. (49))")
+    offset: tuple = param((), auto=True, unit="m | rad",
+                          doc="x_c's offset per channel (Eq. (96): 0.215 m); empty = 0 rad on "
+                              "base joints, mid-range on the PMAs")
+    amplitude: tuple = param((), auto=True, unit="m | rad",
+                             doc="x_c's amplitude per channel (Eqs. (95)-(96): 1 rad, -0.05 m); "
+                                 "empty = 1 rad on base joints, -(l_max - l_min) / 2 on the "
+                                 "PMAs")
+    omega: tuple = param((), check="nonneg", auto=True, unit="rad/s",
+                         doc="x_c's angular frequency per channel; empty = Eqs. (95)-(96): pi/50 "
+                             "on base joints, pi/25 on PMAs 1-2 and pi/50 on PMAs 3-4 of every "
+                             "section")
+    xd_a0: float = param(-0.03537, unit="m", doc="a0 of the tip command x_d(t), Eq. (92)")
+    xd_a1: float = param(0.04735, unit="m", doc="a1 of x_d(t), Eq. (92)")
+    xd_b1: float = param(0.04688, unit="m", doc="b1 of x_d(t), Eq. (92)")
+    xd_w: float = param(5.7702, check="nonneg", unit="rad/s", doc="w of x_d(t), Eq. (92)")
+    axis: tuple = param((0.0, 0.0, 1.0), length=3, unit="1",
+                        doc="direction of x_d in the arm base frame (any length)")
+    F_id: float = param(3.0, unit="N", doc="ideal static balance force F_id, Eq. (47) (Sec. 5: 3)")
+    H: float = param(0.22, check="positive", unit="N s^2/m",
+                     doc="impedance inertia H, Eq. (47) (Sec. 5: 0.22)")
+    B: float = param(15.0, check="positive", unit="N s/m",
+                     doc="impedance damping B, Eq. (47) (Sec. 5: 15)")
+    K: float = param(100.0, check="positive", unit="N/m",
+                     doc="impedance stiffness K, Eq. (47) (Sec. 5: 100)")
+    ik_rate: float = param(100.0, check="positive", unit="Hz",
+                           doc="inverse-kinematics samples per second in cartesian mode (a cubic "
+                               "spline in between)")
+
+    also_checked = ("`axis` is not the zero vector.",)
 
     def _check(self) -> None:
         # the lengths of offset, amplitude and omega are checked against the arm by Scenario
@@ -284,19 +325,30 @@ class ContactConfig(Config):
     from the surface, as in Remark 8), mapped to PMA lengths by the minimum-norm inverse of the
     axial row of the arm Jacobian at ``x_c(0)``."""
 
-    enabled: bool = param(False, check=None)
-    gap: float = param(0.0, doc="surface distance below the straight mid-range tip (m)")
-    stiffness: float = param(2000.0, check="positive", doc="contact stiffness (N/m)")
-    damping: float = param(20.0, check="nonneg", doc="contact damping (N s/m)")
+    enabled: bool = param(False, check=None, unit="-",
+                          doc="put the surface under the tip and close the impedance loop on "
+                              "its measured force")
+    gap: float = param(0.0, unit="m",
+                       doc="distance of the surface below the straight mid-range arm's tip")
+    stiffness: float = param(2000.0, check="positive", unit="N/m",
+                             doc="stiffness of the surface")
+    damping: float = param(20.0, check="nonneg", unit="N s/m",
+                           doc="damping of the surface")
 
 
 @dataclass(frozen=True)
 class BarrierConfig(Config):
     """``psi(t) = (psi0 - psi_inf) exp(-rate t) + psi_inf`` (Table 2: exp(-2t) + 0.01)."""
 
-    psi0: float = param(1.01, check="positive")
-    rate: float = param(2.0, check="nonneg")
-    psi_inf: float = param(0.01, check="positive")
+    psi0: float = param(1.01, check="positive", unit="m | rad",
+                        doc="psi(0), the bound on ||s1|| at t = 0 (Eq. (54); Table 2: 1.01)")
+    rate: float = param(2.0, check="nonneg", unit="1/s",
+                        doc="decay rate of psi(t) (Table 2: 2)")
+    psi_inf: float = param(0.01, check="positive", unit="m | rad",
+                           doc="psi's final value, the bound on ||s1|| late in a trial "
+                               "(Table 2: 0.01)")
+
+    also_checked = ("`psi0` >= `psi_inf`.",)
 
     def _check(self) -> None:
         if self.psi0 < self.psi_inf:
@@ -319,12 +371,23 @@ class SensorConfig(Config):
     the positions' resolution (0: none). The default measures the true state at once.
     """
 
-    delay: float = param(0.0, check="nonneg", doc="s, a whole number of control steps")
-    position_noise: float = param(0.0, check="nonneg", doc="m on PMA lengths, rad on base joints")
-    velocity: str = param("exact", check=None, choices=("exact", "differentiated"))
-    velocity_cutoff: float = param(100.0, check="positive", doc="Hz, for differentiated")
-    velocity_noise: float = param(0.0, check="nonneg", doc="m/s on PMAs, rad/s on base joints")
-    quantum: float = param(0.0, check="nonneg", doc="m on PMA lengths, rad on base joints")
+    delay: float = param(0.0, check="nonneg", unit="s",
+                         doc="delay before the controller sees a sample (a whole number of "
+                             "control steps)")
+    position_noise: float = param(0.0, check="nonneg", unit="m | rad",
+                                  doc="standard deviation of white Gaussian noise on the measured "
+                                      "positions")
+    velocity: str = param("exact", check=None, choices=("exact", "differentiated"), unit="-",
+                          doc="exact: the plant's velocity (plus its noise); differentiated: a "
+                              "backward difference of the measured positions, low-passed")
+    velocity_cutoff: float = param(100.0, check="positive", unit="Hz",
+                                   doc="cut-off of the first-order low-pass of the differentiated "
+                                       "velocity")
+    velocity_noise: float = param(0.0, check="nonneg", unit="m/s | rad/s",
+                                  doc="standard deviation of white Gaussian noise on the measured "
+                                      "velocities")
+    quantum: float = param(0.0, check="nonneg", unit="m | rad",
+                           doc="resolution of the measured positions (rounded to it); 0 = none")
 
     @property
     def exact(self) -> bool:
@@ -349,17 +412,33 @@ class ActuatorConfig(Config):
     rests at its ``l_min`` (an extensor at 0 Pa is at its shortest).
     """
 
-    kind: str = param("ideal", check=None, choices=("ideal", "pma"))
-    p_max: float = param(6e5, check="positive", doc="Pa, the supply's gauge pressure")
-    tau: float = param(0.02, check="nonneg", doc="s, the chamber's time constant")
-    slew: float = param(math.inf, check="positive_or_inf", doc="Pa/s; inf = no limit")
-    compensation: str = param("inverse", check=None, choices=("inverse", "none"))
-    tau_model: float = param(0.0, check="nonneg", doc="s, the lag the driver inverts; 0 = tau")
-    thread_length: float = param(0.0, check="nonneg", doc="m; 0 = 0.50 m x l_max / 0.265 m")
-    turns: float = param(0.0, check="nonneg", doc="0 = 7.5 x l_max / 0.265 m")
-    rubber_stiffness: float = param(0.0, check="nonneg", doc="N/m (the plant has its own)")
-    rubber_rest: float = param(0.0, check="nonneg", doc="m; 0 = the arm's shortest l_min")
-    end_length: float = param(0.0, check="nonneg", doc="m (Tondu & Lopez's end effect)")
+    kind: str = param("ideal", check=None, choices=("ideal", "pma"), unit="-",
+                      doc="ideal: the command is the force; pma: extensor McKibben PMAs fed "
+                          "through lagged chambers")
+    p_max: float = param(6e5, check="positive", unit="Pa",
+                         doc="the supply's gauge pressure (the commanded pressure is clipped to "
+                             "[0, p_max])")
+    tau: float = param(0.02, check="nonneg", unit="s", doc="time constant of each chamber's lag")
+    slew: float = param(math.inf, check="positive_or_inf", unit="Pa/s",
+                        doc="slew limit of each chamber's pressure; inf = no limit")
+    compensation: str = param("inverse", check=None, choices=("inverse", "none"), unit="-",
+                              doc="inverse: the driver inverts a lag of tau_model; none: it "
+                                  "inverts no lag")
+    tau_model: float = param(0.0, check="nonneg", unit="s",
+                             doc="the lag the driver inverts; 0 = tau")
+    thread_length: float = param(0.0, check="nonneg", unit="m",
+                                 doc="length b of the braid's threads; 0 = 0.50 m x l_max / 0.265 "
+                                     "m (the arm's longest l_max)")
+    turns: float = param(0.0, check="nonneg", unit="1",
+                         doc="turns N of the braid's threads; 0 = 7.5 x l_max / 0.265 m")
+    rubber_stiffness: float = param(0.0, check="nonneg", unit="N/m",
+                                    doc="the bladder's elastic stiffness (the plants carry the "
+                                        "PMA's own, analytic.pma_stiffness)")
+    rubber_rest: float = param(0.0, check="nonneg", unit="m",
+                               doc="the bladder's slack length; 0 = the arm's shortest l_min")
+    end_length: float = param(0.0, check="nonneg", unit="m",
+                              doc="length held by the end caps, where the braid cannot change "
+                                  "its radius (Tondu & Lopez's end effect)")
 
     @property
     def pneumatic(self) -> bool:
@@ -410,17 +489,32 @@ class ILBCConfig(Config):
     trial's final value) or ``"reset"`` (0). ``switching``: ``sgn(s2)`` or ``tanh(s2/eps)``.
     """
 
-    k1: float = param(10.0, check="positive")
-    k2: float = param(20.0, check="positive")
-    k3: float = param(0.5, check="nonneg")
-    Q1: float = param(2.0, check="nonneg")
-    gamma: float = param(0.2, check="nonneg", doc="adaptive step (66)")
-    varsigma: float = param(0.5, check="nonneg", doc="learning step (65)")
-    variant: str = param("corrected", check=None, choices=("corrected", "as_printed"))
-    lead: bool = param(False, check=None)
-    dhat: str = param("carry", check=None, choices=("carry", "reset"))
-    switching: str = param("tanh", check=None, choices=_SWITCH)
-    eps: float = param(1e-3, check="positive", doc="boundary layer of tanh (same units as s2)")
+    k1: float = param(10.0, check="positive", unit="1/(m^2 s)",
+                      doc="gain of the barrier term k1 D s1 in z1, Eq. (58), D = psi^2 - ||s1||^2 "
+                          "(Table 2: 10)")
+    k2: float = param(20.0, check="positive", unit="N s/m | N m s/rad",
+                      doc="gain on s2 in u, Eq. (64) (Table 2: 20)")
+    k3: float = param(0.5, check="nonneg", unit="N | N m",
+                      doc="gain of the switching term k3 sw(s2) in u, Eq. (64) (Table 2: 0.5)")
+    Q1: float = param(2.0, check="nonneg", unit="1/s",
+                      doc="auxiliary gain Q1 s1 in z1, Eq. (58) (Table 2: 2; ERRATA C1-C2)")
+    gamma: float = param(0.2, check="nonneg", unit="N/m | N m/rad",
+                         doc="adaptive step, d_hat' = gamma s2, Eq. (66) (Table 2: 0.2)")
+    varsigma: float = param(0.5, check="nonneg", unit="N s/m per |Phi|^2",
+                            doc="learning step, zeta_k = zeta_{k-1} + varsigma Phi s2^T, Eq. (65) "
+                                "(Table 2: 0.5); Phi mixes units: varsigma ||Phi||^2 is a "
+                                "velocity gain (ERRATA C6)")
+    variant: str = param("corrected", check=None, choices=("corrected", "as_printed"), unit="-",
+                         doc="corrected: +Q1 in Eq. (58) (ERRATA C1); as_printed: -Q1")
+    lead: bool = param(False, check=None, unit="-",
+                       doc="update the stored parameter at t_{n-1} with s2(t_n) (ERRATA C6)")
+    dhat: str = param("carry", check=None, choices=("carry", "reset"), unit="-",
+                      doc="d_hat at the start of a trial: the previous trial's final value, or 0 "
+                          "(ERRATA C7)")
+    switching: str = param("tanh", check=None, choices=_SWITCH, unit="-",
+                           doc="sw(s2) in Eq. (64): tanh(s2 / eps) or sgn(s2) (ERRATA C7)")
+    eps: float = param(1e-3, check="positive", unit="m/s | rad/s",
+                       doc="boundary layer of tanh(s2 / eps)")
 
 
 @dataclass(frozen=True)
@@ -428,16 +522,28 @@ class IILSMCConfig(Config):
     """Baseline IILSMC (Eq. (98)). The printed gain vectors have 9 or 8 entries for 10 channels
     (ERRATA C8): padded by repeating the PMA value; the adaptive law uses the printed gamma."""
 
-    c1: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = (2, 2) + 3 per PMA")
-    q: float = param(1.0, check="nonneg", doc="learning step")
-    gamma: tuple = param((), check="nonneg", auto=True,
-                         doc="per channel; empty = (1000, 200) + 100 per PMA")
-    k1: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = (10, 10) + 8 per PMA")
-    k2: float = param(2.0, check="nonneg")
-    lead: bool = param(False, check=None)
-    dhat: str = param("carry", check=None, choices=("carry", "reset"))
-    switching: str = param("tanh", check=None, choices=_SWITCH)
-    eps: float = param(1e-3, check="positive")
+    c1: tuple = param((), check="nonneg", auto=True, unit="1/s",
+                      doc="slope of the sliding surface s = c1 e1 + e2 per channel, Eq. (98); "
+                          "empty = 2 per SCARA joint, 3 per PMA")
+    q: float = param(1.0, check="nonneg", unit="N s/m per |I|^2",
+                     doc="learning step, xi_k = xi_{k-1} + q I s^T, Eq. (98) (printed: 1)")
+    gamma: tuple = param((), check="nonneg", auto=True, unit="N/m | N m/rad",
+                         doc="adaptive step per channel, d_hat' = gamma s (the printed law omits "
+                             "it, ERRATA C8); empty = 1000 and 200 on SCARA joints 1 and 2, 100 "
+                             "per PMA")
+    k1: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                      doc="gain on s in u per channel, Eq. (98); empty = 10 per SCARA joint, 8 "
+                          "per PMA")
+    k2: float = param(2.0, check="nonneg", unit="N | N m",
+                      doc="gain of the switching term k2 sw(s) in u, Eq. (98) (printed: 2)")
+    lead: bool = param(False, check=None, unit="-",
+                       doc="update the stored parameter at t_{n-1} with s(t_n) (as ilbc.lead)")
+    dhat: str = param("carry", check=None, choices=("carry", "reset"), unit="-",
+                      doc="d_hat at the start of a trial: the previous trial's final value, or 0")
+    switching: str = param("tanh", check=None, choices=_SWITCH, unit="-",
+                           doc="sw(s) in Eq. (98): tanh(s / eps) or sgn(s) (printed: sgn)")
+    eps: float = param(1e-3, check="positive", unit="m/s | rad/s",
+                       doc="boundary layer of tanh(s / eps)")
 
 
 @dataclass(frozen=True)
@@ -469,44 +575,78 @@ class PracticalConfig(Config):
     ``regrow`` accepted trials in a row the step grows back by ``1/shrink`` (0: never).
     """
 
-    k1: float = param(10.0, check="positive")
-    k2: float = param(5.0, check="positive")
-    k3: float = param(0.5, check="nonneg")
-    Q1: float = param(2.0, check="nonneg")
-    gamma: float = param(100.0, check="nonneg")
-    eps: float = param(0.05, check="positive", doc="m/s: width of tanh(s2 / eps)")
-    ki_elongation: float = param(2000.0, check="nonneg",
-                                 doc="N/(m s): integral gain on each section's elongation error")
-    ki_bending: float = param(500.0, check="nonneg",
-                              doc="N/(m s): integral gain on each section's bending errors")
-    barrier_stiffness: float = param(300.0, check="positive_or_inf",
-                                     doc="N/m (N m/rad on base joints): the cap K_b on the "
-                                         "barrier's stiffness 1/psi^2 at s1 = 0; inf = the "
-                                         "paper's barrier (docs/sensors.md)")
-    bending_stiffness: tuple = param((), check="nonneg", auto=True,
-                                     doc="N/m per channel: the cap on each section's bending "
-                                         "directions; empty = 0 on base joints, "
+    k1: float = param(10.0, check="positive", unit="1/(m^2 s)",
+                      doc="gain of the barrier term k1 D s1 in z1 (Eq. (58), as ilbc.k1)")
+    k2: float = param(5.0, check="positive", unit="N s/m | N m s/rad",
+                      doc="gain on s2 in the feedback (Eq. (64))")
+    k3: float = param(0.5, check="nonneg", unit="N | N m",
+                      doc="gain of the switching term k3 tanh(s2 / eps) (Eq. (64))")
+    Q1: float = param(2.0, check="nonneg", unit="1/s",
+                      doc="auxiliary gain Q1 s1 in z1 (Eq. (58), +Q1: ERRATA C1-C2)")
+    gamma: float = param(100.0, check="nonneg", unit="N/m | N m/rad",
+                         doc="adaptive step, d_hat' = gamma s2 (Eq. (66))")
+    eps: float = param(0.05, check="positive", unit="m/s | rad/s",
+                       doc="width of tanh(s2 / eps)")
+    ki_elongation: float = param(2000.0, check="nonneg", unit="N/(m s)",
+                                 doc="integral gain on each section's elongation error (the mean "
+                                     "of its four PMA errors)")
+    ki_bending: float = param(500.0, check="nonneg", unit="N/(m s)",
+                              doc="integral gain on each section's two bending errors")
+    barrier_stiffness: float = param(300.0, check="positive_or_inf", unit="N/m | N m/rad",
+                                     doc="the cap K_b on the barrier's stiffness 1/psi^2 at "
+                                         "s1 = 0; inf = the paper's barrier (docs/sensors.md)")
+    bending_stiffness: tuple = param((), check="nonneg", auto=True, unit="N/m",
+                                     doc="the cap per channel on the barrier's stiffness in each "
+                                         "section's bending directions (no effect on base "
+                                         "joints); empty = 0 on base joints, "
                                          "20 (R_i / d_i)^1.5 on the PMAs of section i")
-    L: tuple = param((), check="nonneg", auto=True,
-                     doc="per channel; empty = 2.5 per SCARA joint, 7.5 per PMA")
-    damping: tuple = param((), check="nonneg", auto=True,
-                           doc="N s/m per channel; empty = 0 on base joints, "
+    L: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                     doc="learning gain per channel on s2 in the update between trials (each "
+                         "< 2 k2); empty = 2.5 per SCARA joint, 7.5 per PMA")
+    damping: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                           doc="low-frequency damping c per channel; empty = 0 on base joints, "
                                "19.7 (R_i / d_i)^1.5 on the PMAs of section i")
-    f_damping: float = param(1.0, check="positive", doc="Hz")
-    beta: float = param(0.5, check="nonneg")
-    stiffness: str = param("identify", check=None, choices=("identify", "fixed"))
-    k_axial: float = param(0.0, check="nonneg",
-                           doc="N/m per PMA: the value used (fixed) or the first guess (identify; "
+    f_damping: float = param(1.0, check="positive", unit="Hz",
+                             doc="cut-off of the damping: a damper c below it, a stiffness "
+                                 "2 pi f_damping c above")
+    beta: float = param(0.5, check="nonneg", unit="1",
+                        doc="share of the trial's feedback force folded into the next "
+                            "feedforward")
+    stiffness: str = param("identify", check=None, choices=("identify", "fixed"), unit="-",
+                           doc="each section's elongation stiffness K_hat: identified from the "
+                               "run's own data, or k_axial throughout")
+    k_axial: float = param(0.0, check="nonneg", unit="N/m",
+                           doc="K_hat per PMA: the value used (fixed) or the first guess (identify; "
                                "0 = from the first trial)")
-    k_bounds: tuple = param((0.0, 1e5), check="nonneg", length=2, doc="N/m")
-    excitation: float = param(1e-4, check="positive", doc="m")
-    f_learn: float = param(20.0, check="positive", doc="Hz")
-    f_feedback: float = param(1.0, check="positive", doc="Hz")
-    safeguard: bool = param(True, check=None)
-    worse: float = param(1.5, check="positive")
-    shrink: float = param(0.5, check="positive")
-    regrow: int = param(0, check="count0", doc="accepted trials in a row before the step grows "
-                                               "back by 1/shrink; 0 = never")
+    k_bounds: tuple = param((0.0, 1e5), check="nonneg", length=2, unit="N/m",
+                            doc="[low, high] bounds of the identified K_hat")
+    excitation: float = param(1e-4, check="positive", unit="m",
+                              doc="the least variation (RMS) of a section's low-passed mean "
+                                  "length for the identification to use it")
+    f_learn: float = param(20.0, check="positive", unit="Hz",
+                           doc="cut-off of the zero-phase filter on the learning part of the "
+                               "update")
+    f_feedback: float = param(1.0, check="positive", unit="Hz",
+                              doc="cut-off of the zero-phase filter on the folded feedback "
+                                  "(and the identification's signals)")
+    safeguard: bool = param(True, check=None, unit="-",
+                            doc="reject a trial that ends early or gets much worse, and go back to "
+                                "the best trial's memory")
+    worse: float = param(1.5, check="positive", unit="1",
+                         doc="a trial whose peak ||s1|| exceeds worse times the best trial's is "
+                             "rejected")
+    shrink: float = param(0.5, check="positive", unit="1",
+                          doc="factor on the learning step after a rejected trial")
+    regrow: int = param(0, check="count0", unit="1",
+                        doc="accepted trials in a row before the step grows back by 1/shrink; "
+                            "0 = never")
+
+    also_checked = ("`beta` < 2.",
+                    "every entry of `L` < 2 `k2`.",
+                    "`k_bounds` is [low, high] with low < high.",
+                    "`worse` > 1.",
+                    "`shrink` < 1.",
+                    "with `stiffness = \"identify\"` a `k_axial` > 0 lies in `k_bounds`.")
 
     def _check(self) -> None:
         if not self.beta < 2:
@@ -541,8 +681,12 @@ class PracticalConfig(Config):
 class PDConfig(Config):
     """Baseline impedance PD (Eq. (97)): ``u = P e + D e'``."""
 
-    P: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = 1e-4 SCARA, 1e-3 PMA")
-    D: tuple = param((), check="nonneg", auto=True, doc="per channel; empty = 1e-2 SCARA, 1e-1 PMA")
+    P: tuple = param((), check="nonneg", auto=True, unit="N/m | N m/rad",
+                     doc="stiffness per channel, Eq. (97); empty = 1e-4 per SCARA joint, 1e-3 per "
+                         "PMA")
+    D: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                     doc="damping per channel, Eq. (97); empty = 1e-2 per SCARA joint, 1e-1 per "
+                         "PMA")
 
 
 @dataclass(frozen=True)
@@ -551,9 +695,11 @@ class ComputedTorqueConfig(Config):
     acceleration gains ``kp`` (1/s^2), ``kd`` (1/s), ``ki`` (1/s^3) on every channel; the
     defaults are a loop of 30 rad/s, critically damped, with a slow integral."""
 
-    kp: float = param(900.0, check="nonneg", doc="1/s^2")
-    kd: float = param(60.0, check="nonneg", doc="1/s")
-    ki: float = param(2700.0, check="nonneg", doc="1/s^3")
+    kp: float = param(900.0, check="nonneg", unit="1/s^2",
+                      doc="gain on e in the commanded acceleration a = x_g'' + kd e' + kp e + "
+                          "ki int e dt")
+    kd: float = param(60.0, check="nonneg", unit="1/s", doc="gain on e' in a")
+    ki: float = param(2700.0, check="nonneg", unit="1/s^3", doc="gain on int e dt in a")
 
 
 @dataclass(frozen=True)
@@ -566,13 +712,19 @@ class ILCFeedbackConfig(Config):
     d_i)^1.5`` on section ``i``, the lever rule; ``f_damping`` its cut-off). Fixed gains, no
     plant parameter."""
 
-    kp_pma: float = param(2000.0, check="nonneg", doc="N/m")
-    kd_pma: float = param(20.0, check="nonneg", doc="N s/m")
-    kp_base: float = param(200.0, check="nonneg", doc="N m/rad")
-    kd_base: float = param(20.0, check="nonneg", doc="N m s/rad")
-    damping_per_lever: float = param(DAMPING_PER_LEVER, check="nonneg",
-                                     doc="N s/m per unit of (R_i / d_i)^1.5")
-    f_damping: float = param(1.0, check="positive", doc="Hz")
+    kp_pma: float = param(2000.0, check="nonneg", unit="N/m",
+                          doc="the feedback's stiffness kp on every PMA")
+    kd_pma: float = param(20.0, check="nonneg", unit="N s/m",
+                          doc="the feedback's damping kd on every PMA")
+    kp_base: float = param(200.0, check="nonneg", unit="N m/rad",
+                           doc="the feedback's stiffness kp on every base joint")
+    kd_base: float = param(20.0, check="nonneg", unit="N m s/rad",
+                           doc="the feedback's damping kd on every base joint")
+    damping_per_lever: float = param(DAMPING_PER_LEVER, check="nonneg", unit="N s/m",
+                                     doc="bending damping c per unit of (R_i / d_i)^1.5 on the "
+                                         "PMAs of section i")
+    f_damping: float = param(1.0, check="positive", unit="Hz",
+                             doc="cut-off of the bending damping (as practical.f_damping)")
 
 
 @dataclass(frozen=True)
@@ -582,9 +734,11 @@ class ILCPDConfig(Config):
     with ``g_p = gain_p kp``, ``g_d = gain_d kp`` (shares of the feedback's stiffness) and
     ``Q`` a zero-phase Butterworth low-pass at ``cutoff`` Hz (docs/ilc.md)."""
 
-    gain_p: float = param(0.5, check="nonneg", doc="share of kp")
-    gain_d: float = param(0.0, check="nonneg", doc="share of kp")
-    cutoff: float = param(2.0, check="positive", doc="Hz, the Q filter")
+    gain_p: float = param(0.5, check="nonneg", unit="1",
+                          doc="g_p = gain_p kp, the update's gain on e_k(t+1)")
+    gain_d: float = param(0.0, check="nonneg", unit="1",
+                          doc="g_d = gain_d kp, the update's gain on e_k(t+1) - e_k(t)")
+    cutoff: float = param(2.0, check="positive", unit="Hz", doc="cut-off of the Q filter")
 
 
 @dataclass(frozen=True)
@@ -599,15 +753,24 @@ class NormOptimalConfig(Config):
     ``M, C, K`` (``model`` its path). ``cutoff`` Hz: ``Q``, a zero-phase low-pass on the update
     (and the band of the fit); ``cg_iterations`` bounds the conjugate-gradient solve."""
 
-    gain: float = param(1.0, check="nonneg")
-    weight: float = param(0.1, check="positive", doc="relative to 1/kp_pma^2")
-    cutoff: float = param(10.0, check="positive", doc="Hz")
-    excitation: float = param(4.0, check="positive", doc="N RMS per PMA")
-    f_excitation: float = param(5.0, check="positive", doc="Hz")
-    model: str = param("", check=None, doc="'' = identify; or an .npz with M, C, K (n x n)")
-    refit: bool = param(False, check=None, doc="add every later pair of trials to the fit")
-    cg_iterations: int = param(200, check="count")
-    seed: int = param(0, check="count0", doc="of the excitation signal")
+    gain: float = param(1.0, check="nonneg", unit="1", doc="step on the norm-optimal update")
+    weight: float = param(0.1, check="positive", unit="1",
+                          doc="input weight w = weight / kp_pma^2")
+    cutoff: float = param(10.0, check="positive", unit="Hz",
+                          doc="cut-off of Q (and the band of the fit)")
+    excitation: float = param(4.0, check="positive", unit="N",
+                              doc="RMS of trial 2's excitation per PMA (a tenth of it, in N m, on "
+                                  "each base joint)")
+    f_excitation: float = param(5.0, check="positive", unit="Hz",
+                                doc="band of the excitation")
+    model: str = param("", check=None, unit="-",
+                       doc="'' = identify from the run's trials; or the path of an .npz with "
+                           "arrays M, C, K (n x n)")
+    refit: bool = param(False, check=None, unit="-",
+                        doc="add every later pair of trials to the fit")
+    cg_iterations: int = param(200, check="count", unit="1",
+                               doc="at most this many conjugate-gradient iterations per update")
+    seed: int = param(0, check="count0", unit="1", doc="seed of the excitation signal")
 
 
 @dataclass(frozen=True)
@@ -618,9 +781,10 @@ class GradientILCConfig(Config):
     ``u_ff,k+1 = Q[u_ff,k + (gain / alpha) kp o rev((e_- - e_+) / 2)]`` (``Q`` at ``cutoff``
     Hz)."""
 
-    gain: float = param(1.0, check="nonneg")
-    alpha: float = param(0.5, check="positive", doc="perturbation, share of kp")
-    cutoff: float = param(10.0, check="positive", doc="Hz, the Q filter")
+    gain: float = param(1.0, check="nonneg", unit="1", doc="step on the gradient update")
+    alpha: float = param(0.5, check="positive", unit="1",
+                         doc="size of the perturbation rollouts, a share of kp")
+    cutoff: float = param(10.0, check="positive", unit="Hz", doc="cut-off of the Q filter")
 
 
 @dataclass(frozen=True)
@@ -632,24 +796,38 @@ class Scenario(Config):
     trial (ERRATA S1: the paper's ``x1(0) = 0`` would mean zero-length PMAs).
     """
 
-    name: str = param("paper", check=None)
-    T: float = param(5.0, check="positive")
-    dt: float = param(5e-4, check="positive")
-    physics_dt: float = param(5e-4, check="positive")
-    trials: int = param(10, check="count")
-    rho: float = param(0.5, check="positive")
-    seed: int = param(0, check="count0")
+    name: str = param("paper", check=None, unit="-",
+                      doc="the scenario's name, in progress lines and results")
+    T: float = param(5.0, check="positive", unit="s", doc="length of a trial (Table 2: 5)")
+    dt: float = param(5e-4, check="positive", unit="s",
+                      doc="control step: the controller samples and holds its command for dt")
+    physics_dt: float = param(5e-4, check="positive", unit="s",
+                              doc="the plant's integration step")
+    trials: int = param(10, check="count", unit="1",
+                        doc="trials (iterations of the learning; Table 2: 10)")
+    rho: float = param(0.5, check="positive", unit="s",
+                       doc="end time of the trajectory reconstruction, Eqs. (50)-(51) "
+                           "(Table 2: 0.5)")
+    seed: int = param(0, check="count0", unit="1",
+                      doc="seed of the run's random draws (the disturbance's phase, sensor "
+                          "noise)")
     reconstruction: str = param("minimal", check=None,
-                                choices=("minimal", "gentle", "as_printed"))
-    plant: str = param("analytic", check=None, choices=("analytic", "mujoco"))
-    mujoco_disks: int = param(DEFAULT_DISKS, check="count",
+                                choices=("minimal", "gentle", "as_printed"), unit="-",
+                                doc="Gamma_1, Gamma_2 of Eqs. (52)-(53): minimal (ERRATA C3), "
+                                    "gentle (half the peak x_g''), or as printed")
+    plant: str = param("analytic", check=None, choices=("analytic", "mujoco"), unit="-",
+                       doc="the analytic Euler-Lagrange model (Eqs. (32)-(33)) or MuJoCo")
+    mujoco_disks: int = param(DEFAULT_DISKS, check="count", unit="1",
                               doc="disks per section of the MuJoCo model (docs/arms.md)")
     contact: ContactConfig = param(ContactConfig(), check=None)
     base: BaseConfig = param(BaseConfig(), check=None)
     arm: ArmConfig = param(ArmConfig(), check=None)
     analytic: AnalyticParams = param(AnalyticParams(), check=None)
-    q0: tuple = param((), auto=True, doc="per channel; empty = 0 rad, a quarter up each range")
-    qd0: tuple = param((), auto=True, doc="per channel; empty = 0")
+    q0: tuple = param((), auto=True, unit="m | rad",
+                      doc="initial position of every trial per channel (ERRATA S1); empty = 0 rad "
+                          "on base joints, a quarter up each section's range on the PMAs")
+    qd0: tuple = param((), auto=True, unit="m/s | rad/s",
+                       doc="initial velocity of every trial per channel; empty = 0")
     reference: ReferenceConfig = param(ReferenceConfig(), check=None)
     force: TipForce = param(TipForce(), check=None)
     disturbance: Disturbance = param(Disturbance(), check=None)
@@ -665,12 +843,37 @@ class Scenario(Config):
     ilc_pd: ILCPDConfig = param(ILCPDConfig(), check=None)
     ilc_norm_optimal: NormOptimalConfig = param(NormOptimalConfig(), check=None)
     ilc_gradient: GradientILCConfig = param(GradientILCConfig(), check=None)
-    controllers: dict = param({}, check=None,
+    controllers: dict = param({}, check=None, unit="-",
                               doc='settings of your own controllers: [controllers."module:Class"] '
                                   "tables, passed to the class as keyword arguments")
-    divergence_bound: float = param(1.0, check="positive",
-                                    doc="a trial diverged when some |s1| exceeds this (m or rad)")
-    u_max: float = param(1e4, check="positive", doc="a trial stops when some |u| exceeds this")
+    divergence_bound: float = param(1.0, check="positive", unit="m | rad",
+                                    doc="a trial has diverged when some |s1| exceeds this")
+    u_max: float = param(1e4, check="positive", unit="N | N m",
+                         doc="a trial stops when some |u| exceeds this")
+
+    also_checked = (
+        "every per-channel setting (" + ", ".join(f"`{path}`" for path, _, _ in CHANNEL_DEFAULTS)
+        + ") has one entry per channel: the base joints (2 with `base.kind = \"scara\"`, none "
+        "with `\"fixed\"`), then 4 per section.",
+        "`dt` divides `T`: `T / dt` is a whole number of control steps.",
+        "`dt` is a whole multiple (1 or more) of `physics_dt`.",
+        "`rho` < `T` (the reconstruction ends inside the trial) and `rho` >= 2 `dt`.",
+        "`q0` of every PMA lies in its section's [`l_min`, `l_max`]; with `reference.mode = "
+        "\"joint\"` so does every PMA's `reference.offset` +- `reference.amplitude` (the "
+        "amplitude counts where `reference.omega` > 0).",
+        "`ilbc.Q1` (with `ilbc.variant = \"corrected\"`) and `practical.Q1` >= sup|psi'/psi| = "
+        "`barrier.rate` (`barrier.psi0` - `barrier.psi_inf`) / `barrier.psi0` (ERRATA C2; 1.98 "
+        "for Table 2).",
+        "with `actuator.kind = \"pma\"`: `actuator.end_length` < the arm's shortest `l_min`, "
+        "and the braid extends over the whole length range, `actuator.thread_length` (or its "
+        "default) > sqrt(3) (the longest `l_max` - `actuator.end_length`); with "
+        "`actuator.compensation = \"inverse\"` the lag the driver inverts (`tau_model`, 0: "
+        "`tau`) is not too long for the chamber's: a(`tau`) / a(`tau_model`) <= 1.5, "
+        "a(x) = 1 - exp(-`dt` / x), a(0) = 1.",
+        "`sensor.delay` is a whole number of control steps and shorter than `T`.",
+        ", ".join(f"`{path}`" for path in BELOW_NYQUIST)
+        + " are below the Nyquist frequency 1 / (2 `dt`).",
+    )
 
     # ------------------------------------------------------------------ validation
     @property
@@ -746,18 +949,11 @@ class Scenario(Config):
             raise ValueError(f"sensor.delay must be shorter than the trial (T = {self.T} s), got "
                              f"{self.sensor.delay}")
         nyquist = 0.5 / self.dt
-        for name in ("f_learn", "f_feedback", "f_damping"):
-            f = getattr(self.practical, name)
+        for path in BELOW_NYQUIST:
+            head, _, leaf = path.partition(".")
+            f = getattr(getattr(self, head), leaf)
             if not f < nyquist:
-                raise ValueError(f"practical.{name} must be below the Nyquist frequency "
-                                 f"1/(2 dt) = {nyquist:g} Hz, got {f:g}")
-        for name, f in (("ilc_feedback.f_damping", self.ilc_feedback.f_damping),
-                        ("ilc_pd.cutoff", self.ilc_pd.cutoff),
-                        ("ilc_norm_optimal.cutoff", self.ilc_norm_optimal.cutoff),
-                        ("ilc_norm_optimal.f_excitation", self.ilc_norm_optimal.f_excitation),
-                        ("ilc_gradient.cutoff", self.ilc_gradient.cutoff)):
-            if not f < nyquist:
-                raise ValueError(f"{name} must be below the Nyquist frequency 1/(2 dt) = "
+                raise ValueError(f"{path} must be below the Nyquist frequency 1/(2 dt) = "
                                  f"{nyquist:g} Hz, got {f:g}")
 
     def _check_ranges(self) -> None:
@@ -787,7 +983,8 @@ class Scenario(Config):
     # ------------------------------------------------------------------ constructors
     @classmethod
     def paper(cls) -> Scenario:
-        """Sec. 5 of the paper, Table 2 (see the module and ``docs/reproduction.md``)."""
+        """The paper's simulation (Sec. 5, Table 2, Eqs. (92)-(97)), with the values it leaves
+        out chosen in :mod:`pmarm.experiment.scenario` (ERRATA S1-S3; docs/reproduction.md)."""
         return cls()
 
     @classmethod
@@ -855,9 +1052,9 @@ class Scenario(Config):
 
     @classmethod
     def contact_analytic(cls) -> Scenario:
-        """:meth:`contact_demo` on the analytic plant: the tip presses a Kelvin-Voigt floor of
-        5000 N/m and 20 N s/m (:class:`~pmarm.plants.AnalyticPlant`'s ``surface``), the impedance
-        loop closed online on its measured force."""
+        """``contact`` (:meth:`contact_demo`) on the analytic plant: the tip presses a
+        Kelvin-Voigt floor of 5000 N/m and 20 N s/m (:class:`~pmarm.plants.AnalyticPlant`'s
+        ``surface``), the impedance loop closed online on its measured force."""
         return cls.contact_demo().replace(name="contact_analytic", plant="analytic")
 
     @classmethod

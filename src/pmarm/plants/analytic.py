@@ -46,22 +46,31 @@ def not_positive_definite(t: float) -> str:
 class AnalyticParams(Config):
     """Physical parameters of the analytic plant (SI units). Not stated in the paper (S3)."""
 
-    scara_link_lengths: tuple = param((0.25, 0.20), check="positive", length=2,
-                                      doc="SCARA link lengths a1, a2 (m)")
-    scara_link_masses: tuple = param((1.0, 0.8), check="positive", length=2,
-                                     doc="SCARA link masses (kg), uniform rods")
-    scara_damping: float = param(0.5, check="nonneg", doc="viscous damping of each joint (N m s/rad)")
-    scara_rotor_inertia: float = param(0.05, check="nonneg",
-                                       doc="motor inertia reflected through the gearbox (kg m^2)")
-    plate_mass: float = param(0.2, check="positive", doc="top plate + connector of each section (kg)")
-    plate_radius: float = param(0.05, check="positive", doc="plate radius for its inertia (m)")
-    section_mass: float = param(0.2, check="positive", doc="PMAs and fittings, lumped at mid-slice (kg)")
-    pma_axial_mass: float = param(0.05, check="positive", doc="axial mass of each PMA (kg)")
-    pma_stiffness: float = param(500.0, check="nonneg",
-                                 doc="axial stiffness of each PMA about its section's l_rest (N/m)")
-    pma_damping: float = param(5.0, check="nonneg", doc="axial damping of each PMA (N s/m)")
-    gravity: float = param(9.81, check="nonneg", doc="gravity along -Y (m/s^2)")
-    mass_scale: float = param(1.0, check="positive", doc="multiplies every mass (robustness studies)")
+    scara_link_lengths: tuple = param((0.25, 0.20), check="positive", length=2, unit="m",
+                                      doc="SCARA link lengths a1, a2")
+    scara_link_masses: tuple = param((1.0, 0.8), check="positive", length=2, unit="kg",
+                                     doc="SCARA link masses, uniform rods")
+    scara_damping: float = param(0.5, check="nonneg", unit="N m s/rad",
+                                 doc="viscous damping of each SCARA joint")
+    scara_rotor_inertia: float = param(0.05, check="nonneg", unit="kg m^2",
+                                       doc="motor inertia of each SCARA joint, reflected through "
+                                           "the gearbox")
+    plate_mass: float = param(0.2, check="positive", unit="kg",
+                              doc="top plate + connector of each section")
+    plate_radius: float = param(0.05, check="positive", unit="m",
+                                doc="plate radius (for its inertia)")
+    section_mass: float = param(0.2, check="positive", unit="kg",
+                                doc="PMAs and fittings of each section, lumped at mid-slice")
+    pma_axial_mass: float = param(0.05, check="positive", unit="kg",
+                                  doc="axial mass of each PMA")
+    pma_stiffness: float = param(500.0, check="nonneg", unit="N/m",
+                                 doc="axial stiffness of each PMA about its section's l_rest")
+    pma_damping: float = param(5.0, check="nonneg", unit="N s/m",
+                               doc="axial viscous damping of each PMA")
+    gravity: float = param(9.81, check="nonneg", unit="m/s^2",
+                           doc="gravitational acceleration, along -Y (Sec. 5)")
+    mass_scale: float = param(1.0, check="positive", unit="1",
+                              doc="factor on every mass (robustness studies)")
 
 
 @dataclass(frozen=True)
@@ -72,12 +81,16 @@ class Disturbance(Config):
     trial from the scenario's generator (a disturbance that changes every trial).
     """
 
-    offset: float = param(2.0)
-    slope: float = param(0.1)
-    amplitude: float = param(0.1)
-    frequency: float = param(0.1, check="nonneg", doc="angular frequency w (rad/s)")
-    random_phase: bool = param(False, check=None)
-    scara_scale: float = param(1.0, check="finite", doc="factor on the SCARA channels")
+    offset: float = param(2.0, unit="N | N m", doc="c0 of d(t) (Table 2: 2)")
+    slope: float = param(0.1, unit="N/s | N m/s", doc="c1 of d(t) (Table 2: 0.1)")
+    amplitude: float = param(0.1, unit="N | N m", doc="a of d(t) (Table 2: 0.1)")
+    frequency: float = param(0.1, check="nonneg", unit="rad/s",
+                             doc="angular frequency w of d(t) (Table 2: 0.1)")
+    random_phase: bool = param(False, check=None, unit="-",
+                               doc="draw phi uniformly in [0, 2 pi) per trial from the "
+                                   "scenario's seed (false: phi = 0)")
+    scara_scale: float = param(1.0, check="finite", unit="1",
+                               doc="factor on c0, c1 and a on the SCARA channels")
 
     def values(self, n: int, phase: float = 0.0, n_base: int = 2) -> np.ndarray:
         """Rows (offset, slope, amplitude, frequency, phase) per channel: shape (5, n); the
@@ -103,11 +116,18 @@ class TipForce(Config):
     (world frame; default ``-Y``, down along the hanging arm) and feels ``-F_int direction``.
     """
 
-    mean: float = param(4.0)
-    amplitude: float = param(5.0)
-    f: float = param(1.0, check="nonneg", doc="the paper's f in sin(1.5 pi f t) (Hz-like)")
-    direction: tuple = param((0.0, -1.0, 0.0), length=3)
-    on_plant: bool = param(True, check=None, doc="apply the force to the plant")
+    mean: float = param(4.0, unit="N", doc="mean of F_int (Sec. 5: 4)")
+    amplitude: float = param(5.0, unit="N", doc="amplitude of F_int (Sec. 5: 5)")
+    f: float = param(1.0, check="nonneg", unit="1/s",
+                     doc="the paper's f in sin(1.5 pi f t): F_int's angular frequency is "
+                         "1.5 pi f rad/s (not given in the paper, ERRATA S3)")
+    direction: tuple = param((0.0, -1.0, 0.0), length=3, unit="1",
+                             doc="direction the tip pushes along, world frame (any length)")
+    on_plant: bool = param(True, check=None, unit="-",
+                           doc="apply F_int to the plant's tip (false: it only drives the "
+                               "impedance loop, Eq. (48))")
+
+    also_checked = ("`direction` is not the zero vector.",)
 
     def _check(self) -> None:
         if not np.linalg.norm(self.direction) > 0:
