@@ -13,8 +13,8 @@ import sys
 
 import numpy as np
 
-__all__ = ["Interrupt", "check_folder", "make_folder", "refuse_another_run", "clear_run",
-           "check_resources", "check_sweep_memory", "load_results", "trials_done"]
+__all__ = ["Interrupt", "check_folder", "check_file", "make_folder", "refuse_another_run",
+           "clear_run", "check_resources", "check_sweep_memory", "load_results", "trials_done"]
 
 
 class Interrupt:
@@ -92,14 +92,52 @@ def check_folder(value: str, flag: str):
     if not value or not value.strip():
         raise ValueError(f"{flag} {value!r} is empty; name an output folder")
     out = Path(value)
-    resolved = out.resolve()
-    for root in _SYSTEM:
-        if resolved == Path(root) or Path(root) in resolved.parents:
-            raise ValueError(f"{flag} {value!r} is in {root}, a system folder that cannot hold "
-                             f"results; choose another folder")
+    root = _system_root(out)
+    if root:
+        raise ValueError(f"{flag} {value!r} is in {root}, a system folder that cannot hold "
+                         f"results; choose another folder")
     if out.exists() and not out.is_dir():
         raise ValueError(f"{flag} {value!r} is a file, not a folder")
-    there = out
+    _check_writable(out, value, flag)
+    return out
+
+
+def check_file(value: str, flag: str, overwrite: bool = False):
+    """``value`` as an output file that can be written (its folder need not exist yet; nothing
+    is created here); an existing file only with ``overwrite``. Else a ValueError naming
+    ``flag``."""
+    from pathlib import Path
+
+    if not value or not value.strip():
+        raise ValueError(f"{flag} {value!r} is empty; name an output file")
+    out = Path(value)
+    root = _system_root(out)
+    if root:
+        raise ValueError(f"{flag} {value!r} is in {root}, a system folder; choose another file")
+    if out.is_dir() or value.endswith(("/", os.sep)):
+        raise ValueError(f"{flag} {value!r} is a folder, not a file; name the file to write")
+    if out.exists() and not overwrite:
+        raise ValueError(f"{flag} {value!r} exists; pass --overwrite to replace it, or choose "
+                         f"another file")
+    _check_writable(out.parent, value, flag)
+    return out
+
+
+def _system_root(path) -> str | None:
+    """The system folder of :data:`_SYSTEM` that ``path`` lies in, if any."""
+    from pathlib import Path
+
+    resolved = Path(path).resolve()
+    for root in _SYSTEM:
+        if resolved == Path(root) or Path(root) in resolved.parents:
+            return root
+    return None
+
+
+def _check_writable(folder, value: str, flag: str) -> None:
+    """Refuse a ``folder`` (it need not exist) whose nearest existing part is a file or cannot
+    be written."""
+    there = folder
     while not there.exists():  # the nearest part of the path that exists
         there = there.parent
     if not there.is_dir():
@@ -108,7 +146,6 @@ def check_folder(value: str, flag: str):
     if not os.access(there, os.W_OK | os.X_OK):
         raise ValueError(f"{flag} {value!r} cannot be written: {str(there)!r} is not writable "
                          f"(permission denied or a read-only file system)")
-    return out
 
 
 def make_folder(out, flag: str) -> None:

@@ -1,4 +1,4 @@
-"""Command line: ``pmarm fk``, ``pmarm ik`` (and the experiment commands).
+"""Command line: ``pmarm fk``, ``pmarm ik``, ``pmarm scenario`` (and the experiment commands).
 
 Every user error (a ValueError from the library) is printed as one line on stderr and exits
 with status 2; ``--json`` writes machine-readable output on stdout.
@@ -565,6 +565,50 @@ def _cmd_plot_arm(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_scenario(args: argparse.Namespace) -> int:
+    from .experiment import keys
+
+    if args.out is None and args.overwrite:
+        raise ValueError("--overwrite replaces the file of --out FILE; give --out with it")
+    if args.out is not None and args.dump is None:
+        raise ValueError("--out FILE writes the scenario of --dump; give --dump [NAME] with it")
+    if args.list:
+        width = max(map(len, keys.SCENARIOS))
+        for name in keys.SCENARIOS:
+            print(f"{name:<{width}}  {keys.summary(name, markdown=False)}")
+    elif args.reference:
+        sys.stdout.write(keys.reference_markdown())
+    else:
+        _dump(args.dump, args.out, args.overwrite)
+    return 0
+
+
+def _dump(name: str, out: str | None, overwrite: bool) -> None:
+    """Write the registered scenario ``name`` (or the scenario file ``name``, completed with
+    every key) as TOML: to stdout, or atomically to the file ``out``."""
+    from pathlib import Path
+
+    from ._io import write_atomic
+    from .experiment import SCENARIOS, Scenario
+
+    path = outputs.check_file(out, "--out", overwrite) if out is not None else None
+    if name in SCENARIOS:
+        text = Scenario.named(name).toml()
+    elif Path(name).is_file():
+        text = Scenario.from_toml(name).toml()
+    else:
+        raise ValueError(f"--dump {name!r} is neither a registered scenario ({', '.join(SCENARIOS)}) "
+                         f"nor a scenario file")
+    if path is None:
+        sys.stdout.write(text)
+        return
+    try:
+        write_atomic(path, text.encode())
+    except OSError as exc:
+        raise ValueError(f"--out {out!r} cannot be written: {exc.strerror}") from None
+    print(f"wrote {path}")
+
+
 class _Formatter(argparse.HelpFormatter):
     """Help that shows every default: ``(default: ...)`` is added where the text does not give
     it already."""
@@ -711,6 +755,24 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--inprocess", action="store_true", help="run here, without Dask")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_cmd_sweep)
+
+    sc = sub.add_parser("scenario", help="a registered scenario as a TOML file, the list of "
+                                         "them, or the reference of every key (docs/scenario.md)")
+    what = sc.add_mutually_exclusive_group(required=True)
+    what.add_argument("--dump", nargs="?", const="paper", default=None, metavar="NAME",
+                      help="write the registered scenario NAME as TOML, every key with its "
+                           "value, to stdout (default NAME: paper); a scenario file as NAME is "
+                           "completed the same way")
+    what.add_argument("--list", action="store_true",
+                      help="list the registered scenarios, one line each")
+    what.add_argument("--reference", action="store_true",
+                      help="print the reference of every key (Markdown: key, default, unit, "
+                           "allowed, meaning), as docs/scenario.md holds it")
+    sc.add_argument("--out", default=None, metavar="FILE",
+                    help="with --dump: write FILE (atomically) instead of stdout; an existing "
+                         "FILE is refused unless --overwrite")
+    sc.add_argument("--overwrite", action="store_true", help="with --out: replace FILE")
+    sc.set_defaults(func=_cmd_scenario)
 
     pa = sub.add_parser("plot-arm", help="draw a saved trial's backbone in 3D (PNG) or animate "
                                          "it (GIF), measured beside the reference; no MuJoCo")
