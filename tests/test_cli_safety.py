@@ -226,8 +226,10 @@ def test_resume_with_trials_extends_a_finished_run_bit_identically(tmp_path, cap
     sc = _scenario(tmp_path)
     short, whole = tmp_path / "short", tmp_path / "whole"
     names = ["ilbc_practical", "pd"]
-    assert main(["run", "--scenario", str(sc), "--controllers", *names, "--out", str(short)]) == 0
+    assert main(["run", "--scenario", str(sc), "--controllers", *names, "--out", str(short),
+                 "--keep-checkpoints"]) == 0
     assert not list((short / "checkpoints").rglob("trial_*.npz"))  # the results hold them
+    assert (short / "checkpoints" / "ilbc_practical" / "state.npz").is_file()  # the memory
     assert main(["run", "--resume", str(short), "--trials", "3"]) == 0
     assert main(["run", "--scenario", str(sc), "--controllers", *names, "--trials", "3",
                  "--out", str(whole)]) == 0
@@ -240,9 +242,24 @@ def test_resume_with_trials_extends_a_finished_run_bit_identically(tmp_path, cap
                 "already holds 3 trials of ilbc_practical; --trials with --resume can only extend")
 
 
+def test_a_finished_run_removes_its_checkpoints_and_then_refuses_to_be_extended(
+        tmp_path, capsys, no_figures):
+    sc = _scenario(tmp_path)
+    out = tmp_path / "out"
+    assert main(["run", "--scenario", str(sc), "--controllers", "ilbc", "--out", str(out)]) == 0
+    assert not (out / "checkpoints").exists()
+    capsys.readouterr()
+    before = _snapshot(out)
+    _main_error(capsys, ["run", "--resume", out, "--trials", "2"],
+                "finished and its checkpoints (the learned memory) were removed, so it cannot "
+                "be extended; run it with --keep-checkpoints")
+    assert _snapshot(out) == before
+
+
 @pytest.mark.parametrize("flag", [["--out", "elsewhere"], ["--controllers", "pd"],
                                   ["--scenario", "x.toml"], ["--plant", "mujoco"],
-                                  ["--actuator", "pma"], ["--overwrite"]])
+                                  ["--actuator", "pma"], ["--overwrite"], ["--record", "all"],
+                                  ["--record-every", "2"]])
 def test_resume_refuses_flags_that_conflict_with_the_saved_run(tmp_path, capsys, flag):
     _main_error(capsys, ["run", "--resume", tmp_path, *flag],
                 f"do not pass {flag[0]} with it (--trials N extends it to N trials)")
@@ -253,9 +270,10 @@ def test_resume_extends_the_sub_folders_of_a_reproduction(tmp_path, capsys, no_f
     goes through each, and a controller with fixed trials (``trials_by``) keeps them."""
     sc = _scenario(tmp_path)
     out = tmp_path / "out"
-    assert main(["run", "--scenario", str(sc), "--controllers", "pd", "--out", str(out)]) == 0
+    assert main(["run", "--scenario", str(sc), "--controllers", "pd", "--out", str(out),
+                 "--keep-checkpoints"]) == 0
     assert main(["run", "--scenario", str(sc), "--controllers", "ilbc", "computed_torque",
-                 "--out", str(out / "tuned")]) == 0
+                 "--out", str(out / "tuned"), "--keep-checkpoints"]) == 0
     plan = json.loads((out / "run.json").read_text())
     (out / "run.json").write_text(json.dumps(dict(plan, extras=["tuned"], label="printed gains")))
     sub = json.loads((out / "tuned" / "run.json").read_text())
@@ -411,15 +429,19 @@ def test_a_folder_that_cannot_be_written_is_one_line_and_left_as_it_was(tmp_path
     assert not (tmp_path / "new").exists()
 
 
-def test_extension_keeps_pressures_and_measurements_bit_identical(tmp_path, capsys, no_figures):
+@pytest.mark.parametrize("record", [[], ["--record", "last", "--record-every", "4"]])
+def test_extension_keeps_pressures_and_measurements_bit_identical(tmp_path, capsys, no_figures,
+                                                                   record):
+    """Also when the files keep only the last trial's series, every 4th sample: the extended
+    run's file equals that of a run of that many trials at once."""
     sc = _scenario(tmp_path, 'T = 0.6\ntrials = 1\n[actuator]\nkind = "pma"\n[sensor]\n'
                              'delay = 0.001\nposition_noise = 1e-4\nvelocity = "differentiated"\n')
     short, whole = tmp_path / "short", tmp_path / "whole"
     assert main(["run", "--scenario", str(sc), "--controllers", "ilbc_practical",
-                 "--out", str(short)]) == 0
-    assert main(["run", "--resume", str(short), "--trials", "2"]) == 0
-    assert main(["run", "--scenario", str(sc), "--controllers", "ilbc_practical", "--trials", "2",
-                 "--out", str(whole)]) == 0
+                 "--out", str(short), "--keep-checkpoints", *record]) == 0
+    assert main(["run", "--resume", str(short), "--trials", "3"]) == 0
+    assert main(["run", "--scenario", str(sc), "--controllers", "ilbc_practical", "--trials", "3",
+                 "--out", str(whole), *record]) == 0
     capsys.readouterr()
     _same_results(short, whole, ["ilbc_practical"])
 

@@ -314,14 +314,24 @@ def _trial_bytes(sc) -> tuple[int, int]:
     return per_sample * samples, 8 * samples * (6 * n + 10)
 
 
+def _kept(sc, trials: int) -> float:
+    """Trials' worth of time series that a run of ``trials`` trials of ``sc`` holds (its
+    ``record`` settings: every trial, the first and the last, or the last; thinned by
+    ``record.every``)."""
+    whole = trials if sc.record.trials == "all" else min(trials, 2 if sc.record.trials ==
+                                                        "first_last" else 1)
+    return whole / sc.record.every
+
+
 def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
     """Memory (the largest folder's controllers side by side) and disk (every folder) a run
     needs, in bytes, and the largest trial's size in words: from the samples, channels and
-    variables of each trial, and the trials of each controller.
+    variables of each trial, the trials of each controller and what the scenario keeps of them
+    (``record``).
 
-    Per controller a run holds every trial's record, its stack in the dataset and the netCDF
-    bytes (3 copies), one trial being recorded and the reference (about 6 channels' worth of
-    arrays); on disk each trial is in its checkpoint and in the results file."""
+    Per controller a run holds the kept trials' records, their stack in the dataset and the
+    netCDF bytes (3 copies), one trial being recorded and the reference (about 6 channels'
+    worth of arrays); on disk each kept trial is in its checkpoint and in the results file."""
     memory = disk = 0.0
     what = ""
     for _, sc, plan in sets:
@@ -330,13 +340,18 @@ def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
         by = plan.get("trials_by", {})
         counts = [by.get(c, plan["trials"]) or sc.trials for c in plan["controllers"]]
         side = min(jobs or len(counts), len(counts))
-        each = sorted((trial * (3 * t + 1) + reference for t in counts), reverse=True)
+        each = sorted((trial * (3 * _kept(sc, t) + 1) + reference for t in counts),
+                      reverse=True)
         if _BASE + sum(each[:side]) > memory:
             memory = _BASE + sum(each[:side])
             what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {samples} samples x {n} channels, "
                     f"{max(counts)} trials, {side} controller{'s' * (side > 1)} side by side")
-        disk += sum(2 * trial * t for t in counts)
+        disk += sum(2 * trial * _kept(sc, t) + _PER_TRIAL * t for t in counts)
     return memory, disk, what
+
+
+#: bytes a trial costs on disk whatever is kept of its series: its figures, diagnostics, file
+_PER_TRIAL = 4096
 
 
 def check_resources(sets, jobs: int | None) -> None:

@@ -146,7 +146,7 @@ def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
             outputs.clear_run(out, sets[0][2]["controllers"])
         for folder, sc, plan in sets:
             _save_plan(folder, sc, plan)
-    elif args.trials is not None:  # the run grows to --trials: its plans say so from now on
+    elif args.trials is not None or args.keep_checkpoints:  # the plans say so from now on
         for folder, _, plan in sets:
             write_atomic(folder / "run.json", json.dumps(plan).encode())
     start = time.perf_counter()
@@ -232,10 +232,31 @@ def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
     plan = {"controllers": controllers, "trials": trials,  # rows say whose gains when the
             "label": "printed gains" if extras else "",       # table mixes given and tuned
             "extras": [e[0] for e in extras]}
+    keep = bool(args.keep_checkpoints)
+    scenario = _with_record(scenario, args)
+    extras = [(f, _with_record(sc, args), dict(sub, keep_checkpoints=keep))
+              for f, sc, sub in extras]
+    plan["keep_checkpoints"] = keep
     out = outputs.check_folder(args.out if args.out is not None else OUT, "--out")
     if not args.overwrite:
         outputs.refuse_another_run(out, scenario, plan, args.command)
     return out, [(out, scenario, plan)] + [(out / f, sc, sub) for f, sc, sub in extras]
+
+
+def _with_record(scenario, args: argparse.Namespace):
+    """``scenario`` with what ``--record`` and ``--record-every`` ask it to keep."""
+    changes = {}
+    if args.record is not None:
+        changes["trials"] = args.record
+    if args.record_every is not None:
+        changes["every"] = args.record_every
+    if not changes:
+        return scenario
+    try:
+        return scenario.replace(record=scenario.record.replace(**changes))
+    except ValueError as exc:
+        flag = "--record-every" if "every" in str(exc) else "--record"
+        raise ValueError(f"{flag}: {exc}") from None
 
 
 def _resumed_sets(args: argparse.Namespace) -> tuple:
@@ -244,8 +265,11 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
     from pathlib import Path
 
     given = [f"--{f.replace('_', '-')}" for f in ("scenario", "plant", "actuator", "out",
-                                                   "controllers", "overwrite", "no_extras")
+                                                   "controllers", "overwrite", "no_extras",
+                                                   "record", "record_every")
              if getattr(args, f, None) not in (None, False)]
+    if args.command == "reproduce" and args.record == REPRODUCE_RECORD:
+        given.remove("--record")  # the default of reproduce, not a flag given
     if given:
         raise ValueError(f"--resume continues the run saved in its folder (its scenario.toml "
                          f"and run.json); do not pass {given[0]} with it (--trials N extends "
@@ -265,8 +289,17 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
                     raise ValueError(f"--trials {args.trials}: {str(folder)!r} already holds "
                                      f"{have} trials of {name}; --trials with --resume can only "
                                      f"extend a run")
+                stem = name.replace(":", ".")
+                if (have < args.trials and (folder / f"{stem}.nc").is_file()
+                        and not (folder / "checkpoints" / stem / "state.npz").is_file()):
+                    raise ValueError(f"--trials {args.trials}: the run of {name} in "
+                                     f"{str(folder)!r} finished and its checkpoints (the "
+                                     f"learned memory) were removed, so it cannot be extended; "
+                                     f"run it with --keep-checkpoints to extend it later")
         if args.trials is not None:
             p["trials"] = args.trials
+        if args.keep_checkpoints:
+            p["keep_checkpoints"] = True
     return out, sets
 
 
@@ -274,6 +307,9 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
 CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
 #: the output folder without ``--out``
 OUT = "results"
+#: what ``pmarm reproduce`` keeps of each trial's time series without ``--record``: the last
+#: trial's, which the figures draw (the tables count every trial's figures of merit)
+REPRODUCE_RECORD = "last"
 def _reproduction_extras(controllers, trials) -> list:
     """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
     gains, the same controllers and the bound with the gains of the equal-effort tuning
@@ -330,6 +366,7 @@ def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
     """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
     and summary; return ``{controller: dataset}``. Once ``stop()`` is true no controller starts
     another trial: the finished ones are saved (and checkpointed, so ``--resume`` continues)."""
+    import shutil
     from concurrent.futures import ThreadPoolExecutor
 
     from ._io import write_atomic
@@ -361,15 +398,13 @@ def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
         if stop():
             return None  # interrupted before it started
         ckpt = out / "checkpoints" / stem
-        if (resuming and final.is_file() and not (ckpt / "assembled.json").is_file()
-                and not (ckpt / "trial_0000.npz").is_file()):
-            # finished by an earlier pmarm, which deleted the trial files without a note
-            Checkpoint(ckpt, scenario.toml(), name).compact(final)
         ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
                         resume=resuming, engine=args.engine, stop=stop)
         save(ds, final)
-        if ds.sizes["trial"] == want:  # the assembled file holds the trials now
-            Checkpoint(ckpt, scenario.toml(), name).compact(final)
+        if ds.sizes["trial"] == want and plan.get("keep_checkpoints"):
+            Checkpoint(ckpt, scenario.toml(), name).compact(final)  # the file holds the trials
+        elif ds.sizes["trial"] == want:  # finished: the results file is the record
+            shutil.rmtree(ckpt, ignore_errors=True)
         return ds
 
     # controllers run side by side: the compiled trial loop releases the GIL, so threads share
@@ -382,6 +417,10 @@ def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
 
         results = {name: futures[name].result() for name in controllers}
     results = {name: ds for name, ds in results.items() if ds is not None}
+    try:
+        (out / "checkpoints").rmdir()  # once every controller's is removed
+    except OSError:
+        pass
     if not results:
         return results
     if len(results) < len(controllers) or any(ds.attrs.get("stopped") for ds in
@@ -710,6 +749,20 @@ def _parser() -> argparse.ArgumentParser:
                              "reference loop (default: auto)")
         sp.add_argument("--jobs", type=int, default=None,
                         help="controllers run side by side (default: all of them)")
+        sp.add_argument("--record", choices=["all", "first_last", "last"],
+                        default=REPRODUCE_RECORD if name == "reproduce" else None,
+                        help="trials whose time series the results files keep; every trial "
+                             "keeps its status and figures of merit, computed at the control "
+                             "rate (default: "
+                             + (f"{REPRODUCE_RECORD}, what the figures draw" if name == "reproduce"
+                                else "the scenario's [record] trials") + ")")
+        sp.add_argument("--record-every", type=int, default=None, metavar="K",
+                        help="keep every K-th control sample of the time series (default: the "
+                             "scenario's [record] every, 1 = all)")
+        sp.add_argument("--keep-checkpoints", action="store_true",
+                        help="keep each controller's checkpoint (its learned memory) after the "
+                             "run finishes, so that --resume DIR --trials N can extend it "
+                             "(default: removed; an interrupted run always keeps them)")
         if name == "reproduce":
             sp.add_argument("--no-extras", action="store_true",
                             help="only the paper's run: without the model-based bound, the "

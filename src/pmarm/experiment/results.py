@@ -364,6 +364,24 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
     return out
 
 
+def check_trial(ds: xr.Dataset, trial) -> int:
+    """Trial number ``trial`` of ``ds`` (1..N; ``None``: the last) whose time series the file
+    keeps, as a position (from 0); otherwise a ValueError that says which trials it keeps."""
+    n = ds.sizes["trial"]
+    if trial is None:
+        trial = n
+    if isinstance(trial, bool) or not isinstance(trial, int | np.integer) or not 1 <= trial <= n:
+        raise ValueError(f"trial must be a trial number of the run, 1..{n}, got {trial!r}")
+    if "recorded" in ds and not bool(ds["recorded"].values[int(trial) - 1]):
+        kept = [int(k) for k, r in zip(ds["trial"].values, ds["recorded"].values, strict=True)
+                if r]
+        raise ValueError(f"trial {trial}'s time series are not kept in these results (record."
+                         f"trials = {ds.attrs.get('record_trials', '?')!r} keeps trial"
+                         f"{'s' * (len(kept) != 1)} {', '.join(map(str, kept))}); run again "
+                         f"with --record all, or [record] trials = \"all\" in the scenario")
+    return int(trial) - 1
+
+
 def _check_results(ds: object) -> xr.Dataset:
     needed = ("q", "x_ref", "u", "psi", "valid", "status")
     if not isinstance(ds, xr.Dataset) or any(v not in ds for v in needed):

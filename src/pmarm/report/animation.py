@@ -40,18 +40,14 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: f
 
     Returns the paths written. ``fps`` frames per simulated second.
     """
-    from ..experiment.results import masked
+    from ..experiment.results import check_trial, masked
     from ..experiment.scenario import Scenario
 
     if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
         raise ValueError("ds must be a results dataset written by pmarm (with its scenario)")
     if not fps > 0:
         raise ValueError(f"fps must be > 0, got {fps!r}")
-    n_trials = ds.sizes["trial"]
-    if trial is None:
-        trial = n_trials
-    if isinstance(trial, bool) or not isinstance(trial, int) or not 1 <= trial <= n_trials:
-        raise ValueError(f"trial must be a trial number of the run, 1..{n_trials}, got {trial!r}")
+    trial = check_trial(ds, trial) + 1
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         from PIL import Image, ImageDraw

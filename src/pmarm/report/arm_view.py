@@ -20,18 +20,14 @@ __all__ = ["plot_arm", "animate_arm"]
 
 
 def _trial(ds: xr.Dataset, trial):
-    from ..experiment.results import masked
+    from ..experiment.results import check_trial, masked
     from ..experiment.scenario import Scenario
 
     if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
         raise ValueError("ds must be a results dataset written by pmarm (pmarm.load)")
-    n = ds.sizes["trial"]
-    if trial is None:
-        trial = n
-    if isinstance(trial, bool) or not isinstance(trial, int | np.integer) or not 1 <= trial <= n:
-        raise ValueError(f"trial must be a trial number of the run, 1..{n}, got {trial!r}")
+    k = check_trial(ds, trial)
     sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
-    return sc, masked(ds).isel(trial=int(trial) - 1), int(trial)
+    return sc, masked(ds).isel(trial=k), k + 1
 
 
 def _samples(d: xr.Dataset, times) -> tuple[np.ndarray, np.ndarray]:
