@@ -462,3 +462,39 @@ def test_run_trials_stops_between_trials_and_resumes_bit_identically(tmp_path):
     xr.testing.assert_identical(rest.drop_attrs(), whole.drop_attrs())
     with pytest.raises(ValueError, match="stop must be a callable"):
         run_trials(sc, "ilbc", stop=True)
+
+
+# ------------------------------------------------------------------ what the files keep
+def test_record_last_keeps_the_figures_and_tables_in_a_fraction_of_the_disk(tmp_path, capsys):
+    """``--record last``: the same figures (byte for byte) and tables as every sample of every
+    trial, a smaller file, no checkpoints left; plot-arm of a dropped trial: one line, exit 2."""
+    sc = _scenario(tmp_path, "T = 0.6\ntrials = 3\n")
+    full, last = tmp_path / "full", tmp_path / "last"
+    for out, record in ((full, "all"), (last, "last")):
+        assert main(["run", "--scenario", str(sc), "--controllers", "ilbc_practical", "--out",
+                     str(out), "--record", record]) == 0
+    capsys.readouterr()
+    assert not (last / "checkpoints").exists() and not (full / "checkpoints").exists()
+    figures = sorted(p.name for p in full.glob("*.png"))
+    assert figures and figures == sorted(p.name for p in last.glob("*.png"))
+    for name in figures:
+        assert (full / name).read_bytes() == (last / name).read_bytes(), name
+    assert (full / "summary.txt").read_text() == (last / "summary.txt").read_text()
+    nc = "ilbc_practical.nc"
+    assert (last / nc).stat().st_size < 0.6 * (full / nc).stat().st_size
+    _main_error(capsys, ["plot-arm", last / nc, "--trial", "1", "--out", tmp_path / "a.png"],
+                "trial 1's time series are not kept in these results (record.trials = 'last' "
+                "keeps trial 3); run again with --record all")
+    assert not (tmp_path / "a.png").exists()
+
+
+@pytest.mark.parametrize("flag, match", [
+    (["--record-every", "7"], "--record-every: record.every must divide the trial's 1200 control "
+                              "steps"),
+    (["--record-every", "0"], "--record-every: record.every must be a whole number >= 1, got 0"),
+])
+def test_a_record_step_that_does_not_fit_is_refused_before_anything_is_written(
+        tmp_path, capsys, flag, match):
+    out = tmp_path / "out"
+    _main_error(capsys, ["run", "--scenario", _scenario(tmp_path), "--out", out, *flag], match)
+    assert not out.exists()

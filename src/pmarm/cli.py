@@ -255,8 +255,9 @@ def _with_record(scenario, args: argparse.Namespace):
     try:
         return scenario.replace(record=scenario.record.replace(**changes))
     except ValueError as exc:
-        flag = "--record-every" if "every" in str(exc) else "--record"
-        raise ValueError(f"{flag}: {exc}") from None
+        msg = str(exc) if str(exc).startswith("record.") else f"record.{exc}"
+        flag = "--record-every" if "every" in msg else "--record"
+        raise ValueError(f"{flag}: {msg}") from None
 
 
 def _resumed_sets(args: argparse.Namespace) -> tuple:

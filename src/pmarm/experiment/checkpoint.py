@@ -3,7 +3,9 @@
 After every trial ``k`` a folder receives, each file written atomically (temporary file, fsync,
 rename):
 
-1. ``trial_<k>.npz``: that trial's record (numpy arrays; the assembled results are netCDF);
+1. ``trial_<k>.npz``: that trial's record (numpy arrays; the assembled results are netCDF) --
+   once a later trial ends, a trial whose time series the scenario's ``record`` does not keep
+   is written again with its figures of merit alone;
 2. ``state.npz``: the iteration memory (learned parameters and adaptive estimates), the random
    generator's state, the number of trials done, and the scenario and controller it belongs to.
 

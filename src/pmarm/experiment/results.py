@@ -5,13 +5,18 @@ pma4N``; coordinate ``group``: "scara" or "pma"). Variables:
 
 * per trial and sample: ``q``, ``qd`` (measured), ``x_ref``, ``x_ref_d`` (reconstructed reference
   ``x_g`` and its derivative), ``u`` (command held over the next step), ``blf`` (``V_1``);
-* per trial: ``status`` ("ok" or the failure message), ``n_valid`` (samples simulated), and
-  the mask ``valid (trial, time)``; samples after a trial ended early are 0, never NaN;
+* per trial: ``status`` ("ok" or the failure message), ``n_valid`` (control samples
+  simulated), ``recorded`` (its time series are kept), the figures of merit of :func:`metrics`
+  (computed at the full control rate as the trial ended) and the mask ``valid (trial,
+  time)``; samples after a trial ended early, and the series of a trial not kept, are 0 in
+  the arrays, never NaN;
 * shared: ``x_c`` (desired trajectory before reconstruction), ``psi``, and the outer loop
   ``x_d``, ``x_e``, ``x_r``, ``F_int``.
 
-Attributes: the controller name, the scenario as TOML text, ``dt``, ``rho``, ``F_id``. Files are
-written atomically. :func:`metrics` computes the per-trial figures of the reproduction table;
+The time series are kept as the scenario's ``record`` settings say (:func:`keep_record`:
+every ``record.every``-th sample, of every trial or of the first and last, or the last).
+Attributes: the controller name, the scenario as TOML text, ``dt``, ``rho``, ``F_id``,
+``record_every``, ``record_trials``. Files are written atomically. :func:`metrics` computes the per-trial figures of the reproduction table;
 plotting reads the dataset and never recomputes a simulation.
 """
 

@@ -1,0 +1,100 @@
+"""What a results file keeps (scenario ``[record]``): every k-th sample, the time series of all,
+the first and last, or the last trial; the figures of merit of every trial at the control
+rate, whatever is kept."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from pmarm import Scenario
+from pmarm.experiment import load, metrics, run_trials, save
+from pmarm.experiment.results import check_trial
+
+SHORT = Scenario.paper().replace(T=0.6, trials=3)
+
+
+def _record(sc, **kw):
+    return sc.replace(record=sc.record.replace(**kw))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """ilbc_practical (it learns, so the trials differ) kept whole, and kept thinly."""
+    whole = run_trials(SHORT, "ilbc_practical")
+    thin = run_trials(_record(SHORT, every=4, trials="last"), "ilbc_practical")
+    return whole, thin
+
+
+def test_the_figures_of_merit_are_those_of_the_full_rate_whatever_is_kept(runs):
+    whole, thin = runs
+    a, b = metrics(whole), metrics(thin)
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    # and they are what the full-rate series give (the dataset's own, computed in the run)
+    from pmarm.experiment.results import _series_metrics
+
+    for name, value in _series_metrics(whole).items():
+        np.testing.assert_allclose(a[name].values, value, rtol=1e-13, err_msg=name)
+
+
+def test_thin_results_hold_every_kth_sample_of_the_kept_trial_only(runs):
+    whole, thin = runs
+    assert thin.sizes["time"] == (whole.sizes["time"] - 1) // 4 + 1
+    np.testing.assert_array_equal(thin["time"].values, whole["time"].values[::4])
+    assert list(thin["recorded"].values) == [False, False, True]
+    for name in ("q", "u", "x_ref", "qd"):
+        np.testing.assert_array_equal(thin[name].values[-1], whole[name].values[-1, ::4])
+        assert not thin[name].values[:2].any()  # dropped trials: zeros in the arrays ...
+    assert not thin["valid"].values[:2].any()  # ... which are not valid samples
+    assert list(thin["n_valid"].values) == list(whole["n_valid"].values)  # what each trial ran
+    np.testing.assert_array_equal(thin["psi"].values, whole["psi"].values[::4])
+    np.testing.assert_array_equal(thin["x_c"].values, whole["x_c"].values[::4])
+
+
+def test_first_last_keeps_the_first_and_the_last():
+    ds = run_trials(_record(SHORT, trials="first_last"), "pd")
+    assert list(ds["recorded"].values) == [True, False, True]
+
+
+def test_a_saved_thin_file_loads_masked_and_keeps_its_figures(runs, tmp_path):
+    _, thin = runs
+    back = load(save(thin, tmp_path / "thin.nc"))
+    assert np.isnan(back["q"].values[:2]).all() and np.isnan(back["x_ref"].values[:2]).all()
+    assert np.isfinite(back["q"].values[2]).all()
+    xr.testing.assert_identical(metrics(back), metrics(thin))
+    whole = save(runs[0], tmp_path / "whole.nc")
+    # a twelfth of the samples, plus what a file costs whatever it holds (~0.1 MB of headers)
+    assert (tmp_path / "thin.nc").stat().st_size < 0.3 * whole.stat().st_size
+
+
+def test_a_trial_whose_series_are_dropped_is_refused_by_name(runs):
+    _, thin = runs
+    assert check_trial(thin, None) == 2 and check_trial(thin, 3) == 2
+    with pytest.raises(ValueError, match=r"trial 1's time series are not kept in these results "
+                                         r"\(record.trials = 'last' keeps trial 3\)"):
+        check_trial(thin, 1)
+    with pytest.raises(ValueError, match=r"trial number of the run, 1..3, got 4"):
+        check_trial(thin, 4)
+
+
+def test_every_must_divide_the_trial():
+    with pytest.raises(ValueError, match=r"record.every must divide the trial's 1200 control "
+                                         r"steps \(T / dt\).*got 7"):
+        _record(SHORT, every=7)
+    with pytest.raises(ValueError, match=r"record.trials must be one of 'all', 'first_last', "
+                                         r"'last', got 'some'"):
+        Scenario.from_dict({"record": {"trials": "some"}})
+
+
+def test_a_long_run_holds_and_checkpoints_only_what_it_keeps(tmp_path):
+    """The trials no longer kept shrink to their figures in memory and in the checkpoint, and
+    a resumed run gives the same dataset as one run at once."""
+    sc = _record(SHORT, trials="last")
+    whole = run_trials(sc, "ilbc_practical")
+    run_trials(sc, "ilbc_practical", trials=2, checkpoint=tmp_path)
+    sizes = {p.name: p.stat().st_size for p in tmp_path.glob("trial_*.npz")}
+    assert sizes["trial_0001.npz"] < 0.05 * sizes["trial_0002.npz"]
+    resumed = run_trials(sc, "ilbc_practical", checkpoint=tmp_path, resume=True)
+    xr.testing.assert_identical(resumed.drop_attrs(), whole.drop_attrs())
+    assert resumed.attrs["record_trials"] == "last"
