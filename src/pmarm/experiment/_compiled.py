@@ -147,16 +147,26 @@ _KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant",
 _SAID = []  # the first-compile notice, once per process
 
 
-def compile_notice(plant, controller, scenario) -> str | None:
-    """A one-line notice when this trial is about to compile the trial loop (first use on
-    this install: numba writes it to its cache, later runs load it in a moment), else None."""
+def _cache_folder():
+    """The folder numba caches the trial loop in: the one its cache locator chose (beside the
+    module, or a user folder when the install cannot be written), else ``NUMBA_CACHE_DIR`` or
+    beside the module."""
     import os
     from pathlib import Path
 
+    try:
+        return Path(trial_loop._cache._cache_path)  # numba's FunctionCache (not public API)
+    except (AttributeError, TypeError):
+        where = os.environ.get("NUMBA_CACHE_DIR")
+        return Path(where) if where else Path(__file__).parent / "__pycache__"
+
+
+def compile_notice(plant, controller, scenario) -> str | None:
+    """A one-line notice when this trial is about to compile the trial loop (first use on
+    this install: numba writes it to its cache, later runs load it in a moment), else None."""
     if _SAID or supports(plant, controller, scenario) is not None or trial_loop.signatures:
         return None
-    where = os.environ.get("NUMBA_CACHE_DIR")  # numba's cache: there, or beside the module
-    folder = Path(where) if where else Path(__file__).parent / "__pycache__"
+    folder = _cache_folder()
     if folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi")):
         return None
     _SAID.append(True)

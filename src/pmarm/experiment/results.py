@@ -16,8 +16,9 @@ pma4N``; coordinate ``group``: "scara" or "pma"). Variables:
 The time series are kept as the scenario's ``record`` settings say (:func:`keep_record`:
 every ``record.every``-th sample, of every trial or of the first and last, or the last).
 Attributes: the controller name, the scenario as TOML text, ``dt``, ``rho``, ``F_id``,
-``record_every``, ``record_trials``. Files are written atomically. :func:`metrics` computes the per-trial figures of the reproduction table;
-plotting reads the dataset and never recomputes a simulation.
+``record_every``, ``record_trials``. Files are written atomically. :func:`metrics` gives the
+per-trial figures of the reproduction table; plotting reads the dataset and never recomputes a
+simulation.
 """
 
 from __future__ import annotations
