@@ -498,3 +498,28 @@ def test_a_record_step_that_does_not_fit_is_refused_before_anything_is_written(
     out = tmp_path / "out"
     _main_error(capsys, ["run", "--scenario", _scenario(tmp_path), "--out", out, *flag], match)
     assert not out.exists()
+
+
+def test_reproduce_keeps_what_a_scenario_file_asks_and_says_why_a_folder_differs(
+        tmp_path, capsys, no_figures):
+    """reproduce keeps the last trial's series of a registered scenario, but a scenario file's
+    own [record]; a folder that differs only in what it keeps says so, and how to match it."""
+    from pmarm.experiment import load
+
+    sc = _scenario(tmp_path, 'T = 0.6\ntrials = 2\n[record]\ntrials = "all"\nevery = 2\n')
+    out = tmp_path / "out"
+    assert main(["reproduce", "--scenario", str(sc), "--controllers", "pd", "--out",
+                 str(out)]) == 0
+    ds = load(out / "pd.nc")
+    assert list(ds["recorded"].values) == [True, True] and ds.attrs["record_every"] == 2
+    capsys.readouterr()
+    before = _snapshot(out)
+    _main_error(capsys, ["reproduce", "--scenario", sc, "--controllers", "pd", "--out", out,
+                         "--record", "last"],
+                "the same trials, but it keeps record.trials = 'all', record.every = 2 (this "
+                "run: 'last', 2); --record all --record-every 2 matches it")
+    _main_error(capsys, ["reproduce", "--resume", out, "--record", "last"],
+                "do not pass --record with it")
+    _main_error(capsys, ["reproduce", "--resume", out, "--keep-checkpoints"],
+                "--keep-checkpoints: the run in")
+    assert _snapshot(out) == before

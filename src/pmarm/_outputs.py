@@ -222,6 +222,11 @@ def _differs(out, scenario, plan: dict) -> str | None:
     except ValueError:
         return "its scenario.toml is missing or unreadable"
     if before.toml() != scenario.toml():
+        if before.simulation_toml() == scenario.simulation_toml():  # the same trials, kept
+            r, now = before.record, scenario.record                  # otherwise
+            return (f"the same trials, but it keeps record.trials = {r.trials!r}, record.every "
+                    f"= {r.every} (this run: {now.trials!r}, {now.every}); --record {r.trials} "
+                    f"--record-every {r.every} matches it")
         if before.name != scenario.name:
             return f"scenario {before.name!r}, not {scenario.name!r}"
         return f"another scenario: {_first_difference(before.to_dict(), scenario.to_dict())}"

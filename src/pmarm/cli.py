@@ -204,9 +204,10 @@ def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
 
     if args.scenario is None and args.command == "run":
         raise ValueError("run needs --scenario FILE (or --resume DIR)")
+    registered = not args.scenario or (args.command == "reproduce" and args.scenario in SCENARIOS)
     if not args.scenario:
         scenario = Scenario.paper()
-    elif args.command == "reproduce" and args.scenario in SCENARIOS:
+    elif registered:
         scenario = Scenario.named(args.scenario)
     else:
         scenario = Scenario.from_toml(args.scenario)
@@ -233,8 +234,11 @@ def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
             "label": "printed gains" if extras else "",       # table mixes given and tuned
             "extras": [e[0] for e in extras]}
     keep = bool(args.keep_checkpoints)
-    scenario = _with_record(scenario, args)
-    extras = [(f, _with_record(sc, args), dict(sub, keep_checkpoints=keep))
+    record = args.record
+    if record is None and args.command == "reproduce":  # a registered scenario's figures: the
+        record = REPRODUCE_RECORD if registered else None  # last trial; a file keeps its own
+    scenario = _with_record(scenario, record, args.record_every)
+    extras = [(f, _with_record(sc, record, args.record_every), dict(sub, keep_checkpoints=keep))
               for f, sc, sub in extras]
     plan["keep_checkpoints"] = keep
     out = outputs.check_folder(args.out if args.out is not None else OUT, "--out")
@@ -243,13 +247,13 @@ def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
     return out, [(out, scenario, plan)] + [(out / f, sc, sub) for f, sc, sub in extras]
 
 
-def _with_record(scenario, args: argparse.Namespace):
-    """``scenario`` with what ``--record`` and ``--record-every`` ask it to keep."""
+def _with_record(scenario, trials: str | None, every: int | None):
+    """``scenario`` keeping what ``--record`` (``trials``) and ``--record-every`` ask."""
     changes = {}
-    if args.record is not None:
-        changes["trials"] = args.record
-    if args.record_every is not None:
-        changes["every"] = args.record_every
+    if trials is not None:
+        changes["trials"] = trials
+    if every is not None:
+        changes["every"] = every
     if not changes:
         return scenario
     try:
@@ -269,8 +273,6 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
                                                    "controllers", "overwrite", "no_extras",
                                                    "record", "record_every")
              if getattr(args, f, None) not in (None, False)]
-    if args.command == "reproduce" and args.record == REPRODUCE_RECORD:
-        given.remove("--record")  # the default of reproduce, not a flag given
     if given:
         raise ValueError(f"--resume continues the run saved in its folder (its scenario.toml "
                          f"and run.json); do not pass {given[0]} with it (--trials N extends "
@@ -281,18 +283,24 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
     scenario, plan = _saved_plan(out)
     sets = [(out, scenario, plan)] + [(out / f, *_saved_plan(out / f))
                                       for f in plan.get("extras", [])]
+    from .experiment.checkpoint import Checkpoint
+
+    removed = []  # per controller: finished, its checkpoints removed
     for folder, sc, p in sets:
         for name in p["controllers"]:
+            stem = name.replace(":", ".")
+            Checkpoint(folder / "checkpoints" / stem, sc.toml(), name).check()  # before writing
             have = outputs.trials_done(folder, sc, name)  # also: its results file is one
+            finished = (folder / f"{stem}.nc").is_file() and not (
+                folder / "checkpoints" / stem / "state.npz").is_file()
+            removed.append(finished)
             if args.trials is not None and name not in p.get("trials_by", {}):
                 # (a controller with trials_by runs its fixed trials: it does not learn)
                 if have > args.trials:
                     raise ValueError(f"--trials {args.trials}: {str(folder)!r} already holds "
                                      f"{have} trials of {name}; --trials with --resume can only "
                                      f"extend a run")
-                stem = name.replace(":", ".")
-                if (have < args.trials and (folder / f"{stem}.nc").is_file()
-                        and not (folder / "checkpoints" / stem / "state.npz").is_file()):
+                if have < args.trials and finished:
                     raise ValueError(f"--trials {args.trials}: the run of {name} in "
                                      f"{str(folder)!r} finished and its checkpoints (the "
                                      f"learned memory) were removed, so it cannot be extended; "
@@ -301,6 +309,10 @@ def _resumed_sets(args: argparse.Namespace) -> tuple:
             p["trials"] = args.trials
         if args.keep_checkpoints:
             p["keep_checkpoints"] = True
+    if args.keep_checkpoints and all(removed) and args.trials is None:
+        raise ValueError(f"--keep-checkpoints: the run in {str(out)!r} finished and its "
+                         f"checkpoints were removed then; there is nothing to keep (a new run "
+                         f"with --keep-checkpoints keeps them)")
     return out, sets
 
 
@@ -750,13 +762,14 @@ def _parser() -> argparse.ArgumentParser:
                              "reference loop (default: auto)")
         sp.add_argument("--jobs", type=int, default=None,
                         help="controllers run side by side (default: all of them)")
-        sp.add_argument("--record", choices=["all", "first_last", "last"],
-                        default=REPRODUCE_RECORD if name == "reproduce" else None,
+        sp.add_argument("--record", choices=["all", "first_last", "last"], default=None,
                         help="trials whose time series the results files keep; every trial "
                              "keeps its status and figures of merit, computed at the control "
                              "rate (default: "
-                             + (f"{REPRODUCE_RECORD}, what the figures draw" if name == "reproduce"
-                                else "the scenario's [record] trials") + ")")
+                             + (f"{REPRODUCE_RECORD} for a registered scenario, what the figures "
+                                f"draw; a scenario file's own [record] trials"
+                                if name == "reproduce" else "the scenario's [record] trials")
+                             + ")")
         sp.add_argument("--record-every", type=int, default=None, metavar="K",
                         help="keep every K-th control sample of the time series (default: the "
                              "scenario's [record] every, 1 = all)")

@@ -98,3 +98,62 @@ def test_a_long_run_holds_and_checkpoints_only_what_it_keeps(tmp_path):
     resumed = run_trials(sc, "ilbc_practical", checkpoint=tmp_path, resume=True)
     xr.testing.assert_identical(resumed.drop_attrs(), whole.drop_attrs())
     assert resumed.attrs["record_trials"] == "last"
+
+
+def test_the_stored_figures_are_those_of_the_arrays(runs):
+    """Checked by hand on the full-rate run: peak and RMS PMA |s1| on [rho, T], peak |u|."""
+    whole, _ = runs
+    m = metrics(whole)
+    pma = whole["group"].values == "pma"
+    window = whole["time"].values >= SHORT.rho - 1e-12
+    for k in range(whole.sizes["trial"]):
+        e = np.abs(whole["x_ref"].values[k] - whole["q"].values[k])[window][:, pma]
+        assert float(m["max_s1_pma"][k]) == e.max()
+        np.testing.assert_allclose(float(m["rms_s1_pma"][k]), np.sqrt(np.mean(e * e)), rtol=1e-13)
+        assert float(m["max_u_pma"][k]) == np.abs(whole["u"].values[k][:, pma]).max()
+
+
+def test_a_file_without_stored_figures_gets_them_from_its_series(runs):
+    """A results file written before the figures were stored (no ``recorded``, no figures, no
+    ``record_*`` attributes) tabulates as before."""
+    from pmarm.experiment.results import STORED_METRICS
+
+    whole, _ = runs
+    old = whole.drop_vars([v for v in (*STORED_METRICS, "recorded") if v in whole])
+    old.attrs = {k: v for k, v in whole.attrs.items() if not k.startswith("record_")}
+    a, b = metrics(old), metrics(whole)
+    for name in b.data_vars:
+        if name != "status":
+            np.testing.assert_allclose(a[name].values, b[name].values, rtol=1e-13, err_msg=name)
+
+
+def test_a_time_window_gets_its_own_figures_and_thinned_results_refuse_one(runs):
+    whole, thin = runs
+    part = whole.isel(time=slice(0, 601))  # t <= 0.3 s
+    m = metrics(part)
+    pma = whole["group"].values == "pma"
+    assert float(m["max_u_pma"][0]) == np.abs(part["u"].values[0][:, pma]).max()
+    assert float(m["max_u_pma"][0]) < float(metrics(whole)["max_u_pma"][0])
+    with pytest.raises(ValueError, match=r"the figures of part of a trial need every sample; "
+                                         r"these results keep every 4-th"):
+        metrics(thin.isel(time=slice(0, 50)))
+
+
+def test_checkpoints_and_sweeps_match_across_what_is_kept(tmp_path):
+    """What a file keeps does not change the trials: a checkpoint written without ``[record]``
+    (as before it existed) resumes, a sweep keeps its key; another scenario is still refused."""
+    from pmarm._io import write_npz
+    from pmarm.experiment.sweep import Sweep
+
+    run_trials(SHORT, "pd", trials=1, checkpoint=tmp_path)
+    with np.load(tmp_path / "state.npz") as z:
+        state = {k: z[k] for k in z.files}
+    state["scenario"] = np.array(SHORT.simulation_toml())  # no [record] table
+    write_npz(tmp_path / "state.npz", **state)
+    thin = _record(SHORT, trials="last")
+    resumed = run_trials(thin, "pd", checkpoint=tmp_path, resume=True)
+    xr.testing.assert_identical(resumed.drop_attrs(), run_trials(thin, "pd").drop_attrs())
+    with pytest.raises(ValueError, match="belongs to another run"):
+        run_trials(SHORT.replace(rho=0.4), "pd", checkpoint=tmp_path, resume=True)
+    assert (Sweep(SHORT, "pd", ({},), 1).key() == Sweep(thin, "pd", ({},), 1).key()
+            != Sweep(SHORT.replace(rho=0.4), "pd", ({},), 1).key())

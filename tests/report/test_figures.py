@@ -74,3 +74,26 @@ def test_plot_arm_draws_measured_beside_reference_and_refuses_bad_times(tmp_path
     assert (tmp_path / "a.gif").read_bytes()[:3] == b"GIF"
     assert main(["plot-arm", str(tmp_path / "a.png")]) == 2
     assert "cannot be read as netCDF" in capsys.readouterr().err
+
+
+def test_plot_arm_on_thinned_results_draws_the_kept_samples_the_trial_ran(tmp_path):
+    """``record.every = 4`` and a trial that ends early: the times drawn are samples it ran,
+    at the kept step, and the GIF's frames too."""
+    from pmarm import Scenario, run_trials
+    from pmarm.report.arm_view import _samples, animate_arm, plot_arm
+
+    sc = Scenario.paper().replace(T=0.6, trials=1, divergence_bound=0.02)
+    sc = sc.replace(record=sc.record.replace(every=4))
+    ds = run_trials(sc, "pd")  # diverges early
+    n_valid = int(ds["n_valid"][0])
+    assert n_valid < 0.5 * sc.n_steps
+    from pmarm.experiment.results import masked
+
+    d = masked(ds).isel(trial=0)
+    idx, t = _samples(d, None)
+    ended = (n_valid - 1) * sc.dt
+    assert t[-1] <= ended + 1e-12 and t[-1] > ended - 4 * sc.dt  # the last kept sample it ran
+    np.testing.assert_allclose(t, ds["time"].values[idx])
+    plot_arm(ds)
+    gif = animate_arm(ds, tmp_path / "a.gif", fps=100.0)
+    assert gif.read_bytes()[:3] == b"GIF"

@@ -15,8 +15,10 @@ simply run again (from the same memory and generator state, so it comes out iden
 
 Once the trials are assembled into a results file (:func:`.results.save`), :meth:`Checkpoint.
 compact` deletes the trial files and notes the results file in ``assembled.json``; the memory
-and generator state stay, so a finished run can still be extended: its records are read back
-from the results file (bit for bit: netCDF keeps float64).
+and generator state stay, so a finished run can still be extended (``run_trials`` with
+``resume=True``; ``pmarm run --keep-checkpoints``, as the CLI otherwise removes the folder of a
+finished run): its records are read back from the results file (bit for bit: netCDF keeps
+float64; a trial whose time series the file does not keep comes back as its figures alone).
 """
 
 from __future__ import annotations
@@ -100,6 +102,25 @@ class Checkpoint:
         except (OSError, ValueError, KeyError, TypeError):
             return None
 
+    def check(self) -> None:
+        """Refuse (ValueError) a folder whose checkpoint belongs to another run: another
+        controller, or a scenario whose trials differ (what is kept of them may)."""
+        path = self.folder / "state.npz"
+        if path.is_file():
+            with np.load(path) as z:
+                self._check(z)
+
+    def _check(self, z) -> None:
+        from .scenario import Scenario
+
+        if (str(z["controller"]) != self.controller
+                or not Scenario.same_simulation(str(z["scenario"]), self.scenario_toml)):
+            raise ValueError(
+                f"checkpoint {str(self.folder)!r} belongs to another run (controller "
+                f"{str(z['controller'])!r} or another scenario); resume it with its own "
+                f"scenario.toml, or use a fresh output folder"
+            )
+
     def load(self) -> tuple[int, Memory, dict, list[TrialRecord]] | None:
         """``(next_trial, memory, rng_state, records)``, or None when nothing was saved yet."""
         for stale in self.folder.glob(".*.tmp"):  # a write interrupted before its rename
@@ -108,12 +129,7 @@ class Checkpoint:
         if not path.is_file():
             return None
         with np.load(path) as z:
-            if str(z["scenario"]) != self.scenario_toml or str(z["controller"]) != self.controller:
-                raise ValueError(
-                    f"checkpoint {str(self.folder)!r} belongs to another run (controller "
-                    f"{str(z['controller'])!r} or another scenario); resume it with its own "
-                    f"scenario.toml, or use a fresh output folder"
-                )
+            self._check(z)
             next_trial = int(z["next_trial"])
             memory = Memory({k[4:]: z[k].copy() for k in z.files if k.startswith("mem_")},
                             int(z["memory_trials"]),

@@ -149,6 +149,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
         attrs={"controller": controller, "scenario": sc.toml(),
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "record_every": every, "record_trials": sc.record.trials,
+               "record_samples": len(t),
                "pmarm_version": __version__},
     )
     for name in STORED_METRICS:
@@ -324,12 +325,18 @@ def metrics(ds: xr.Dataset) -> xr.Dataset:
     Only the samples each trial ran count; a figure with no sample is NaN. A dataset of
     :func:`trial_dataset` (``run_trials``, ``load``) holds them, computed at the full control
     rate while the trials ran -- exact whatever its ``record`` settings kept of the time
-    series; a dataset without them (an older file) gets them from its time series."""
+    series; a dataset without them (an older file), or cut to a time window
+    (``ds.isel(time=...)``, every sample kept), gets them from its time series."""
     ds = _check_results(ds)
-    if "rms_s1_pma" in ds:
+    whole = ds.sizes["time"] == ds.attrs.get("record_samples", ds.sizes["time"])
+    if "rms_s1_pma" in ds and whole:
         figs = {k: ds[k].values for k in STORED_METRICS if k in ds}
-    else:
+    elif int(ds.attrs.get("record_every", 1)) == 1:  # a window of the trials: its own figures
         figs = _series_metrics(ds)
+    else:
+        raise ValueError(f"the figures of part of a trial need every sample; these results "
+                         f"keep every {ds.attrs['record_every']}-th (record.every), so only the "
+                         f"whole trials' figures are known")
     rms = figs["rms_s1_pma"]
     with np.errstate(divide="ignore", invalid="ignore"):  # NaN where a trial has no window
         figs["rate_pma"] = (np.concatenate([[np.nan], rms[1:] / rms[:-1]]) if len(rms)
@@ -368,6 +375,11 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
         out["max_p"] = float(np.where(valid[0][:, None], rec.p, 0.0).max())
     out["n_valid"] = int(rec.n_valid)
     return out
+
+
+def sample_step(ds: xr.Dataset) -> float:
+    """Seconds between two kept samples of ``ds``: ``dt`` times ``record.every``."""
+    return float(ds.attrs["dt"]) * int(ds.attrs.get("record_every", 1))
 
 
 def check_trial(ds: xr.Dataset, trial) -> int:
@@ -499,8 +511,9 @@ def save(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 def load(path: str | os.PathLike, *, mask: bool = True) -> xr.Dataset:
     """Read a dataset written by :func:`save` (fully into memory). By default the samples
     after each trial's end (a trial that diverged or reached ``psi``) are NaN in what was
-    measured and commanded (:func:`masked`), so they cannot pass for data; ``mask=False``
-    gives the arrays as saved (zeros there)."""
+    measured and commanded, and so is every series -- ``x_ref`` and ``x_ref_d`` too -- of a
+    trial whose series the file does not keep (``recorded``; :func:`masked`), so they cannot
+    pass for data; ``mask=False`` gives the arrays as saved (zeros there)."""
     out = read_netcdf(path, "results")
     try:
         _check_results(out)

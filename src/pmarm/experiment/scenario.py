@@ -1154,6 +1154,28 @@ class Scenario(Config):
 
         return tomli_w.dumps(self.to_dict())
 
+    def simulation_toml(self) -> str:
+        """The TOML of what the trials' results depend on: :meth:`toml` without ``[record]``
+        (what a results file keeps of them). Checkpoints and sweeps compare runs by it, so
+        those written before ``[record]`` existed still match."""
+        import tomli_w
+
+        data = self.to_dict()
+        data.pop("record")
+        return tomli_w.dumps(data)
+
+    @staticmethod
+    def same_simulation(a: str, b: str) -> bool:
+        """Whether two scenarios' TOML texts describe the same trials (:meth:`simulation_toml`);
+        a text that no longer parses is compared as it is."""
+        if a == b:
+            return True
+        try:
+            return (Scenario.from_toml_text(a).simulation_toml()
+                    == Scenario.from_toml_text(b).simulation_toml())
+        except ValueError:
+            return False
+
     def to_toml(self, path: str | os.PathLike) -> None:
         """Write atomically (temporary file, fsync, rename)."""
         write_atomic(Path(path), self.toml().encode())

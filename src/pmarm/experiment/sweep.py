@@ -205,7 +205,7 @@ class Sweep:
 
     def key(self) -> str:
         """A hash of everything that decides the results (for resuming)."""
-        blob = json.dumps([self.scenario.toml(), self.controller, self.trials,
+        blob = json.dumps([self.scenario.simulation_toml(), self.controller, self.trials,
                            [sorted(c.items()) for c in self.cases]], default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

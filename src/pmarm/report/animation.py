@@ -40,7 +40,7 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: f
 
     Returns the paths written. ``fps`` frames per simulated second.
     """
-    from ..experiment.results import check_trial, masked
+    from ..experiment.results import check_trial, masked, sample_step
     from ..experiment.scenario import Scenario
 
     if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
@@ -76,8 +76,8 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: f
     except Exception as exc:  # the backend could not make a context
         raise ValueError(_NO_GL + " ".join(str(exc).split())) from None
     d = masked(ds).isel(trial=trial - 1)
-    n_valid = int(d["n_valid"])
-    step = max(int(round(1.0 / (fps * float(ds.attrs["dt"])))), 1)
+    n_valid = int(d["valid"].sum())  # kept samples the trial ran (record.every may thin them)
+    step = max(int(round(1.0 / (fps * sample_step(ds)))), 1)
     out = Path(out)
     paths, frames = [], []
     q_all = d["q"].values

@@ -15,6 +15,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from .._io import write_with
+from ..experiment.results import sample_step
 
 __all__ = ["plot_arm", "animate_arm"]
 
@@ -33,7 +34,7 @@ def _trial(ds: xr.Dataset, trial):
 def _samples(d: xr.Dataset, times) -> tuple[np.ndarray, np.ndarray]:
     """Sample indices of ``times`` (default: 5 spread over the samples that ran)."""
     t = d["time"].values
-    end = int(d["n_valid"])
+    end = int(d["valid"].sum())  # kept samples the trial ran (record.every may thin them)
     if end < 1:
         raise ValueError("the trial has no sample to draw")
     if times is None:
@@ -101,8 +102,8 @@ def animate_arm(ds: xr.Dataset, out: str | Path, *, trial: int | None = None,
     arm = sc.arm_model()
     nb = sc.n_base
     k = np.linspace(0.0, 1.0, max(int(kappa), 2))
-    end = int(d["n_valid"])
-    step = max(int(round(1.0 / (fps * float(ds.attrs["dt"])))), 1)
+    end = int(d["valid"].sum())  # kept samples the trial ran (record.every may thin them)
+    step = max(int(round(1.0 / (fps * sample_step(ds)))), 1)
     frames = list(range(0, end, step))
     shapes = {var: np.stack([_curves(arm, d[var].values[i, nb:], k) for i in frames])
               for var in ("q", "x_ref")}
