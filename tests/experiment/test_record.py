@@ -8,7 +8,8 @@ import xarray as xr
 
 from pmarm import Scenario
 from pmarm.experiment import load, metrics, run_trials, save
-from pmarm.experiment.results import check_trial
+from pmarm.experiment.checkpoint import Checkpoint, records_from_results
+from pmarm.experiment.results import STORED_METRICS, check_trial
 
 SHORT = Scenario.paper().replace(T=0.6, trials=3)
 
@@ -55,6 +56,8 @@ def test_thin_results_hold_every_kth_sample_of_the_kept_trial_only(runs):
 def test_first_last_keeps_the_first_and_the_last():
     ds = run_trials(_record(SHORT, trials="first_last"), "pd")
     assert list(ds["recorded"].values) == [True, False, True]
+    with pytest.raises(ValueError, match=r"record.trials = 'first_last' keeps trials 1, 3\)"):
+        check_trial(ds, 2)
 
 
 def test_a_saved_thin_file_loads_masked_and_keeps_its_figures(runs, tmp_path):
@@ -76,6 +79,9 @@ def test_a_trial_whose_series_are_dropped_is_refused_by_name(runs):
         check_trial(thin, 1)
     with pytest.raises(ValueError, match=r"trial number of the run, 1..3, got 4"):
         check_trial(thin, 4)
+    for wrong in (True, 3.0):
+        with pytest.raises(ValueError, match=r"trial number of the run, 1..3, got"):
+            check_trial(thin, wrong)
 
 
 def test_every_must_divide_the_trial():
@@ -98,3 +104,87 @@ def test_a_long_run_holds_and_checkpoints_only_what_it_keeps(tmp_path):
     resumed = run_trials(sc, "ilbc_practical", checkpoint=tmp_path, resume=True)
     xr.testing.assert_identical(resumed.drop_attrs(), whole.drop_attrs())
     assert resumed.attrs["record_trials"] == "last"
+
+
+CONTACT = Scenario.contact_analytic().replace(T=0.6, rho=0.2, trials=2,
+                                              actuator=Scenario.paper().actuator.replace(kind="pma"))
+
+
+@pytest.fixture(scope="module")
+def contact_runs():
+    """A force loop on pneumatic actuators (every optional series) kept whole, and the first
+    and last trials kept at every 4th sample."""
+    whole = run_trials(CONTACT, "ilbc_practical")
+    thin = run_trials(_record(CONTACT, every=4, trials="first_last"), "ilbc_practical")
+    return whole, thin
+
+
+def test_the_figures_of_an_older_file_come_from_its_series_force_and_pressures_too(contact_runs):
+    """A results file without the stored figures (an older one) gets the same figures from
+    its time series: the force error against F_id, the saturated steps, the peak pressure."""
+    whole, _ = contact_runs
+    stored = metrics(whole)
+    assert {"max_force_error", "rms_force_error", "saturated_steps", "max_p"} <= set(stored)
+    assert whole.attrs["F_id"] != 0 and float(stored["max_p"].max()) > 0
+    older = whole.drop_vars([k for k in STORED_METRICS if k in whole])
+    again = metrics(older)
+    assert set(again.data_vars) == set(stored.data_vars)
+    assert set(again.coords) == set(stored.coords) == {"trial"}
+    for name in stored.data_vars:
+        if name != "status":
+            np.testing.assert_allclose(again[name].values, stored[name].values, rtol=1e-12,
+                                       err_msg=name)
+
+
+def test_a_thin_finished_run_extends_from_its_results_file_identically(contact_runs, tmp_path):
+    """The records read back from a results file (the trial files gone) hold what the file
+    keeps -- the force, the online x_r, the pressures and saturated PMAs (integers), every
+    4th sample -- and assemble, with a further trial, the file of the whole run at once."""
+    sc = _record(CONTACT, every=4, trials="first_last")
+    _, thin = contact_runs
+    first = run_trials(sc, "ilbc_practical", trials=1, checkpoint=tmp_path)
+    path = save(first, tmp_path / "ilbc_practical.nc")
+    Checkpoint(tmp_path, sc.toml(), "ilbc_practical").compact(path)
+    assert not list(tmp_path.glob("trial_*.npz"))
+    rec = records_from_results(load(path), 0)
+    assert rec.kept and rec.every == 4 and rec.saturated.dtype == np.int64
+    np.testing.assert_array_equal(rec.force, first["F_measured"].values[0])
+    np.testing.assert_array_equal(rec.x_r, first["x_r_measured"].values[0])
+    resumed = run_trials(sc, "ilbc_practical", checkpoint=tmp_path, resume=True)
+    xr.testing.assert_identical(resumed.drop_attrs(), thin.drop_attrs())
+    assert resumed["saturated"].dtype == thin["saturated"].dtype
+
+
+def test_a_record_read_back_keeps_its_series_only_where_the_file_kept_them(runs):
+    """A dropped trial reads back without series; a file without the record settings (an
+    older one) kept every sample of every trial."""
+    _, thin = runs
+    dropped, kept = records_from_results(thin, 0), records_from_results(thin, 2)
+    assert not dropped.kept and dropped.q is None and dropped.u is None
+    assert kept.kept and kept.every == 4
+    np.testing.assert_array_equal(kept.q, thin["q"].values[2])
+    older = thin.drop_vars("recorded")
+    del older.attrs["record_every"]
+    rec = records_from_results(older, 0)
+    assert rec.kept and rec.every == 1 and rec.q is not None
+
+
+def test_a_masked_thin_dataset_saves_zeros_where_nothing_is_kept(runs, tmp_path):
+    """Saved again as loaded (NaN in the dropped trials), the file holds zeros there, the
+    masks as int8, and no copy of an exactly measured state."""
+    _, thin = runs
+    path = save(load(save(thin, tmp_path / "a.nc")), tmp_path / "b.nc")
+    with xr.open_dataset(path, engine="netcdf4") as raw:
+        for name in ("x_ref", "x_ref_d", "q"):
+            assert (raw[name].values[:2] == 0).all(), name
+        assert raw["valid"].dtype == np.int8 and raw["recorded"].dtype == np.int8
+        assert "q_meas" not in raw and raw.attrs["q_meas_is"] == "q"
+
+
+def test_a_thin_run_resumes_from_its_trial_files_identically(tmp_path):
+    """The trial files keep how thinly a kept trial was recorded: resumed, the first trial
+    (kept at every 4th sample) is assembled as in a run at once."""
+    sc = _record(SHORT, every=4, trials="first_last")
+    run_trials(sc, "pd", trials=2, checkpoint=tmp_path)
+    resumed = run_trials(sc, "pd", checkpoint=tmp_path, resume=True)
+    xr.testing.assert_identical(resumed.drop_attrs(), run_trials(sc, "pd").drop_attrs())

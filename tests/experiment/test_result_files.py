@@ -66,3 +66,16 @@ def test_a_file_that_holds_no_results_is_refused_on_one_line(tmp_path):
     xr.Dataset({"a": ("x", np.arange(3.0))}).to_netcdf(other, engine="netcdf4")
     with pytest.raises(ValueError, match=r"'.*other.nc' is not a results file of pmarm"):
         load(other)
+
+
+def test_a_trial_that_ended_early_reads_back_with_the_zeros_it_was_saved_with(tmp_path, pd_run):
+    """Masked on loading (NaN after the end), a record read back for extending the run holds
+    the zeros the file holds there, as the run had them."""
+    from pmarm.experiment.checkpoint import records_from_results
+
+    ds = load(save(pd_run, tmp_path / "pd.nc"))
+    end = int(ds["n_valid"].values[0])
+    assert np.isnan(ds["q"].values[0, end:]).all()
+    rec = records_from_results(ds, 0)
+    for name in ("q", "u", "qd"):
+        np.testing.assert_array_equal(getattr(rec, name), pd_run[name].values[0], err_msg=name)
