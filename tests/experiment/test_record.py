@@ -164,6 +164,7 @@ def test_checkpoints_and_sweeps_match_across_what_is_kept(tmp_path):
     assert (Sweep(SHORT, "pd", ({},), 1).key() == Sweep(thin, "pd", ({},), 1).key()
             != Sweep(SHORT.replace(rho=0.4), "pd", ({},), 1).key())
 
+
 CONTACT = Scenario.contact_analytic().replace(T=0.6, rho=0.2, trials=2,
                                               actuator=Scenario.paper().actuator.replace(kind="pma"))
 
