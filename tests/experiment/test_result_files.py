@@ -26,6 +26,10 @@ def test_a_file_is_compressed_netcdf4_without_nan_and_loads_masked(tmp_path, pd_
     path = save(pd_run, tmp_path / "pd.nc")
     assert path.read_bytes()[:4] == b"\x89HDF"  # netCDF-4 (HDF5)
     assert path.stat().st_size < 0.5 * pd_run.nbytes  # zlib: the zero tails cost nothing
+    with xr.open_dataset(path, engine="netcdf4") as raw:  # zlib on every array of samples
+        for name, var in raw.data_vars.items():
+            if "time" in var.dims:
+                assert var.encoding.get("zlib") and var.encoding.get("shuffle"), name
     with xr.open_dataset(path, engine="netcdf4") as raw:  # the file's samples: no NaN
         for name, var in raw.data_vars.items():
             if var.dtype.kind == "f" and "time" in var.dims:
