@@ -3,8 +3,6 @@ file is the generator's output, every key has a unit and a meaning, and a dumped
 back to the same scenario. Subprocesses where the exit status and stderr matter."""
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,13 +12,9 @@ from pmarm.cli import main
 from pmarm.experiment import SCENARIOS, Scenario
 from pmarm.experiment.keys import leaves, reference_markdown, tables
 
+from .test_cli_safety import _cli
+
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "scenario.md"
-
-
-def _cli(*argv, **kw):
-    """``python -m pmarm.cli ARGV`` in a subprocess (this interpreter, this PYTHONPATH)."""
-    return subprocess.run([sys.executable, "-m", "pmarm.cli", *map(str, argv)],
-                          capture_output=True, text=True, **kw)
 
 
 def _one_line_error(proc, match):
