@@ -170,7 +170,7 @@ def compile_notice(plant, controller, scenario) -> str | None:
     if folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi")):
         return None
     _SAID.append(True)
-    return ("compiling the trial loop with numba (first run only, about 20-40 s; cached for "
+    return ("compiling the trial loop with numba (first run only, about 40 s on 2 cores; cached for "
             "every later run)")
 
 
