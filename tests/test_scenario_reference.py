@@ -95,16 +95,22 @@ def test_a_dumped_scenario_loads_back_equal(name, capsys):
     assert Scenario.from_toml_text(text) == Scenario.named(name)
 
 
-def test_dump_defaults_to_the_paper_and_writes_a_file_only_when_told(tmp_path):
-    proc = _cli("scenario", "--dump")
-    assert proc.returncode == 0, proc.stderr
-    assert Scenario.from_toml_text(proc.stdout) == Scenario.paper()
+def _error(capsys, argv, match):
+    """``pmarm scenario ARGV`` in this process: exit 2, one line naming ``match``."""
+    assert main(["scenario", *map(str, argv)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pmarm scenario: error: ") and match in err and "\n" not in err, err
+
+
+def test_dump_defaults_to_the_paper_and_writes_a_file_only_when_told(tmp_path, capsys):
+    assert main(["scenario", "--dump"]) == 0
+    assert Scenario.from_toml_text(capsys.readouterr().out) == Scenario.paper()
     out = tmp_path / "sub" / "my.toml"
-    proc = _cli("scenario", "--dump", "paper_1khz", "--out", out)
-    assert proc.returncode == 0 and proc.stdout.strip() == f"wrote {out}", proc.stderr
+    assert main(["scenario", "--dump", "paper_1khz", "--out", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {out}"
     assert Scenario.from_toml(out) == Scenario.named("paper_1khz")
     before = out.read_bytes()
-    _one_line_error(_cli("scenario", "--dump", "--out", out), "exists; pass --overwrite")
+    _error(capsys, ["--dump", "--out", out], "exists; pass --overwrite")
     assert out.read_bytes() == before
     assert sorted(p.name for p in out.parent.iterdir()) == ["my.toml"]  # no temporary left
 
@@ -138,14 +144,14 @@ def test_what_it_cannot_do_is_one_line_with_status_2(argv, match, capsys):
     assert err.startswith("pmarm scenario: error: ") and match in err and "\n" not in err
 
 
-def test_bad_paths_and_usage_in_a_subprocess(tmp_path):
+def test_bad_paths_and_usage(tmp_path, capsys):
     a_file = tmp_path / "a_file"
     a_file.write_text("")
-    _one_line_error(_cli("scenario", "--dump", "--out", tmp_path), "is a folder, not a file")
-    _one_line_error(_cli("scenario", "--dump", "--out", a_file / "my.toml"),
-                    "which is a file, not a folder")
+    _error(capsys, ["--dump", "--out", tmp_path], "is a folder, not a file")
+    _error(capsys, ["--dump", "--out", a_file / "my.toml"], "which is a file, not a folder")
+    _error(capsys, ["--dump", "nope"], "contact_analytic")
+    # argparse's own usage error, where a traceback would show: in a subprocess
     _one_line_error(_cli("scenario"), "one of the arguments --dump --list --reference is required")
-    _one_line_error(_cli("scenario", "--dump", "nope"), "contact_analytic")
 
 
 def test_an_unwritable_folder_is_one_line_and_gets_nothing(tmp_path, capsys):
