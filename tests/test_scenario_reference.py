@@ -132,7 +132,8 @@ def test_a_scenario_file_as_name_is_completed(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--dump", "nope"], "'nope' is neither a registered scenario (paper, paper_1khz"),
+    (["--dump", "nope"], "'nope' is neither a scenario file nor a registered scenario (paper, "
+                         "paper_1khz"),
     (["--list", "--out", "x.toml"], "--out FILE writes the scenario of --dump"),
     (["--dump", "--overwrite"], "--overwrite replaces the file of --out FILE"),
     (["--dump", "--out", ""], "is empty; name an output file"),

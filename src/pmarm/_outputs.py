@@ -323,9 +323,8 @@ def _kept(sc, trials: int) -> float:
     """Trials' worth of time series that a run of ``trials`` trials of ``sc`` holds (its
     ``record`` settings: every trial, the first and the last, or the last; thinned by
     ``record.every``)."""
-    whole = trials if sc.record.trials == "all" else min(trials, 2 if sc.record.trials ==
-                                                        "first_last" else 1)
-    return whole / sc.record.every
+    whole = {"all": trials, "first_last": min(trials, 2), "last": min(trials, 1)}
+    return whole[sc.record.trials] / sc.record.every
 
 
 def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:

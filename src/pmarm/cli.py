@@ -29,18 +29,22 @@ def _arm(args: argparse.Namespace) -> tuple[Arm, str]:
     """The arm of ``--scenario`` (a file or a registered name), or the paper's; and its name."""
     if args.scenario is None:
         return Arm.paper(), "paper arm"
+    return _named_or_file(args.scenario, "--scenario").arm_model(), f"arm of {args.scenario}"
+
+
+def _named_or_file(value: str, flag: str):
+    """The registered scenario ``value``, or the scenario file ``value``; else a one-line
+    ValueError naming ``flag`` and the registered names."""
     from pathlib import Path
 
     from .experiment import SCENARIOS, Scenario
 
-    if args.scenario in SCENARIOS:
-        sc = Scenario.named(args.scenario)
-    elif Path(args.scenario).is_file():
-        sc = Scenario.from_toml(args.scenario)
-    else:
-        raise ValueError(f"--scenario {args.scenario!r} is neither a scenario file nor a "
-                         f"registered scenario ({', '.join(SCENARIOS)})")
-    return sc.arm_model(), f"arm of {args.scenario}"
+    if value in SCENARIOS:
+        return Scenario.named(value)
+    if Path(value).is_file():
+        return Scenario.from_toml(value)
+    raise ValueError(f"{flag} {value!r} is neither a scenario file nor a registered scenario "
+                     f"({', '.join(SCENARIOS)})")
 
 
 def _strict(obj):
@@ -638,19 +642,10 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 def _dump(name: str, out: str | None, overwrite: bool) -> None:
     """Write the registered scenario ``name`` (or the scenario file ``name``, completed with
     every key) as TOML: to stdout, or atomically to the file ``out``."""
-    from pathlib import Path
-
     from ._io import write_atomic
-    from .experiment import SCENARIOS, Scenario
 
     path = outputs.check_file(out, "--out", overwrite) if out is not None else None
-    if name in SCENARIOS:
-        text = Scenario.named(name).toml()
-    elif Path(name).is_file():
-        text = Scenario.from_toml(name).toml()
-    else:
-        raise ValueError(f"--dump {name!r} is neither a registered scenario ({', '.join(SCENARIOS)}) "
-                         f"nor a scenario file")
+    text = _named_or_file(name, "--dump").toml()
     if path is None:
         sys.stdout.write(text)
         return
