@@ -4,11 +4,12 @@ Kinematics, dynamics and impedance iterative-learning backstepping control after
 Micromachines 13 (2022) 1532, with the corrections listed in docs/errata.md.
 """
 
+from ._version import __version__
 from .control import Memory
 from .experiment import Scenario, Sweep, load, metrics, run_sweep, run_trials, save
 from .kinematics import Arm, Section, UnreachableError, pcc
 from .plants import AnalyticPlant, Plant
 
 __all__ = ["Arm", "Section", "UnreachableError", "pcc", "Scenario", "run_trials", "metrics",
-           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep"]
-__version__ = "0.1.0"
+           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep",
+           "__version__"]

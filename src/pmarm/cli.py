@@ -689,7 +689,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
     )
-    from . import __version__
+    from ._version import __version__
 
     p.add_argument("--version", action="version", version=f"pmarm {__version__}")
     sub = p.add_subparsers(dest="command", required=True)

@@ -89,7 +89,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     (:func:`keep_record`): the time series on ``t = 0, every dt, ..., T``, zeros (and not
     ``valid``) for a trial whose series are not kept (``recorded`` says which are); the figures
     of merit of every trial, computed at the control rate, as per-trial variables."""
-    from .. import __version__
+    from .._version import __version__
 
     every = sc.record.every
     records = [keep_record(sc, reference, r, sc.record.keeps(i, len(records)))

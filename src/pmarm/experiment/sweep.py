@@ -539,7 +539,7 @@ class _quiet_dask:
 
 
 def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
-    from .. import __version__
+    from .._version import __version__
 
     cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     dims = ("case", "trial")

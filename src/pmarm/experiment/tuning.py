@@ -180,7 +180,7 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
     workers = workers or os.cpu_count() or 1
     d = len(gains)
     log = Path(out) / f"{controller.replace(':', '.')}.json" if out is not None else None
-    from .. import __version__
+    from .._version import __version__
 
     key = json.dumps([scenario.toml(), controller, trials, gains, weight, __version__],
                      sort_keys=True)

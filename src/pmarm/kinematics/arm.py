@@ -21,16 +21,10 @@ import numpy as np
 
 from .._validate import as_float_array, check_finite, check_last_axis, check_positive, describe
 from . import pcc
+from .checks import UnreachableError, check_poses
+from .ik import solve
 
 __all__ = ["Section", "Arm", "UnreachableError"]
-
-
-class UnreachableError(ValueError):
-    """A target the arm cannot reach; ``distance`` is how far the closest solution found is."""
-
-    def __init__(self, message: str, distance: float):
-        super().__init__(message)
-        self.distance = distance
 
 
 #: The paper's arm (Sec. 2.1 and Sec. 5). The paper does not state d or the connector length
@@ -301,7 +295,7 @@ class Arm:
         expressed in its own base frame; the rotation of each frame must be consistent with the
         PCC model (it is when the frames come from :meth:`frames`).
         """
-        F = _check_poses("frames", frames)
+        F = check_poses("frames", frames)
         if F.ndim < 3 or F.shape[-3] != self.n_sections:
             raise ValueError(f"frames must have shape (..., {self.n_sections}, 4, 4), got {F.shape}")
         out = []
@@ -327,8 +321,6 @@ class Arm:
         the closed form (Eqs. (21)-(31) corrected). Raises :class:`UnreachableError` (a
         ValueError) naming the distance to the closest reachable tip found.
         """
-        from .ik import solve
-
         return solve(self, target, initial=initial, tol=tol, max_iter=max_iter)
 
 
@@ -349,25 +341,3 @@ def _check_positive_lengths(name: str, arr: np.ndarray) -> None:
         j, value, where = first
         raise ValueError(f"{name}[..., {j}] (PMA {j % 4 + 1} of section {j // 4 + 1}) must be "
                          f"> 0 m (a PMA length), got {value}{where}")
-
-
-def _check_poses(name: str, value: object, atol: float = 1e-9) -> np.ndarray:
-    """Validated array of homogeneous transforms (..., 4, 4) in SE(3)."""
-    T = check_finite(name, as_float_array(name, value))
-    if T.ndim < 2 or T.shape[-2:] != (4, 4):
-        raise ValueError(f"{name} must have shape (..., 4, 4), got {T.shape}")
-    flat = T.reshape(-1, 4, 4)
-    R = flat[:, :3, :3]
-    err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-1, -2))
-    bottom = np.abs(flat[:, 3, :] - [0, 0, 0, 1]).max(axis=-1)
-    det = np.linalg.det(R)
-    bad = np.flatnonzero((err > atol) | (bottom > atol) | (det <= 0))
-    if bad.size:
-        k = int(bad[0])
-        where = f"entry {np.unravel_index(k, T.shape[:-2])} " if T.ndim > 2 else ""
-        raise ValueError(
-            f"{name} must be a rigid transform in SE(3) (orthonormal rotation with det +1, last "
-            f"row [0, 0, 0, 1]); {where}has |R^T R - I| = {err[k]:.3g}, det R = {det[k]:.6g}, "
-            f"last row {describe(flat[k, 3])}"
-        )
-    return T

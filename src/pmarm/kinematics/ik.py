@@ -24,12 +24,17 @@ Two phases:
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
 from .._validate import as_float_array, check_finite
-from .arm import Arm, UnreachableError, _check_poses
+from .checks import UnreachableError, check_poses
+
+if TYPE_CHECKING:  # annotations only: Arm calls solve()
+    from .arm import Arm
 
 __all__ = ["solve"]
 
@@ -159,7 +164,7 @@ def solve(arm: Arm, target: object, *, initial: object = None, tol: float = 1e-1
     tgt = check_finite("target", as_float_array("target", target))
     if tgt.ndim >= 2 and tgt.shape[-2:] == (4, 4):
         pose = True
-        tgt = _check_poses("target", tgt)
+        tgt = check_poses("target", tgt)
         batch = tgt.shape[:-2]
     elif tgt.ndim >= 1 and tgt.shape[-1] == 3:
         pose = False
