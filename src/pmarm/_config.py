@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import inspect
 import math
 import numbers
+from collections.abc import Callable
 from typing import Any, ClassVar
 
-__all__ = ["Config", "param", "RULES"]
+__all__ = ["Config", "param", "rule", "RULES"]
 
 _CHECKS = {
     "finite": ("a finite number", lambda v: math.isfinite(v)),
@@ -53,6 +55,23 @@ def param(default: Any, *, check: str | None = "finite", length: int | None = No
     return dataclasses.field(default=default, metadata=meta)
 
 
+def rule(fn: Callable | None = None, **fill: str):
+    """Mark ``fn(record)`` as a check across a record's fields: it raises ``ValueError`` naming
+    the fields when the record breaks it, and its docstring (the keys in backticks) is the rule
+    in words, one line of the record's ``also_checked`` in the reference of scenario keys
+    (docs/scenario.md). ``fill``: values for ``{name}`` fields of the docstring (lists of keys
+    that are known only when the module is built). List the rules, in the order they run, in
+    the record's ``rules``."""
+    def mark(f: Callable) -> Callable:
+        if not (f.__doc__ or "").strip():
+            raise ValueError(f"rule {f.__name__} needs a docstring: the rule in words")
+        text = " ".join(inspect.cleandoc(f.__doc__).split())
+        f.prose = text.format(**fill) if fill else text
+        return f
+
+    return mark(fn) if fn is not None else mark
+
+
 def _describe(v: Any) -> str:
     text = repr(v)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -61,11 +80,34 @@ def _describe(v: Any) -> str:
 class Config:
     """Mixin for frozen dataclasses built from :func:`param` fields.
 
-    ``also_checked``: the rules of :meth:`_check` across fields, in words (one line each, the
-    keys in backticks), for the reference of scenario keys (docs/scenario.md).
+    ``rules``: the checks across fields (functions ``rule(record)`` marked with :func:`rule`),
+    run in order by :meth:`_check` once every field has passed its own check; ``table_rules``:
+    checks of a table before it becomes a record (``rule(table, path)``, called by a
+    ``from_dict`` that reads keys which are not fields). ``also_checked``: both in words (one
+    line each, the keys in backticks), their docstrings, for the reference of scenario keys
+    (docs/scenario.md); it is built from them when the class is.
+
+    A settings record of a controller may also say which of its fields are per-channel
+    settings whose default follows the arm (``per_channel``: ``(field, values on the base
+    joints, values on every section's four PMAs)``, read by
+    :mod:`pmarm.experiment.channels`) and which are frequencies kept below the Nyquist
+    frequency of the control step (``below_nyquist``: field names).
     """
 
+    rules: ClassVar[tuple[Callable[[Any], None], ...]] = ()
+    table_rules: ClassVar[tuple[Callable[[dict, str], None], ...]] = ()
     also_checked: ClassVar[tuple[str, ...]] = ()
+    per_channel: ClassVar[tuple[tuple[str, tuple, tuple], ...]] = ()
+    below_nyquist: ClassVar[tuple[str, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "rules" in cls.__dict__ or "table_rules" in cls.__dict__:
+            for fn in (*cls.rules, *cls.table_rules):
+                if not hasattr(fn, "prose"):
+                    raise TypeError(f"{cls.__name__}.rules: {fn.__name__} is not marked with "
+                                    f"pmarm._config.rule")
+            cls.also_checked = tuple(fn.prose for fn in (*cls.rules, *cls.table_rules))
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -74,7 +116,11 @@ class Config:
         self._check()
 
     def _check(self) -> None:
-        """Cross-field checks of a subclass (raise ValueError naming the fields)."""
+        """The checks across fields: every function of ``rules``, in order (each raises a
+        ValueError naming the fields). A subclass that completes derived fields first
+        overrides this and calls it after."""
+        for fn in type(self).rules:
+            fn(self)
 
     # -------------------------------------------------------------- dict / TOML round trip
     def to_dict(self) -> dict[str, Any]:

@@ -1,4 +1,5 @@
-"""Controllers (Sec. 3) behind one protocol, and the registry by name.
+"""Controllers (Sec. 3) behind one protocol, and the registry by name (:mod:`.registry`: one
+:class:`~.registry.Law` per law, from which every list of laws derives).
 
 Besides the registered names, ``"package.module:Class"`` names a controller of your own
 anywhere a name is accepted (``run_trials``, ``--controllers``, a sweep's ``controller``): the
@@ -10,6 +11,7 @@ table (empty when there is none). It implements the protocol of :mod:`.base`.
 import importlib
 import inspect
 
+from . import registry
 from .barrier import Bound, blf
 from .base import Controller, Memory, RefSample
 from .computed_torque import ComputedTorque
@@ -20,20 +22,17 @@ from .impedance import ImpedanceFilter
 from .pd import PD
 from .practical import PracticalILBC
 from .reconstruction import reconstruct
+from .registry import LAWS, Law, LawView, register, unregister
 
 __all__ = ["Controller", "Memory", "RefSample", "ILBC", "IILSMC", "PD", "PracticalILBC",
            "ComputedTorque", "ILCPD", "NormOptimalILC", "GradientILC",
            "ImpedanceFilter",
            "Bound", "blf", "reconstruct", "CONTROLLERS", "make_controller", "check_name",
-           "user_class"]
+           "user_class", "Law", "LAWS", "register", "unregister"]
 
-#: name -> (class, attribute of the Scenario holding its settings)
-CONTROLLERS = {"ilbc": (ILBC, "ilbc"), "iilsmc": (IILSMC, "iilsmc"), "pd": (PD, "pd"),
-               "ilbc_practical": (PracticalILBC, "practical"),
-               "computed_torque": (ComputedTorque, "computed_torque"),
-               "ilc_pd": (ILCPD, "ilc_pd"),
-               "ilc_norm_optimal": (NormOptimalILC, "ilc_norm_optimal"),
-               "ilc_gradient": (GradientILC, "ilc_gradient")}
+#: name -> (class, scenario table holding its settings) of every registered law (a view of
+#: :data:`.registry.LAWS`)
+CONTROLLERS = LawView(lambda law: (law.cls, law.key))
 
 
 def user_class(name: str) -> type:
@@ -67,9 +66,8 @@ def check_name(name: str) -> str:
         raise ValueError(f"controller must be a name, got {name!r}")
     if ":" in name:
         user_class(name)
-    elif name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}, or "
-                         f"'package.module:Class' for your own")
+    elif name not in LAWS:
+        registry.get(name)  # the one error for an unknown name
     return name
 
 
@@ -92,17 +90,4 @@ def make_controller(name: str, scenario) -> Controller:
                     raise ValueError(f"controller {name!r}: {cls.__name__} needs an attribute "
                                      f"{attr!r} (pmarm.control.base)") from None
         return ctrl
-    try:
-        cls, attr = CONTROLLERS[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}, or "
-                         f"'package.module:Class' for your own") from None
-    if getattr(cls, "needs_scenario", False):  # the model-based bound reads the arm's model
-        return cls(scenario, getattr(scenario, attr))
-    if getattr(cls, "uses_actuator", False):  # laws that keep within the PMAs' forces
-        act = getattr(scenario, "actuator", None)
-        return cls(scenario.n, getattr(scenario, attr), n_base=scenario.n_base,
-                   actuator=None if act is None else act.model(scenario.arm))
-    if getattr(cls, "needs_base", False):  # laws that tell base joints from PMAs
-        return cls(scenario.n, getattr(scenario, attr), n_base=scenario.n_base)
-    return cls(scenario.n, getattr(scenario, attr))
+    return registry.get(name).make(scenario)

@@ -22,9 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._config import Config, param
 from .base import Memory, RefSample
 
-__all__ = ["ComputedTorque"]
+__all__ = ["ComputedTorqueConfig", "ComputedTorque"]
 
 
 @dataclass
@@ -36,8 +37,6 @@ class _State:
 class ComputedTorque:
     name = "computed_torque"
     uses_barrier = False
-    #: make_controller passes the scenario (the model it cancels)
-    needs_scenario = True
 
     def __init__(self, scenario, cfg):
         from ..plants.analytic import AnalyticPlant
@@ -64,3 +63,18 @@ class ComputedTorque:
 
     def finish(self, memory: Memory, st: _State) -> Memory:
         return Memory({}, memory.trials + 1)
+
+
+# ------------------------------------------------------------------ settings record
+
+@dataclass(frozen=True)
+class ComputedTorqueConfig(Config):
+    """The model-based upper bound (``"computed_torque"``, :mod:`pmarm.control.computed_torque`):
+    acceleration gains ``kp`` (1/s^2), ``kd`` (1/s), ``ki`` (1/s^3) on every channel; the
+    defaults are a loop of 30 rad/s, critically damped, with a slow integral."""
+
+    kp: float = param(900.0, check="nonneg", unit="1/s^2",
+                      doc="gain on e in the commanded acceleration a = x_g'' + kd e' + kp e + "
+                          "ki int e dt")
+    kd: float = param(60.0, check="nonneg", unit="1/s", doc="gain on e' in a")
+    ki: float = param(2700.0, check="nonneg", unit="1/s^3", doc="gain on int e dt in a")

@@ -30,11 +30,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._config import Config, param
 from . import _kernels
 from .base import Memory, RefSample, stored_trajectory
 from .identify import lowpass
+from .levers import DAMPING_PER_LEVER, levers
 
-__all__ = ["ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains",
+__all__ = ["ILCFeedbackConfig", "ILCPDConfig", "NormOptimalConfig", "GradientILCConfig",
+           "ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains",
            "fit_model", "moving_directions", "closed_loop_impulse"]
 
 #: rows of the per-sample record ``_State.rec``
@@ -43,11 +46,9 @@ E, ED, U_FB, U, X1 = range(5)
 
 def feedback_gains(scenario, fb) -> np.ndarray:
     """``(3, n)``: ``kp``, ``kd`` and the bending damping ``c`` per channel of the family's
-    feedback ``fb`` (a :class:`~pmarm.experiment.scenario.ILCFeedbackConfig`) on the
-    scenario's arm (``c = damping_per_lever (R_i / d_i)^1.5`` on the PMAs of section ``i``,
-    :func:`pmarm.experiment.scenario.levers`; the arm's geometry, no plant parameter)."""
-    from ..experiment.scenario import levers
-
+    feedback ``fb`` (an :class:`ILCFeedbackConfig`) on the scenario's arm (``c =
+    damping_per_lever (R_i / d_i)^1.5`` on the PMAs of section ``i``, :func:`.levers.levers`;
+    the arm's geometry, no plant parameter)."""
     nb, n = scenario.n_base, scenario.n
     kp = np.r_[np.full(nb, fb.kp_base), np.full(n - nb, fb.kp_pma)]
     kd = np.r_[np.full(nb, fb.kd_base), np.full(n - nb, fb.kd_pma)]
@@ -73,7 +74,6 @@ class _Family:
 
     name = "ilc"
     uses_barrier = False
-    needs_scenario = True
 
     def __init__(self, scenario, cfg):
         self.n = scenario.n
@@ -511,3 +511,98 @@ class GradientILC(_Family):
                 A.pop(key)
             info["learning"] = "learned"
         return Memory(A, memory.trials + 1, info)
+
+
+# ------------------------------------------------------------------ settings record
+
+@dataclass(frozen=True)
+class ILCFeedbackConfig(Config):
+    """The one stabilising feedback of the ILC family (``ilc_pd``, ``ilc_norm_optimal``,
+    ``ilc_gradient``; :mod:`pmarm.control.ilc`, docs/ilc.md):
+    ``u_fb = kp o e + kd o e' + c o P v_f`` with ``e = x_g - x1`` per channel, ``kp, kd`` one
+    value for the base joints and one for the PMAs, and the low-frequency damping of each
+    section's bending directions of ``ilbc_practical`` (``c = damping_per_lever (R_i /
+    d_i)^1.5`` on section ``i``, the lever rule; ``f_damping`` its cut-off). Fixed gains, no
+    plant parameter."""
+
+    kp_pma: float = param(2000.0, check="nonneg", unit="N/m",
+                          doc="the feedback's stiffness kp on every PMA")
+    kd_pma: float = param(20.0, check="nonneg", unit="N s/m",
+                          doc="the feedback's damping kd on every PMA")
+    kp_base: float = param(200.0, check="nonneg", unit="N m/rad",
+                           doc="the feedback's stiffness kp on every base joint")
+    kd_base: float = param(20.0, check="nonneg", unit="N m s/rad",
+                           doc="the feedback's damping kd on every base joint")
+    damping_per_lever: float = param(DAMPING_PER_LEVER, check="nonneg", unit="N s/m",
+                                     doc="bending damping c per unit of (R_i / d_i)^1.5 on the "
+                                         "PMAs of section i")
+    f_damping: float = param(1.0, check="positive", unit="Hz",
+                             doc="cut-off of the bending damping (as practical.f_damping)")
+
+    below_nyquist = ("f_damping",)
+
+
+@dataclass(frozen=True)
+class ILCPDConfig(Config):
+    """PD-type ILC (``"ilc_pd"``, the model-free law of MATLAB's Iterative Learning Control
+    block, per channel): ``u_ff,k+1(t) = Q[u_ff,k(t) + g_p e_k(t+1) + g_d (e_k(t+1) - e_k(t))]``
+    with ``g_p = gain_p kp``, ``g_d = gain_d kp`` (shares of the feedback's stiffness) and
+    ``Q`` a zero-phase Butterworth low-pass at ``cutoff`` Hz (docs/ilc.md)."""
+
+    gain_p: float = param(0.5, check="nonneg", unit="1",
+                          doc="g_p = gain_p kp, the update's gain on e_k(t+1)")
+    gain_d: float = param(0.0, check="nonneg", unit="1",
+                          doc="g_d = gain_d kp, the update's gain on e_k(t+1) - e_k(t)")
+    cutoff: float = param(2.0, check="positive", unit="Hz", doc="cut-off of the Q filter")
+
+    below_nyquist = ("cutoff",)
+
+
+@dataclass(frozen=True)
+class NormOptimalConfig(Config):
+    """Norm-optimal ILC (``"ilc_norm_optimal"``, Amann, Owens & Rogers 1996; docs/ilc.md):
+    ``u_ff,k+1 = u_ff,k + gain Q[(G^T G + w I)^{-1} G^T e_k]``, ``w = weight / kp_pma^2``, on
+    the lifted closed loop ``G`` of a linear arm ``M x'' + C x' + K x = u`` in PMA-length
+    coordinates and the family's feedback. The arm is identified from the run's own trials
+    (``model = ""``): trial 2 adds a band-limited excitation of ``excitation`` N RMS per PMA (a
+    tenth, N m, per base joint) below ``f_excitation`` Hz (``seed``), and the pair (1, 2) is
+    fitted (``refit``: every later pair too); or it is read from an ``.npz`` file with arrays
+    ``M, C, K`` (``model`` its path). ``cutoff`` Hz: ``Q``, a zero-phase low-pass on the update
+    (and the band of the fit); ``cg_iterations`` bounds the conjugate-gradient solve."""
+
+    gain: float = param(1.0, check="nonneg", unit="1", doc="step on the norm-optimal update")
+    weight: float = param(0.1, check="positive", unit="1",
+                          doc="input weight w = weight / kp_pma^2")
+    cutoff: float = param(10.0, check="positive", unit="Hz",
+                          doc="cut-off of Q (and the band of the fit)")
+    excitation: float = param(4.0, check="positive", unit="N",
+                              doc="RMS of trial 2's excitation per PMA (a tenth of it, in N m, on "
+                                  "each base joint)")
+    f_excitation: float = param(5.0, check="positive", unit="Hz",
+                                doc="band of the excitation")
+    model: str = param("", check=None, unit="-",
+                       doc="'' = identify from the run's trials; or the path of an .npz with "
+                           "arrays M, C, K (n x n)")
+    refit: bool = param(False, check=None, unit="-",
+                        doc="add every later pair of trials to the fit")
+    cg_iterations: int = param(200, check="count", unit="1",
+                               doc="at most this many conjugate-gradient iterations per update")
+    seed: int = param(0, check="count0", unit="1", doc="seed of the excitation signal")
+
+    below_nyquist = ("cutoff", "f_excitation")
+
+
+@dataclass(frozen=True)
+class GradientILCConfig(Config):
+    """Model-free gradient ILC (``"ilc_gradient"``, Huo et al.; docs/ilc.md): per iteration a
+    nominal rollout with ``u_ff,k`` and two with ``u_ff,k +- alpha kp o rev(e_k)``; the
+    gradient ``G^T e_k`` is the time-reversed half difference of their errors, and
+    ``u_ff,k+1 = Q[u_ff,k + (gain / alpha) kp o rev((e_- - e_+) / 2)]`` (``Q`` at ``cutoff``
+    Hz)."""
+
+    gain: float = param(1.0, check="nonneg", unit="1", doc="step on the gradient update")
+    alpha: float = param(0.5, check="positive", unit="1",
+                         doc="size of the perturbation rollouts, a share of kp")
+    cutoff: float = param(10.0, check="positive", unit="Hz", doc="cut-off of the Q filter")
+
+    below_nyquist = ("cutoff",)

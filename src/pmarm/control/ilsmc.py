@@ -8,13 +8,16 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .._config import Config, param
 from . import _kernels
 from .base import RefSample, switch
 from .learning import LearningController
 
-__all__ = ["IILSMC"]
+__all__ = ["IILSMCConfig", "IILSMC"]
 
 
 class IILSMC(LearningController):
@@ -42,3 +45,38 @@ class IILSMC(LearningController):
         v = np.stack([np.broadcast_to(self.c1, (self.n,)), np.broadcast_to(self.k1, (self.n,)),
                       self.gamma])
         return _kernels.IILSMC, p, v
+
+
+# ------------------------------------------------------------------ settings record
+
+@dataclass(frozen=True)
+class IILSMCConfig(Config):
+    """Baseline IILSMC (Eq. (98)). The printed gain vectors have 9 or 8 entries for 10 channels
+    (ERRATA C8): padded by repeating the PMA value; the adaptive law uses the printed gamma."""
+
+    c1: tuple = param((), check="nonneg", auto=True, unit="1/s",
+                      doc="slope of the sliding surface s = c1 e1 + e2 per channel, Eq. (98); "
+                          "empty = 2 per SCARA joint, 3 per PMA")
+    q: float = param(1.0, check="nonneg", unit="N s/m per |I|^2",
+                     doc="learning step, xi_k = xi_{k-1} + q I s^T, Eq. (98) (printed: 1)")
+    gamma: tuple = param((), check="nonneg", auto=True, unit="N/m | N m/rad",
+                         doc="adaptive step per channel, d_hat' = gamma s (the printed law omits "
+                             "it, ERRATA C8); empty = 1000 and 200 on SCARA joints 1 and 2, 100 "
+                             "per PMA")
+    k1: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                      doc="gain on s in u per channel, Eq. (98); empty = 10 per SCARA joint, 8 "
+                          "per PMA")
+    k2: float = param(2.0, check="nonneg", unit="N | N m",
+                      doc="gain of the switching term k2 sw(s) in u, Eq. (98) (printed: 2)")
+    lead: bool = param(False, check=None, unit="-",
+                       doc="update the stored parameter at t_{n-1} with s(t_n) (as ilbc.lead)")
+    dhat: str = param("carry", check=None, choices=("carry", "reset"), unit="-",
+                      doc="d_hat at the start of a trial: the previous trial's final value, or 0")
+    switching: str = param("tanh", check=None, choices=("tanh", "sign"), unit="-",
+                           doc="sw(s) in Eq. (98): tanh(s / eps) or sgn(s) (printed: sgn)")
+    eps: float = param(1e-3, check="positive", unit="m/s | rad/s",
+                       doc="boundary layer of tanh(s / eps)")
+
+    #: Eq. (98)'s printed gains, padded (ERRATA C8): per SCARA joint, per PMA
+    per_channel = (("c1", (2.0, 2.0), (3.0,) * 4), ("gamma", (1000.0, 200.0), (100.0,) * 4),
+                   ("k1", (10.0, 10.0), (8.0,) * 4))

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .._config import Config, param
 from . import _kernels
 from .base import Memory, RefSample
 
-__all__ = ["PD"]
+__all__ = ["PDConfig", "PD"]
 
 
 class PD:
@@ -33,3 +36,20 @@ class PD:
 
     def finish(self, memory: Memory, state) -> Memory:
         return Memory({}, memory.trials + 1)
+
+
+# ------------------------------------------------------------------ settings record
+
+@dataclass(frozen=True)
+class PDConfig(Config):
+    """Baseline impedance PD (Eq. (97)): ``u = P e + D e'``."""
+
+    P: tuple = param((), check="nonneg", auto=True, unit="N/m | N m/rad",
+                     doc="stiffness per channel, Eq. (97); empty = 1e-4 per SCARA joint, 1e-3 per "
+                         "PMA")
+    D: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                     doc="damping per channel, Eq. (97); empty = 1e-2 per SCARA joint, 1e-1 per "
+                         "PMA")
+
+    #: Table 2's gains: per SCARA joint, per PMA
+    per_channel = (("P", (1e-4, 1e-4), (1e-3,) * 4), ("D", (1e-2, 1e-2), (1e-1,) * 4))

@@ -65,12 +65,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._config import Config, param, rule
 from . import _kernels
 from .base import Memory, RefSample, stored_trajectory
 from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
+from .levers import BENDING_PER_LEVER, DAMPING_PER_LEVER
 from .safeguard import review
 
-__all__ = ["PracticalILBC", "elongation", "on_pmas"]
+__all__ = ["PracticalConfig", "PracticalILBC", "elongation", "on_pmas"]
 
 
 def on_pmas(per_section: np.ndarray, n_base: int = 2) -> np.ndarray:
@@ -114,10 +116,6 @@ class PracticalILBC:
     uses_barrier = True
     #: its law stays defined when a late or noisy measurement puts s1 past psi (D is floored)
     bounded_barrier = True
-    needs_base = True
-
-    #: make_controller passes the scenario's PMA model (``actuator``; None: ideal actuators)
-    uses_actuator = True
 
     def __init__(self, n: int, cfg, n_base: int = 2, actuator=None):
         self.n = int(n)
@@ -288,3 +286,161 @@ class PracticalILBC:
         info = {"learning_step": np.array(step), "k_axial": np.asarray(k_hat, float).copy(),
                 "k_axial_source": source, "learning": event, "peak_s1": np.array(peak)}
         return Memory(A, trial + 1, info)
+
+
+# ------------------------------------------------------------------ settings record
+
+@dataclass(frozen=True)
+class PracticalConfig(Config):
+    """ILBC with learning between trials (``"ilbc_practical"``, docs/learning.md).
+
+    Backstepping gains as Table 2; ``L`` the learning gain per channel (must stay below
+    ``2 k2``); ``damping`` (N s/m per channel) and ``f_damping`` (Hz) the low-frequency damping
+    of the velocity error (docs/learning.md, "Long arms"); ``beta`` the share of the feedback
+    force folded into the feedforward,
+    ``f_learn`` and ``f_feedback`` the cut-offs (Hz) of the zero-phase filters on the two parts
+    of the update.
+
+    The barrier's stiffness at ``s1 = 0`` is capped at ``barrier_stiffness`` (N/m; ``inf`` is the
+    paper's ``1/psi^2``) and on each section's bending directions at ``bending_stiffness`` (per
+    channel, the lever rule); ``ki_elongation`` and ``ki_bending`` (N/(m s)) integrate each
+    section's elongation and bending errors (docs/sensors.md: the design that stands a late,
+    noisy measurement).
+
+    Each section's elongation stiffness ``K_hat`` (N/m per PMA): ``stiffness = "identify"``
+    (default) estimates it from the run's own data (:mod:`pmarm.control.identify`), seeded by
+    ``k_axial`` when that is > 0 and otherwise by the first trial's own data, within
+    ``k_bounds``, from section-mean length changes of at least ``excitation`` m (RMS);
+    ``"fixed"`` uses ``k_axial`` throughout (0 turns the term off).
+
+    The safeguard (``safeguard = true``, :mod:`pmarm.control.safeguard`) rejects a trial that
+    ends early or whose peak ``||s1||`` exceeds ``worse`` times the best trial's: the next trial
+    starts from the best trial's memory with the learning step multiplied by ``shrink``; after
+    ``regrow`` accepted trials in a row the step grows back by ``1/shrink`` (0: never).
+    """
+
+    k1: float = param(10.0, check="positive", unit="1/(m^2 s)",
+                      doc="gain of the barrier term k1 D s1 in z1 (Eq. (58), as ilbc.k1)")
+    k2: float = param(5.0, check="positive", unit="N s/m | N m s/rad",
+                      doc="gain on s2 in the feedback (Eq. (64))")
+    k3: float = param(0.5, check="nonneg", unit="N | N m",
+                      doc="gain of the switching term k3 tanh(s2 / eps) (Eq. (64))")
+    Q1: float = param(2.0, check="nonneg", unit="1/s",
+                      doc="auxiliary gain Q1 s1 in z1 (Eq. (58), +Q1: ERRATA C1-C2)")
+    gamma: float = param(100.0, check="nonneg", unit="N/m | N m/rad",
+                         doc="adaptive step, d_hat' = gamma s2 (Eq. (66))")
+    eps: float = param(0.05, check="positive", unit="m/s | rad/s",
+                       doc="width of tanh(s2 / eps)")
+    ki_elongation: float = param(2000.0, check="nonneg", unit="N/(m s)",
+                                 doc="integral gain on each section's elongation error (the mean "
+                                     "of its four PMA errors)")
+    ki_bending: float = param(500.0, check="nonneg", unit="N/(m s)",
+                              doc="integral gain on each section's two bending errors")
+    barrier_stiffness: float = param(300.0, check="positive_or_inf", unit="N/m | N m/rad",
+                                     doc="the cap K_b on the barrier's stiffness 1/psi^2 at "
+                                         "s1 = 0; inf = the paper's barrier (docs/sensors.md)")
+    bending_stiffness: tuple = param((), check="nonneg", auto=True, unit="N/m",
+                                     doc="the cap per channel on the barrier's stiffness in each "
+                                         "section's bending directions (no effect on base "
+                                         "joints); empty = 0 on base joints, "
+                                         "20 (R_i / d_i)^1.5 on the PMAs of section i")
+    L: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                     doc="learning gain per channel on s2 in the update between trials (each "
+                         "< 2 k2); empty = 2.5 per SCARA joint, 7.5 per PMA")
+    damping: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
+                           doc="low-frequency damping c per channel; empty = 0 on base joints, "
+                               "19.7 (R_i / d_i)^1.5 on the PMAs of section i")
+    f_damping: float = param(1.0, check="positive", unit="Hz",
+                             doc="cut-off of the damping: a damper c below it, a stiffness "
+                                 "2 pi f_damping c above")
+    beta: float = param(0.5, check="nonneg", unit="1",
+                        doc="share of the trial's feedback force folded into the next "
+                            "feedforward")
+    stiffness: str = param("identify", check=None, choices=("identify", "fixed"), unit="-",
+                           doc="each section's elongation stiffness K_hat: identified from the "
+                               "run's own data, or k_axial throughout")
+    k_axial: float = param(0.0, check="nonneg", unit="N/m",
+                           doc="K_hat per PMA: the value used (fixed) or the first guess (identify; "
+                               "0 = from the first trial)")
+    k_bounds: tuple = param((0.0, 1e5), check="nonneg", length=2, unit="N/m",
+                            doc="[low, high] bounds of the identified K_hat")
+    excitation: float = param(1e-4, check="positive", unit="m",
+                              doc="the least variation (RMS) of a section's low-passed mean "
+                                  "length for the identification to use it")
+    f_learn: float = param(20.0, check="positive", unit="Hz",
+                           doc="cut-off of the zero-phase filter on the learning part of the "
+                               "update")
+    f_feedback: float = param(1.0, check="positive", unit="Hz",
+                              doc="cut-off of the zero-phase filter on the folded feedback "
+                                  "(and the identification's signals)")
+    safeguard: bool = param(True, check=None, unit="-",
+                            doc="reject a trial that ends early or gets much worse, and go back to "
+                                "the best trial's memory")
+    worse: float = param(1.5, check="positive", unit="1",
+                         doc="a trial whose peak ||s1|| exceeds worse times the best trial's is "
+                             "rejected")
+    shrink: float = param(0.5, check="positive", unit="1",
+                          doc="factor on the learning step after a rejected trial")
+    regrow: int = param(0, check="count0", unit="1",
+                        doc="accepted trials in a row before the step grows back by 1/shrink; "
+                            "0 = never")
+
+    #: per SCARA joint, per PMA; ``("lever", c)``: ``c (R_i / d_i)^1.5`` on section ``i``
+    per_channel = (("L", (2.5, 2.5), (7.5,) * 4),
+                   ("damping", (0.0, 0.0), ("lever", DAMPING_PER_LEVER)),
+                   ("bending_stiffness", (0.0, 0.0), ("lever", BENDING_PER_LEVER)))
+    below_nyquist = ("f_learn", "f_feedback", "f_damping")
+
+    @rule
+    def beta_below_2(self) -> None:
+        """`beta` < 2."""
+        if not self.beta < 2:
+            raise ValueError(
+                f"beta must be < 2, got {self.beta:g}: where the feedback dominates the loop's "
+                f"static stiffness (late in the trial) the folded feedback scales the error by "
+                f"1 - beta per trial (docs/learning.md)"
+            )
+
+    @rule
+    def learning_below_twice_k2(self) -> None:
+        """every entry of `L` < 2 `k2`."""
+        for j, v in enumerate(self.L):
+            if not v < 2 * self.k2:
+                raise ValueError(
+                    f"L[{j}] must be < 2*k2 = {2 * self.k2:g}, got {v:g}: the learning update "
+                    f"converges only below twice the velocity gain k2 (the map from feedforward "
+                    f"error to s2 is output-passive with gain k2; docs/learning.md)"
+                )
+
+    @rule
+    def bounds_in_order(self) -> None:
+        """`k_bounds` is [low, high] with low < high."""
+        lo, hi = self.k_bounds
+        if not lo < hi:
+            raise ValueError(f"k_bounds must be [low, high] with low < high (N/m), got "
+                             f"{list(self.k_bounds)}")
+
+    @rule
+    def worse_above_1(self) -> None:
+        """`worse` > 1."""
+        if not self.worse > 1:
+            raise ValueError(f"worse must be > 1 (a trial is rejected when its peak error exceeds "
+                             f"worse times the best trial's), got {self.worse:g}")
+
+    @rule
+    def shrink_below_1(self) -> None:
+        """`shrink` < 1."""
+        if not self.shrink < 1:
+            raise ValueError(f"shrink must be in (0, 1) (the factor on the learning step after a "
+                             f"rejected trial), got {self.shrink:g}")
+
+    @rule
+    def first_guess_in_bounds(self) -> None:
+        """with `stiffness = "identify"` a `k_axial` > 0 lies in `k_bounds`."""
+        lo, hi = self.k_bounds
+        if self.stiffness == "identify" and self.k_axial > 0 and not lo <= self.k_axial <= hi:
+            raise ValueError(f"k_axial (the first guess of the identified stiffness) must lie in "
+                             f"k_bounds = {list(self.k_bounds)} N/m, got {self.k_axial:g}")
+
+    rules = (beta_below_2, learning_below_twice_k2, bounds_in_order, worse_above_1,
+             shrink_below_1, first_guess_in_bounds)

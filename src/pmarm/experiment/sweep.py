@@ -49,7 +49,7 @@ import xarray as xr
 
 from .._config import Config
 from .._io import write_npz
-from ..control import check_name, make_controller
+from ..control import LAWS, check_name, make_controller
 from ..control.base import Memory
 from ..sensors import noise_generator
 from .reference import build_reference
@@ -58,8 +58,8 @@ from .scenario import SCENARIOS, Scenario, tomllib
 from .simulate import simulate_trial
 from .trials import make_plant
 
-__all__ = ["Sweep", "SweepInterrupted", "apply_settings", "make_cases", "run_sweep", "save_sweep",
-           "load_sweep"]
+__all__ = ["Sweep", "SweepInterrupted", "apply_settings", "get_setting", "make_cases", "run_sweep",
+           "save_sweep", "load_sweep"]
 
 _METRICS = ("max_s1_pma", "rms_s1_pma", "final_s1_pma", "max_u_pma", "max_s1_scara",
             "rms_s1_scara", "final_s1_scara", "max_u_scara", "effort_pma", "effort_scara",
@@ -92,8 +92,38 @@ def apply_settings(scenario: Scenario, settings: Mapping[str, object]) -> Scenar
     for path, value in settings.items():
         if not isinstance(path, str) or not path:
             raise ValueError(f"a setting must be named by a dotted path, got {path!r}")
-        out = _set(out, path.split("."), value, path)
+        out = _set(out, split_path(path), value, path)
     return out
+
+
+def split_path(path: str) -> list[str]:
+    """The parts of a dotted setting path; in ``controllers.<name>.<key>`` the controller's
+    name stays whole (``"controllers.my.module:Class.gain"``)."""
+    parts = path.split(".")
+    if parts[0] == "controllers" and len(parts) > 3:
+        return ["controllers", ".".join(parts[1:-1]), parts[-1]]
+    return parts
+
+
+def get_setting(scenario: Scenario, path: str):
+    """The value of the setting at the dotted ``path`` of ``scenario`` (``"ilbc.k2"``). In a
+    ``controllers.<name>.<key>`` path naming a registered law (one registered after the
+    scenario's record was made, whose table is ``[controllers.<name>]``) the value is its
+    settings record's: the table's, or the record's default. A path that names no setting is a
+    ValueError."""
+    parts = split_path(path)
+    try:
+        if parts[0] == "controllers" and len(parts) == 3:
+            name, leaf = parts[1], parts[2]
+            if name in LAWS:
+                return getattr(LAWS[name].settings_of(scenario), leaf)
+            return scenario.controllers[name][leaf]
+        value = scenario
+        for part in parts:
+            value = getattr(value, part)
+        return value
+    except (AttributeError, KeyError, TypeError):
+        raise ValueError(f"{path!r} names no setting of the scenario") from None
 
 
 #: sweep paths that set one value on every section (or connector) of the arm
@@ -123,6 +153,8 @@ def _set(cfg: Config, parts: list[str], value, path: str) -> Config:
         raise ValueError(f"unknown setting {path!r}: {type(cfg).__name__} has no {head!r} "
                          f"(known: {', '.join(sorted(names))})")
     current = getattr(cfg, head)
+    if isinstance(current, dict) and len(parts) == 3:  # [controllers.<name>] tables
+        return cfg.replace(**{head: _set_in_table(cfg, current, parts[1:], value, path)})
     if len(parts) > 1:
         if not isinstance(current, Config):
             raise ValueError(f"unknown setting {path!r}: {head!r} has no sub-settings")
@@ -139,6 +171,27 @@ def _set(cfg: Config, parts: list[str], value, path: str) -> Config:
         return type(cfg).from_dict(data)
     except ValueError as exc:
         raise ValueError(f"setting {path!r} = {value!r}: {exc}") from None
+
+
+def _set_in_table(sc: Scenario, tables: dict, parts: list[str], value, path: str) -> dict:
+    """``tables`` (the scenario's ``controllers``) with ``value`` at ``<name>.<key>``
+    (``parts``); a registered law's table is checked against its settings record."""
+    name, leaf = parts
+    table = dict(tables.get(name, {}))
+    try:
+        current = get_setting(sc, path)
+    except ValueError:
+        current = None
+    if isinstance(current, tuple | list) and isinstance(value, int | float) \
+            and not isinstance(value, bool):
+        value = [float(value)] * len(current)
+    table[leaf] = list(value) if isinstance(value, tuple | list) else value
+    if name in LAWS:
+        try:
+            LAWS[name].settings.from_dict(table)
+        except ValueError as exc:
+            raise ValueError(f"setting {path!r} = {value!r}: {exc}") from None
+    return {**tables, name: table}
 
 
 @dataclass(frozen=True)

@@ -51,21 +51,15 @@ import numpy as np
 import xarray as xr
 
 from .._io import write_atomic
-from ..control import check_name
+from ..control import LawView, check_name
 from .scenario import Scenario
-from .sweep import apply_settings, run_batch
+from .sweep import apply_settings, get_setting, run_batch, split_path
 
 __all__ = ["GAINS", "Tuning", "tune", "cost", "fail_cost", "COST_WEIGHT", "tuned_settings"]
 
-#: the gains :func:`tune` scales, per registered controller (dotted paths of the scenario)
-GAINS = {
-    "ilbc": ("ilbc.k1", "ilbc.k2", "ilbc.k3", "ilbc.gamma", "ilbc.varsigma"),
-    "iilsmc": ("iilsmc.c1", "iilsmc.k1", "iilsmc.k2", "iilsmc.gamma", "iilsmc.q"),
-    "pd": ("pd.P", "pd.D"),
-    "ilbc_practical": ("practical.k1", "practical.k2", "practical.gamma", "practical.L",
-                       "practical.ki_elongation"),
-    "computed_torque": ("computed_torque.kp", "computed_torque.kd", "computed_torque.ki"),
-}
+#: the gains :func:`tune` scales, per registered controller (dotted paths of the scenario):
+#: each law's ``gains`` (:class:`pmarm.control.registry.Law`), for the laws that have some
+GAINS = LawView(lambda law: law.gains, keep=lambda law: bool(law.gains))
 
 #: ``(w_u, w_v)`` of :func:`cost`: the weights of 1 N (N m) of RMS input and of 1 N/s (N m/s)
 #: of its total variation, against 1 mm (1 mrad) of RMS error
@@ -107,8 +101,7 @@ def _scaled(scenario: Scenario, gains: Sequence[str], x: np.ndarray) -> dict:
     """The settings ``{path: value}`` of gains scaled by ``10^x`` from ``scenario``'s."""
     out = {}
     for path, xi in zip(gains, x, strict=True):
-        head, _, leaf = path.rpartition(".")
-        value = getattr(getattr(scenario, head) if head else scenario, leaf)
+        value = get_setting(scenario, path)
         f = 10.0 ** float(xi)
         out[path] = (tuple(float(f * v) for v in value) if isinstance(value, tuple)
                      else float(f * value))
@@ -274,11 +267,10 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
 
 
 def _check_gain(scenario: Scenario, path: str) -> None:
-    head, _, leaf = path.rpartition(".")
-    obj = getattr(scenario, head, None) if head else scenario
-    if obj is None or not hasattr(obj, leaf):
-        raise ValueError(f"gains: {path!r} names no setting of the scenario")
-    value = getattr(obj, leaf)
+    try:
+        value = get_setting(scenario, path)
+    except ValueError:
+        raise ValueError(f"gains: {path!r} names no setting of the scenario") from None
     vals = value if isinstance(value, tuple) else (value,)
     if isinstance(value, bool) or not all(isinstance(v, int | float) for v in vals) or not any(
             v > 0 for v in vals):
@@ -304,6 +296,9 @@ def tuned_settings(tunings: Sequence[Tuning]) -> dict:
     table: dict = {}
     for t in tunings:
         for path, value in t.settings.items():
-            head, _, leaf = path.rpartition(".")
-            table.setdefault(head, {})[leaf] = list(value) if isinstance(value, tuple) else value
+            *heads, leaf = split_path(path)
+            node = table
+            for head in heads:
+                node = node.setdefault(head, {})
+            node[leaf] = list(value) if isinstance(value, tuple) else value
     return table

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._config import Config, param
+from .._config import Config, param, rule
 from .._validate import check_positive
 from ..kinematics import Arm
 from . import _kernel
@@ -127,11 +127,13 @@ class TipForce(Config):
                            doc="apply F_int to the plant's tip (false: it only drives the "
                                "impedance loop, Eq. (48))")
 
-    also_checked = ("`direction` is not the zero vector.",)
-
-    def _check(self) -> None:
+    @rule
+    def direction_not_zero(self) -> None:
+        """`direction` is not the zero vector."""
         if not np.linalg.norm(self.direction) > 0:
             raise ValueError(f"direction must be a non-zero vector, got {self.direction!r}")
+
+    rules = (direction_not_zero,)
 
     @property
     def omega(self) -> float:

@@ -13,12 +13,12 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from .._io import write_atomic
+from ..control.registry import LawView
 
 __all__ = ["write_all", "FIGURES", "actuator_force"]
 
-_LABEL = {"ilbc": "proposed (ILBC)", "iilsmc": "IILSMC", "pd": "impedance PD",
-          "ilbc_practical": "ILBC, learning between trials",
-          "computed_torque": "computed torque (model-based)"}
+#: each registered controller's name on the figures (its descriptor's ``label``)
+_LABEL = LawView(lambda law: law.label)
 
 
 def _subplots(*args, figsize=None, **kw):
