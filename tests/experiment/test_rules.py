@@ -76,7 +76,7 @@ BREAKS = {
         (lambda: P.replace(actuator=ActuatorConfig(kind="pma", thread_length=0.3)),
          r"actuator\.thread_length must be > sqrt\(3\) \(l_max - end_length\)"),
         (lambda: P.replace(actuator=ActuatorConfig(kind="pma", tau_model=0.2)),
-         r"actuator\.tau_model = 0.2 s is too long .* a\(tau\) / a\(tau_model\) = 9.89 > 1.5")],
+         r"actuator\.tau_model = 0.2 s is too long .*a\(tau\) / a\(tau_model\) = 9.89 > 1.5")],
     ("Scenario", "sensor_delay_fits"): [
         (lambda: P.replace(sensor=SensorConfig(delay=3e-4)),
          "sensor.delay must be a whole number of control steps"),
