@@ -13,6 +13,7 @@ across fields (:mod:`.rules`) and the registered scenarios (:mod:`.named`).
 
 from __future__ import annotations
 
+import inspect
 import os
 import sys
 from dataclasses import dataclass
@@ -70,7 +71,7 @@ def _law_tables(after: str):
     its record's defaults, after its own field ``after`` (before :func:`dataclass` makes the
     fields)."""
     def add(cls):
-        own = cls.__dict__["__annotations__"]
+        own = inspect.get_annotations(cls)
         laws = law_tables()
         clash = sorted(set(laws) & set(own))
         if clash:
