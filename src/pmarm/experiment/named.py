@@ -14,7 +14,12 @@ from .parts import ContactConfig
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["NamedScenarios"]
+__all__ = ["NamedScenarios", "REGISTERED"]
+
+#: the registered scenarios: name -> the constructor of :class:`NamedScenarios` that makes it
+#: (``Scenario.<constructor>()``; :data:`~pmarm.experiment.scenario.SCENARIOS` holds them)
+REGISTERED = {"paper": "paper", "paper_1khz": "paper_1khz", "paper_tuned": "paper_tuned",
+              "contact": "contact_demo", "contact_analytic": "contact_analytic"}
 
 
 class NamedScenarios:
@@ -78,9 +83,7 @@ class NamedScenarios:
     @classmethod
     def named(cls, name: str) -> Scenario:
         """A registered scenario by name (see :data:`SCENARIOS`)."""
-        from .scenario import SCENARIOS
-
         try:
-            return SCENARIOS[name]()
+            return getattr(cls, REGISTERED[name])()
         except KeyError:
-            raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from None
+            raise ValueError(f"unknown scenario {name!r}; known: {', '.join(REGISTERED)}") from None

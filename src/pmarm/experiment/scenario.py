@@ -36,7 +36,7 @@ from ..plants.mujoco import DEFAULT_DISKS
 from .channels import BELOW_NYQUIST, CHANNEL_DEFAULTS, channel_defaults
 from .channels import channel_setting as _channel_setting
 from .channels import with_channel_settings as _with_channel_settings
-from .named import NamedScenarios
+from .named import REGISTERED, NamedScenarios
 from .parts import (
     _UNIFORM,  # noqa: F401 (the [arm] shorthand's keys, kept here)
     ActuatorConfig,
@@ -300,6 +300,5 @@ class Scenario(NamedScenarios, Config):
 
 
 
-SCENARIOS = {"paper": Scenario.paper, "paper_1khz": Scenario.paper_1khz,
-             "paper_tuned": Scenario.paper_tuned, "contact": Scenario.contact_demo,
-             "contact_analytic": Scenario.contact_analytic}
+#: the registered scenarios by name (:mod:`.named`): name -> constructor
+SCENARIOS = {name: getattr(Scenario, constructor) for name, constructor in REGISTERED.items()}
