@@ -20,7 +20,9 @@ from pmarm.control import CONTROLLERS, LAWS, Law, check_name, make_controller, r
 from pmarm.control.base import Memory, stored_trajectory
 from pmarm.control.pd import PD, PDConfig
 from pmarm.control.registry import tables
+from pmarm.experiment import apply_settings
 from pmarm.experiment.scenario import BELOW_NYQUIST, CHANNEL_DEFAULTS
+from pmarm.experiment.sweep import get_setting
 from pmarm.experiment.tuning import GAINS, tune
 from pmarm.report.figures import _LABEL
 
@@ -127,6 +129,23 @@ def test_a_registered_law_runs_reads_its_table_and_is_tuned_by_its_gains():
     assert "p_learn" not in LAWS and "p_learn" not in CONTROLLERS and "p_learn" not in GAINS
     with pytest.raises(ValueError, match="unknown controller 'p_learn'"):
         check_name("p_learn")
+
+
+def test_sweep_paths_reach_a_late_laws_table_through_its_settings_record():
+    with registered(TOY):
+        sc = Scenario.from_toml_text(SHORT.toml() + TABLE)
+        assert get_setting(sc, "controllers.p_learn.kd") == 5.0  # the record's default
+        assert get_setting(sc, "controllers.p_learn.gain") == 0.4  # the table's
+        out = apply_settings(sc, {"controllers.p_learn.kd": 7.0})
+        assert out.controllers["p_learn"] == {"kp_pma": 250.0, "gain": 0.4, "kd": 7.0}
+        with pytest.raises(ValueError, match=r"'controllers.p_learn.gain' = 2.0: gain must be < 1"):
+            apply_settings(sc, {"controllers.p_learn.gain": 2.0})
+        with pytest.raises(ValueError, match="names no setting"):
+            get_setting(sc, "controllers.p_learn.kq")
+    # a class of one's own by its import path: its table is taken as given
+    own = apply_settings(SHORT, {"controllers.my.module:Class.k": 3.0})
+    assert own.controllers == {"my.module:Class": {"k": 3.0}}
+    assert get_setting(own, "controllers.my.module:Class.k") == 3.0
 
 
 def test_registration_leaves_nothing_behind_even_when_the_block_fails():

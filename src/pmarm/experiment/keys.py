@@ -6,7 +6,8 @@ declared once with :func:`pmarm._config.param`: its default, unit, allowed value
 ``check`` rule, ``choices``, ``length``, ``auto``) and meaning. :func:`tables` walks them,
 :func:`reference_markdown` writes the Markdown of docs/scenario.md (``pmarm scenario
 --reference``), and a test keeps the committed file equal to it. The rules across keys are each
-record's ``also_checked``, written beside its ``_check``.
+record's ``also_checked``: the docstrings of the functions in its ``rules`` that enforce them
+(:func:`pmarm._config.rule`; the scenario's own are in :mod:`.rules`).
 """
 
 from __future__ import annotations
