@@ -22,7 +22,7 @@ from pmarm.control.pd import PD, PDConfig
 from pmarm.control.registry import tables
 from pmarm.experiment import apply_settings
 from pmarm.experiment.scenario import BELOW_NYQUIST, CHANNEL_DEFAULTS
-from pmarm.experiment.sweep import get_setting
+from pmarm.experiment.settings import get_setting
 from pmarm.experiment.tuning import GAINS, tune
 from pmarm.report.figures import _LABEL
 

@@ -53,7 +53,8 @@ import xarray as xr
 from .._io import write_atomic
 from ..control import LawView, check_name
 from .scenario import Scenario
-from .sweep import apply_settings, get_setting, run_batch, split_path
+from .settings import apply_settings, get_setting, split_path
+from .sweep import run_batch
 
 __all__ = ["GAINS", "Tuning", "tune", "cost", "fail_cost", "COST_WEIGHT", "tuned_settings"]
 
