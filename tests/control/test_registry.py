@@ -171,6 +171,8 @@ def test_register_refuses_a_name_or_a_table_another_law_holds(law, match):
     ({"settings": dict}, "must be a Config dataclass"),
     ({"key": "not a key"}, "must be a Python identifier"),
     ({"gains": ("",)}, "dotted scenario paths"),
+    ({"settings": type("Bad", (PLearnConfig,), {"per_channel": (("kq", (1.0,), (1.0,) * 4),)})},
+     "'kq' of its per_channel or below_nyquist is not one of its fields"),
 ])
 def test_a_descriptor_is_checked_when_made(kwargs, match):
     with pytest.raises(ValueError, match=match):

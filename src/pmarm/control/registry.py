@@ -108,6 +108,12 @@ class Law:
                     and dataclasses.is_dataclass(record)):
                 raise ValueError(f"the settings of {self.name!r} ([{key}]) must be a Config "
                                  f"dataclass (pmarm._config), got {record!r}")
+            names = {f.name for f in dataclasses.fields(record)}
+            for field in (*(c[0] for c in record.per_channel), *record.below_nyquist):
+                if field not in names:
+                    raise ValueError(f"{record.__name__}: {field!r} of its per_channel or "
+                                     f"below_nyquist is not one of its fields "
+                                     f"({', '.join(sorted(names))})")
         if self.build is not None and not callable(self.build):
             raise ValueError(f"Law.build of {self.name!r} must be callable(scenario, settings), "
                              f"got {self.build!r}")
