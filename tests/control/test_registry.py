@@ -32,7 +32,7 @@ CONTROL = Path(__file__).resolve().parents[2] / "src" / "pmarm" / "control"
 # ------------------------------------------------------------------ the toy law (its module)
 @dataclass(frozen=True)
 class PLearnConfig(Config):
-    """P feedback with a feedforward learned between trials (``"p_learn"``)."""
+    """P feedback with a feedforward learned between trials (``"p_learn_toy"``)."""
 
     kp_pma: float = param(300.0, check="nonneg", unit="N/m", doc="stiffness on every PMA")
     kp_base: float = param(200.0, check="nonneg", unit="N m/rad", doc="stiffness on every base joint")
@@ -53,7 +53,7 @@ class PLearn:
     """``u_k(t) = u_ff,k(t) + kp o e + kd e'``, ``e = x_g - x1``; between trials
     ``u_ff,k+1(t) = u_ff,k(t) + gain (kp o e_k + kd e_k')(t + dt)``."""
 
-    name = "p_learn"
+    name = "p_learn_toy"
     uses_barrier = False
 
     def __init__(self, n: int, n_base: int, cfg: PLearnConfig):
@@ -82,8 +82,8 @@ def _build(scenario, settings: PLearnConfig) -> PLearn:
 
 
 # ------------------------------------------------------------------ its registration
-TOY = Law("p_learn", PLearn, PLearnConfig, "p_learn", build=_build, label="P with learning",
-          gains=("controllers.p_learn.kp_pma", "controllers.p_learn.gain"))
+TOY = Law("p_learn_toy", PLearn, PLearnConfig, "p_learn_toy", build=_build, label="P with learning",
+          gains=("controllers.p_learn_toy.kp_pma", "controllers.p_learn_toy.gain"))
 
 
 @contextlib.contextmanager
@@ -97,51 +97,51 @@ def registered(law: Law):
 
 
 SHORT = Scenario.paper().replace(T=0.6, rho=0.2, trials=3, dt=1e-3, physics_dt=5e-4)
-TABLE = "\n[controllers.p_learn]\nkp_pma = 250.0\ngain = 0.4\n"
+TABLE = "\n[controllers.p_learn_toy]\nkp_pma = 250.0\ngain = 0.4\n"
 
 
 def test_a_registered_law_runs_reads_its_table_and_is_tuned_by_its_gains():
     with registered(TOY):
         sc = Scenario.from_toml_text(SHORT.toml() + TABLE)
-        assert check_name("p_learn") == "p_learn"
-        assert CONTROLLERS["p_learn"] == (PLearn, "p_learn")
-        assert GAINS["p_learn"] == TOY.gains and _LABEL["p_learn"] == "P with learning"
-        ctrl = make_controller("p_learn", sc)
+        assert check_name("p_learn_toy") == "p_learn_toy"
+        assert CONTROLLERS["p_learn_toy"] == (PLearn, "p_learn_toy")
+        assert GAINS["p_learn_toy"] == TOY.gains and _LABEL["p_learn_toy"] == "P with learning"
+        ctrl = make_controller("p_learn_toy", sc)
         assert isinstance(ctrl, PLearn)
         assert ctrl.cfg == PLearnConfig(kp_pma=250.0, gain=0.4)  # the table, then the defaults
         assert ctrl.kp[0] == 200.0 and ctrl.kp[2] == 250.0
 
-        ds = run_trials(sc, "p_learn")  # no kernel(): the Python path of the trial loop
-        assert ds.attrs["controller"] == "p_learn"
+        ds = run_trials(sc, "p_learn_toy")  # no kernel(): the Python path of the trial loop
+        assert ds.attrs["controller"] == "p_learn_toy"
         rms = metrics(ds)["rms_s1_pma"].values
         assert (np.diff(rms) < 0).all(), rms  # it learns, trial after trial
 
-        with pytest.raises(ValueError, match=r"unknown setting controllers\.p_learn\.kq"):
-            make_controller("p_learn", sc.replace(controllers={"p_learn": {"kq": 1.0}}))
+        with pytest.raises(ValueError, match=r"unknown setting controllers\.p_learn_toy\.kq"):
+            make_controller("p_learn_toy", sc.replace(controllers={"p_learn_toy": {"kq": 1.0}}))
         with pytest.raises(ValueError, match="gain must be < 1"):
-            make_controller("p_learn", sc.replace(controllers={"p_learn": {"gain": 1.5}}))
+            make_controller("p_learn_toy", sc.replace(controllers={"p_learn_toy": {"gain": 1.5}}))
 
-        t = tune(sc.replace(trials=1), "p_learn", budget=3, workers=1)
+        t = tune(sc.replace(trials=1), "p_learn_toy", budget=3, workers=1)
         assert set(t.settings) == set(TOY.gains)
-        tuned = make_controller("p_learn", t.scenario(sc))
-        assert tuned.cfg.kp_pma == pytest.approx(t.settings["controllers.p_learn.kp_pma"])
-        assert tuned.cfg.gain == pytest.approx(t.settings["controllers.p_learn.gain"])
-    assert "p_learn" not in LAWS and "p_learn" not in CONTROLLERS and "p_learn" not in GAINS
-    with pytest.raises(ValueError, match="unknown controller 'p_learn'"):
-        check_name("p_learn")
+        tuned = make_controller("p_learn_toy", t.scenario(sc))
+        assert tuned.cfg.kp_pma == pytest.approx(t.settings["controllers.p_learn_toy.kp_pma"])
+        assert tuned.cfg.gain == pytest.approx(t.settings["controllers.p_learn_toy.gain"])
+    assert "p_learn_toy" not in LAWS and "p_learn_toy" not in CONTROLLERS and "p_learn_toy" not in GAINS
+    with pytest.raises(ValueError, match="unknown controller 'p_learn_toy'"):
+        check_name("p_learn_toy")
 
 
 def test_sweep_paths_reach_a_late_laws_table_through_its_settings_record():
     with registered(TOY):
         sc = Scenario.from_toml_text(SHORT.toml() + TABLE)
-        assert get_setting(sc, "controllers.p_learn.kd") == 5.0  # the record's default
-        assert get_setting(sc, "controllers.p_learn.gain") == 0.4  # the table's
-        out = apply_settings(sc, {"controllers.p_learn.kd": 7.0})
-        assert out.controllers["p_learn"] == {"kp_pma": 250.0, "gain": 0.4, "kd": 7.0}
-        with pytest.raises(ValueError, match=r"'controllers.p_learn.gain' = 2.0: gain must be < 1"):
-            apply_settings(sc, {"controllers.p_learn.gain": 2.0})
+        assert get_setting(sc, "controllers.p_learn_toy.kd") == 5.0  # the record's default
+        assert get_setting(sc, "controllers.p_learn_toy.gain") == 0.4  # the table's
+        out = apply_settings(sc, {"controllers.p_learn_toy.kd": 7.0})
+        assert out.controllers["p_learn_toy"] == {"kp_pma": 250.0, "gain": 0.4, "kd": 7.0}
+        with pytest.raises(ValueError, match=r"'controllers.p_learn_toy.gain' = 2.0: gain must be < 1"):
+            apply_settings(sc, {"controllers.p_learn_toy.gain": 2.0})
         with pytest.raises(ValueError, match="names no setting"):
-            get_setting(sc, "controllers.p_learn.kq")
+            get_setting(sc, "controllers.p_learn_toy.kq")
     # a class of one's own by its import path: its table is taken as given
     own = apply_settings(SHORT, {"controllers.my.module:Class.k": 3.0})
     assert own.controllers == {"my.module:Class": {"k": 3.0}}

@@ -10,6 +10,8 @@ from pmarm.control.practical import PracticalConfig
 from pmarm.experiment.keys import reference_markdown, tables
 from pmarm.experiment.rules import RULES
 from pmarm.experiment.scenario import (
+    BELOW_NYQUIST,
+    CHANNEL_DEFAULTS,
     ActuatorConfig,
     ArmConfig,
     BarrierConfig,
@@ -23,7 +25,8 @@ from pmarm.plants.analytic import TipForce
 P = Scenario.paper()
 PR = PracticalConfig()
 
-#: (record, rule) -> ways to break it: (what builds the record, what the error says)
+#: (record, rule) -> ways to break it: (what builds the record, what the error says); a new
+#: rule (of a new law's settings record too) gets its case here
 BREAKS = {
     ("SectionConfig", "range_in_order"): [
         (lambda: SectionConfig(l_min=0.2, l_max=0.1), "l_max must be greater than l_min")],
@@ -120,8 +123,12 @@ def test_what_the_reference_says_is_the_rules_docstrings():
             assert fn.__doc__ and f"- {fn.prose}" in text
     assert Scenario.rules == RULES
     # the lists of keys in two of them follow the registered laws' settings records
-    assert "`practical.bending_stiffness`) has one entry per channel" in Scenario.also_checked[0]
-    assert "`ilc_gradient.cutoff` are below the Nyquist" in Scenario.also_checked[-1]
+    channels = ", ".join(f"`{path}`" for path, _, _ in CHANNEL_DEFAULTS)
+    assert f"every per-channel setting ({channels}) has one entry" in Scenario.also_checked[0]
+    assert "`practical.bending_stiffness`" in channels and "`pd.P`" in channels
+    nyquist = ", ".join(f"`{path}`" for path in BELOW_NYQUIST)
+    assert Scenario.also_checked[-1].startswith(f"{nyquist} are below the Nyquist")
+    assert "`ilc_gradient.cutoff`" in nyquist
 
 
 def test_the_paper_scenario_keeps_every_rule():
