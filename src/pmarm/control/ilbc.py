@@ -25,7 +25,7 @@ from . import _kernels
 from .base import RefSample, dot, switch
 from .learning import LearningController
 
-__all__ = ["ILBCConfig", "ILBC", "backstep", "barrier_feedback"]
+__all__ = ["ILBC", "backstep", "barrier_feedback"]
 
 
 def backstep(ref: RefSample, x1, x2, k1: float, sQ: float):
@@ -39,31 +39,6 @@ def backstep(ref: RefSample, x1, x2, k1: float, sQ: float):
 def barrier_feedback(s1, D, s2, k2: float, k3: float, switching: str, eps: float):
     """The feedback part of Eq. (64): ``s1 / D + k2 s2 + k3 sw(s2)``."""
     return s1 / D + k2 * s2 + k3 * switch(s2, switching, eps)
-
-
-class ILBC(LearningController):
-    name = "ilbc"
-    uses_barrier = True
-
-    def __init__(self, n: int, cfg):
-        super().__init__(n, rate=cfg.varsigma, gamma=cfg.gamma, lead=cfg.lead, dhat=cfg.dhat)
-        self.cfg = cfg
-        self.sQ = cfg.Q1 if cfg.variant == "corrected" else -cfg.Q1
-
-    def regressor(self, t, x1, x2, ref: RefSample):
-        c = self.cfg
-        s1, D, z1, s2 = backstep(ref, x1, x2, c.k1, self.sQ)
-        s1d = ref.xgd - x2
-        Dd = 2.0 * ref.psi * ref.psid - 2.0 * dot(s1, s1d)
-        z1d = ref.xgdd + c.k1 * (Dd * s1 + D * s1d) + self.sQ * s1d
-        phi = np.concatenate([z1d, z1, (1.0,)])
-        return phi, s2, barrier_feedback(s1, D, s2, c.k2, c.k3, c.switching, c.eps)
-
-    def kernel_params(self):
-        c = self.cfg
-        p = np.array([c.k1, self.sQ, c.k2, c.k3, c.eps, c.switching == "sign", self.rate, self.lead],
-                     float)
-        return _kernels.ILBC, p, self.gamma[None, :]
 
 
 # ------------------------------------------------------------------ settings record
@@ -104,3 +79,29 @@ class ILBCConfig(Config):
                            doc="sw(s2) in Eq. (64): tanh(s2 / eps) or sgn(s2) (ERRATA C7)")
     eps: float = param(1e-3, check="positive", unit="m/s | rad/s",
                        doc="boundary layer of tanh(s2 / eps)")
+
+
+
+class ILBC(LearningController):
+    name = "ilbc"
+    uses_barrier = True
+
+    def __init__(self, n: int, cfg):
+        super().__init__(n, rate=cfg.varsigma, gamma=cfg.gamma, lead=cfg.lead, dhat=cfg.dhat)
+        self.cfg = cfg
+        self.sQ = cfg.Q1 if cfg.variant == "corrected" else -cfg.Q1
+
+    def regressor(self, t, x1, x2, ref: RefSample):
+        c = self.cfg
+        s1, D, z1, s2 = backstep(ref, x1, x2, c.k1, self.sQ)
+        s1d = ref.xgd - x2
+        Dd = 2.0 * ref.psi * ref.psid - 2.0 * dot(s1, s1d)
+        z1d = ref.xgdd + c.k1 * (Dd * s1 + D * s1d) + self.sQ * s1d
+        phi = np.concatenate([z1d, z1, (1.0,)])
+        return phi, s2, barrier_feedback(s1, D, s2, c.k2, c.k3, c.switching, c.eps)
+
+    def kernel_params(self):
+        c = self.cfg
+        p = np.array([c.k1, self.sQ, c.k2, c.k3, c.eps, c.switching == "sign", self.rate, self.lead],
+                     float)
+        return _kernels.ILBC, p, self.gamma[None, :]

@@ -17,34 +17,7 @@ from . import _kernels
 from .base import RefSample, switch
 from .learning import LearningController
 
-__all__ = ["IILSMCConfig", "IILSMC"]
-
-
-class IILSMC(LearningController):
-    name = "iilsmc"
-    uses_barrier = False
-
-    def __init__(self, n: int, cfg):
-        super().__init__(n, rate=cfg.q, gamma=cfg.gamma, lead=cfg.lead, dhat=cfg.dhat)
-        self.cfg = cfg
-        self.c1 = np.asarray(cfg.c1, float)
-        self.k1 = np.asarray(cfg.k1, float)
-
-    def regressor(self, t, x1, x2, ref: RefSample):
-        c = self.cfg
-        e1 = ref.xg - x1
-        e2 = ref.xgd - x2
-        s = self.c1 * e1 + e2
-        phi = np.concatenate([self.c1 * e2 + ref.xgdd, self.c1 * e1 + ref.xgd, (1.0,)])
-        u_fb = self.k1 * s + c.k2 * switch(s, c.switching, c.eps)
-        return phi, s, u_fb
-
-    def kernel_params(self):
-        c = self.cfg
-        p = np.array([c.k2, c.eps, c.switching == "sign", self.rate, self.lead], float)
-        v = np.stack([np.broadcast_to(self.c1, (self.n,)), np.broadcast_to(self.k1, (self.n,)),
-                      self.gamma])
-        return _kernels.IILSMC, p, v
+__all__ = ["IILSMC"]
 
 
 # ------------------------------------------------------------------ settings record
@@ -80,3 +53,31 @@ class IILSMCConfig(Config):
     #: Eq. (98)'s printed gains, padded (ERRATA C8): per SCARA joint, per PMA
     per_channel = (("c1", (2.0, 2.0), (3.0,) * 4), ("gamma", (1000.0, 200.0), (100.0,) * 4),
                    ("k1", (10.0, 10.0), (8.0,) * 4))
+
+
+
+class IILSMC(LearningController):
+    name = "iilsmc"
+    uses_barrier = False
+
+    def __init__(self, n: int, cfg):
+        super().__init__(n, rate=cfg.q, gamma=cfg.gamma, lead=cfg.lead, dhat=cfg.dhat)
+        self.cfg = cfg
+        self.c1 = np.asarray(cfg.c1, float)
+        self.k1 = np.asarray(cfg.k1, float)
+
+    def regressor(self, t, x1, x2, ref: RefSample):
+        c = self.cfg
+        e1 = ref.xg - x1
+        e2 = ref.xgd - x2
+        s = self.c1 * e1 + e2
+        phi = np.concatenate([self.c1 * e2 + ref.xgdd, self.c1 * e1 + ref.xgd, (1.0,)])
+        u_fb = self.k1 * s + c.k2 * switch(s, c.switching, c.eps)
+        return phi, s, u_fb
+
+    def kernel_params(self):
+        c = self.cfg
+        p = np.array([c.k2, c.eps, c.switching == "sign", self.rate, self.lead], float)
+        v = np.stack([np.broadcast_to(self.c1, (self.n,)), np.broadcast_to(self.k1, (self.n,)),
+                      self.gamma])
+        return _kernels.IILSMC, p, v
