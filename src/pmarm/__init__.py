@@ -7,8 +7,10 @@ Micromachines 13 (2022) 1532, with the corrections listed in docs/errata.md.
 from .control import Memory
 from .experiment import Scenario, Sweep, load, metrics, run_sweep, run_trials, save
 from .kinematics import Arm, Section, UnreachableError, pcc
+from .pipeline import RunResult, reproduce, run
 from .plants import AnalyticPlant, Plant
 
 __all__ = ["Arm", "Section", "UnreachableError", "pcc", "Scenario", "run_trials", "metrics",
-           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep"]
+           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep", "reproduce",
+           "run", "RunResult"]
 __version__ = "0.1.0"

@@ -15,8 +15,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import _outputs as outputs
 from .kinematics import Arm, pcc
+from .pipeline import folders
+from .pipeline.interrupt import Interrupt
+from .pipeline.plan import CONTROLLERS, OUT, REPRODUCE_RECORD
+from .pipeline.resources import check_sweep_memory
 
 __all__ = ["main"]
 
@@ -129,338 +132,44 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     return 0
 
 
-def _experiment(args: argparse.Namespace, compare_with_paper: bool) -> int:
-    import shlex
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    """``pmarm reproduce`` and ``pmarm run``: :func:`pmarm.reproduce` or :func:`pmarm.run` with
+    the flags, the tables on stdout, the progress on stderr; Ctrl-C stops after the current
+    trial (twice: at once) and prints how to continue."""
     import time
+    from pathlib import Path
 
-    from ._io import write_atomic
+    from . import pipeline
 
-    if args.jobs is not None and args.jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    if args.trials is not None and args.trials < 1:
-        raise ValueError(f"--trials must be >= 1, got {args.trials}")
-    if args.resume is not None:
-        out, sets = _resumed_sets(args)
-    else:
-        out, sets = _new_sets(args, compare_with_paper)
-    outputs.check_resources(sets, args.jobs)
-    if args.resume is None:
-        outputs.make_folder(out, "--out")
-        if args.overwrite:
-            outputs.clear_run(out, sets[0][2]["controllers"])
-        for folder, sc, plan in sets:
-            _save_plan(folder, sc, plan)
-    elif args.trials is not None or args.keep_checkpoints:  # the plans say so from now on
-        for folder, _, plan in sets:
-            write_atomic(folder / "run.json", json.dumps(plan).encode())
-    start = time.perf_counter()
+    folder = args.resume if args.resume is not None else args.out if args.out is not None else OUT
+    resume_cmd = pipeline.resume_command(args.command, Path(folder))
+    start = None  # the clock starts with the run, at its first line
 
     def progress(msg: str) -> None:  # one write per line: controllers report side by side
-        sys.stderr.write(f"[{time.perf_counter() - start:7.1f} s] {msg}\n")
+        nonlocal start
+        now = time.perf_counter()
+        start = now if start is None else start
+        sys.stderr.write(f"[{now - start:7.1f} s] {msg}\n")
         sys.stderr.flush()
 
-    resume_cmd = f"pmarm {args.command} --resume {shlex.quote(str(out))}"
-    from .report.table import comparison_table, learning_table, paper_comparison, trial_table
-
-    text, rows, results = [], {}, {}
-    short = False  # a controller or a folder was left unfinished by an interrupt
-    with outputs.Interrupt(args.command, resume_cmd) as interrupt:
-        for i, (folder, sc, plan) in enumerate(sets):
-            if interrupt.is_set():
-                short = True
-                break
-            if i:
-                progress(f"{folder.relative_to(out)}: {plan['label']}")
-            done = _run_set(args, sc, plan, folder, progress, interrupt.is_set)
-            short = short or len(done) < len(plan["controllers"]) or any(
-                ds.attrs.get("stopped") for ds in done.values())
-            if i == 0:
-                results = done
-                text = [trial_table(name, ds) for name, ds in done.items()]
-            rows.update({_row_label(name, plan): ds for name, ds in done.items()})
-    if rows:
-        text.append("last trial of each controller (samples at psi: all trials)\n"
-                    + comparison_table(rows))
-        text.append("learning (the ILC family counts its nominal trials, ilc_gradient its "
-                    "iterations; docs/ilc.md)\n" + learning_table(rows))
-    if compare_with_paper and results and not short:
-        text.append(paper_comparison(results))
-    report = "\n\n".join(text)
-    if short:
-        report += ("\n\n" if report else "") + (
-            f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
-    write_atomic(out / "summary.txt", (report + "\n").encode())
-    print(report)
-    if short:
+    flags = {f: getattr(args, f) for f in ("controllers", "trials", "plant", "actuator",
+                                           "engine", "jobs", "record", "record_every",
+                                           "overwrite", "keep_checkpoints")}
+    with Interrupt(args.command, resume_cmd) as interrupt:
+        flags.update(resume=args.resume if args.resume is not None else False,
+                     progress=progress, stop=interrupt.is_set)
+        if args.command == "reproduce":
+            result = pipeline.reproduce(args.out, scenario=args.scenario,
+                                        extras=not args.no_extras, **flags)
+        else:
+            result = pipeline.run(args.out, args.scenario, **flags)
+    print(result.report)
+    if result.interrupted:
         print(f"pmarm {args.command}: interrupted; continue with: {resume_cmd}", file=sys.stderr,
               flush=True)
         return 130
     progress("done")
     return 0
-
-
-def _new_sets(args: argparse.Namespace, compare_with_paper: bool) -> tuple:
-    """The output folder and ``[(folder, scenario, plan)]`` of a new run, checked: the
-    controllers, the folder (a folder that can be written, holding no other run)."""
-
-    from .control import check_name
-    from .experiment import SCENARIOS, Scenario
-
-    if args.scenario is None and args.command == "run":
-        raise ValueError("run needs --scenario FILE (or --resume DIR)")
-    registered = not args.scenario or (args.command == "reproduce" and args.scenario in SCENARIOS)
-    if not args.scenario:
-        scenario = Scenario.paper()
-    elif registered:
-        scenario = Scenario.named(args.scenario)
-    else:
-        scenario = Scenario.from_toml(args.scenario)
-    if args.plant is not None:
-        scenario = scenario.replace(plant=args.plant)
-    if args.actuator is not None:
-        scenario = scenario.replace(actuator=scenario.actuator.replace(kind=args.actuator))
-    controllers = args.controllers or list(CONTROLLERS)
-    trials = args.trials
-    for name in controllers:
-        try:
-            check_name(name)
-        except ValueError as exc:
-            raise ValueError(f"--controllers: {exc}") from None
-    twice = sorted({c for c in controllers if controllers.count(c) > 1})
-    if twice:
-        raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller once")
-    extras = (_reproduction_extras(controllers, trials)
-              if compare_with_paper and args.scenario in (None, "paper")
-              and args.plant is None and args.actuator is None
-              and not getattr(args, "no_extras", False)
-              else [])
-    plan = {"controllers": controllers, "trials": trials,  # rows say whose gains when the
-            "label": "printed gains" if extras else "",       # table mixes given and tuned
-            "extras": [e[0] for e in extras]}
-    keep = bool(args.keep_checkpoints)
-    record = args.record
-    if record is None and args.command == "reproduce":  # a registered scenario's figures: the
-        record = REPRODUCE_RECORD if registered else None  # last trial; a file keeps its own
-    scenario = _with_record(scenario, record, args.record_every)
-    extras = [(f, _with_record(sc, record, args.record_every), dict(sub, keep_checkpoints=keep))
-              for f, sc, sub in extras]
-    plan["keep_checkpoints"] = keep
-    out = outputs.check_folder(args.out if args.out is not None else OUT, "--out")
-    if not args.overwrite:
-        outputs.refuse_another_run(out, scenario, plan, args.command)
-    return out, [(out, scenario, plan)] + [(out / f, sc, sub) for f, sc, sub in extras]
-
-
-def _with_record(scenario, trials: str | None, every: int | None):
-    """``scenario`` keeping what ``--record`` (``trials``) and ``--record-every`` ask."""
-    changes = {}
-    if trials is not None:
-        changes["trials"] = trials
-    if every is not None:
-        changes["every"] = every
-    if not changes:
-        return scenario
-    try:
-        return scenario.replace(record=scenario.record.replace(**changes))
-    except ValueError as exc:
-        msg = str(exc) if str(exc).startswith("record.") else f"record.{exc}"
-        flag = "--record-every" if "every" in msg else "--record"
-        raise ValueError(f"{flag}: {msg}") from None
-
-
-def _resumed_sets(args: argparse.Namespace) -> tuple:
-    """The folder and ``[(folder, scenario, plan)]`` of ``--resume DIR`` (with ``--trials N``:
-    every plan extended to N trials)."""
-    from pathlib import Path
-
-    given = [f"--{f.replace('_', '-')}" for f in ("scenario", "plant", "actuator", "out",
-                                                   "controllers", "overwrite", "no_extras",
-                                                   "record", "record_every")
-             if getattr(args, f, None) not in (None, False)]
-    if given:
-        raise ValueError(f"--resume continues the run saved in its folder (its scenario.toml "
-                         f"and run.json); do not pass {given[0]} with it (--trials N extends "
-                         f"it to N trials)")
-    if not args.resume or not Path(args.resume).is_dir():
-        raise ValueError(f"--resume {args.resume!r} is not a folder of pmarm run or reproduce")
-    out = Path(args.resume)
-    scenario, plan = _saved_plan(out)
-    sets = [(out, scenario, plan)] + [(out / f, *_saved_plan(out / f))
-                                      for f in plan.get("extras", [])]
-    from .experiment.checkpoint import Checkpoint
-
-    removed = []  # per controller: finished, its checkpoints removed
-    for folder, sc, p in sets:
-        for name in p["controllers"]:
-            stem = name.replace(":", ".")
-            Checkpoint(folder / "checkpoints" / stem, sc.toml(), name).check()  # before writing
-            have = outputs.trials_done(folder, sc, name)  # also: its results file is one
-            finished = (folder / f"{stem}.nc").is_file() and not (
-                folder / "checkpoints" / stem / "state.npz").is_file()
-            removed.append(finished)
-            if args.trials is not None and name not in p.get("trials_by", {}):
-                # (a controller with trials_by runs its fixed trials: it does not learn)
-                if have > args.trials:
-                    raise ValueError(f"--trials {args.trials}: {str(folder)!r} already holds "
-                                     f"{have} trials of {name}; --trials with --resume can only "
-                                     f"extend a run")
-                if have < args.trials and finished:
-                    raise ValueError(f"--trials {args.trials}: the run of {name} in "
-                                     f"{str(folder)!r} finished and its checkpoints (the "
-                                     f"learned memory) were removed, so it cannot be extended; "
-                                     f"run it with --keep-checkpoints to extend it later")
-        if args.trials is not None:
-            p["trials"] = args.trials
-        if args.keep_checkpoints:
-            p["keep_checkpoints"] = True
-    if args.keep_checkpoints and all(removed) and args.trials is None:
-        raise ValueError(f"--keep-checkpoints: the run in {str(out)!r} finished and its "
-                         f"checkpoints were removed then; there is nothing to keep (a new run "
-                         f"with --keep-checkpoints keeps them)")
-    return out, sets
-
-
-#: the controllers of ``pmarm run`` and ``pmarm reproduce`` without ``--controllers``
-CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
-#: the output folder without ``--out``
-OUT = "results"
-#: what ``pmarm reproduce`` keeps of each trial's time series without ``--record``: the last
-#: trial's, which the figures draw (the tables count every trial's figures of merit)
-REPRODUCE_RECORD = "last"
-def _reproduction_extras(controllers, trials) -> list:
-    """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
-    gains, the same controllers and the bound with the gains of the equal-effort tuning
-    (``paper_tuned``), and the impedance loop closed on a compliant surface (analytic plant;
-    MuJoCo when installed)."""
-    import importlib.util
-
-    from .experiment import Scenario
-    from .experiment.tuning import GAINS
-
-    tuned = [c for c in controllers if c in GAINS and c != "computed_torque"]
-    once = {"computed_torque": 1}
-    out = [("bound", Scenario.paper(), {"controllers": ["computed_torque"], "trials": trials,
-                                        "trials_by": once, "label": "default gains"}),
-           ("tuned", Scenario.paper_tuned(),
-            {"controllers": tuned + ["computed_torque"], "trials": trials,
-             "trials_by": once, "label": "tuned gains"})]
-    contact = {"controllers": ["ilbc_practical"], "trials": trials or CONTACT_TRIALS}
-    out.append(("contact", Scenario.contact_analytic(), dict(contact, label="contact, analytic")))
-    if importlib.util.find_spec("mujoco") is not None:
-        out.append(("contact_mujoco", Scenario.contact_demo(),
-                    dict(contact, label="contact, MuJoCo")))
-    return out
-
-
-#: trials of each contact run in ``pmarm reproduce`` (its force loop, not its learning)
-CONTACT_TRIALS = 3
-
-
-def _row_label(name: str, plan: dict) -> str:
-    return f"{name}, {plan['label']}" if plan.get("label") else name
-
-
-def _save_plan(out, scenario, plan: dict) -> None:
-    from ._io import write_atomic
-
-    out.mkdir(parents=True, exist_ok=True)
-    scenario.to_toml(out / "scenario.toml")
-    write_atomic(out / "run.json", json.dumps(plan).encode())
-
-
-def _saved_plan(out):
-    from .experiment import Scenario
-
-    try:
-        plan = json.loads((out / "run.json").read_text())
-    except (OSError, ValueError):
-        raise ValueError(f"--resume: {str(out)!r} holds no resumable run (run.json missing "
-                         f"or unreadable)") from None
-    return Scenario.from_toml(out / "scenario.toml"), plan
-
-
-def _run_set(args, scenario, plan: dict, out, progress, stop=None) -> dict:
-    """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
-    and summary; return ``{controller: dataset}``. Once ``stop()`` is true no controller starts
-    another trial: the finished ones are saved (and checkpointed, so ``--resume`` continues)."""
-    import shutil
-    from concurrent.futures import ThreadPoolExecutor
-
-    from ._io import write_atomic
-    from .experiment import run_trials, save
-    from .experiment.checkpoint import Checkpoint
-
-    controllers, trials = plan["controllers"], plan["trials"]
-    by = plan.get("trials_by", {})
-    stop = stop or (lambda: False)
-    progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
-             f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}"
-             + "".join(f" ({k}: {v} trial{'s' * (v != 1)}, it does not learn)"
-                       for k, v in by.items()))
-    for key in scenario.controllers:
-        if key not in controllers:  # a typo would otherwise run the class with its defaults
-            progress(f"note: the scenario's [controllers.{json.dumps(key)}] names no "
-                     f"controller of this run")
-    resuming = args.resume is not None
-
-    def one(name: str):
-        stem = name.replace(":", ".")  # a class of your own, package.module:Class
-        final = out / f"{stem}.nc"
-        want = by.get(name, trials) or scenario.trials
-        if resuming and final.is_file():
-            ds = outputs.load_results(final, "--resume")
-            if ds.sizes["trial"] >= want:
-                progress(f"{name}: complete in {final}")
-                return ds
-        if stop():
-            return None  # interrupted before it started
-        ckpt = out / "checkpoints" / stem
-        ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
-                        resume=resuming, engine=args.engine, stop=stop)
-        save(ds, final)
-        if ds.sizes["trial"] == want and plan.get("keep_checkpoints"):
-            Checkpoint(ckpt, scenario.toml(), name).compact(final)  # the file holds the trials
-        elif ds.sizes["trial"] == want:  # finished: the results file is the record
-            shutil.rmtree(ckpt, ignore_errors=True)
-        return ds
-
-    # controllers run side by side: the compiled trial loop releases the GIL, so threads share
-    # the cores (one per controller by default: a short run never waits behind a long one)
-    jobs = args.jobs or len(controllers)
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futures = {name: pool.submit(one, name) for name in controllers}
-        from .report.figures import write_all  # matplotlib loads while the trials run
-        from .report.table import comparison_table, trial_table
-
-        results = {name: futures[name].result() for name in controllers}
-    results = {name: ds for name, ds in results.items() if ds is not None}
-    try:
-        (out / "checkpoints").rmdir()  # once every controller's is removed
-    except OSError:
-        pass
-    if not results:
-        return results
-    if len(results) < len(controllers) or any(ds.attrs.get("stopped") for ds in
-                                               results.values()):
-        # interrupted: what is finished is saved; drawing waits for the whole run
-        progress(f"wrote {len(results)} netCDF files to {out}/ (the figures follow when the "
-                 f"run completes)")
-    else:
-        figs = write_all(results, out)
-        progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
-    text = [trial_table(name, ds) for name, ds in results.items()]
-    text.append("last trial of each controller (samples at psi: all trials)\n"
-                + comparison_table(results))
-    write_atomic(out / "summary.txt", ("\n\n".join(text) + "\n").encode())
-    return results
-
-
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    return _experiment(args, compare_with_paper=True)
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    return _experiment(args, compare_with_paper=False)
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
@@ -488,7 +197,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         if args.gains is None and name not in GAINS:
             raise ValueError(f"--controllers: {name!r} has no default gains to tune; name them "
                              f"with --gains (dotted paths, e.g. controllers.{name}.gain)")
-    out = outputs.check_folder(args.out, "--out")
+    out = folders.check_folder(args.out, "--out")
     path = out / "tuned.toml"
     mine = f"{scenario.name}_tuned"
     table = {}
@@ -504,7 +213,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             raise ValueError(f"--out: {str(path)!r} holds the tuned gains of scenario "
                              f"{str(table.get('name'))[:-6]!r}, not {scenario.name!r}; choose "
                              f"another --out")
-    outputs.make_folder(out, "--out")
+    folders.make_folder(out, "--out")
     start = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -546,17 +255,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .experiment.sweep import Sweep, SweepInterrupted, run_sweep
 
     sweep = Sweep.from_toml(args.spec)
-    out = outputs.check_folder(args.out, "--out")
+    out = folders.check_folder(args.out, "--out")
     if args.controller is not None:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
-    outputs.check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
+    check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
     n = len(sweep.cases)
     where = ("in this process" if scheduler == "inprocess" else
              f"on {scheduler}" if scheduler else "on an embedded Dask LocalCluster")
     print(f"pmarm sweep: {n} cases x {sweep.trials} trials of {sweep.controller!r} {where}",
           file=sys.stderr, flush=True)
-    outputs.make_folder(out, "--out")
+    folders.make_folder(out, "--out")
     again = ["pmarm", "sweep", args.spec, "--out", str(out)]
     for flag in ("controller", "scheduler", "workers", "batch"):
         if getattr(args, flag) is not None:
@@ -565,7 +274,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     again = " ".join(shlex.quote(a) for a in again)
     t0 = time.perf_counter()
     try:
-        with outputs.Interrupt("sweep", again, newline=not args.quiet,
+        with Interrupt("sweep", again, newline=not args.quiet,
                         what="stopping after the batches running now") as interrupt:
             ds = run_sweep(sweep, scheduler=scheduler, n_workers=args.workers,
                            batch_size=args.batch, processes=args.processes, out=out,
@@ -589,9 +298,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .report.animation import animate
 
-    ds = outputs.load_results(args.results, "RESULTS.nc")
-    out = outputs.check_folder(args.out, "--out")
-    outputs.make_folder(out, "--out")
+    ds = folders.load_results(args.results, "RESULTS.nc")
+    out = folders.check_folder(args.out, "--out")
+    folders.make_folder(out, "--out")
     paths = animate(ds, out, trial=args.trial, fps=args.fps)
     print(f"wrote {len(paths) - 1} frames and {paths[-1]}")
     return 0
@@ -644,7 +353,7 @@ def _dump(name: str, out: str | None, overwrite: bool) -> None:
     every key) as TOML: to stdout, or atomically to the file ``out``."""
     from ._io import write_atomic
 
-    path = outputs.check_file(out, "--out", overwrite) if out is not None else None
+    path = folders.check_file(out, "--out", overwrite) if out is not None else None
     text = _named_or_file(name, "--dump").toml()
     if path is None:
         sys.stdout.write(text)
@@ -720,8 +429,8 @@ def _parser() -> argparse.ArgumentParser:
     ik.set_defaults(func=_cmd_ik)
 
     for name, func, helptext in (
-        ("reproduce", _cmd_reproduce, "run the paper's simulation (Sec. 5): results, figures, table"),
-        ("run", _cmd_run, "run a scenario file: results, figures, table"),
+        ("reproduce", _cmd_experiment, "run the paper's simulation (Sec. 5): results, figures, table"),
+        ("run", _cmd_experiment, "run a scenario file: results, figures, table"),
     ):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", metavar="FILE",

@@ -1,0 +1,252 @@
+"""The run pipeline as two functions: :func:`reproduce` (the paper's simulation, Sec. 5, with the
+extra runs that put it in context) and :func:`run` (a scenario of one's own). Each writes the
+results files, figures and tables of ``pmarm reproduce`` / ``pmarm run`` and returns them as a
+:class:`RunResult`; the command line is these functions and a print.
+
+Every argument is a flag of the command line, and every refusal the same one-line ValueError
+that it prints (named by the flag: ``jobs`` is ``--jobs``), raised before anything is written.
+"""
+
+from __future__ import annotations
+
+import json
+import numbers
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import folders, plan, resources, runner
+
+__all__ = ["RunResult", "reproduce", "run", "resume_command"]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run wrote and measured, each controller's row named as in the tables
+    (``"pd, tuned gains"``; a plain run: the controller's name).
+
+    ``report``: the tables, as printed and as ``summary.txt`` holds them. ``datasets``,
+    ``paths``: each row's results and its netCDF file. ``statuses``: each row's trials'
+    statuses (``"ok"``, ``"diverged at t=..."``). ``figures``: the figures drawn (every
+    folder's). ``interrupted``: the run stopped early (``stop``); the finished trials are kept
+    and ``resume=True`` continues it."""
+
+    out: Path
+    report: str
+    datasets: Mapping[str, object]
+    paths: Mapping[str, Path]
+    statuses: Mapping[str, tuple[str, ...]]
+    figures: tuple[Path, ...]
+    summary: Path
+    interrupted: bool
+
+    def metrics(self) -> dict:
+        """Each row's figures of merit per trial (:func:`pmarm.metrics`), an xarray Dataset
+        over ``trial``."""
+        from ..experiment.results import metrics
+
+        return {label: metrics(ds) for label, ds in self.datasets.items()}
+
+    def table(self):
+        """The last trial's figures of merit of every row, a pandas DataFrame (rows: the
+        table's labels; columns: the metrics, SI units)."""
+        import pandas as pd
+
+        rows = {label: m.isel(trial=-1) for label, m in self.metrics().items()}
+        return pd.DataFrame({label: {k: m[k].item() for k in m.data_vars if m[k].ndim == 0}
+                             for label, m in rows.items()}).T
+
+
+def resume_command(command: str, out) -> str:
+    """The shell command that continues the run of ``pmarm command`` saved in ``out``."""
+    import shlex
+
+    return f"pmarm {command} --resume {shlex.quote(str(out))}"
+
+
+def _quiet(msg: str) -> None:
+    """Progress nobody asked for."""
+
+
+def _whole(value, flag: str) -> None:
+    if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
+        raise ValueError(f"{flag} must be a whole number >= 1, got {value!r}")
+
+
+def _one_of(value, flag: str, allowed: Sequence[str]) -> None:
+    if value is not None and value not in allowed:
+        raise ValueError(f"{flag} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+
+
+def _request(command: str, out, scenario, *, controllers, trials, plant, actuator, engine, jobs,
+             record, record_every, resume, overwrite, keep_checkpoints, no_extras,
+             progress, stop) -> plan.Request:
+    """The arguments as the flags of the command line, checked where the parser checks them."""
+    from ..experiment import Scenario
+
+    _whole(jobs, "--jobs")
+    _whole(trials, "--trials")
+    _one_of(plant, "--plant", ("analytic", "mujoco"))
+    _one_of(actuator, "--actuator", ("ideal", "pma"))
+    _one_of(engine, "--engine", ("auto", "compiled", "reference"))
+    _one_of(record, "--record", ("all", "first_last", "last"))
+    if controllers is not None:
+        if isinstance(controllers, str) or not all(isinstance(c, str) for c in controllers):
+            raise ValueError(f"--controllers must be a list of controller names, got "
+                             f"{controllers!r}")
+        if not controllers:
+            raise ValueError(f"--controllers names no controller; give one or more (default: "
+                             f"{' '.join(plan.CONTROLLERS)})")
+        controllers = tuple(controllers)
+    if scenario is not None and not isinstance(scenario, str | os.PathLike | Scenario):
+        raise ValueError(f"--scenario must be a scenario file, a registered name or a "
+                         f"pmarm.Scenario, got {scenario!r}")
+    for flag, f in (("progress", progress), ("stop", stop)):
+        if f is not None and not callable(f):
+            raise ValueError(f"{flag} must be a callable or None, got {f!r}")
+    if out is not None and not isinstance(out, str | os.PathLike):
+        raise ValueError(f"--out must be a folder (a str or a path), got {out!r}")
+    out = None if out is None else os.fspath(out)
+    if resume is True:  # the folder of out (or the default output folder) is the run's
+        resume, out = (out if out is not None else plan.OUT), None
+    elif resume is False or resume is None:
+        resume = None
+    elif isinstance(resume, str | os.PathLike):
+        resume = os.fspath(resume)
+    else:
+        raise ValueError(f"--resume must be True, False or the folder of the run, got "
+                         f"{resume!r}")
+    return plan.Request(command, scenario=scenario, out=out, overwrite=overwrite,
+                        controllers=controllers, trials=trials, plant=plant, actuator=actuator,
+                        resume=resume, engine=engine, jobs=jobs, record=record,
+                        record_every=record_every, keep_checkpoints=keep_checkpoints,
+                        no_extras=no_extras)
+
+
+def reproduce(out: str | os.PathLike | None = None, *, scenario=None,
+              controllers: Sequence[str] | None = None, trials: int | None = None,
+              plant: str | None = None, actuator: str | None = None, extras: bool = True,
+              engine: str = "auto", jobs: int | None = None, record: str | None = None,
+              record_every: int | None = None, resume: bool | str | os.PathLike = False,
+              overwrite: bool = False, keep_checkpoints: bool = False, figures: bool = True,
+              progress: Callable[[str], None] | None = None,
+              stop: Callable[[], bool] | None = None) -> RunResult:
+    """Run the paper's simulation (Sec. 5) into the folder ``out`` (default ``results``), as
+    ``pmarm reproduce`` does: each controller's results (``<controller>.nc``), the paper's
+    figures, the tables (``summary.txt``), and the sub-folders of the extra runs (the
+    model-based bound ``bound/``, the equal-effort tuned gains ``tuned/``, the impedance loop
+    on a compliant surface ``contact/``, ``contact_mujoco/`` when MuJoCo is installed).
+
+    ``scenario``: a registered name (default ``paper``), a scenario file or a
+    :class:`~pmarm.Scenario` (these two keep their own ``[record]``; the extra runs come with
+    the paper's scenario only). ``controllers``: registered names or ``package.module:Class``
+    (default: ``ilbc iilsmc pd ilbc_practical``). ``trials``: per controller (default: the
+    scenario's); with ``resume``, extend the run to that many. ``plant`` (``analytic``,
+    ``mujoco``), ``actuator`` (``ideal``, ``pma``): override the scenario's; either, or
+    ``extras=False``, leaves the extra runs out. ``engine``: the trial loop (``auto``,
+    ``compiled``, ``reference``). ``jobs``: controllers side by side (default: all).
+    ``record`` (``all``, ``first_last``, ``last``; default ``last`` for a registered scenario)
+    and ``record_every``: what the files keep of each trial's time series.
+
+    ``resume=True`` continues (or, with ``trials``, extends) the run saved in ``out``, with its
+    saved scenario and controllers (pass none of them); a folder may be given as ``resume``
+    instead. ``overwrite`` replaces the run saved in ``out`` (its files only); without it a
+    folder of another run is refused. ``keep_checkpoints`` keeps the learned memory after the
+    run finishes, so that it can be extended later. ``figures=False`` draws none.
+
+    ``progress(line)`` receives each line of progress (nothing is printed). ``stop()`` is asked
+    between trials; once it is true the run stops, keeping what finished
+    (``RunResult.interrupted``). A KeyboardInterrupt stops it as well, after the trials running
+    then (saved, resumable), and is raised again.
+    """
+    req = _request("reproduce", out, scenario, controllers=controllers, trials=trials,
+                   plant=plant, actuator=actuator, engine=engine, jobs=jobs, record=record,
+                   record_every=record_every, resume=resume, overwrite=overwrite,
+                   keep_checkpoints=keep_checkpoints, no_extras=not extras, progress=progress,
+                   stop=stop)
+    return _experiment(req, True, figures=figures, progress=progress, stop=stop)
+
+
+def run(out: str | os.PathLike | None = None, scenario=None, *,
+        controllers: Sequence[str] | None = None, trials: int | None = None,
+        plant: str | None = None, actuator: str | None = None, engine: str = "auto",
+        jobs: int | None = None, record: str | None = None, record_every: int | None = None,
+        resume: bool | str | os.PathLike = False, overwrite: bool = False,
+        keep_checkpoints: bool = False, figures: bool = True,
+        progress: Callable[[str], None] | None = None,
+        stop: Callable[[], bool] | None = None) -> RunResult:
+    """Run ``scenario`` (a scenario file or a :class:`~pmarm.Scenario`; required unless
+    ``resume``) into the folder ``out`` (default ``results``), as ``pmarm run`` does: each
+    controller's results, the figures and the tables. The other arguments are those of
+    :func:`reproduce` (which has the extra runs, and takes registered names)."""
+    req = _request("run", out, scenario, controllers=controllers, trials=trials, plant=plant,
+                   actuator=actuator, engine=engine, jobs=jobs, record=record,
+                   record_every=record_every, resume=resume, overwrite=overwrite,
+                   keep_checkpoints=keep_checkpoints, no_extras=False, progress=progress,
+                   stop=stop)
+    return _experiment(req, False, figures=figures, progress=progress, stop=stop)
+
+
+def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
+                progress: Callable[[str], None] | None,
+                stop: Callable[[], bool] | None) -> RunResult:
+    from .._io import write_atomic
+
+    if req.jobs is not None and req.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {req.jobs}")
+    if req.trials is not None and req.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {req.trials}")
+    if req.resume is not None:
+        out, sets = plan.resumed_sets(req)
+    else:
+        out, sets = plan.new_sets(req, compare_with_paper)
+    resources.check_resources(sets, req.jobs)
+    if req.resume is None:
+        folders.make_folder(out, "--out")
+        if req.overwrite:
+            folders.clear_run(out, sets[0][2]["controllers"])
+        for folder, sc, p in sets:
+            plan.save_plan(folder, sc, p)
+    elif req.trials is not None or req.keep_checkpoints:  # the plans say so from now on
+        for folder, _, p in sets:
+            write_atomic(folder / "run.json", json.dumps(p).encode())
+    progress = progress or _quiet
+    resume_cmd = resume_command(req.command, out)
+    from ..report.table import comparison_table, learning_table, paper_comparison, trial_table
+
+    text, rows, results, paths, figs = [], {}, {}, {}, []
+    short = False  # a controller or a folder was left unfinished by an interrupt
+    for i, (folder, sc, p) in enumerate(sets):
+        if stop is not None and stop():
+            short = True
+            break
+        if i:
+            progress(f"{folder.relative_to(out)}: {p['label']}")
+        done, drawn = runner.run_set(sc, p, folder, resuming=req.resume is not None,
+                                     engine=req.engine, jobs=req.jobs, figures=figures,
+                                     progress=progress, stop=stop)
+        figs += drawn
+        short = short or len(done) < len(p["controllers"]) or any(
+            ds.attrs.get("stopped") for ds in done.values())
+        if i == 0:
+            results = done
+            text = [trial_table(name, ds) for name, ds in done.items()]
+        rows.update({plan.row_label(name, p): ds for name, ds in done.items()})
+        paths.update({plan.row_label(name, p): folder / f"{name.replace(':', '.')}.nc"
+                      for name in done})
+    if rows:
+        text.append("last trial of each controller (samples at psi: all trials)\n"
+                    + comparison_table(rows))
+        text.append("learning (the ILC family counts its nominal trials, ilc_gradient its "
+                    "iterations; docs/ilc.md)\n" + learning_table(rows))
+    if compare_with_paper and results and not short:
+        text.append(paper_comparison(results))
+    report = "\n\n".join(text)
+    if short:
+        report += ("\n\n" if report else "") + (
+            f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
+    write_atomic(out / "summary.txt", (report + "\n").encode())
+    statuses = {label: tuple(str(s) for s in ds["status"].values) for label, ds in rows.items()}
+    return RunResult(out=out, report=report, datasets=rows, paths=paths, statuses=statuses,
+                     figures=tuple(figs), summary=out / "summary.txt", interrupted=short)

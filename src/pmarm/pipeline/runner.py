@@ -1,0 +1,108 @@
+"""One folder of a run: its controllers side by side (threads), each controller's trials
+checkpointed as they finish, its results files, figures and summary."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+
+from . import folders
+
+__all__ = ["run_set"]
+
+
+def _quiet(msg: str) -> None:
+    """Progress nobody asked for."""
+
+
+def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
+            jobs: int | None = None, figures: bool = True,
+            progress: Callable[[str], None] | None = None,
+            stop: Callable[[], bool] | None = None) -> tuple[dict, list]:
+    """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
+    and summary; return ``({controller: dataset}, [figure paths])``. Once ``stop()`` is true no
+    controller starts another trial: the finished ones are saved (and checkpointed, so a
+    resumed run continues). A KeyboardInterrupt while they run stops them the same way (each
+    saves what it finished) and is raised again once they have."""
+    import shutil
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .._io import write_atomic
+    from ..experiment import run_trials, save
+    from ..experiment.checkpoint import Checkpoint
+
+    controllers, trials = plan["controllers"], plan["trials"]
+    by = plan.get("trials_by", {})
+    progress = progress or _quiet
+    halted = threading.Event()  # set by a KeyboardInterrupt in this thread
+
+    def halt() -> bool:
+        return halted.is_set() or (stop is not None and bool(stop()))
+
+    progress(f"scenario {scenario.name!r}: T = {scenario.T} s, dt = {scenario.dt} s, "
+             f"{trials or scenario.trials} trials, controllers {', '.join(controllers)}"
+             + "".join(f" ({k}: {v} trial{'s' * (v != 1)}, it does not learn)"
+                       for k, v in by.items()))
+    for key in scenario.controllers:
+        if key not in controllers:  # a typo would otherwise run the class with its defaults
+            progress(f"note: the scenario's [controllers.{json.dumps(key)}] names no "
+                     f"controller of this run")
+
+    def one(name: str):
+        stem = name.replace(":", ".")  # a class of your own, package.module:Class
+        final = out / f"{stem}.nc"
+        want = by.get(name, trials) or scenario.trials
+        if resuming and final.is_file():
+            ds = folders.load_results(final, "--resume")
+            if ds.sizes["trial"] >= want:
+                progress(f"{name}: complete in {final}")
+                return ds
+        if halt():
+            return None  # interrupted before it started
+        ckpt = out / "checkpoints" / stem
+        ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
+                        resume=resuming, engine=engine, stop=halt)
+        save(ds, final)
+        if ds.sizes["trial"] == want and plan.get("keep_checkpoints"):
+            Checkpoint(ckpt, scenario.toml(), name).compact(final)  # the file holds the trials
+        elif ds.sizes["trial"] == want:  # finished: the results file is the record
+            shutil.rmtree(ckpt, ignore_errors=True)
+        return ds
+
+    # controllers run side by side: the compiled trial loop releases the GIL, so threads share
+    # the cores (one per controller by default: a short run never waits behind a long one)
+    jobs = jobs or len(controllers)
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        try:
+            futures = {name: pool.submit(one, name) for name in controllers}
+            from ..report.figures import write_all  # matplotlib loads while the trials run
+            from ..report.table import comparison_table, trial_table
+
+            results = {name: futures[name].result() for name in controllers}
+        except KeyboardInterrupt:
+            halted.set()  # leaving the pool waits for the trials running now, which are saved
+            raise
+    results = {name: ds for name, ds in results.items() if ds is not None}
+    try:
+        (out / "checkpoints").rmdir()  # once every controller's is removed
+    except OSError:
+        pass
+    if not results:
+        return results, []
+    figs = []
+    if len(results) < len(controllers) or any(ds.attrs.get("stopped") for ds in
+                                               results.values()):
+        # interrupted: what is finished is saved; drawing waits for the whole run
+        progress(f"wrote {len(results)} netCDF files to {out}/ (the figures follow when the "
+                 f"run completes)")
+    elif figures:
+        figs = write_all(results, out)
+        progress(f"wrote {len(results)} netCDF files and {len(figs)} figures to {out}/")
+    else:
+        progress(f"wrote {len(results)} netCDF files to {out}/")
+    text = [trial_table(name, ds) for name, ds in results.items()]
+    text.append("last trial of each controller (samples at psi: all trials)\n"
+                + comparison_table(results))
+    write_atomic(out / "summary.txt", ("\n\n".join(text) + "\n").encode())
+    return results, list(figs)
