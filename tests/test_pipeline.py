@@ -1,0 +1,163 @@
+"""The run pipeline from Python: pmarm.reproduce / pmarm.run write what the commands write,
+return it, print nothing; a stopped run resumes bit-identically, a kept one extends; bad
+arguments are one-line ValueErrors naming the flag, before anything is written.
+
+Trials of 0.6 s (1200 control steps at the paper's dt): long enough for the learning to change
+the second trial, short enough for the module to run in seconds."""
+
+import os
+import signal
+
+import pytest
+
+import pmarm
+from pmarm import pipeline
+from pmarm.cli import main
+
+_SHORT = "T = 0.6\ntrials = 1\n"
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scenario") / "short.toml"
+    path.write_text(_SHORT)
+    return path
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory, short):
+    """ilbc, three trials at once: what a stopped and resumed or an extended run must equal."""
+    out = tmp_path_factory.mktemp("whole")
+    result = pmarm.run(out, short, controllers=["ilbc"], trials=3, figures=False)
+    assert result.statuses == {"ilbc": ("ok", "ok", "ok")}
+    return out / "ilbc.nc"
+
+
+def test_the_package_exports_the_pipeline():
+    assert pmarm.reproduce is pipeline.reproduce and pmarm.run is pipeline.run
+    assert {"reproduce", "run", "RunResult"} <= set(pmarm.__all__)
+
+
+def test_reproduce_returns_its_files_and_the_table_the_command_prints(tmp_path, short, capsys,
+                                                                       monkeypatch):
+    out = tmp_path / "py"
+    result = pmarm.reproduce(out, scenario=short, controllers=["ilbc", "pd"], trials=2,
+                             extras=False)
+    assert capsys.readouterr() == ("", "")  # no progress asked, none printed
+    assert not result.interrupted and result.out == out
+    assert set(result.paths) == {"ilbc", "pd"} == set(result.datasets)
+    for label, path in result.paths.items():
+        assert path == out / f"{label}.nc" and path.is_file()
+        assert result.datasets[label].sizes["trial"] == 2
+    assert result.statuses["ilbc"] == ("ok", "ok")
+    assert result.statuses["pd"][0].startswith("diverged at t=")
+    names = {p.name for p in result.figures}
+    assert {"fig11_reconstruction.png", "fig17_comparison.png", "learning_curve.png"} <= names
+    assert all(p.parent == out and p.is_file() for p in result.figures)
+    assert result.summary == out / "summary.txt"
+    assert result.summary.read_text() == result.report + "\n"
+    assert "paper's claim" in result.report and "| ilbc |" in result.report
+    table = result.table()
+    assert list(table.index) == ["ilbc", "pd"]
+    assert table.loc["ilbc", "rms_s1_pma"] == float(
+        result.metrics()["ilbc"]["rms_s1_pma"].isel(trial=-1))
+    # the command, with the same flags, prints that report and writes the same results
+    monkeypatch.setattr("pmarm.report.figures.write_all", lambda results, out: [])
+    cli = tmp_path / "cli"
+    assert main(["reproduce", "--scenario", str(short), "--controllers", "ilbc", "pd",
+                 "--trials", "2", "--no-extras", "--out", str(cli)]) == 0
+    assert capsys.readouterr().out == result.report + "\n"
+    for name in ("ilbc.nc", "pd.nc", "run.json", "scenario.toml"):
+        assert (cli / name).read_bytes() == (out / name).read_bytes(), name
+
+
+def test_progress_goes_to_the_callback(tmp_path):
+    lines = []
+    pmarm.run(tmp_path, pmarm.Scenario.paper().replace(T=0.6, trials=1), controllers=["pd"],
+              figures=False, progress=lines.append)
+    assert lines[0].startswith("scenario 'paper': T = 0.6 s")
+    assert any(ln.startswith("pd: trial 1/1: diverged") for ln in lines)
+    assert lines[-1] == f"wrote 1 netCDF files to {tmp_path}/"
+
+
+def test_a_stopped_run_resumes_bit_identically(tmp_path, short, whole):
+    lines = []
+    result = pmarm.run(tmp_path, short, controllers=["ilbc"], trials=3, figures=False,
+                       progress=lines.append, stop=lambda: any("trial 1/3" in ln for ln in lines))
+    assert result.interrupted and result.statuses == {"ilbc": ("ok",)}
+    assert f"continue with: pmarm run --resume {tmp_path}" in result.report
+    again = pmarm.run(tmp_path, resume=True, figures=False)
+    assert not again.interrupted and again.statuses == {"ilbc": ("ok", "ok", "ok")}
+    assert (tmp_path / "ilbc.nc").read_bytes() == whole.read_bytes()
+
+
+def test_ctrl_c_stops_after_the_current_trial_and_keeps_it(tmp_path, short, whole):
+    """A KeyboardInterrupt in the calling thread (as Ctrl-C raises it) while trials run: the
+    running trial finishes, what finished is saved, the interrupt is raised again."""
+    sent = []
+
+    def progress(line):
+        if "trial 1/3" in line and not sent:
+            sent.append(line)
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C, sent from the controller's thread
+
+    with pytest.raises(KeyboardInterrupt):
+        pmarm.run(tmp_path, short, controllers=["ilbc"], trials=3, figures=False,
+                  progress=progress)
+    kept = pmarm.load(tmp_path / "ilbc.nc").sizes["trial"]
+    assert 1 <= kept < 3
+    pmarm.run(resume=tmp_path, figures=False)  # the folder given as resume
+    assert (tmp_path / "ilbc.nc").read_bytes() == whole.read_bytes()
+
+
+def test_a_kept_run_extends_bit_identically(tmp_path, short, whole):
+    first = pmarm.run(tmp_path, short, controllers=["ilbc"], keep_checkpoints=True,
+                      figures=False)
+    assert first.statuses == {"ilbc": ("ok",)}
+    more = pmarm.run(tmp_path, resume=True, trials=3, figures=False)
+    assert more.datasets["ilbc"].sizes["trial"] == 3
+    assert (tmp_path / "ilbc.nc").read_bytes() == whole.read_bytes()
+    with pytest.raises(ValueError, match="already holds 3 trials of ilbc; --trials with "
+                                         "--resume can only extend"):
+        pmarm.run(tmp_path, resume=True, trials=2)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"jobs": 0}, "--jobs must be >= 1, got 0"),
+    ({"trials": 2.5}, "--trials must be a whole number >= 1, got 2.5"),
+    ({"trials": 0}, "--trials must be >= 1, got 0"),
+    ({"controllers": "ilbc"}, "--controllers must be a list of controller names, got 'ilbc'"),
+    ({"controllers": []}, "--controllers names no controller"),
+    ({"controllers": ["mpc"]}, "--controllers: unknown controller 'mpc'"),
+    ({"controllers": ["pd", "pd"]}, "--controllers names 'pd' twice"),
+    ({"plant": "x"}, "--plant must be one of 'analytic', 'mujoco', got 'x'"),
+    ({"actuator": "hydraulic"}, "--actuator must be one of 'ideal', 'pma', got 'hydraulic'"),
+    ({"engine": "fast"}, "--engine must be one of 'auto', 'compiled', 'reference'"),
+    ({"record": "some"}, "--record must be one of 'all', 'first_last', 'last'"),
+    ({"record_every": 7}, "--record-every: record.every must divide the trial's 1200 control"),
+    ({"scenario": 3}, "--scenario must be a scenario file, a registered name or a pmarm."),
+    ({"scenario": "no_such_file.toml"}, "cannot be read"),
+    ({"resume": 5}, "--resume must be True, False or the folder of the run, got 5"),
+    ({"resume": True, "controllers": ["pd"]}, "do not pass --controllers with it"),
+    ({"resume": True, "extras": False}, "do not pass --no-extras with it"),
+    ({"resume": True}, "is not a folder of pmarm run or reproduce"),
+    ({"progress": 3}, "progress must be a callable or None, got 3"),
+    ({"stop": True}, "stop must be a callable or None, got True"),
+])
+def test_bad_arguments_are_value_errors_naming_the_flag(tmp_path, short, kwargs, match):
+    kwargs = {"scenario": short, **kwargs}
+    if kwargs.get("resume"):
+        del kwargs["scenario"]
+    out = tmp_path / "out"
+    with pytest.raises(ValueError, match=match.replace(".", r"\.").replace("(", r"\(")) as info:
+        pmarm.reproduce(out, **kwargs)
+    assert "\n" not in str(info.value)
+    assert not out.exists()
+
+
+def test_run_needs_a_scenario_and_takes_no_registered_name(tmp_path):
+    with pytest.raises(ValueError, match=r"run needs --scenario FILE \(or --resume DIR\)"):
+        pmarm.run(tmp_path / "out")
+    with pytest.raises(ValueError, match="cannot be read"):
+        pmarm.run(tmp_path / "out", "paper")  # run reads files; reproduce knows the names
+    assert not (tmp_path / "out").exists()
