@@ -1,4 +1,5 @@
-"""Command line: ``pmarm fk``, ``pmarm ik``, ``pmarm scenario`` (and the experiment commands).
+"""Command line: ``pmarm fk``, ``pmarm ik``, ``pmarm scenario`` and the experiment commands
+(``reproduce`` and ``run`` are :func:`pmarm.reproduce` and :func:`pmarm.run`, printed).
 
 Every user error (a ValueError from the library) is printed as one line on stderr and exits
 with status 2; ``--json`` writes machine-readable output on stdout.
