@@ -15,8 +15,10 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from . import folders, plan, resources, runner
+if TYPE_CHECKING:  # the modules that run it load with the first run, not with the package
+    from . import plan
 
 __all__ = ["RunResult", "reproduce", "run", "resume_command"]
 
@@ -84,6 +86,7 @@ def _request(command: str, out, scenario, *, controllers, trials, plant, actuato
              progress, stop) -> plan.Request:
     """The arguments as the flags of the command line, checked where the parser checks them."""
     from ..experiment import Scenario
+    from . import plan
 
     _whole(jobs, "--jobs")
     _whole(trials, "--trials")
@@ -192,6 +195,7 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
                 progress: Callable[[str], None] | None,
                 stop: Callable[[], bool] | None) -> RunResult:
     from .._io import write_atomic
+    from . import folders, plan, resources, runner
 
     if req.jobs is not None and req.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {req.jobs}")
