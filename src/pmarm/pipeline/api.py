@@ -44,8 +44,8 @@ class RunResult:
     interrupted: bool
 
     def metrics(self) -> dict:
-        """Each row's figures of merit per trial (:func:`pmarm.metrics`), an xarray Dataset
-        over ``trial``."""
+        """Each row's figures of merit per trial (:func:`pmarm.metrics`): ``{row: xarray
+        Dataset over trial}``."""
         from ..experiment.results import metrics
 
         return {label: metrics(ds) for label, ds in self.datasets.items()}
@@ -90,18 +90,24 @@ def _request(command: str, out, scenario, *, controllers, trials, plant, actuato
 
     _whole(jobs, "--jobs")
     _whole(trials, "--trials")
+    jobs, trials = (None if v is None else int(v) for v in (jobs, trials))  # numpy's: as JSON
     _one_of(plant, "--plant", ("analytic", "mujoco"))
     _one_of(actuator, "--actuator", ("ideal", "pma"))
     _one_of(engine, "--engine", ("auto", "compiled", "reference"))
     _one_of(record, "--record", ("all", "first_last", "last"))
     if controllers is not None:
-        if isinstance(controllers, str) or not all(isinstance(c, str) for c in controllers):
+        given = controllers
+        try:
+            controllers = () if isinstance(given, str) else tuple(given)
+        except TypeError:
+            controllers = ()
+        if isinstance(given, str) or not all(isinstance(c, str) for c in controllers) or (
+                given and not controllers):
             raise ValueError(f"--controllers must be a list of controller names, got "
-                             f"{controllers!r}")
+                             f"{given!r}")
         if not controllers:
             raise ValueError(f"--controllers names no controller; give one or more (default: "
                              f"{' '.join(plan.CONTROLLERS)})")
-        controllers = tuple(controllers)
     if scenario is not None and not isinstance(scenario, str | os.PathLike | Scenario):
         raise ValueError(f"--scenario must be a scenario file, a registered name or a "
                          f"pmarm.Scenario, got {scenario!r}")
