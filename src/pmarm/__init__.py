@@ -8,8 +8,9 @@ from ._version import __version__
 from .control import Memory
 from .experiment import Scenario, Sweep, load, metrics, run_sweep, run_trials, save
 from .kinematics import Arm, Section, UnreachableError, pcc
+from .pipeline import RunResult, reproduce, run
 from .plants import AnalyticPlant, Plant
 
 __all__ = ["Arm", "Section", "UnreachableError", "pcc", "Scenario", "run_trials", "metrics",
-           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep",
-           "__version__"]
+           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep", "reproduce",
+           "run", "RunResult", "__version__"]
