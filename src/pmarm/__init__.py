@@ -4,6 +4,8 @@ Kinematics, dynamics and impedance iterative-learning backstepping control after
 Micromachines 13 (2022) 1532, with the corrections listed in docs/errata.md.
 """
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from . import _numba_cache  # noqa: F401, I001
 from .control import Memory
 from .experiment import Scenario, Sweep, load, metrics, run_sweep, run_trials, save
 from .kinematics import Arm, Section, UnreachableError, pcc

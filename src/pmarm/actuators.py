@@ -41,8 +41,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from numba import njit
 
-__all__ = ["ExtensorMcKibben", "PMAModel", "PressureController", "PressureCommand", "Stage",
-           "chamber", "drive", "actuate", "STAGE_LAYOUT"]
+__all__ = ["ExtensorMcKibben", "PMAModel", "PMAParams", "PressureController", "PressureCommand",
+           "Stage", "StageParams", "StageState", "chamber", "drive", "actuate", "stage_params"]
 
 
 class PMAModel(Protocol):
@@ -59,18 +59,40 @@ class PMAModel(Protocol):
         """``(p, feasible)``: the pressure in ``[0, p_max]`` that makes ``F``, and where it can."""
 
 
+class PMAParams(NamedTuple):
+    """An :class:`ExtensorMcKibben` as the compiled stage and laws take it
+    (:meth:`ExtensorMcKibben.kernel_params`): ``c = 1 / (4 pi N^2)``, ``b2 = b^2``, ``end`` the
+    end length, ``kr, lr`` the bladder's stiffness and rest length, ``p_max``, and the length
+    range ``[l_lo, l_hi]``."""
+
+    c: float
+    b2: float
+    end: float
+    kr: float
+    lr: float
+    p_max: float
+    l_lo: float
+    l_hi: float
+
+
+def pma_placeholder() -> PMAParams:
+    """A :class:`PMAParams` for the ideal actuator (never evaluated)."""
+    return PMAParams(c=0.0, b2=0.0, end=0.0, kr=0.0, lr=0.0, p_max=0.0, l_lo=0.0, l_hi=0.0)
+
+
 # The model's two formulas, written once for numpy arrays and compiled for the trial loop
-# (one source for ExtensorMcKibben's methods and the compiled actuator stage).
-def _force_law(p, l, c, b2, end, kr, lr):  # noqa: E741 (l: the PMA's length)
-    a = l - end
-    return p * (c * (b2 - 3.0 * a * a)) - kr * (l - lr)
+# (one source for ExtensorMcKibben's methods and the compiled actuator stage); ``m`` a
+# :class:`PMAParams`.
+def _force_law(p, l, m):  # noqa: E741 (l: the PMA's length)
+    a = l - m.end
+    return p * (m.c * (m.b2 - 3.0 * a * a)) - m.kr * (l - m.lr)
 
 
-def _pressure_law(F, l, c, b2, end, kr, lr):  # noqa: E741 (l: the PMA's length)
+def _pressure_law(F, l, m):  # noqa: E741 (l: the PMA's length)
     """The unclipped pressure that makes ``F`` at ``l`` (the braid's ``dV/dl > 0`` on the
     model's length range)."""
-    a = l - end
-    return (F + kr * (l - lr)) / (c * (b2 - 3.0 * a * a))
+    a = l - m.end
+    return (F + m.kr * (l - m.lr)) / (m.c * (m.b2 - 3.0 * a * a))
 
 
 _force_nb = njit(cache=True)(_force_law)
@@ -149,11 +171,13 @@ class ExtensorMcKibben:
         a = self._active(l)
         return np.sqrt(self.thread_length**2 - a * a) / (2.0 * math.pi * self.turns)
 
-    def kernel_params(self) -> np.ndarray:
-        """``[c, b^2, end_length, rubber_stiffness, rubber_rest, p_max, l_min, l_max]`` for the
-        compiled stage (:func:`actuate`), ``c = 1 / (4 pi N^2)``."""
-        return np.array([self._c, self.thread_length**2, self.end_length, self.rubber_stiffness,
-                         self.rubber_rest, self.p_max, *self.length_range])
+    def kernel_params(self) -> PMAParams:
+        """The model as the compiled stage (:func:`actuate`) and laws take it."""
+        lo, hi = self.length_range
+        return PMAParams(c=float(self._c), b2=float(self.thread_length**2),
+                         end=float(self.end_length), kr=float(self.rubber_stiffness),
+                         lr=float(self.rubber_rest), p_max=float(self.p_max), l_lo=float(lo),
+                         l_hi=float(hi))
 
     def force(self, p, l, ld=0.0):  # noqa: E741 (l: the PMA's length, the paper's notation)
         """Axial force (N, positive extending) at gauge pressure ``p`` (Pa) and length ``l``
@@ -162,7 +186,7 @@ class ExtensorMcKibben:
         del ld
         a = np.asarray(l)
         a = a if np.iscomplexobj(a) else a.astype(float)
-        return _force_law(np.asarray(p, float), a, *self.kernel_params()[:5])
+        return _force_law(np.asarray(p, float), a, self.kernel_params())
 
     def pressure_for(self, F, l, ld=0.0):  # noqa: E741 (l: the PMA's length, the paper's notation)
         """The pressure that makes the force ``F`` at length ``l``, clipped to ``[0, p_max]``,
@@ -171,7 +195,7 @@ class ExtensorMcKibben:
         del ld
         with np.errstate(divide="ignore", invalid="ignore"):
             need = _pressure_law(np.asarray(F, float), np.asarray(l, float),
-                                 *self.kernel_params()[:5])
+                                 self.kernel_params())
         need = np.where(self.area(l) > 0, need, np.nan)
         tol = 1e-9 * self.p_max
         feasible = np.isfinite(need) & (need >= -tol) & (need <= self.p_max + tol)
@@ -218,7 +242,7 @@ def chamber(p, cmd, dt, tau, slew):
 
 
 @njit(cache=True)
-def drive(F, lm, p_now, prm, out, ok):
+def drive(F, lm, p_now, pma, a_model, out, ok):
     """The valve commands (Pa) that make the forces ``F (m,)`` at the measured lengths
     ``lm (m,)``, given the chambers' pressures ``p_now``; written into ``out``, and into ``ok``
     whether each force can be made (``pressure_for``'s feasible mask). Returns how many cannot.
@@ -228,15 +252,14 @@ def drive(F, lm, p_now, prm, out, ok):
     to ``[0, p_max]``; with ``a_model = 1 - exp(-dt / tau_model) < 1`` the driver inverts the
     chamber's lag as it models it, asking for ``p_now + (p_des - p_now) / a_model`` (clipped):
     the command that brings the chamber to ``p_des`` by the end of the step (Richer & Hurmuzlu
-    2000 invert the chamber model the same way in their force controller). ``prm`` as
-    :data:`STAGE_LAYOUT`.
+    2000 invert the chamber model the same way in their force controller). ``pma`` the model
+    (:class:`PMAParams`).
     """
-    c, b2, end, kr, lr, p_max, a_model = prm[2], prm[3], prm[4], prm[5], prm[6], prm[7], prm[11]
-    l_lo, l_hi = prm[12], prm[13]
+    p_max = pma.p_max
     tol = 1e-9 * p_max
     bad = 0
     for j in range(F.shape[0]):
-        need = _pressure_nb(F[j], min(max(lm[j], l_lo), l_hi), c, b2, end, kr, lr)
+        need = _pressure_nb(F[j], min(max(lm[j], pma.l_lo), pma.l_hi), pma)
         feasible = math.isfinite(need) and -tol <= need <= p_max + tol
         ok[j] = feasible
         if not feasible:
@@ -249,12 +272,34 @@ def drive(F, lm, p_now, prm, out, ok):
     return bad
 
 
-#: the scalars of the compiled stage, in order (``on``: 0 = the ideal actuator)
-STAGE_LAYOUT = "on n_base c b2 end kr lr p_max tau slew dt a_model l_lo l_hi"
+class StageParams(NamedTuple):
+    """The compiled actuator stage's settings (:func:`stage_params`): ``pneumatic`` (False:
+    the ideal actuator, the command acts as is), ``n_base`` base joints, the PMA model ``pma``,
+    the chamber's lag ``tau`` (s) and slew limit ``slew`` (Pa/s), the control step ``dt`` and
+    the driver's ``a_model = 1 - exp(-dt / tau_model)`` (1: it inverts no lag)."""
+
+    pneumatic: bool
+    n_base: int
+    pma: PMAParams
+    tau: float
+    slew: float
+    dt: float
+    a_model: float
+
+
+class StageState(NamedTuple):
+    """One trial's actuator stage state (updated in place): ``p (PMAs,)`` the chambers'
+    pressures, and the records ``rec_p, rec_pc (samples, PMAs)`` (chamber, valve command) and
+    ``saturated (samples,)``; 1-row placeholders for the ideal actuator."""
+
+    p: np.ndarray
+    rec_p: np.ndarray
+    rec_pc: np.ndarray
+    saturated: np.ndarray
 
 
 @njit(cache=True)
-def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc, rec_sat):
+def actuate(k, u, qm, q, prm, st, out):
     """Sample ``k`` of the actuator stage, shared by the Python and the compiled trial loop.
 
     ``u (n,)`` the controller's command, ``qm, q (n,)`` the measured and the true state;
@@ -263,46 +308,44 @@ def actuate(k, u, qm, q, prm, st, out, rec_p, rec_pc, rec_sat):
     length. The valve command comes from :func:`drive` at the measured lengths and the
     chambers' pressures ``st (m,)`` (a pressure sensor per PMA), the chamber from
     :func:`chamber`; at ``k = 0`` the chambers start at the pressure of the first command (the
-    arm held at its initial state). Records ``p`` (the chamber at ``t_k``), ``p_cmd`` (the
-    valve command) and how many of the forces cannot be made into row ``k`` of ``rec_p, rec_pc,
-    rec_sat`` (nothing for the ideal actuator).
+    arm held at its initial state). ``prm`` a :class:`StageParams`, ``st`` a
+    :class:`StageState`: records ``p`` (the chamber at ``t_k``), ``p_cmd`` (the valve command)
+    and how many of the forces cannot be made into row ``k`` of ``st.rec_p, st.rec_pc,
+    st.saturated`` (nothing for the ideal actuator).
     """
     n = u.shape[0]
-    if prm[0] == 0.0:
+    if not prm.pneumatic:
         for j in range(n):
             out[j] = u[j]
         return
-    nb = int(prm[1])
+    nb = prm.n_base
     m = n - nb
-    c, b2, end, kr, lr = prm[2], prm[3], prm[4], prm[5], prm[6]
-    tau, slew, dt = prm[8], prm[9], prm[10]
+    pma = prm.pma
+    p = st.p
     ok = np.empty(m, np.bool_)
-    if k == 0:
-        held = prm.copy()
-        held[11] = 1.0  # no lead: the pressure of the command itself
-        drive(u[nb:], qm[nb:], st, held, st, ok)
+    if k == 0:  # no lead (a_model = 1): the pressure of the command itself
+        drive(u[nb:], qm[nb:], p, pma, 1.0, p, ok)
     cmd = np.empty(m)
-    rec_sat[k] = drive(u[nb:], qm[nb:], st, prm, cmd, ok)
+    st.saturated[k] = drive(u[nb:], qm[nb:], p, pma, prm.a_model, cmd, ok)
     for j in range(nb):
         out[j] = u[j]
     for j in range(m):
-        rec_p[k, j] = st[j]
-        rec_pc[k, j] = cmd[j]
-        p1, pm = chamber(st[j], cmd[j], dt, tau, slew)
-        st[j] = p1
-        out[nb + j] = _force_nb(pm, q[nb + j], c, b2, end, kr, lr)
+        st.rec_p[k, j] = p[j]
+        st.rec_pc[k, j] = cmd[j]
+        p1, pm = chamber(p[j], cmd[j], prm.dt, prm.tau, prm.slew)
+        p[j] = p1
+        out[nb + j] = _force_nb(pm, q[nb + j], pma)
 
 
 def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.inf,
-                 tau_model: float = 0.0) -> np.ndarray:
-    """The ``prm`` of :func:`actuate` for ``model`` (an :class:`ExtensorMcKibben`); ``model =
-    None`` gives the ideal actuator. ``tau_model`` is the lag the driver inverts (0: none); a
-    driver whose ``a_model = 1 - exp(-dt / tau_model)`` is less than ``a_true / 1.5`` is refused
-    (its inverse rings, :func:`check_driver`)."""
-    out = np.zeros(len(STAGE_LAYOUT.split()))
-    out[11] = 1.0
+                 tau_model: float = 0.0) -> StageParams:
+    """The :class:`StageParams` of :func:`actuate` for ``model`` (an :class:`ExtensorMcKibben`;
+    the one place they are made); ``model = None`` gives the ideal actuator. ``tau_model`` is
+    the lag the driver inverts (0: none); a driver whose ``a_model = 1 - exp(-dt / tau_model)``
+    is less than ``a_true / 1.5`` is refused (its inverse rings, :func:`check_driver`)."""
     if model is None:
-        return out
+        return StageParams(pneumatic=False, n_base=int(n_base), pma=pma_placeholder(), tau=0.0,
+                           slew=0.0, dt=0.0, a_model=1.0)
     dt = _finite("dt", dt, low=0.0)
     tau = _finite("tau", tau, low=0.0, strict=False)
     tau_model = _finite("tau_model", tau_model, low=0.0, strict=False)
@@ -310,10 +353,9 @@ def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.i
     if not slew > 0 or math.isnan(slew):
         raise ValueError(f"slew must be a number > 0 (Pa/s; inf: no limit), got {slew!r}")
     check_driver(tau, tau_model, dt)
-    c, b2, end, kr, lr, p_max, l_lo, l_hi = model.kernel_params()
     a_model = 1.0 - math.exp(-dt / tau_model) if tau_model > 0 else 1.0
-    out[:] = [1.0, n_base, c, b2, end, kr, lr, p_max, tau, slew, dt, a_model, l_lo, l_hi]
-    return out
+    return StageParams(pneumatic=True, n_base=int(n_base), pma=model.kernel_params(), tau=tau,
+                       slew=slew, dt=dt, a_model=float(a_model))
 
 
 #: the largest ``a_true / a_model`` a lag-inverting driver may have (its pole is ``1 - ratio``)
@@ -351,10 +393,24 @@ class Stage:
         self.ideal = model is None
         m = 0 if self.ideal else n - n_base
         rows = 1 if self.ideal else n_samples
-        self.p = np.zeros((rows, max(m, 1)))
-        self.p_cmd = np.zeros((rows, max(m, 1)))
-        self.saturated = np.zeros(rows, np.int64)
-        self.st = np.zeros(max(m, 1))
+        self.st = StageState(p=np.zeros(max(m, 1)), rec_p=np.zeros((rows, max(m, 1))),
+                             rec_pc=np.zeros((rows, max(m, 1))),
+                             saturated=np.zeros(rows, np.int64))
+
+    @property
+    def p(self) -> np.ndarray:
+        """``(n_samples, PMAs)``: the chambers' pressures at every sample (Pa)."""
+        return self.st.rec_p
+
+    @property
+    def p_cmd(self) -> np.ndarray:
+        """``(n_samples, PMAs)``: the valve commands (Pa)."""
+        return self.st.rec_pc
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """``(n_samples,)``: how many PMAs could not make the commanded force."""
+        return self.st.saturated
 
     def records(self) -> dict:
         """``p``, ``p_cmd`` and ``saturated`` of the trial (empty for the ideal actuator)."""
@@ -366,20 +422,15 @@ class Stage:
         """After the trial: the valid samples after the last applied step hold the chambers'
         pressure then and the valve command still in force (as the trial's ``u`` does)."""
         if not self.ideal and 0 < applied < n_valid:
-            self.p[applied:n_valid] = self.st
+            self.p[applied:n_valid] = self.st.p
             self.p_cmd[applied:n_valid] = self.p_cmd[applied - 1]
-
-    def kernel_args(self) -> tuple:
-        """``prm, st, rec_p, rec_pc, saturated`` for the compiled loop."""
-        return self.prm, self.st, self.p, self.p_cmd, self.saturated
 
     def apply(self, k: int, u: np.ndarray, qm: np.ndarray, q: np.ndarray) -> np.ndarray:
         """What acts on the plant over step ``k`` for the command ``u`` (call once per step,
         in order)."""
         out = np.empty(u.shape[0])
         actuate(k, np.ascontiguousarray(u, float), np.ascontiguousarray(qm, float),
-                np.ascontiguousarray(q, float), self.prm, self.st, out, self.p, self.p_cmd,
-                self.saturated)
+                np.ascontiguousarray(q, float), self.prm, self.st, out)
         return out
 
 
@@ -449,7 +500,8 @@ class PressureController:
                              f"{p.shape}")
         out = np.empty(lm.shape[0])
         feasible = np.empty(lm.shape[0], bool)
-        drive(np.ascontiguousarray(u[nb:], float), lm, p, self.prm, out, feasible)
+        drive(np.ascontiguousarray(u[nb:], float), lm, p, self.prm.pma, self.prm.a_model, out,
+              feasible)
         return PressureCommand(np.asarray(u[:nb], float), out, np.asarray(u, float),
                                feasible), st
 

@@ -25,11 +25,12 @@ Units: m and m/s on PMA lengths, rad and rad/s on base joints.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-__all__ = ["Sensor", "sense", "noise_generator", "delay_steps"]
+__all__ = ["Sensor", "SensorParams", "SensorState", "sense", "noise_generator", "delay_steps"]
 
 
 def delay_steps(delay: float, dt: float) -> int:
@@ -49,33 +50,56 @@ def noise_generator(seed: int, trial: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(1, int(trial))))
 
 
+class SensorParams(NamedTuple):
+    """One trial's sensor stage as :func:`sense` takes it (built by :class:`Sensor`): ``delay``
+    in control steps ``d``; ``differentiated`` (the velocity from the positions, else the true
+    one plus noise); ``a = 1 - exp(-2 pi velocity_cutoff dt)``; ``quantum`` (0: none);
+    ``noise_q, noise_v (samples, n)`` the trial's noise samples."""
+
+    delay: int
+    differentiated: bool
+    a: float
+    quantum: float
+    noise_q: np.ndarray
+    noise_v: np.ndarray
+
+
+class SensorState(NamedTuple):
+    """The stage's state in a trial (updated in place): ``buf (d + 1, 2, n)`` the delay line
+    (position, velocity), ``last (n,)`` the previous measured position, ``velocity (n,)`` the
+    differentiating filter."""
+
+    buf: np.ndarray
+    last: np.ndarray
+    velocity: np.ndarray
+
+
 @njit(cache=True)
-def sense(k, q, qd, dt, p, noise_q, noise_v, buf, st, out_q, out_qd):
+def sense(k, q, qd, dt, prm, st, out_q, out_qd):
     """Sample ``k`` of the sensor stage, shared by the Python and the compiled trial loop.
 
-    ``p = [delay steps d, differentiated (0/1), a, quantum]``; ``noise_q, noise_v (samples, n)``;
-    ``buf (d + 1, 2, n)`` the delay line; ``st (2, n)`` the previous measured position and the
-    filtered velocity. Writes the measurement the controller sees into ``out_q, out_qd``.
+    ``prm`` a :class:`SensorParams`, ``st`` a :class:`SensorState`. Writes the measurement the
+    controller sees into ``out_q, out_qd``.
     """
     n = q.shape[0]
-    d = int(p[0])
-    diff = p[1] != 0.0
-    a = p[2]
-    quantum = p[3]
+    d = prm.delay
+    a = prm.a
+    quantum = prm.quantum
+    buf, last, vel = st.buf, st.last, st.velocity
     slot = k % (d + 1)
     for j in range(n):
-        pk = q[j] + noise_q[k, j]
+        pk = q[j] + prm.noise_q[k, j]
         if quantum > 0.0:
             pk = quantum * math.floor(pk / quantum + 0.5)
-        if diff:
+        if prm.differentiated:
             if k == 0:
-                st[1, j] = 0.0
+                vel[j] = 0.0
             else:
-                st[1, j] += a * ((pk - st[0, j]) / dt - st[1, j])
-            st[0, j] = pk
-            vk = st[1, j] + noise_v[k, j]
+                vel[j] += a * ((pk - last[j]) / dt - vel[j])
+            last[j] = pk
+            vk = vel[j] + prm.noise_v[k, j]
         else:
-            vk = qd[j] + noise_v[k, j]
+            vk = qd[j] + prm.noise_v[k, j]
         buf[slot, 0, j] = pk
         buf[slot, 1, j] = vk
     src = (k - d) % (d + 1) if k >= d else 0
@@ -96,31 +120,39 @@ class Sensor:
         # samples later than the trial's last never arrive
         d = min(delay_steps(cfg.delay, dt), max(int(n_samples) - 1, 0))
         a = 1.0 - math.exp(-2.0 * math.pi * cfg.velocity_cutoff * dt)
-        self.p = np.array([d, cfg.velocity == "differentiated", a, cfg.quantum], float)
         noisy = cfg.position_noise > 0 or cfg.velocity_noise > 0
         if noisy and rng is None:
             raise ValueError(f"rng must be a numpy Generator for a sensor with noise "
                              f"(position_noise={cfg.position_noise!r}, "
                              f"velocity_noise={cfg.velocity_noise!r}), got None")
-        self.noise_q = np.zeros((n_samples, n))
-        self.noise_v = np.zeros((n_samples, n))
+        noise_q = np.zeros((n_samples, n))
+        noise_v = np.zeros((n_samples, n))
         if cfg.position_noise > 0:
-            self.noise_q = cfg.position_noise * rng.standard_normal((n_samples, n))
+            noise_q = cfg.position_noise * rng.standard_normal((n_samples, n))
         if cfg.velocity_noise > 0:
-            self.noise_v = cfg.velocity_noise * rng.standard_normal((n_samples, n))
-        self.buf = np.zeros((d + 1, 2, n))
-        self.st = np.zeros((2, n))
+            noise_v = cfg.velocity_noise * rng.standard_normal((n_samples, n))
+        self.prm = SensorParams(delay=int(d), differentiated=cfg.velocity == "differentiated",
+                                a=float(a), quantum=float(cfg.quantum), noise_q=noise_q,
+                                noise_v=noise_v)
+        self.st = self._empty(d, n)
 
-    def kernel_args(self) -> tuple:
-        """``p, noise_q, noise_v, buf, st`` of :func:`sense`, for the compiled loop."""
-        return self.p, self.noise_q, self.noise_v, self.buf, self.st
+    @staticmethod
+    def _empty(d: int, n: int) -> SensorState:
+        return SensorState(buf=np.zeros((d + 1, 2, n)), last=np.zeros(n), velocity=np.zeros(n))
+
+    @property
+    def noise_q(self) -> np.ndarray:
+        return self.prm.noise_q
+
+    @property
+    def noise_v(self) -> np.ndarray:
+        return self.prm.noise_v
 
     def fresh(self) -> Sensor:
         """A copy at the start of the trial (same noise samples, empty delay line)."""
         out = object.__new__(Sensor)
         out.__dict__.update(self.__dict__)
-        out.buf = np.zeros_like(self.buf)
-        out.st = np.zeros_like(self.st)
+        out.st = self._empty(self.prm.delay, self.st.last.shape[0])
         return out
 
     def measure(self, k: int, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,5 +160,5 @@ class Sensor:
         out_q = np.empty(q.shape[0])
         out_qd = np.empty(q.shape[0])
         sense(k, np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float), self.dt,
-              self.p, self.noise_q, self.noise_v, self.buf, self.st, out_q, out_qd)
+              self.prm, self.st, out_q, out_qd)
         return out_q, out_qd

@@ -50,9 +50,9 @@ def _both(ctrl, memory, k, x1, x2, ref, n_samples=6, prime=None):
 
 
 def _args(ctrl, st, k, x1, x2, ref):
-    kind, p, v, Zp, Z, dhat, phi_last, R, UFF = ctrl.kernel(st)
-    return (kind, k, x1, x2, ref.xg, ref.xgd, ref.xgdd, ref.psi, ref.psid, SC.dt, p, v, Zp, Z,
-            dhat, phi_last, R, UFF, np.zeros(N))
+    kind, laws, states = ctrl.kernel(st)
+    return (kind, laws, states, k, x1, x2, ref.xg, ref.xgd, ref.xgdd, ref.psi, ref.psid, SC.dt,
+            np.zeros(N))
 
 
 def _zeta_memory(n_samples=6):

@@ -262,9 +262,9 @@ def test_the_integrators_do_not_wind_a_command_the_pma_cannot_make():
     u_lim, lim = _saturated_step(True)
     hi = ExtensorMcKibben(p_max=2e3).force(2e3, 0.2)
     assert u_lim[2:].min() > hi  # still commanding beyond p_max ...
-    assert np.all(free.dhat[2:] > 0) and np.all(free.w[0, 0, 2:] > 0)
+    assert np.all(free.dhat[2:] > 0) and np.all(free.w[2:] > 0)
     np.testing.assert_array_equal(lim.dhat[2:], 0.0)  # ... but not winding up
-    np.testing.assert_array_equal(lim.w[0, 0, 2:], 0.0)
+    np.testing.assert_array_equal(lim.w[2:], 0.0)
     np.testing.assert_array_equal(lim.dhat[:2], free.dhat[:2])  # the motors are not limited
 
 

@@ -1,46 +1,258 @@
-"""Compiled control laws (numba): the same equations as the Python controllers, one sample each.
+"""The control laws, compiled (numba): one function per law and sample, the one source of each
+law for the Python controllers and the compiled trial loop.
 
-The Python classes (:mod:`.ilbc`, :mod:`.ilsmc`, :mod:`.pd`, :mod:`.practical`) are the readable
-reference; these kernels run inside the compiled trial loop (:mod:`pmarm.experiment._compiled`).
-``tests/experiment/test_compiled.py`` checks the two paths agree to round-off.
+Each law's class (:mod:`.ilbc`, :mod:`.ilsmc`, :mod:`.pd`, :mod:`.practical`, :mod:`.ilc`)
+builds the law's gains and state as named records (``typing.NamedTuple``, which numba takes as
+arguments with attribute access) and its ``step()`` calls the law's function here on one
+sample; the compiled trial loop (:mod:`pmarm.experiment._compiled`) calls the same functions
+through :func:`control_step`:
 
-One entry point, :func:`control_step`, takes the controller ``kind`` and its data as a fixed set of
-arrays (unused ones are 1-element placeholders), so one compiled loop serves every controller:
+* :func:`pd_step` -- Eq. (97), gains :class:`PDGains`;
+* :func:`ilbc_step` -- Eqs. (56)-(58), (63)-(66), gains :class:`ILBCGains`, state
+  :class:`LearnState`;
+* :func:`iilsmc_step` -- Eq. (98), gains :class:`IILSMCGains`, state :class:`LearnState`;
+* :func:`practical_step` -- ``ilbc_practical``, gains :class:`PracticalGains`, state
+  :class:`PracticalState`;
+* :func:`ilc_step` -- the ILC family's feedback, gains :class:`ILCGains`, state
+  :class:`ILCState`.
 
-* ``p`` scalar gains, ``v (rows, n)`` per-channel gains (layouts in :data:`LAYOUT`);
-* ``Zp, Z (samples, 2n + 1, n)``: learned parameters of the previous / current trial
-  (``ilbc_practical``: ``Z (1, 1, n)`` holds its arc integral);
-* ``dhat (n,)`` adaptive estimate, ``phi_last (2n + 1,)`` the regressor at the previous sample;
-* ``R (5, samples, n)`` per-sample records of ``ilbc_practical`` (``s1``, ``s2``, ``u_fb``, the
-  command ``u`` and the measured ``x1``) and ``UFF (samples, n)`` its learned feedforward.
+:func:`control_step` takes the controller ``kind``, every law's gains in one :class:`Laws`
+record and every law's state in one :class:`States` record (the laws a controller does not run
+hold placeholders of 1-element arrays, :func:`laws`, :func:`states`), so the argument types are
+the same for every controller and one compiled loop serves them all.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from ..actuators import _force_nb
+from ..actuators import PMAParams, _force_nb, pma_placeholder
 
 PD, ILBC, IILSMC, PRACTICAL, ILC = 0, 1, 2, 3, 4
 
-#: What ``p`` and ``v`` hold for each kind.
-LAYOUT = {
-    PD: ("", "P D"),
-    ILBC: ("k1 sQ k2 k3 eps sign varsigma lead", "gamma"),
-    IILSMC: ("k2 eps sign q lead", "c1 k1 gamma"),
-    PRACTICAL: ("k1 Q1 k2 k3 eps gamma a_damping barrier_stiffness n_base ki_elongation "
-                "ki_bending act c b2 end kr lr p_max l_lo l_hi", "damping bending_cap"),
-    ILC: ("n_base a_damping", "kp kd damping"),
-}
+
+def vector(value, n: int) -> np.ndarray:
+    """``value`` (a number or ``n`` numbers) as a writable C-contiguous float vector ``(n,)``:
+    the one array type the records take."""
+    return np.array(np.broadcast_to(np.asarray(value, float), (n,)), dtype=float)
 
 
-#: where the actuator's parameters start in ``ilbc_practical``'s ``p`` (``act c b2 ...``)
-_ACT = LAYOUT[PRACTICAL][0].split().index("act")
+# ---------------------------------------------------------------------------- records
+class PDGains(NamedTuple):
+    """Eq. (97): the gains ``P``, ``D`` per channel ``(n,)``."""
+
+    P: np.ndarray
+    D: np.ndarray
 
 
+class ILBCGains(NamedTuple):
+    """Eqs. (56)-(66): ``sQ`` is ``+Q1`` (ERRATA C1) or ``-Q1`` (as printed); ``sign`` the
+    switching function ``sgn`` (else ``tanh(s / eps)``, ERRATA C7); ``varsigma`` the learning
+    rate of Eq. (65); ``lead`` its one-sample lead (ERRATA C6); ``gamma (n,)`` Eq. (66)."""
+
+    k1: float
+    sQ: float
+    k2: float
+    k3: float
+    eps: float
+    sign: bool
+    varsigma: float
+    lead: bool
+    gamma: np.ndarray
+
+
+class IILSMCGains(NamedTuple):
+    """Eq. (98): ``c1, k1 (n,)``; ``k2``, ``eps``, ``sign`` of the switching term; ``q`` the
+    learning rate, ``lead`` its one-sample lead; ``gamma (n,)`` the adaptive law (ERRATA C8)."""
+
+    c1: np.ndarray
+    k1: np.ndarray
+    k2: float
+    eps: float
+    sign: bool
+    q: float
+    lead: bool
+    gamma: np.ndarray
+
+
+class LearnState(NamedTuple):
+    """The state of ``ilbc`` and ``iilsmc`` in a trial (updated in place): ``zeta_prev, zeta
+    (samples, 2n + 1, n)`` the previous and this trial's learned parameters, ``dhat (n,)`` the
+    adaptive estimate, ``phi_last (2n + 1,)`` the regressor at the previous sample (``lead``)."""
+
+    zeta_prev: np.ndarray
+    zeta: np.ndarray
+    dhat: np.ndarray
+    phi_last: np.ndarray
+
+
+class PracticalGains(NamedTuple):
+    """``ilbc_practical`` (:mod:`.practical`, docs/learning.md): the backstepping gains ``k1,
+    Q1, k2, k3, eps``, ``gamma`` (Eq. (66)), the damping filter's ``a_damping = 1 - exp(-2 pi
+    f_damping dt)`` and ``damping (n,)``, the barrier's caps ``barrier_stiffness`` and
+    ``bending_cap (n,)``, the arc integral's ``ki_elongation, ki_bending``, ``n_base`` base
+    joints; ``pneumatic`` and ``pma`` the PMA model the integrators' anti-windup reads
+    (:func:`saturation`; a placeholder with ideal actuators)."""
+
+    k1: float
+    Q1: float
+    k2: float
+    k3: float
+    eps: float
+    gamma: float
+    a_damping: float
+    barrier_stiffness: float
+    n_base: int
+    ki_elongation: float
+    ki_bending: float
+    damping: np.ndarray
+    bending_cap: np.ndarray
+    pneumatic: bool
+    pma: PMAParams
+
+
+class PracticalState(NamedTuple):
+    """``ilbc_practical``'s state in a trial (updated in place): ``u_ff (samples, n)`` the
+    learned feedforward, ``rec (5, samples, n)`` the per-sample records (``s1``, ``s2``,
+    ``u_fb + d_hat``, ``u``, ``x1``), ``dhat (n,)``, ``vf (n,)`` the damping filter and ``w
+    (n,)`` the arc integral."""
+
+    u_ff: np.ndarray
+    rec: np.ndarray
+    dhat: np.ndarray
+    vf: np.ndarray
+    w: np.ndarray
+
+
+class ILCGains(NamedTuple):
+    """The ILC family's feedback (:mod:`.ilc`): ``kp, kd, damping (n,)``, the damping filter's
+    ``a_damping``, ``n_base`` base joints."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    damping: np.ndarray
+    a_damping: float
+    n_base: int
+
+
+class ILCState(NamedTuple):
+    """The ILC family's state in a trial (updated in place): ``u_ff (samples, n)``, ``rec (5,
+    samples, n)`` (``e``, ``e'``, ``u_fb``, ``u``, ``x1``), ``vf (n,)`` the damping filter."""
+
+    u_ff: np.ndarray
+    rec: np.ndarray
+    vf: np.ndarray
+
+
+class Laws(NamedTuple):
+    """Every law's gains, for :func:`control_step` (built by :func:`laws`)."""
+
+    pd: PDGains
+    ilbc: ILBCGains
+    iilsmc: IILSMCGains
+    practical: PracticalGains
+    ilc: ILCGains
+
+
+class States(NamedTuple):
+    """Every law's state, for :func:`control_step` (built by :func:`states`)."""
+
+    learn: LearnState
+    practical: PracticalState
+    ilc: ILCState
+
+
+# ---------------------------------------------------------------------------- builders
+# The one place each record is made from its configuration (by keyword).
+def pd_gains(cfg, n: int) -> PDGains:
+    """From a ``PDConfig``."""
+    return PDGains(P=vector(cfg.P, n), D=vector(cfg.D, n))
+
+
+def ilbc_gains(cfg, n: int) -> ILBCGains:
+    """From an ``ILBCConfig``; ``variant = "corrected"`` takes ``+Q1`` (ERRATA C1)."""
+    return ILBCGains(k1=float(cfg.k1), sQ=float(cfg.Q1 if cfg.variant == "corrected" else -cfg.Q1),
+                     k2=float(cfg.k2), k3=float(cfg.k3), eps=float(cfg.eps),
+                     sign=cfg.switching == "sign", varsigma=float(cfg.varsigma),
+                     lead=bool(cfg.lead), gamma=vector(cfg.gamma, n))
+
+
+def iilsmc_gains(cfg, n: int) -> IILSMCGains:
+    """From an ``IILSMCConfig``."""
+    return IILSMCGains(c1=vector(cfg.c1, n), k1=vector(cfg.k1, n), k2=float(cfg.k2),
+                       eps=float(cfg.eps), sign=cfg.switching == "sign", q=float(cfg.q),
+                       lead=bool(cfg.lead), gamma=vector(cfg.gamma, n))
+
+
+def damping_filter(f: float, dt: float) -> float:
+    """``a = 1 - exp(-2 pi f dt)``: the one-pole low-pass of the damping term at ``f`` Hz."""
+    return float(1.0 - np.exp(-2.0 * np.pi * f * dt))
+
+
+def practical_gains(cfg, n: int, n_base: int, dt: float, actuator=None) -> PracticalGains:
+    """From a ``PracticalConfig`` at the control step ``dt``; ``actuator`` the PMA model (an
+    :class:`~pmarm.actuators.ExtensorMcKibben`; ``None``: ideal actuators)."""
+    return PracticalGains(
+        k1=float(cfg.k1), Q1=float(cfg.Q1), k2=float(cfg.k2), k3=float(cfg.k3), eps=float(cfg.eps),
+        gamma=float(cfg.gamma), a_damping=damping_filter(cfg.f_damping, dt),
+        barrier_stiffness=float(cfg.barrier_stiffness), n_base=int(n_base),
+        ki_elongation=float(cfg.ki_elongation), ki_bending=float(cfg.ki_bending),
+        damping=vector(cfg.damping, n), bending_cap=vector(cfg.bending_stiffness, n),
+        pneumatic=actuator is not None,
+        pma=pma_placeholder() if actuator is None else actuator.kernel_params())
+
+
+def ilc_gains(gains: np.ndarray, n_base: int, f_damping: float, dt: float) -> ILCGains:
+    """From the family's ``(3, n)`` feedback gains ``kp, kd, c`` (:func:`.ilc.feedback_gains`)
+    and the damping filter's ``f_damping`` at the control step ``dt``."""
+    n = gains.shape[1]
+    return ILCGains(kp=vector(gains[0], n), kd=vector(gains[1], n), damping=vector(gains[2], n),
+                    a_damping=damping_filter(f_damping, dt), n_base=int(n_base))
+
+
+def learn_state(zeta_prev: np.ndarray, dhat: np.ndarray) -> LearnState:
+    """A trial's start: ``zeta = zeta_prev`` (a copy), ``phi_last = 0``."""
+    m = zeta_prev.shape[1]
+    return LearnState(zeta_prev=np.ascontiguousarray(zeta_prev, float),
+                      zeta=np.array(zeta_prev, dtype=float), dhat=vector(dhat, dhat.shape[0]),
+                      phi_last=np.zeros(m))
+
+
+def laws(**given) -> Laws:
+    """A :class:`Laws` of the ``given`` records, the others placeholders (1-element arrays)."""
+    one = np.zeros(1)
+    out = dict(
+        pd=PDGains(P=one, D=one),
+        ilbc=ILBCGains(k1=0.0, sQ=0.0, k2=0.0, k3=0.0, eps=1.0, sign=False, varsigma=0.0,
+                       lead=False, gamma=one),
+        iilsmc=IILSMCGains(c1=one, k1=one, k2=0.0, eps=1.0, sign=False, q=0.0, lead=False,
+                           gamma=one),
+        practical=PracticalGains(k1=0.0, Q1=0.0, k2=0.0, k3=0.0, eps=1.0, gamma=0.0,
+                                 a_damping=0.0, barrier_stiffness=0.0, n_base=0,
+                                 ki_elongation=0.0, ki_bending=0.0, damping=one,
+                                 bending_cap=one, pneumatic=False, pma=pma_placeholder()),
+        ilc=ILCGains(kp=one, kd=one, damping=one, a_damping=0.0, n_base=0))
+    out.update(given)
+    return Laws(**out)
+
+
+def states(**given) -> States:
+    """A :class:`States` of the ``given`` records, the others placeholders."""
+    one, one3 = np.zeros(1), np.zeros((1, 1, 1))
+    out = dict(learn=LearnState(zeta_prev=one3, zeta=one3.copy(), dhat=one.copy(),
+                                phi_last=one.copy()),
+               practical=PracticalState(u_ff=np.zeros((1, 1)), rec=one3.copy(), dhat=one.copy(),
+                                        vf=one.copy(), w=one.copy()),
+               ilc=ILCState(u_ff=np.zeros((1, 1)), rec=one3.copy(), vf=one.copy()))
+    out.update(given)
+    return States(**out)
+
+
+# ---------------------------------------------------------------------------- shared pieces
 @njit(cache=True)
 def bending_damping(ed, vf, a, c, nb, out):
     """Low-frequency damping of ``ilbc_practical`` (docs/learning.md, "Long arms"): the velocity
@@ -97,63 +309,63 @@ def arc_integral(s1, ki_e, ki_b, nb, dt, w, sat):
 
 
 @njit(cache=True)
-def saturation(u, x1, p, at, sat):
+def saturation(u, x1, n_base, pneumatic, pma, sat):
     """``sat[j]``: 1 where the command ``u[j]`` is above the force the PMA can make at the
-    measured length ``x1[j]`` (at ``p_max``), -1 where it is below its force at 0 Pa, else 0;
-    0 on the base joints and with the ideal actuator (``p[at] = 0``). ``p[at:at + 9]``: ``act c
-    b2 end kr lr p_max l_lo l_hi`` (:meth:`pmarm.actuators.ExtensorMcKibben.kernel_params`); a
-    length outside ``[l_lo, l_hi]`` counts at the nearest end, as the driver takes it."""
+    measured length ``x1[j]`` (at ``pma.p_max``), -1 where it is below its force at 0 Pa, else
+    0; 0 on the ``n_base`` base joints and with the ideal actuator (``pneumatic`` False).
+    ``pma``: :class:`pmarm.actuators.PMAParams`; a length outside ``[l_lo, l_hi]`` counts at
+    the nearest end, as the driver takes it."""
     n = u.shape[0]
-    nb = int(p[8])
     for j in range(n):
         sat[j] = 0.0
-    if p[at] == 0.0:
+    if not pneumatic:
         return
-    c, b2, end, kr, lr, p_max = p[at + 1], p[at + 2], p[at + 3], p[at + 4], p[at + 5], p[at + 6]
-    for j in range(nb, n):
-        lj = min(max(x1[j], p[at + 7]), p[at + 8])
-        if u[j] > _force_nb(p_max, lj, c, b2, end, kr, lr):
+    for j in range(n_base, n):
+        lj = min(max(x1[j], pma.l_lo), pma.l_hi)
+        if u[j] > _force_nb(pma.p_max, lj, pma):
             sat[j] = 1.0
-        elif u[j] < _force_nb(0.0, lj, c, b2, end, kr, lr):
+        elif u[j] < _force_nb(0.0, lj, pma):
             sat[j] = -1.0
 
 
 @njit(cache=True)
-def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, UFF, u):
-    """One sample of ``ilbc_practical`` (:mod:`.practical`), shared by its Python ``step()`` and
-    :func:`control_step`: writes the command into ``u`` and the records into ``R[:, k]``, and
-    advances the damping filter ``vf``, ``dhat`` (Eq. (66)) and the arc integral ``w``.
-    ``p`` as :data:`LAYOUT`."""
+def practical_step(k, g, st, x1, x2, xg, xgd, psi, dt, u):
+    """One sample ``k`` of ``ilbc_practical`` (:mod:`.practical`), gains ``g``
+    (:class:`PracticalGains`), state ``st`` (:class:`PracticalState`): writes the command into
+    ``u`` and the records into ``st.rec[:, k]``, and advances the damping filter ``st.vf``,
+    ``st.dhat`` (Eq. (66)) and the arc integral ``st.w``. The backstepping of Eqs.
+    (56)-(58) with ERRATA C1 (``+Q1``), on a floored barrier."""
     n = x1.shape[0]
-    k1, Q1, k2, k3, eps, gam, a_damp, kb = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-    nb = int(p[8])
+    nb = g.n_base
     s1 = np.empty(n)
     prod = np.empty(n)
     for j in range(n):
         s1[j] = xg[j] - x1[j]
         prod[j] = s1[j] * s1[j]
     # floored: a late or noisy measurement may put s1 past psi while the true error is inside,
-    # and the law must stay defined (and push inwards) there (docs/sensors.md)
+    # and the law must stay defined (and push inwards) there (docs/sensors.md). s1^T s1 in
+    # numpy's pairwise order (psum), as the law has always summed it: results bit for bit
     D = max(psi * psi - psum(prod, 0, n), 1e-3 * psi * psi)
-    gain = k1 * D + Q1
+    gain = g.k1 * D + g.Q1
     # the barrier's stiffness at s1 = 0 is 1/psi^2, capped at kb, and on each section's bending
     # directions at the larger kb_bend (docs/sensors.md): g s1 / D + P ((g_b - g) s1) / D
-    g = min(1.0, kb * psi * psi)
+    gs = min(1.0, g.barrier_stiffness * psi * psi)
     gb = np.empty(n)
     for j in range(n):
-        gb[j] = max(min(1.0, kb_bend[j] * psi * psi) - g, 0.0) * s1[j]
+        gb[j] = max(min(1.0, g.bending_cap[j] * psi * psi) - gs, 0.0) * s1[j]
     bend = np.empty(n)
     project_bending(gb, nb, bend)
     ed = prod  # scratch from here on: the velocity error
     for j in range(n):
         ed[j] = xgd[j] - x2[j]
     fd = np.empty(n)
-    bending_damping(ed, vf, a_damp, c, nb, fd)
+    bending_damping(ed, st.vf, g.a_damping, g.damping, nb, fd)
+    dhat, w, R = st.dhat, st.w, st.rec
     for j in range(n):
         s2 = xgd[j] + gain * s1[j] - x2[j]
-        u_fb = ((g * s1[j] + bend[j]) / D + k2 * s2 + k3 * math.tanh(s2 / eps) + fd[j]
+        u_fb = ((gs * s1[j] + bend[j]) / D + g.k2 * s2 + g.k3 * math.tanh(s2 / g.eps) + fd[j]
                 + w[j])
-        u[j] = UFF[k, j] + dhat[j] + u_fb
+        u[j] = st.u_ff[k, j] + dhat[j] + u_fb
         R[0, k, j] = s1[j]
         R[1, k, j] = s2
         R[2, k, j] = u_fb + dhat[j]  # everything but the memory: folded into the next trial
@@ -161,41 +373,48 @@ def practical_step(k, x1, x2, xg, xgd, psi, dt, p, c, kb_bend, vf, dhat, w, R, U
         R[4, k, j] = x1[j]
     # the integrators stop winding a command past what the PMA can make (pneumatic actuators)
     sat = fd  # scratch from here on
-    saturation(u, x1, p, _ACT, sat)
+    saturation(u, x1, nb, g.pneumatic, g.pma, sat)
     for j in range(n):
-        inc = dt * gam * R[1, k, j]
+        inc = dt * g.gamma * R[1, k, j]
         if sat[j] * inc <= 0.0:
             dhat[j] = dhat[j] + inc
-    arc_integral(s1, p[9], p[10], nb, dt, w, sat)
+    arc_integral(s1, g.ki_elongation, g.ki_bending, nb, dt, w, sat)
 
 
 @njit(cache=True)
-def ilc_step(k, x1, x2, xg, xgd, p, v, vf, R, UFF, u):
-    """One sample of the ILC family (:mod:`.ilc`: ``ilc_pd``, ``ilc_norm_optimal``,
-    ``ilc_gradient``), shared by their Python ``step()`` and :func:`control_step`: the learned
-    feedforward plus the one stabilising feedback of the family,
+def ilc_step(k, g, st, x1, x2, xg, xgd, u):
+    """One sample ``k`` of the ILC family (:mod:`.ilc`: ``ilc_pd``, ``ilc_norm_optimal``,
+    ``ilc_gradient``), gains ``g`` (:class:`ILCGains`), state ``st`` (:class:`ILCState`): the
+    learned feedforward plus the one stabilising feedback of the family,
 
         e = x_g - x1,  u_fb = kp o e + kd o e' + c o P v_f,  u = u_ff,k + u_fb,
 
-    ``v_f`` the low-passed velocity error of :func:`bending_damping` (in place). Writes ``u``
-    and the records ``R[:, k]`` (``e``, ``e'``, ``u_fb``, ``u``, ``x1``). ``p``, ``v`` as
-    :data:`LAYOUT`."""
+    ``v_f`` the low-passed velocity error of :func:`bending_damping` (``st.vf``, in place).
+    Writes ``u`` and the records ``st.rec[:, k]`` (``e``, ``e'``, ``u_fb``, ``u``, ``x1``)."""
     n = x1.shape[0]
-    nb = int(p[0])
     ed = np.empty(n)
     for j in range(n):
         ed[j] = xgd[j] - x2[j]
     fd = np.empty(n)
-    bending_damping(ed, vf, p[1], v[2], nb, fd)
+    bending_damping(ed, st.vf, g.a_damping, g.damping, g.n_base, fd)
+    R = st.rec
     for j in range(n):
         e = xg[j] - x1[j]
-        u_fb = v[0, j] * e + v[1, j] * ed[j] + fd[j]
-        u[j] = UFF[k, j] + u_fb
+        u_fb = g.kp[j] * e + g.kd[j] * ed[j] + fd[j]
+        u[j] = st.u_ff[k, j] + u_fb
         R[0, k, j] = e
         R[1, k, j] = ed[j]
         R[2, k, j] = u_fb
         R[3, k, j] = u[j]
         R[4, k, j] = x1[j]
+
+
+@njit(cache=True)
+def pd_step(g, x1, x2, xg, xgd, u):
+    """Eq. (97), the impedance PD baseline: ``u = P o (x_g - x1) + D o (x_g' - x2)`` per
+    channel, gains ``g`` (:class:`PDGains`)."""
+    for j in range(x1.shape[0]):
+        u[j] = g.P[j] * (xg[j] - x1[j]) + g.D[j] * (xgd[j] - x2[j])
 
 
 @njit(cache=True, inline="always")
@@ -291,10 +510,20 @@ def psum(a, lo, n):
 
 
 @njit(cache=True)
-def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, Zp, Z, dhat, phi_last, u):
-    """Eqs. (65)-(66) and ``u = zeta^T Phi + d_hat + u_fb`` (see :mod:`.learning`)."""
+def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, st, u):
+    """The learning and adaptive laws shared by ILBC and IILSMC (:mod:`.learning`), in place on
+    ``st`` (:class:`LearnState`):
+
+        zeta_k = zeta_{k-1} + rate Phi s^T                        Eq. (65) (q in Eq. (98))
+        u = zeta^T Phi + d_hat + u_fb                              Eq. (64)
+        d_hat <- d_hat + dt gamma s                                Eq. (66), forward Euler
+
+    without ``lead`` (as printed) the update uses this sample, so ``u`` holds the in-trial term
+    ``rate ||Phi||^2 s`` (ERRATA C6); with ``lead`` the parameter at ``t_{n-1}`` learns from
+    ``s(t_n)`` and ``u`` uses the previous trial's ``zeta_{k-1}(t_n)``."""
     n = s.shape[0]
     m = phi.shape[0]
+    Zp, Z, dhat, phi_last = st.zeta_prev, st.zeta, st.dhat, st.phi_last
     if lead:
         if k > 0:
             for a in range(m):
@@ -312,62 +541,69 @@ def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, Zp, Z, dhat, phi_last, u):
     for j in range(n):
         for a in range(m):
             prod[a] = zeta[a, j] * phi[a]
+        # zeta^T Phi summed in numpy's pairwise order (psum): the law's results bit for bit as
+        # they have always been
         u[j] = psum(prod, 0, m) + dhat[j] + u_fb[j]
         dhat[j] = dhat[j] + dt * gamma[j] * s[j]
 
 
 @njit(cache=True)
-def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dhat, phi_last,
-                 R, UFF, u):
-    """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place); the
-    controller's state arrays are updated as its Python ``step()`` would."""
+def iilsmc_step(k, g, st, x1, x2, xg, xgd, xgdd, dt, u):
+    """One sample ``k`` of IILSMC, Eq. (98) with ERRATA C8, gains ``g`` (:class:`IILSMCGains`),
+    state ``st`` (:class:`LearnState`, in place); the command into ``u``:
+
+        e1 = x_g - x1,  e2 = x_g' - x2,  s = c1 e1 + e2
+        x_a = c1 e1 + x_g',  I = [x_a'; x_a; 1]  with x_a' = c1 e2 + x_g''
+        u = xi^T I + d_hat + k1 s + k2 sw(s)
+        xi_k = xi_{k-1} + q I s^T,   d_hat' = gamma s      (ERRATA C8: the printed law omits gamma)
+    """
     n = x1.shape[0]
-    if kind == ILC:  # the ILC family (docs/ilc.md); phi_last: the damping filter
-        ilc_step(k, x1, x2, xg, xgd, p, v, phi_last, R, UFF, u)
-        return
-    if kind == PRACTICAL:  # docs/learning.md; phi_last: the damping filter, Z[0, 0]: the integral
-        practical_step(k, x1, x2, xg, xgd, psi, dt, p, v[0], v[1], phi_last, dhat, Z[0, 0], R,
-                       UFF, u)
-        return
-    if kind == PD:  # Eq. (97)
-        for j in range(n):
-            u[j] = v[0, j] * (xg[j] - x1[j]) + v[1, j] * (xgd[j] - x2[j])
-        return
-    if kind == IILSMC:  # Eq. (98), ERRATA C8
-        k2, eps, sign, rate, lead = p[0], p[1], p[2] != 0.0, p[3], p[4] != 0.0
-        phi = np.empty(2 * n + 1)
-        s = np.empty(n)
-        u_fb = np.empty(n)
-        for j in range(n):
-            e1 = xg[j] - x1[j]
-            e2 = xgd[j] - x2[j]
-            c1 = v[0, j]
-            s[j] = c1 * e1 + e2
-            phi[j] = c1 * e2 + xgdd[j]
-            phi[n + j] = c1 * e1 + xgd[j]
-            u_fb[j] = v[1, j] * s[j] + k2 * _sw(s[j], sign, eps)
-        phi[2 * n] = 1.0
-        _learn(k, phi, s, u_fb, rate, lead, v[2], dt, Zp, Z, dhat, phi_last, u)
-        return
-    # barrier backstepping, Eqs. (56)-(58) with ERRATA C1 (sQ = +Q1)
-    k1, sQ, k2, k3, eps = p[0], p[1], p[2], p[3], p[4]
+    phi = np.empty(2 * n + 1)
+    s = np.empty(n)
+    u_fb = np.empty(n)
+    for j in range(n):
+        e1 = xg[j] - x1[j]
+        e2 = xgd[j] - x2[j]
+        c1 = g.c1[j]
+        s[j] = c1 * e1 + e2
+        phi[j] = c1 * e2 + xgdd[j]
+        phi[n + j] = c1 * e1 + xgd[j]
+        u_fb[j] = g.k1[j] * s[j] + g.k2 * _sw(s[j], g.sign, g.eps)
+    phi[2 * n] = 1.0
+    _learn(k, phi, s, u_fb, g.q, g.lead, g.gamma, dt, st, u)
+
+
+@njit(cache=True)
+def ilbc_step(k, g, st, x1, x2, xg, xgd, xgdd, psi, psid, dt, u):
+    """One sample ``k`` of the paper's ILBC (Sec. 3.2.2), gains ``g`` (:class:`ILBCGains`),
+    state ``st`` (:class:`LearnState`, in place); the command into ``u``:
+
+        s1 = x_g - x1,  D = psi^2 - s1^T s1
+        z1 = x_g' + k1 D s1 + Q1 s1            Eq. (58), +Q1: ERRATA C1 (sQ; -Q1 as printed)
+        s2 = z1 - x2                           Eq. (56)
+        Phi = [z1'; z1; 1]                     Eq. (63), z1' from measured x2
+        u = zeta^T Phi + d_hat + s1 / D + k2 s2 + k3 sw(s2)      Eq. (64), sw: ERRATA C7
+        zeta_k = zeta_{k-1} + varsigma Phi s2^T                  Eq. (65), lead: ERRATA C6
+        d_hat' = gamma s2                                        Eq. (66)
+    """
+    n = x1.shape[0]
+    k1, sQ = g.k1, g.sQ
     s1 = np.empty(n)
     prod = np.empty(n)
     for j in range(n):
         s1[j] = xg[j] - x1[j]
         prod[j] = s1[j] * s1[j]
+    # s1^T s1 in numpy's pairwise order (psum), as the law has always summed it: bit for bit
     D = psi * psi - psum(prod, 0, n)
     gain = k1 * D + sQ
     s2 = np.empty(n)
     u_fb = np.empty(n)
     z1 = np.empty(n)
-    sign = kind == ILBC and p[5] != 0.0
     for j in range(n):
         z1[j] = xgd[j] + gain * s1[j]
         s2[j] = z1[j] - x2[j]
-        u_fb[j] = s1[j] / D + k2 * s2[j] + k3 * _sw(s2[j], sign, eps)  # feedback of Eq. (64)
-    # ILBC: Phi = [z1'; z1; 1] (Eq. (63)), z1' from measured x2
-    rate, lead = p[6], p[7] != 0.0
+        u_fb[j] = s1[j] / D + g.k2 * s2[j] + g.k3 * _sw(s2[j], g.sign, g.eps)  # Eq. (64)
+    # z1' = x_g'' + k1 (D' s1 + D s1') + sQ s1', D' = 2 psi psi' - 2 s1^T s1', s1' = x_g' - x2
     for j in range(n):
         prod[j] = s1[j] * (xgd[j] - x2[j])
     Dd = 2.0 * psi * psid - 2.0 * psum(prod, 0, n)
@@ -377,14 +613,21 @@ def control_step(kind, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, p, v, Zp, Z, dha
         phi[j] = xgdd[j] + k1 * (Dd * s1[j] + D * s1d) + sQ * s1d
         phi[n + j] = z1[j]
     phi[2 * n] = 1.0
-    _learn(k, phi, s2, u_fb, rate, lead, v[0], dt, Zp, Z, dhat, phi_last, u)
+    _learn(k, phi, s2, u_fb, g.varsigma, g.lead, g.gamma, dt, st, u)
 
 
-def placeholder3() -> np.ndarray:
-    """A stand-in for an unused ``Zp``, ``Z`` or ``R`` argument of :func:`control_step`."""
-    return np.zeros((1, 1, 1))
-
-
-def placeholder2() -> np.ndarray:
-    """A stand-in for an unused ``v`` or ``UFF`` argument."""
-    return np.zeros((1, 1))
+@njit(cache=True)
+def control_step(kind, laws, states, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, u):
+    """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place), from
+    its gains in ``laws`` (:class:`Laws`) and its state in ``states`` (:class:`States`, updated
+    as its Python ``step()`` updates it: the same function)."""
+    if kind == ILC:
+        ilc_step(k, laws.ilc, states.ilc, x1, x2, xg, xgd, u)
+    elif kind == PRACTICAL:
+        practical_step(k, laws.practical, states.practical, x1, x2, xg, xgd, psi, dt, u)
+    elif kind == PD:
+        pd_step(laws.pd, x1, x2, xg, xgd, u)
+    elif kind == IILSMC:
+        iilsmc_step(k, laws.iilsmc, states.learn, x1, x2, xg, xgd, xgdd, dt, u)
+    else:
+        ilbc_step(k, laws.ilbc, states.learn, x1, x2, xg, xgd, xgdd, psi, psid, dt, u)

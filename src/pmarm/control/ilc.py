@@ -59,13 +59,20 @@ def feedback_gains(scenario, fb) -> np.ndarray:
 
 @dataclass
 class _State:
-    u_ff: np.ndarray
-    rec: np.ndarray  # (5, samples, n): e, e', u_fb, u and x1 at every sample
-    vf: np.ndarray  # the damping filter
-    p: np.ndarray
+    gains: _kernels.ILCGains  # the feedback at this trial's dt
+    law: _kernels.ILCState  # u_ff, the records and the damping filter (updated in place)
     dt: float
     steps: int = 0
     ok: bool = True
+
+    @property
+    def u_ff(self) -> np.ndarray:
+        return self.law.u_ff
+
+    @property
+    def rec(self) -> np.ndarray:
+        """``(5, samples, n)``: e, e', u_fb, u and x1 at every sample."""
+        return self.law.rec
 
 
 class _Family:
@@ -85,10 +92,10 @@ class _Family:
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         u_ff = self.trial_input(memory, u_ff)
-        a = float(1.0 - np.exp(-2.0 * np.pi * self.fb.f_damping * dt))
-        p = np.array([float(self.n_base), a])
-        return _State(np.ascontiguousarray(u_ff, float), np.zeros((5, n_samples, self.n)),
-                      np.zeros(self.n), p, float(dt))
+        gains = _kernels.ilc_gains(self.gains, self.n_base, self.fb.f_damping, dt)
+        law = _kernels.ILCState(u_ff=np.ascontiguousarray(u_ff, float),
+                                rec=np.zeros((5, n_samples, self.n)), vf=np.zeros(self.n))
+        return _State(gains, law, float(dt))
 
     def trial_input(self, memory: Memory, u_ff: np.ndarray) -> np.ndarray:
         """The feedforward this trial applies (a law with rollouts of other roles changes it)."""
@@ -96,18 +103,16 @@ class _Family:
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         u = np.empty(self.n)
-        _kernels.ilc_step(k, np.ascontiguousarray(x1, float), np.ascontiguousarray(x2, float),
-                          np.ascontiguousarray(ref.xg, float),
-                          np.ascontiguousarray(ref.xgd, float), st.p, self.gains, st.vf,
-                          st.rec, st.u_ff, u)
+        c = np.ascontiguousarray
+        _kernels.ilc_step(k, st.gains, st.law, c(x1, float), c(x2, float), c(ref.xg, float),
+                          c(ref.xgd, float), u)
         st.steps = k + 1
         return u, st
 
     def kernel(self, st: _State):
-        """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
-        ph3 = _kernels.placeholder3()
-        return (_kernels.ILC, st.p, self.gains, ph3, ph3, np.zeros(self.n), st.vf, st.rec,
-                st.u_ff)
+        """``(kind, laws, states)`` of :func:`._kernels.control_step`, bound to this trial's
+        state."""
+        return _kernels.ILC, _kernels.laws(ilc=st.gains), _kernels.states(ilc=st.law)
 
     def kernel_done(self, st: _State, steps: int) -> None:
         st.steps = int(steps)
@@ -364,7 +369,7 @@ class NormOptimalILC(_Family):
 
         def lifted(M, C, K, V=None):
             return LiftedModel(closed_loop_impulse(M, C, K, self.gains, self.n_base,
-                                                   float(st.p[1]), st.dt, N, V))
+                                                   st.gains.a_damping, st.dt, N, V))
 
         if self.given is not None:
             return lifted(*self.given), "given"

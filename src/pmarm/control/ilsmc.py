@@ -4,6 +4,9 @@
     x_a = c1 e1 + x_g',  I = [x_a'; x_a; 1]  with x_a' = c1 e2 + x_g''
     u = xi^T I + d_hat + k1 s + k2 sw(s)
     xi_k = xi_{k-1} + q I s^T,   d_hat' = gamma s      (ERRATA C8: the printed law omits gamma)
+
+One sample of the law is :func:`._kernels.iilsmc_step`, which :meth:`IILSMC.step` and the
+compiled trial loop both call.
 """
 
 from __future__ import annotations
@@ -11,8 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
-from .base import RefSample, switch
-from .learning import LearningController
+from .base import RefSample
+from .learning import LearningController, LearningState
+from .learning import contiguous as _c
 
 __all__ = ["IILSMC"]
 
@@ -22,23 +26,17 @@ class IILSMC(LearningController):
     uses_barrier = False
 
     def __init__(self, n: int, cfg):
-        super().__init__(n, rate=cfg.q, gamma=cfg.gamma, lead=cfg.lead, dhat=cfg.dhat)
+        super().__init__(n, dhat=cfg.dhat)
         self.cfg = cfg
-        self.c1 = np.asarray(cfg.c1, float)
-        self.k1 = np.asarray(cfg.k1, float)
+        self.gains = _kernels.iilsmc_gains(cfg, self.n)
 
-    def regressor(self, t, x1, x2, ref: RefSample):
-        c = self.cfg
-        e1 = ref.xg - x1
-        e2 = ref.xgd - x2
-        s = self.c1 * e1 + e2
-        phi = np.concatenate([self.c1 * e2 + ref.xgdd, self.c1 * e1 + ref.xgd, (1.0,)])
-        u_fb = self.k1 * s + c.k2 * switch(s, c.switching, c.eps)
-        return phi, s, u_fb
+    def step(self, k, t, x1, x2, ref: RefSample, st: LearningState):
+        u = np.empty(self.n)
+        _kernels.iilsmc_step(k, self.gains, st.law, _c(x1), _c(x2), _c(ref.xg), _c(ref.xgd),
+                             _c(ref.xgdd), st.dt, u)
+        return u, st
 
-    def kernel_params(self):
-        c = self.cfg
-        p = np.array([c.k2, c.eps, c.switching == "sign", self.rate, self.lead], float)
-        v = np.stack([np.broadcast_to(self.c1, (self.n,)), np.broadcast_to(self.k1, (self.n,)),
-                      self.gamma])
-        return _kernels.IILSMC, p, v
+    def kernel(self, st: LearningState):
+        """``(kind, laws, states)`` of :func:`._kernels.control_step`, bound to this trial's
+        state (the kernel updates ``st`` in place, as :meth:`step` does)."""
+        return _kernels.IILSMC, _kernels.laws(iilsmc=self.gains), _kernels.states(learn=st.law)

@@ -11,6 +11,10 @@ Both laws have the form ``u = zeta_k(t)^T Phi(t) + d_hat(t) + u_fb(t)`` with the
 * ``d_hat`` integrates by forward Euler; at the start of a trial it is 0 (``"reset"``) or the
   previous trial's final value (``"carry"``) (ERRATA C7).
 
+One sample of each law is one compiled function (:func:`._kernels.ilbc_step`,
+:func:`._kernels.iilsmc_step`, with the learning and adaptive laws in ``_kernels._learn``),
+which the Python ``step()`` and the compiled trial loop both call.
+
 Memory arrays: ``zeta`` (samples, 2n+1, n) and ``dhat`` (n,).
 """
 
@@ -21,35 +25,46 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels
-from .base import Memory, RefSample
+from .base import Memory
 
 __all__ = ["LearningState", "LearningController"]
 
 
 @dataclass
 class LearningState:
-    zeta_prev: np.ndarray
-    zeta: np.ndarray
-    dhat: np.ndarray
-    phi_last: np.ndarray
+    """A trial's state: ``law`` the kernel's :class:`._kernels.LearnState` (its arrays are
+    updated in place), ``dt`` the control step."""
+
+    law: _kernels.LearnState
     dt: float
+
+    @property
+    def zeta_prev(self) -> np.ndarray:
+        return self.law.zeta_prev
+
+    @property
+    def zeta(self) -> np.ndarray:
+        return self.law.zeta
+
+    @property
+    def dhat(self) -> np.ndarray:
+        return self.law.dhat
+
+    @property
+    def phi_last(self) -> np.ndarray:
+        return self.law.phi_last
 
 
 class LearningController:
-    """Base class; subclasses implement :meth:`regressor` returning ``(Phi, s, u_fb)``."""
+    """Base class of ``ilbc`` and ``iilsmc``: the memory and the trial's state; subclasses set
+    ``gains`` (their kernel's record) and implement ``step()`` and ``kernel()``."""
 
     name = "learning"
     uses_barrier = False
 
-    def __init__(self, n: int, *, rate: float, gamma, lead: bool, dhat: str):
+    def __init__(self, n: int, *, dhat: str):
         self.n = int(n)
-        self.rate = float(rate)
-        self.gamma = np.broadcast_to(np.asarray(gamma, float), (self.n,)).copy()
-        self.lead = bool(lead)
         self.dhat_mode = dhat
-
-    def regressor(self, t: float, x1, x2, ref: RefSample):  # pragma: no cover - abstract
-        raise NotImplementedError
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> LearningState:
         m = 2 * self.n + 1
@@ -64,33 +79,12 @@ class LearningController:
         dhat = memory.arrays.get("dhat")
         if dhat is None or self.dhat_mode == "reset":
             dhat = np.zeros(self.n)
-        return LearningState(zeta_prev, zeta_prev.copy(), dhat.copy(), np.zeros(m), float(dt))
-
-    def step(self, k, t, x1, x2, ref: RefSample, st: LearningState):
-        phi, s, u_fb = self.regressor(t, x1, x2, ref)
-        if self.lead:
-            if k > 0:
-                st.zeta[k - 1] = st.zeta_prev[k - 1] + self.rate * np.outer(st.phi_last, s)
-            zeta = st.zeta_prev[k]
-            st.phi_last = phi
-        else:
-            st.zeta[k] = st.zeta_prev[k] + self.rate * np.outer(phi, s)
-            zeta = st.zeta[k]
-        # zeta^T Phi, each channel summed pairwise over Phi (the kernels' order, bit for bit)
-        u = np.multiply(zeta.T, phi, order="C").sum(axis=1) + st.dhat + u_fb
-        st.dhat = st.dhat + st.dt * self.gamma * s
-        return u, st
-
-    def kernel_params(self):  # pragma: no cover - abstract
-        """``(kind, p, v)`` of :mod:`._kernels` for this law."""
-        raise NotImplementedError
-
-    def kernel(self, st: LearningState):
-        """Arguments of :func:`._kernels.control_step` bound to this trial's state (the kernel
-        updates ``st`` in place, as :meth:`step` would)."""
-        kind, p, v = self.kernel_params()
-        return (kind, p, v, st.zeta_prev, st.zeta, st.dhat, st.phi_last,
-                _kernels.placeholder3(), _kernels.placeholder2())
+        return LearningState(_kernels.learn_state(zeta_prev, dhat), float(dt))
 
     def finish(self, memory: Memory, st: LearningState) -> Memory:
         return Memory({"zeta": st.zeta, "dhat": st.dhat}, memory.trials + 1)
+
+
+def contiguous(x) -> np.ndarray:
+    """``x`` as the C-contiguous float vector the kernels take."""
+    return np.ascontiguousarray(x, float)

@@ -1,4 +1,8 @@
-"""Baseline: impedance PD (Eq. (97)), ``u = P (x_g - x1) + D (x_g' - x2)`` per channel."""
+"""Baseline: impedance PD (Eq. (97)), ``u = P (x_g - x1) + D (x_g' - x2)`` per channel.
+
+One sample of the law is :func:`._kernels.pd_step`, which :meth:`PD.step` and the compiled trial
+loop both call.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import numpy as np
 
 from . import _kernels
 from .base import Memory, RefSample
+from .learning import contiguous as _c
 
 __all__ = ["PD"]
 
@@ -16,20 +21,19 @@ class PD:
 
     def __init__(self, n: int, cfg):
         self.n = int(n)
-        self.P = np.asarray(cfg.P, float)
-        self.D = np.asarray(cfg.D, float)
+        self.gains = _kernels.pd_gains(cfg, self.n)
 
     def start(self, memory: Memory, n_samples: int, dt: float):
         return None
 
     def step(self, k, t, x1, x2, ref: RefSample, state):
-        return self.P * (ref.xg - x1) + self.D * (ref.xgd - x2), state
+        u = np.empty(self.n)
+        _kernels.pd_step(self.gains, _c(x1), _c(x2), _c(ref.xg), _c(ref.xgd), u)
+        return u, state
 
     def kernel(self, state):
-        """Arguments of :func:`._kernels.control_step` (PD has no state)."""
-        ph3, ph2 = _kernels.placeholder3(), _kernels.placeholder2()
-        v = np.stack([np.broadcast_to(self.P, (self.n,)), np.broadcast_to(self.D, (self.n,))])
-        return (_kernels.PD, np.zeros(1), v, ph3, ph3, np.zeros(self.n), np.zeros(1), ph3, ph2)
+        """``(kind, laws, states)`` of :func:`._kernels.control_step` (PD has no state)."""
+        return _kernels.PD, _kernels.laws(pd=self.gains), _kernels.states()
 
     def finish(self, memory: Memory, state) -> Memory:
         return Memory({}, memory.trials + 1)

@@ -98,15 +98,29 @@ _MIN_PART = 50
 
 @dataclass
 class _State:
-    u_ff: np.ndarray
-    rec: np.ndarray  # (5, samples, n): s1, s2, u_fb, u and x1 at every sample
-    dhat: np.ndarray
+    gains: _kernels.PracticalGains  # the law's settings at this trial's dt
+    law: _kernels.PracticalState  # u_ff, the records, d_hat, v_f, w (updated in place)
     dt: float
-    vf: np.ndarray  # the low-passed velocity error of the damping term
-    p: np.ndarray  # the scalar settings of _kernels.practical_step (its LAYOUT)
-    w: np.ndarray  # (1, 1, n): the arc integral (_kernels.arc_integral), 0 at t = 0
     steps: int = 0
     ok: bool = True  # False once the trial loop reports that the trial failed (ended())
+
+    @property
+    def u_ff(self) -> np.ndarray:
+        return self.law.u_ff
+
+    @property
+    def rec(self) -> np.ndarray:
+        """``(5, samples, n)``: s1, s2, u_fb, u and x1 at every sample."""
+        return self.law.rec
+
+    @property
+    def dhat(self) -> np.ndarray:
+        return self.law.dhat
+
+    @property
+    def w(self) -> np.ndarray:
+        """``(n,)``: the arc integral (:func:`._kernels.arc_integral`), 0 at ``t = 0``."""
+        return self.law.w
 
 
 class PracticalILBC:
@@ -133,41 +147,29 @@ class PracticalILBC:
         self.n_base = int(n_base)
         self.n_sections = (self.n - n_base) // 4
         self.L = np.asarray(cfg.L, float)
-        self.damping = np.asarray(cfg.damping, float)
-        self.bending_cap = np.asarray(cfg.bending_stiffness, float)
-        self.gamma = float(cfg.gamma)
         self.fit = StiffnessFit(cfg.k_bounds, cfg.excitation)
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
-        c = self.cfg
-        a = float(1.0 - np.exp(-2.0 * np.pi * c.f_damping * dt))
-        values = {"k1": c.k1, "Q1": c.Q1, "k2": c.k2, "k3": c.k3, "eps": c.eps,
-                  "gamma": self.gamma, "a_damping": a, "barrier_stiffness": c.barrier_stiffness,
-                  "n_base": self.n_base, "ki_elongation": c.ki_elongation,
-                  "ki_bending": c.ki_bending, "act": 0.0}
-        model = ("c", "b2", "end", "kr", "lr", "p_max", "l_lo", "l_hi")
-        if self.actuator is not None:
-            values.update(zip(model, self.actuator.kernel_params(), strict=True), act=1.0)
-        else:
-            values.update(dict.fromkeys(model, 0.0))
-        p = np.array([values[k] for k in _kernels.LAYOUT[_kernels.PRACTICAL][0].split()], float)
-        return _State(u_ff, np.zeros((5, n_samples, self.n)), np.zeros(self.n), float(dt),
-                      np.zeros(self.n), p, np.zeros((1, 1, self.n)))
+        gains = _kernels.practical_gains(self.cfg, self.n, self.n_base, dt, self.actuator)
+        law = _kernels.PracticalState(u_ff=np.ascontiguousarray(u_ff, float),
+                                      rec=np.zeros((5, n_samples, self.n)), dhat=np.zeros(self.n),
+                                      vf=np.zeros(self.n), w=np.zeros(self.n))
+        return _State(gains, law, float(dt))
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         u = np.empty(self.n)
-        _kernels.practical_step(k, np.ascontiguousarray(x1, float),
-                                np.ascontiguousarray(x2, float), ref.xg, ref.xgd,
-                                float(ref.psi), st.dt, st.p, self.damping, self.bending_cap,
-                                st.vf, st.dhat, st.w[0, 0], st.rec, st.u_ff, u)
+        c = np.ascontiguousarray
+        _kernels.practical_step(k, st.gains, st.law, c(x1, float), c(x2, float),
+                                c(ref.xg, float), c(ref.xgd, float), float(ref.psi), st.dt, u)
         st.steps = k + 1
         return u, st
 
     def kernel(self, st: _State):
-        """Arguments of :func:`._kernels.control_step` bound to this trial's state."""
-        return (_kernels.PRACTICAL, st.p, np.vstack([self.damping, self.bending_cap]),
-                _kernels.placeholder3(), st.w, st.dhat, st.vf, st.rec, st.u_ff)
+        """``(kind, laws, states)`` of :func:`._kernels.control_step`, bound to this trial's
+        state."""
+        return (_kernels.PRACTICAL, _kernels.laws(practical=st.gains),
+                _kernels.states(practical=st.law))
 
     def kernel_done(self, st: _State, steps: int) -> None:
         st.steps = int(steps)

@@ -2,38 +2,44 @@
 
 :func:`pmarm.experiment.simulate.simulate_trial` is the readable reference: it calls the
 controller's Python ``step()`` and the plant's ``step()`` at every sample. This module runs the
-same loop -- the same guards in the same order, the same control laws
-(:mod:`pmarm.control._kernels`), the same RK4 kernel of the analytic plant -- without leaving
-compiled code, and gives back the same :class:`TrialRecord`. It applies when the plant is an
+same loop -- the same guards in the same order (:mod:`.sample`), the same control laws
+(:mod:`pmarm.control._kernels`, the functions the controllers' ``step()`` call), the same sensor
+and actuator stages, the same RK4 kernel of the analytic plant -- without leaving compiled
+code, and gives back the same :class:`~.sample.TrialRecord`. It applies when the plant is an
 :class:`~pmarm.plants.AnalyticPlant`, the controller provides ``kernel(state)`` and the outer loop
 is offline (no contact scenario); ``simulate_trial(engine="auto")`` picks it then. The
-controller's per-sample records (``R``: the rows of ``ilbc_practical``'s ``_State.rec``) are
-written by :func:`~pmarm.control._kernels.control_step` inside the loop (the ILC family of
-:mod:`pmarm.control.ilc` records its error, feedback and command there too).
+controller's per-sample records (``ilbc_practical``'s and the ILC family's ``rec``) are written
+by :func:`~pmarm.control._kernels.control_step` inside the loop.
 
-numba caches :func:`trial_loop` with the kernels it calls compiled in; its cache is keyed on
-this file only, so a change to a kernel's arrays must come with a change here (or a cleared
-``__pycache__``), or a stale loop runs against the new arrays (docs/performance.md).
+numba caches :func:`trial_loop` with the functions it calls compiled in; every pmarm function's
+cache is keyed on all of pmarm's compiled modules (:mod:`pmarm._numba_cache`), so a change to
+any of them compiles the loop again (docs/performance.md).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import njit
 
 from ..actuators import actuate
-from ..control._kernels import control_step, psum
+from ..control._kernels import control_step
 from ..plants import _kernel
 from ..plants.analytic import AnalyticPlant, not_positive_definite
 from ..plants.base import substeps
 from ..sensors import sense
-from .simulate import finish_record, status_message
+from .sample import (
+    OK,
+    PLANT,
+    Status,
+    check_command,
+    check_error,
+    check_state,
+    finish_record,
+    guards,
+    log_barrier,
+)
 
 __all__ = ["supports", "run_compiled"]
-
-OK, BAD_STATE, DIVERGED, PSI, BAD_COMMAND, U_MAX, PLANT, PSI_MEASURED = range(8)
 
 
 def supports(plant, controller, scenario) -> str | None:
@@ -48,13 +54,14 @@ def supports(plant, controller, scenario) -> str | None:
 
 
 @njit(cache=True, nogil=True)
-def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd, psi, psid,
-               q0, qd0, dt, n_sub, model, div_bound, u_max, uses_barrier, measured_barrier, sp,
-               noise_q, noise_v, sbuf, sst, aprm, ast, rec_p, rec_pc, rec_sat, rec_q, rec_qd,
-               rec_qm, rec_qdm, rec_u, rec_blf):
-    """One trial; fills the records and returns ``(code, k, channel, a, b, n_valid, applied,
-    steps, plant_t, q, qd)``; the codes are those of :data:`_KINDS`. ``sp ... sst`` are the
-    sensor stage's (:func:`pmarm.sensors.sense`), ``aprm ... rec_sat`` the actuator stage's
+def trial_loop(kind, laws, states, t_grid, xg, xgd, xgdd, psi, psid, q0, qd0, dt, n_sub, model,
+               g, sensor, sensor_st, stage, stage_st, rec_q, rec_qd, rec_qm, rec_qdm, rec_u,
+               rec_blf):
+    """One trial; fills the records and returns ``(status, k, channel, a, b, n_valid, applied,
+    steps, plant_t, q, qd)`` (``status`` a :class:`~.sample.Status` number). ``kind, laws,
+    states`` the controller's (:func:`~pmarm.control._kernels.control_step`), ``g`` the
+    :class:`~.sample.Guards`, ``sensor, sensor_st`` the sensor stage's records
+    (:func:`pmarm.sensors.sense`), ``stage, stage_st`` the actuator stage's
     (:func:`pmarm.actuators.actuate`)."""
     n_samples = t_grid.shape[0]
     n = q0.shape[0]
@@ -75,73 +82,37 @@ def trial_loop(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, t_grid, xg, xgd, xgdd,
     t_plant = 0.0
     for k in range(n_samples):
         k_end = k
-        for j in range(n):
-            if not (math.isfinite(q[j]) and math.isfinite(qd[j])):
-                code, chan = BAD_STATE, j
-                break
+        code, chan = check_state(q, qd)
         if code != OK:
             break
-        sense(k, q, qd, dt, sp, noise_q, noise_v, sbuf, sst, qm, qdm)
+        sense(k, q, qd, dt, sensor, sensor_st, qm, qdm)
         for j in range(n):
             rec_q[k, j] = q[j]
             rec_qd[k, j] = qd[j]
             rec_qm[k, j] = qm[j]
             rec_qdm[k, j] = qdm[j]
         n_valid = k + 1
-        worst = 0
-        for j in range(n):
-            s1[j] = xg[k, j] - q[j]
-            prod[j] = s1[j] * s1[j]
-            if abs(s1[j]) > abs(s1[worst]):
-                worst = j
-        ss = psum(prod, 0, n)
-        psi2 = psi[k] * psi[k]
-        D = psi2 - ss
-        rec_blf[k] = 0.5 * math.log(psi2 / D) if D > 0.0 else np.inf
-        if abs(s1[worst]) > div_bound:
-            code, chan, a = DIVERGED, worst, abs(s1[worst])
-            break
-        if uses_barrier and not ss < psi2:
-            code, a, b = PSI, math.sqrt(ss), psi[k]
-            break
-        if measured_barrier:
-            for j in range(n):
-                prod[j] = (xg[k, j] - qm[j]) * (xg[k, j] - qm[j])
-            sm = psum(prod, 0, n)
-            if not sm < psi2:
-                code, a, b = PSI_MEASURED, math.sqrt(sm), psi[k]
-                break
-        if k == n_samples - 1:
-            break
-        control_step(kind, k, qm, qdm, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp, Z,
-                     dhat, phi_last, R, UFF, u)
-        steps += 1
-        big = 0
-        for j in range(n):
-            if not math.isfinite(u[j]):
-                code, chan = BAD_COMMAND, j
-                break
-            if abs(u[j]) > abs(u[big]):
-                big = j
+        code, chan, a, b, D = check_error(xg[k], q, qm, psi[k], g, s1, prod)
+        rec_blf[k] = log_barrier(psi[k], D)
         if code != OK:
             break
-        if abs(u[big]) > u_max:
-            code, chan, a = U_MAX, big, abs(u[big])
+        if k == n_samples - 1:
+            break
+        control_step(kind, laws, states, k, qm, qdm, xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt,
+                     u)
+        steps += 1
+        code, chan, a = check_command(u, g.u_max)
+        if code != OK:
             break
         for j in range(n):
             rec_u[k, j] = u[j]
         applied = k + 1
-        actuate(k, u, qm, q, aprm, ast, force, rec_p, rec_pc, rec_sat)
+        actuate(k, u, qm, q, stage, stage_st, force)
         if not _kernel.rk4_into(t_plant, q, qd, force, dt, n_sub, model, work, scratch):
             code = PLANT
             break
         t_plant += dt
     return code, k_end, chan, a, b, n_valid, applied, steps, t_plant, q, qd
-
-
-#: ``status_message`` kinds of the loop's result codes (``OK`` has none)
-_KINDS = (None, "bad state", "diverged", "psi", "bad command", "u_max", "plant",
-          "psi measured")
 
 
 _SAID = []  # the first-compile notice, once per process
@@ -175,29 +146,25 @@ def compile_notice(plant, controller, scenario) -> str | None:
 
 
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
-                 scenario, rec, sensor, stage, measured_barrier: bool = False) -> None:
+                 scenario, rec, sensor, stage) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``;
     ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial),
-    ``stage`` its :class:`pmarm.actuators.Stage`;
-    ``measured_barrier``: also end the trial when the measured error reaches ``psi``."""
+    ``stage`` its :class:`pmarm.actuators.Stage`."""
     sc = scenario
-    kind, p, v, Zp, Z, dhat, phi_last, R, UFF = controller.kernel(state)
+    kind, laws, states = controller.kernel(state)
     q0, qd0 = plant.state()
     c = np.ascontiguousarray
-    out = trial_loop(kind, c(p, float), c(v, float), c(Zp), Z, dhat, phi_last, R, c(UFF),
-                     c(t_grid, float), c(xg), c(xgd), c(xgdd), c(psi, float), c(psid, float),
-                     q0, qd0, float(sc.dt), substeps(sc.dt, plant.physics_dt),
-                     plant.kernel_model, float(sc.divergence_bound), float(sc.u_max),
-                     bool(controller.uses_barrier), bool(measured_barrier),
-                     *sensor.kernel_args(), *stage.kernel_args(), rec.q, rec.qd,
-                     rec.q_meas, rec.qd_meas, rec.u, rec.blf)
+    out = trial_loop(kind, laws, states, c(t_grid, float), c(xg), c(xgd), c(xgdd),
+                     c(psi, float), c(psid, float), q0, qd0, float(sc.dt),
+                     substeps(sc.dt, plant.physics_dt), plant.kernel_model,
+                     guards(sc, controller), sensor.prm, sensor.st, stage.prm, stage.st, rec.q,
+                     rec.qd, rec.q_meas, rec.qd_meas, rec.u, rec.blf)
     code, k_end, chan, a, b, n_valid, applied, steps, plant_t, q, qd = out
     done = getattr(controller, "kernel_done", None)
     if done is not None:
         done(state, steps)
     plant._q, plant._qd, plant._t = q, qd, plant_t  # the plant where the loop left it
     rec.n_valid = int(n_valid)
-    status = "ok" if code == OK else status_message(
-        _KINDS[code], float(t_grid[k_end]), sc, channel=chan, value=a, psi=b,
-        error=not_positive_definite(plant_t))
+    status = Status(code).message(float(t_grid[k_end]), sc, channel=chan, value=a, psi=b,
+                                  error=not_positive_definite(plant_t) if code == PLANT else "")
     finish_record(rec, int(applied), status, stage)

@@ -32,7 +32,7 @@ import numpy as np
 from .._io import write_atomic, write_npz
 from ..control.base import Memory
 from .results import STORED_METRICS
-from .simulate import TrialRecord
+from .sample import TrialRecord
 
 __all__ = ["Checkpoint"]
 

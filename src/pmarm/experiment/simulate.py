@@ -1,10 +1,11 @@
 """One trial: the closed loop of a controller and a plant on a reference (Fig. 8).
 
 At every control sample ``t_k = k dt`` the runner reads the plant's ``state()``, checks the
-guards on the true state, passes it through the scenario's sensor stage (:mod:`pmarm.sensors`;
-exact by default), asks the controller for ``u`` from the measurement and holds it for ``dt``
-(``plant.step(u, dt)``). The reconstructed reference (Eq. (50)) is built from the trial's
-measured initial state. A trial ends early with a status message, never with silent NaNs:
+guards on the true state (:mod:`.sample`, the functions the compiled loop calls too), passes it
+through the scenario's sensor stage (:mod:`pmarm.sensors`; exact by default), asks the
+controller for ``u`` from the measurement and holds it for ``dt`` (``plant.step(u, dt)``). The
+reconstructed reference (Eq. (50)) is built from the trial's measured initial state. A trial
+ends early with a status message, never with silent NaNs:
 
 * ``psi reached at t=...``: ``||s1|| >= psi`` under a controller whose law is undefined there
   (``psi reached by the measured error at t=...``: the error the controller measures, with a
@@ -20,8 +21,6 @@ applied); ``blf`` is ``inf`` at a sample outside the barrier's domain.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..control.barrier import blf
@@ -29,69 +28,12 @@ from ..control.base import Controller, Memory, RefSample, memory_owner
 from ..control.impedance import ImpedanceFilter
 from ..control.reconstruction import gammas, reconstruct
 from ..sensors import Sensor
+from . import _compiled
 from .reference import Reference
+from .sample import OK, Status, TrialRecord, check_command, check_error, check_state, finish_record, guards
 from .scenario import Scenario
 
 __all__ = ["TrialRecord", "simulate_trial"]
-
-
-@dataclass
-class TrialRecord:
-    """Arrays of one trial on the sample grid: ``q, qd`` (true), ``x_ref, x_ref_d, u (T, n)``,
-    ``blf (T,)``; ``status`` ("ok" or the failure message) and ``n_valid`` samples (the rest are
-    zero-filled); ``q_meas, qd_meas (T, n)`` what the controller measured (``None``: the true
-    state). A results file may keep less of it (:func:`.results.keep_record`)."""
-
-    q: np.ndarray
-    qd: np.ndarray
-    x_ref: np.ndarray
-    x_ref_d: np.ndarray
-    u: np.ndarray
-    blf: np.ndarray
-    status: str
-    n_valid: int
-    q_meas: np.ndarray | None = None
-    qd_meas: np.ndarray | None = None
-    force: np.ndarray | None = None  # measured F_int (contact scenarios)
-    x_r: np.ndarray | None = None  # the online x_r = x_d - x_e (contact scenarios)
-    info: dict | None = None  # the learning update after this trial (Memory.info)
-    p: np.ndarray | None = None  # (T, PMAs) chamber pressures (pneumatic actuators), Pa
-    p_cmd: np.ndarray | None = None  # (T, PMAs) valve commands, Pa
-    saturated: np.ndarray | None = None  # (T,) PMAs whose commanded force could not be made
-    #: the figures of merit, computed on the full-rate arrays (:func:`.results.keep_record`)
-    metrics: dict | None = None
-    kept: bool = True  # the time series are held (False: dropped, all None)
-    every: int = 1  # the arrays hold every ``every``-th control sample
-
-
-def _channel(j: int, n_base: int) -> str:
-    return f"SCARA joint {j + 1}" if j < n_base else f"PMA {j - n_base + 1}"
-
-
-def status_message(kind: str, t: float, sc: Scenario, *, channel: int = -1, value: float = 0.0,
-                   psi: float = 0.0, error: str = "") -> str:
-    """The status of a trial that ended at ``t`` (shared by the Python and the compiled loop).
-
-    ``kind``: ``"bad state"``, ``"diverged"``, ``"psi"``, ``"psi measured"``, ``"bad command"``,
-    ``"u_max"`` or ``"plant"``; ``value`` is ``|s1|``, ``||s1||`` or ``|u|`` as the kind needs.
-    """
-    at = f"at t={t:.4f} s"
-    if kind == "bad state":
-        return f"non-finite state {at} on {_channel(channel, sc.n_base)}"
-    if kind == "diverged":
-        return (f"diverged {at}: |s1| = {value:.3g} on {_channel(channel, sc.n_base)} exceeds "
-                f"divergence_bound = {sc.divergence_bound}")
-    if kind == "psi":
-        return f"psi reached {at}: ||s1|| = {value:.4g} >= psi = {psi:.4g}"
-    if kind == "psi measured":
-        return (f"psi reached by the measured error {at}: ||s1|| = {value:.4g} >= psi = "
-                f"{psi:.4g} (the controller's law is undefined there)")
-    if kind == "bad command":
-        return f"non-finite command {at} on {_channel(channel, sc.n_base)}"
-    if kind == "u_max":
-        return (f"input beyond u_max {at}: |u| = {value:.3g} on {_channel(channel, sc.n_base)} "
-                f"(u_max = {sc.u_max})")
-    return f"plant failed {at}: {error}"
 
 
 ENGINES = ("auto", "compiled", "reference")
@@ -114,8 +56,6 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     controllers, offline outer loop) and gives the same record to round-off; ``"auto"`` takes
     the compiled loop where it applies.
     """
-    from . import _compiled
-
     check_engine(engine)
     why_not = _compiled.supports(plant, controller, scenario)
     if engine == "compiled" and why_not is not None:
@@ -146,22 +86,22 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     rec.x_ref[:] = xg
     rec.x_ref_d[:] = xgd
     state = controller.start(memory, n_samples, sc.dt)
-    # a barrier law without a floor on D is undefined once the *measured* error reaches psi
-    measured_barrier = bool(controller.uses_barrier and not sc.sensor.exact
-                            and not getattr(controller, "bounded_barrier", False))
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
-                               rec, sensor, stage, measured_barrier)
+                               rec, sensor, stage)
         return _finish_trial(rec, controller, memory, state, owner)
     dt = sc.dt
+    g = guards(sc, controller)
+    s1, prod = np.empty(n), np.empty(n)  # the guards' scratch
     status = "ok"
     applied = 0
     for k in range(n_samples):
         t = float(reference.t[k])
         q, qd = plant.state()
-        bad = ~(np.isfinite(q) & np.isfinite(qd))
-        if bad.any():
-            status = status_message("bad state", t, sc, channel=int(np.argmax(bad)))
+        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
+        code, chan = check_state(q, qd)
+        if code != OK:
+            status = Status(code).message(t, sc, channel=chan)
             break
         rec.q[k], rec.qd[k] = q, qd
         q_m, qd_m = sensor.measure(k, q, qd)
@@ -171,21 +111,12 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             rec.force[k] = plant.contact_force()
             xg[k], xgd[k], xgdd[k], rec.x_r[k] = online.sample(k, rec.force[k])
             rec.x_ref[k], rec.x_ref_d[k] = xg[k], xgd[k]
-        s1 = xg[k] - q
-        rec.blf[k] = blf(s1, psi[k])
-        worst = int(np.argmax(np.abs(s1)))
-        if abs(s1[worst]) > sc.divergence_bound:
-            status = status_message("diverged", t, sc, channel=worst, value=abs(s1[worst]))
+        code, chan, value, bound, _ = check_error(np.ascontiguousarray(xg[k]), q, q_m,
+                                                  float(psi[k]), g, s1, prod)
+        rec.blf[k] = blf(s1, psi[k])  # numpy's log (the compiled loop: log_barrier)
+        if code != OK:
+            status = Status(code).message(t, sc, channel=chan, value=value, psi=bound)
             break
-        if controller.uses_barrier and not float(np.sum(s1 * s1)) < psi[k] ** 2:
-            status = status_message("psi", t, sc, value=float(np.linalg.norm(s1)), psi=psi[k])
-            break
-        if measured_barrier:
-            s1_m = xg[k] - q_m
-            if not float(np.sum(s1_m * s1_m)) < psi[k] ** 2:
-                status = status_message("psi measured", t, sc, value=float(np.linalg.norm(s1_m)),
-                                        psi=psi[k])
-                break
         if k == n_samples - 1:
             break
         if online is not None:  # the contact scenario: measured force, online x_r and x_c
@@ -197,13 +128,10 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         u, state = controller.step(k, t, q_m, qd_m,
                                    RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k], xc, xcd,
                                              xr, force), state)
-        bad = ~np.isfinite(u)
-        if bad.any():
-            status = status_message("bad command", t, sc, channel=int(np.argmax(bad)))
-            break
-        big = int(np.argmax(np.abs(u)))
-        if abs(u[big]) > sc.u_max:
-            status = status_message("u_max", t, sc, channel=big, value=abs(u[big]))
+        u = np.ascontiguousarray(u, float)
+        code, chan, value = check_command(u, g.u_max)
+        if code != OK:
+            status = Status(code).message(t, sc, channel=chan, value=value)
             break
         rec.u[k] = u
         applied = k + 1
@@ -211,7 +139,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         try:
             plant.step(force, dt)
         except Exception as exc:  # a plant reports its own failure: keep the partial trial
-            status = status_message("plant", t, sc, error=str(exc))
+            status = Status.PLANT.message(t, sc, error=str(exc))
             break
     finish_record(rec, applied, status, stage)
     return _finish_trial(rec, controller, memory, state, owner)
@@ -231,30 +159,6 @@ def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, stat
         rec.info = dict(info)
     # a new object: the memory the caller passed in (which finish() may return) keeps its owner
     return rec, Memory(new.arrays, new.trials, new.info, owner)
-
-
-#: steps before the end of a trial in which an actuator's saturation is named in its status
-SATURATION_WINDOW = 100
-
-
-def finish_record(rec: TrialRecord, applied: int, status: str, stage=None) -> None:
-    """Close a trial's record: ``u`` at the valid samples after the last applied command holds
-    that command (the one still in force), the actuator stage's records, and the status -- which
-    says so when a trial that lost the barrier or diverged had commanded forces its actuators
-    could not make in its last :data:`SATURATION_WINDOW` steps."""
-    if 0 < applied < rec.n_valid:
-        rec.u[applied: rec.n_valid] = rec.u[applied - 1]
-    if stage is not None:
-        stage.close(applied, rec.n_valid)
-        for name, value in stage.records().items():
-            setattr(rec, name, value)
-    if rec.saturated is not None and status.startswith(("psi reached", "diverged")):
-        last = rec.saturated[max(applied - SATURATION_WINDOW, 0): applied]
-        hit = int(np.count_nonzero(last))
-        if hit:
-            status += (f"; the actuators could not make the commanded force on {hit} of the "
-                       f"last {len(last)} steps")
-    rec.status = status
 
 
 class _OnlineOuterLoop:

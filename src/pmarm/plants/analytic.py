@@ -213,9 +213,11 @@ class AnalyticPlant:
         else:
             self._force = np.zeros(7)
         self._surface = self._floor(surface)
-        self._model = _kernel.Model(self._P, self._Tm, int(N), int(nb), self._rest, self._conn,
-                                    self._com, self._a1, self._a2, self._mass, self._inertia,
-                                    float(p.gravity), self._dist, self._force, self._surface)
+        self._model = _kernel.Model(P=self._P, Tm=self._Tm, n_sec=int(N), nb=int(nb),
+                                    rest=self._rest, conn=self._conn, com=self._com, a1=self._a1,
+                                    a2=self._a2, mass=self._mass, inertia=self._inertia,
+                                    g=float(p.gravity), dist=self._dist, force=self._force,
+                                    surface=self._surface)
         self._t = 0.0
         self._q = np.concatenate([np.zeros(nb), arm.neutral()])
         self._qd = np.zeros(self.n)
