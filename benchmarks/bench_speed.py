@@ -40,11 +40,10 @@ NAMES = ("ilbc", "iilsmc", "pd", "ilbc_practical")
 
 
 @njit(cache=True)
-def _control_block(kind, p, v, Zp, Z, dhat, phi_last, R, UFF, q, qd, xg, xgd, xgdd, psi,
-                   psid, dt, k0, k1, u):
+def _control_block(kind, laws, states, q, qd, xg, xgd, xgdd, psi, psid, dt, k0, k1, u):
     for k in range(k0, k1):
-        control_step(kind, k, q[k], qd[k], xg[k], xgd[k], xgdd[k], psi[k], psid[k], dt, p, v, Zp,
-                     Z, dhat, phi_last, R, UFF, u)
+        control_step(kind, laws, states, k, q[k], qd[k], xg[k], xgd[k], xgdd[k], psi[k], psid[k],
+                     dt, u)
 
 
 @njit(cache=True)
