@@ -503,7 +503,8 @@ def _pw5(a, lo, n):
 @njit(cache=True)
 def psum(a, lo, n):
     """``sum(a[lo:lo + n])`` in numpy's pairwise order (``np.sum`` of a contiguous float64
-    vector) for ``n <= 1024``, so a kernel reproduces the Python controllers bit for bit."""
+    vector) for ``n <= 1024``: the laws sum in the order of the numpy transcriptions they
+    replaced, so their results stay those of earlier versions bit for bit."""
     if n > 1024:
         raise ValueError("psum supports at most 1024 terms")
     return _pw5(a, lo, n)

@@ -16,16 +16,14 @@ exactly from (memory, seed).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
-from numba import vectorize
 
 from .._io import write_npz
 
-__all__ = ["RefSample", "Memory", "Controller", "switch", "dot", "memory_owner", "stored_trajectory"]
+__all__ = ["RefSample", "Memory", "Controller", "memory_owner", "stored_trajectory"]
 
 
 class RefSample(NamedTuple):
@@ -124,27 +122,3 @@ class Controller(Protocol):
              state: Any) -> tuple[np.ndarray, Any]: ...
 
     def finish(self, memory: Memory, state: Any) -> Memory: ...
-
-
-def switch(s: np.ndarray, kind: str, eps: float) -> np.ndarray:
-    """``sgn(s)`` or the boundary layer ``tanh(s / eps)`` (ERRATA C7).
-
-    ``tanh`` is the C library's (``math.tanh``), as in the compiled kernels: numpy's own
-    vectorised ``tanh`` can differ in the last bit, and the closed loop of the paper's
-    scenario amplifies such differences (docs/performance.md).
-    """
-    if kind == "sign":
-        return np.sign(s)
-    return tanh_c(np.asarray(s, float) / eps)
-
-
-@vectorize(["float64(float64)"], cache=True)
-def tanh_c(x):
-    """``tanh`` of the C library as a numpy ufunc (what compiled code calls)."""
-    return math.tanh(x)
-
-
-def dot(a: np.ndarray, b: np.ndarray) -> float:
-    """``a . b`` summed pairwise (``np.sum``), an order the compiled kernels reproduce bit for
-    bit (a BLAS ``@`` sums in its own order)."""
-    return float(np.sum(a * b))
