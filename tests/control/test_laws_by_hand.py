@@ -184,3 +184,14 @@ def test_a_barrier_law_stops_where_the_error_reaches_psi(engine):
     assert np.all(ds["q"].values[0, n:] == 0)
     t = float(status.split("t=")[1].split(" ")[0])
     assert math.isclose(t, ds["time"].values[n - 1], abs_tol=1e-9)
+
+
+def test_psum_is_numpys_pairwise_sum_bit_for_bit():
+    """The laws and guards sum s1^T s1 and zeta^T Phi with psum: numpy's pairwise order, on both
+    sides of its 8-term blocks, its 128-term leaves and the splits above them."""
+    from pmarm.control._kernels import psum
+
+    rng = np.random.default_rng(11)
+    for n in (*range(0, 300), 1000, 1024, 1025, 4099):
+        a = rng.standard_normal(n + 3) * 10.0 ** rng.uniform(-4, 4, n + 3)
+        assert psum(a, 3, n) == np.sum(a[3:]), n

@@ -459,55 +459,46 @@ def _split(n):
     return n2 - n2 % 8
 
 
-# numpy's recursion, one function per level (numba's cache cannot hold recursive functions)
 @njit(cache=True)
-def _pw1(a, lo, n):
-    if n <= 128:
-        return _block(a, lo, n)
-    n2 = _split(n)
-    return _block(a, lo, n2) + _block(a, lo + n2, n - n2)
-
-
-@njit(cache=True)
-def _pw2(a, lo, n):
-    if n <= 128:
-        return _block(a, lo, n)
-    n2 = _split(n)
-    return _pw1(a, lo, n2) + _pw1(a, lo + n2, n - n2)
-
-
-@njit(cache=True)
-def _pw3(a, lo, n):
-    if n <= 128:
-        return _block(a, lo, n)
-    n2 = _split(n)
-    return _pw2(a, lo, n2) + _pw2(a, lo + n2, n - n2)
-
-
-@njit(cache=True)
-def _pw4(a, lo, n):
-    if n <= 128:
-        return _block(a, lo, n)
-    n2 = _split(n)
-    return _pw3(a, lo, n2) + _pw3(a, lo + n2, n - n2)
-
-
-@njit(cache=True)
-def _pw5(a, lo, n):
-    if n <= 128:
-        return _block(a, lo, n)
-    n2 = _split(n)
-    return _pw4(a, lo, n2) + _pw4(a, lo + n2, n - n2)
+def _pairwise(a, lo, n):
+    """numpy's pairwise recursion above one block, ``pw(a, n) = pw(a, n2) + pw(a + n2, n - n2)``,
+    ``n2`` half of ``n`` rounded down to a multiple of 8, evaluated with an explicit stack
+    (numba's cache cannot hold recursive functions, numba issue #6713): each segment's two halves
+    are summed, then added left + right, as numpy adds them."""
+    seg_lo = np.empty(64, np.int64)
+    seg_n = np.empty(64, np.int64)
+    split = np.zeros(64, np.bool_)
+    vals = np.empty(64)
+    seg_lo[0], seg_n[0] = lo, n
+    top, nv = 1, 0
+    while top > 0:
+        t = top - 1
+        if seg_n[t] <= 128:
+            vals[nv] = _block(a, seg_lo[t], seg_n[t])
+            nv += 1
+            top -= 1
+        elif not split[t]:
+            split[t] = True
+            n2 = _split(seg_n[t])
+            # the right half below the left one: the left is summed first
+            seg_lo[top], seg_n[top], split[top] = seg_lo[t] + n2, seg_n[t] - n2, False
+            seg_lo[top + 1], seg_n[top + 1], split[top + 1] = seg_lo[t], n2, False
+            top += 2
+        else:
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            top -= 1
+    return vals[0]
 
 
 @njit(cache=True)
 def psum(a, lo, n):
     """``sum(a[lo:lo + n])`` in numpy's pairwise order (``np.sum`` of a contiguous float64
-    vector) for ``n <= 1024``: the laws sum in the order of the numpy transcriptions they
-    replaced, so their results stay those of earlier versions bit for bit."""
-    if n > 1024:
-        raise ValueError("psum supports at most 1024 terms")
-    return _pw5(a, lo, n)
+    vector): the laws sum in the order of the numpy transcriptions they replaced, so their
+    results stay those of earlier versions bit for bit."""
+    if n <= 128:
+        return _block(a, lo, n)
+    return _pairwise(a, lo, n)
 
 
 @njit(cache=True)
