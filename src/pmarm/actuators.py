@@ -95,8 +95,8 @@ def _pressure_law(F, l, m):  # noqa: E741 (l: the PMA's length)
     return (F + m.kr * (l - m.lr)) / (m.c * (m.b2 - 3.0 * a * a))
 
 
-_force_nb = njit(cache=True)(_force_law)
-_pressure_nb = njit(cache=True)(_pressure_law)
+_force_nb = njit(cache=True, no_cpython_wrapper=True)(_force_law)
+_pressure_nb = njit(cache=True, no_cpython_wrapper=True)(_pressure_law)
 
 
 def _finite(name: str, value: object, *, low: float | None = None, strict: bool = True) -> float:

@@ -253,7 +253,7 @@ def states(**given) -> States:
 
 
 # ---------------------------------------------------------------------------- shared pieces
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def bending_damping(ed, vf, a, c, nb, out):
     """Low-frequency damping of ``ilbc_practical`` (docs/learning.md, "Long arms"): the velocity
     error ``ed = x_g' - x2`` through a first-order low-pass, ``vf <- vf + a (ed - vf)`` (in
@@ -288,7 +288,7 @@ def project_bending(x, nb, out):
         out[b + 3] = -by
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def arc_integral(s1, ki_e, ki_b, nb, dt, w, sat):
     """``w <- w + dt (ki_e E s1 + ki_b P s1)`` (in place): the integral of each section's
     elongation error (the mean of its four PMA errors, ``E``) and of its two bending errors
@@ -425,7 +425,7 @@ def _sw(s, sign, eps):
     return math.tanh(s / eps)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _block(a, lo, n):
     """numpy's pairwise-sum leaf (``n <= 128``): 8 running sums, then the rest in order."""
     if n < 8:
@@ -459,7 +459,7 @@ def _split(n):
     return n2 - n2 % 8
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _pairwise(a, lo, n):
     """numpy's pairwise recursion above one block, ``pw(a, n) = pw(a, n2) + pw(a + n2, n - n2)``,
     ``n2`` half of ``n`` rounded down to a multiple of 8, evaluated with an explicit stack
@@ -501,7 +501,7 @@ def psum(a, lo, n):
     return _pairwise(a, lo, n)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, st, u):
     """The learning and adaptive laws shared by ILBC and IILSMC (:mod:`.learning`), in place on
     ``st`` (:class:`LearnState`):
