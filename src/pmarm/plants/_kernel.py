@@ -98,7 +98,7 @@ Work = namedtuple("Work", "pos rot Jv Jw av aw w tops vcol wcol tip Jtip Jl Jm R
                           "x xd M h G fx MT Mq rhs")
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def make_work(n_sec, n_q):
     """Work arrays for an arm of ``n_sec`` sections and ``n_q`` plant coordinates."""
     nx = 2 + 3 * n_sec
@@ -113,7 +113,7 @@ def make_work(n_sec, n_q):
                 np.zeros(n_q))
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def chain_into(x, xd, n, conn, com, a1, a2, work):
     """Kinematics and velocity-product accelerations of every body, written into ``work``.
 
@@ -281,7 +281,7 @@ def chain(x, xd, n, conn, com, a1, a2):
     return (work.pos, work.rot, work.Jv, work.Jw, work.av, work.aw, work.w, work.tip, work.Jtip)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def terms_into(x, xd, n, conn, com, a1, a2, mass, inertia, g, work):
     """Mass matrix ``work.M``, bias ``work.h = C(x, xd) xd`` and gravity gradient ``work.G``.
 
@@ -350,7 +350,7 @@ def potential_x(x, n, conn, com, a1, a2, mass, g):
     return V
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def _cholesky_solve(A, b, y):
     """Solve ``A y = b`` for a symmetric positive definite ``A`` (its lower triangle is
     overwritten by the Cholesky factor). Returns False when a pivot is not positive."""
@@ -408,7 +408,7 @@ def surface_force(tip_y, tip_vy, surface):
     return f if f > 0.0 else 0.0
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def accel_into(t, q, qd, u, model, work, out):
     """Generalised acceleration of the plant in PMA-length coordinates, into ``out``.
 
@@ -500,7 +500,7 @@ def accel(t, q, qd, u, model):
     return out, ok
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
     """``n_sub`` classical Runge-Kutta steps of ``dt / n_sub`` with ``u`` held (zero-order
     hold), updating ``q`` and ``qd`` in place; ``scratch (7, n)``. Returns False (``q, qd`` at
