@@ -50,9 +50,9 @@ def _both(ctrl, memory, k, x1, x2, ref, n_samples=6, prime=None):
 
 
 def _args(ctrl, st, k, x1, x2, ref):
-    kind, p, v, Zp, Z, dhat, phi_last, R, UFF = ctrl.kernel(st)
-    return (kind, k, x1, x2, ref.xg, ref.xgd, ref.xgdd, ref.psi, ref.psid, SC.dt, p, v, Zp, Z,
-            dhat, phi_last, R, UFF, np.zeros(N))
+    kind, laws, states = ctrl.kernel(st)
+    return (kind, laws, states, k, x1, x2, ref.xg, ref.xgd, ref.xgdd, ref.psi, ref.psid, SC.dt,
+            np.zeros(N))
 
 
 def _zeta_memory(n_samples=6):
@@ -184,3 +184,14 @@ def test_a_barrier_law_stops_where_the_error_reaches_psi(engine):
     assert np.all(ds["q"].values[0, n:] == 0)
     t = float(status.split("t=")[1].split(" ")[0])
     assert math.isclose(t, ds["time"].values[n - 1], abs_tol=1e-9)
+
+
+def test_psum_is_numpys_pairwise_sum_bit_for_bit():
+    """The laws and guards sum s1^T s1 and zeta^T Phi with psum: numpy's pairwise order, on both
+    sides of its 8-term blocks, its 128-term leaves and the splits above them."""
+    from pmarm.control._kernels import psum
+
+    rng = np.random.default_rng(11)
+    for n in (*range(0, 300), 1000, 1024, 1025, 4099):
+        a = rng.standard_normal(n + 3) * 10.0 ** rng.uniform(-4, 4, n + 3)
+        assert psum(a, 3, n) == np.sum(a[3:]), n
