@@ -41,6 +41,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from numba import njit
 
+from ._records import Forward
+
 __all__ = ["ExtensorMcKibben", "PMAModel", "PMAParams", "PressureController", "PressureCommand",
            "Stage", "StageParams", "StageState", "chamber", "drive", "actuate", "stage_params"]
 
@@ -397,20 +399,10 @@ class Stage:
                              rec_pc=np.zeros((rows, max(m, 1))),
                              saturated=np.zeros(rows, np.int64))
 
-    @property
-    def p(self) -> np.ndarray:
-        """``(n_samples, PMAs)``: the chambers' pressures at every sample (Pa)."""
-        return self.st.rec_p
-
-    @property
-    def p_cmd(self) -> np.ndarray:
-        """``(n_samples, PMAs)``: the valve commands (Pa)."""
-        return self.st.rec_pc
-
-    @property
-    def saturated(self) -> np.ndarray:
-        """``(n_samples,)``: how many PMAs could not make the commanded force."""
-        return self.st.saturated
+    p = Forward("st", "rec_p", "``(n_samples, PMAs)``: the chambers' pressures at every sample (Pa).")
+    p_cmd = Forward("st", "rec_pc", "``(n_samples, PMAs)``: the valve commands (Pa).")
+    saturated = Forward("st", "saturated",
+                        "``(n_samples,)``: how many PMAs could not make the commanded force.")
 
     def records(self) -> dict:
         """``p``, ``p_cmd`` and ``saturated`` of the trial (empty for the ideal actuator)."""

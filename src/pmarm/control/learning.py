@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._records import Forward
 from . import _kernels
 from .base import Memory
 
@@ -38,21 +39,10 @@ class LearningState:
     law: _kernels.LearnState
     dt: float
 
-    @property
-    def zeta_prev(self) -> np.ndarray:
-        return self.law.zeta_prev
-
-    @property
-    def zeta(self) -> np.ndarray:
-        return self.law.zeta
-
-    @property
-    def dhat(self) -> np.ndarray:
-        return self.law.dhat
-
-    @property
-    def phi_last(self) -> np.ndarray:
-        return self.law.phi_last
+    zeta_prev = Forward("law")
+    zeta = Forward("law")
+    dhat = Forward("law")
+    phi_last = Forward("law")
 
 
 class LearningController:

@@ -66,6 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param, rule
+from .._records import Forward
 from . import _kernels
 from .base import Memory, RefSample, stored_trajectory
 from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
@@ -106,23 +107,11 @@ class _State:
     steps: int = 0
     ok: bool = True  # False once the trial loop reports that the trial failed (ended())
 
-    @property
-    def u_ff(self) -> np.ndarray:
-        return self.law.u_ff
-
-    @property
-    def rec(self) -> np.ndarray:
-        """``(5, samples, n)``: s1, s2, u_fb, u and x1 at every sample."""
-        return self.law.rec
-
-    @property
-    def dhat(self) -> np.ndarray:
-        return self.law.dhat
-
-    @property
-    def w(self) -> np.ndarray:
-        """``(n,)``: the arc integral (:func:`._kernels.arc_integral`), 0 at ``t = 0``."""
-        return self.law.w
+    u_ff = Forward("law")
+    rec = Forward("law", doc="``(5, samples, n)``: s1, s2, u_fb, u and x1 at every sample.")
+    dhat = Forward("law")
+    w = Forward("law", doc="``(n,)``: the arc integral (:func:`._kernels.arc_integral`), 0 at "
+                           "``t = 0``.")
 
 
 class PracticalILBC:
