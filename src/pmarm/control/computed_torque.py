@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param
+from ..plants.analytic import AnalyticPlant
 from .base import Memory, RefSample
 
 __all__ = ["ComputedTorqueConfig", "ComputedTorque"]
@@ -39,7 +40,6 @@ class ComputedTorque:
     uses_barrier = False
 
     def __init__(self, scenario, cfg):
-        from ..plants.analytic import AnalyticPlant
 
         self.n = scenario.n
         self.cfg = cfg

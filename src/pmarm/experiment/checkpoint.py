@@ -31,8 +31,9 @@ import numpy as np
 
 from .._io import write_atomic, write_npz
 from ..control.base import Memory
-from .results import STORED_METRICS
+from .results import STORED_METRICS, load
 from .sample import TrialRecord
+from .scenario import Scenario
 
 __all__ = ["Checkpoint"]
 
@@ -95,7 +96,6 @@ class Checkpoint:
         note = self.folder / "assembled.json"
         if not note.is_file():
             return None
-        from .results import load
 
         try:
             return load(self.folder / json.loads(note.read_text())["results"])
@@ -111,7 +111,6 @@ class Checkpoint:
                 self._check(z)
 
     def _check(self, z) -> None:
-        from .scenario import Scenario
 
         if (str(z["controller"]) != self.controller
                 or not Scenario.same_simulation(str(z["scenario"]), self.scenario_toml)):

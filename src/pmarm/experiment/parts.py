@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param, rule
+from ..actuators import ExtensorMcKibben, Stage
 from ..control.barrier import Bound
 from ..kinematics import Arm, Section
 from ..kinematics.arm import PAPER_CONNECTOR, PAPER_D, PAPER_L_MAX, PAPER_L_MIN
@@ -375,8 +376,6 @@ class ActuatorConfig(Config):
         """The PMA model on ``arm``'s lengths (``None`` for the ideal actuator)."""
         if not self.pneumatic:
             return None
-        from ..actuators import ExtensorMcKibben
-
         lo = min(sec.l_min for sec in arm.sections)
         hi = max(sec.l_max for sec in arm.sections)
         scale = hi / PAPER_L_MAX
@@ -397,8 +396,6 @@ class ActuatorConfig(Config):
 
     def stage(self, arm: ArmConfig, n: int, n_base: int, n_samples: int, dt: float):
         """One trial's :class:`pmarm.actuators.Stage`."""
-        from ..actuators import Stage
-
         return Stage(self.model(arm), n, n_base, n_samples, dt, tau=self.tau, slew=self.slew,
                      tau_model=self.driver_lag())
 

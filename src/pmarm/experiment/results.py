@@ -31,6 +31,7 @@ import numpy as np
 import xarray as xr
 
 from .._io import write_with
+from .._version import __version__
 from .scenario import Scenario
 
 __all__ = ["trial_dataset", "metrics", "masked", "save", "load", "channel_names"]
@@ -89,7 +90,6 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     (:func:`keep_record`): the time series on ``t = 0, every dt, ..., T``, zeros (and not
     ``valid``) for a trial whose series are not kept (``recorded`` says which are); the figures
     of merit of every trial, computed at the control rate, as per-trial variables."""
-    from .._version import __version__
 
     every = sc.record.every
     records = [keep_record(sc, reference, r, sc.record.keeps(i, len(records)))

@@ -8,6 +8,7 @@ check and every empty per-channel setting has its default.
 from __future__ import annotations
 
 from .._config import rule
+from ..actuators import stage_params
 from ..sensors import delay_steps
 from .channels import BELOW_NYQUIST, CHANNEL_DEFAULTS, channel_setting
 
@@ -110,7 +111,6 @@ def actuator_stage_fits(sc) -> None:
     "inverse"` the lag the driver inverts (`tau_model`, 0: `tau`) is not too long for the
     chamber's: a(`tau`) / a(`tau_model`) <= 1.5, a(x) = 1 - exp(-`dt` / x), a(0) = 1."""
     if sc.actuator.pneumatic:  # the stage's own checks: the braid, the chamber, the driver
-        from ..actuators import stage_params
 
         a = sc.actuator
         model = a.model(sc.arm)

@@ -48,6 +48,7 @@ import numpy as np
 import xarray as xr
 
 from .._io import write_npz
+from .._version import __version__
 from ..control import check_name, make_controller
 from ..control.base import Memory
 from ..sensors import noise_generator
@@ -464,7 +465,6 @@ class _quiet_dask:
 
 
 def _assemble(sweep: Sweep, parts: list[dict]) -> xr.Dataset:
-    from .._version import __version__
 
     cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     dims = ("case", "trial")

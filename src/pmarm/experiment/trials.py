@@ -18,6 +18,7 @@ from ..control.base import Controller, Memory
 from ..plants.analytic import AnalyticPlant
 from ..plants.base import Plant
 from ..sensors import noise_generator
+from . import _compiled
 from .checkpoint import Checkpoint
 from .reference import build_reference
 from .results import keep_record, trial_dataset
@@ -163,7 +164,6 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             break
         p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
         if progress is not None and k == start and engine != "reference":
-            from . import _compiled
 
             with _NOTICE:
                 notice = _compiled.compile_notice(p, ctrl, scenario)

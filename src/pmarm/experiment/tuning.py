@@ -51,6 +51,7 @@ import numpy as np
 import xarray as xr
 
 from .._io import write_atomic
+from .._version import __version__
 from ..control import LawView, check_name
 from .scenario import Scenario
 from .settings import apply_settings, get_setting, split_path
@@ -174,7 +175,6 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
     workers = workers or os.cpu_count() or 1
     d = len(gains)
     log = Path(out) / f"{controller.replace(':', '.')}.json" if out is not None else None
-    from .._version import __version__
 
     key = json.dumps([scenario.toml(), controller, trials, gains, weight, __version__],
                      sort_keys=True)

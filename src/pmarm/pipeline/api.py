@@ -15,10 +15,11 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # the modules that run it load with the first run, not with the package
-    from . import plan
+from .._io import write_atomic
+from ..experiment import Scenario
+from ..experiment.results import metrics
+from . import folders, plan, resources, runner
 
 __all__ = ["RunResult", "reproduce", "run", "resume_command"]
 
@@ -46,7 +47,6 @@ class RunResult:
     def metrics(self) -> dict:
         """Each row's figures of merit per trial (:func:`pmarm.metrics`): ``{row: xarray
         Dataset over trial}``."""
-        from ..experiment.results import metrics
 
         return {label: metrics(ds) for label, ds in self.datasets.items()}
 
@@ -85,8 +85,6 @@ def _request(command: str, out, scenario, *, controllers, trials, plant, actuato
              record, record_every, resume, overwrite, keep_checkpoints, no_extras,
              progress, stop) -> plan.Request:
     """The arguments as the flags of the command line, checked where the parser checks them."""
-    from ..experiment import Scenario
-    from . import plan
 
     _whole(jobs, "--jobs")
     _whole(trials, "--trials")
@@ -200,8 +198,6 @@ def run(out: str | os.PathLike | None = None, scenario=None, *,
 def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
                 progress: Callable[[str], None] | None,
                 stop: Callable[[], bool] | None) -> RunResult:
-    from .._io import write_atomic
-    from . import folders, plan, resources, runner
 
     if req.jobs is not None and req.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {req.jobs}")

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
+
+from ..experiment import Scenario, load
 
 __all__ = ["check_folder", "check_file", "make_folder", "refuse_another_run", "clear_run",
            "load_results", "trials_done"]
@@ -39,7 +42,6 @@ _SYSTEM = ("/proc", "/sys")
 def check_folder(value: str, flag: str):
     """``value`` as an output folder that can be written (it need not exist yet; nothing is
     created here), or a ValueError naming ``flag``."""
-    from pathlib import Path
 
     if not value or not value.strip():
         raise ValueError(f"{flag} {value!r} is empty; name an output folder")
@@ -58,7 +60,6 @@ def check_file(value: str, flag: str, overwrite: bool = False):
     """``value`` as an output file that can be written (its folder need not exist yet; nothing
     is created here); an existing file only with ``overwrite``. Else a ValueError naming
     ``flag``."""
-    from pathlib import Path
 
     if not value or not value.strip():
         raise ValueError(f"{flag} {value!r} is empty; name an output file")
@@ -77,7 +78,6 @@ def check_file(value: str, flag: str, overwrite: bool = False):
 
 def _system_root(path) -> str | None:
     """The system folder of :data:`_SYSTEM` that ``path`` lies in, if any."""
-    from pathlib import Path
 
     resolved = Path(path).resolve()
     for root in _SYSTEM:
@@ -161,7 +161,6 @@ def _unfinished(out, scenario, plan: dict) -> str | None:
 def _differs(out, scenario, plan: dict) -> str | None:
     """How the run saved in ``out`` differs from ``scenario`` and ``plan``; None if it is the
     same run."""
-    from ..experiment import Scenario
 
     try:
         saved = json.loads((out / "run.json").read_text())
@@ -239,9 +238,7 @@ def clear_run(out, controllers=()) -> None:
 def load_results(path, flag: str):
     """A results file of ``pmarm run`` / ``reproduce`` (``<controller>.nc``), or a one-line
     ValueError naming ``flag`` and saying what the file is instead."""
-    from pathlib import Path
 
-    from ..experiment import load
 
     p = Path(path)
     if not p.is_file():

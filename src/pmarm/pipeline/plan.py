@@ -14,6 +14,11 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._io import write_atomic
+from ..control import check_name
+from ..experiment import SCENARIOS, Scenario
+from ..experiment.checkpoint import Checkpoint
+from ..experiment.tuning import GAINS
 from . import folders
 
 __all__ = ["Request", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "CONTACT_TRIALS", "new_sets",
@@ -56,7 +61,6 @@ class Request:
 def _scenario_of(req: Request):
     """The scenario of a new run and whether it is a registered one (whose figures need only
     the last trial's series, and whose reproduction adds the extra runs)."""
-    from ..experiment import SCENARIOS, Scenario
 
     given = req.scenario
     if isinstance(given, Scenario):
@@ -74,7 +78,6 @@ def _scenario_of(req: Request):
 def new_sets(req: Request, compare_with_paper: bool) -> tuple:
     """The output folder and ``[(folder, scenario, plan)]`` of a new run, checked: the
     controllers, the folder (a folder that can be written, holding no other run)."""
-    from ..control import check_name
 
     scenario, registered = _scenario_of(req)
     if req.plant is not None:
@@ -149,7 +152,6 @@ def resumed_sets(req: Request) -> tuple:
     scenario, plan = saved_plan(out)
     sets = [(out, scenario, plan)] + [(out / f, *saved_plan(out / f))
                                       for f in plan.get("extras", [])]
-    from ..experiment.checkpoint import Checkpoint
 
     removed = []  # per controller: finished, its checkpoints removed
     for folder, sc, p in sets:
@@ -189,8 +191,6 @@ def _reproduction_extras(controllers, trials) -> list:
     MuJoCo when installed)."""
     import importlib.util
 
-    from ..experiment import Scenario
-    from ..experiment.tuning import GAINS
 
     tuned = [c for c in controllers if c in GAINS and c != "computed_torque"]
     once = {"computed_torque": 1}
@@ -214,7 +214,6 @@ def row_label(name: str, plan: dict) -> str:
 
 def save_plan(out, scenario, plan: dict) -> None:
     """Write a folder's ``scenario.toml`` and ``run.json`` (what ``--resume`` reads)."""
-    from .._io import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     scenario.to_toml(out / "scenario.toml")
@@ -223,7 +222,6 @@ def save_plan(out, scenario, plan: dict) -> None:
 
 def saved_plan(out):
     """The scenario and plan saved in the folder ``out``."""
-    from ..experiment import Scenario
 
     try:
         plan = json.loads((out / "run.json").read_text())

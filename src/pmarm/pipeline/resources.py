@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import os
 
+from ..experiment.sweep import apply_settings
+
 __all__ = ["check_resources", "check_sweep_memory"]
 
 
@@ -107,7 +109,6 @@ def check_resources(sets, jobs: int | None) -> None:
 def check_sweep_memory(sweep, workers: int | None) -> None:
     """Refuse a sweep whose trials side by side cannot fit in the memory available: each worker
     holds a reference and one trial's record (a sweep keeps only per-trial figures)."""
-    from ..experiment.sweep import apply_settings
 
     need, what = 0.0, ""
     side = workers or os.cpu_count() or 1

@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
+from .._io import write_atomic
+from ..experiment import run_trials, save
+from ..experiment.checkpoint import Checkpoint
 from . import folders
 
 __all__ = ["run_set"]
@@ -26,11 +30,7 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
     saves what it finished) and is raised again once they have."""
     import shutil
     import threading
-    from concurrent.futures import ThreadPoolExecutor
 
-    from .._io import write_atomic
-    from ..experiment import run_trials, save
-    from ..experiment.checkpoint import Checkpoint
 
     controllers, trials = plan["controllers"], plan["trials"]
     by = plan.get("trials_by", {})

@@ -17,6 +17,8 @@ import numpy as np
 import xarray as xr
 
 from .._io import write_atomic
+from ..experiment.results import check_trial, masked, sample_step
+from ..experiment.scenario import Scenario
 
 __all__ = ["animate"]
 
@@ -40,8 +42,6 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: f
 
     Returns the paths written. ``fps`` frames per simulated second.
     """
-    from ..experiment.results import check_trial, masked, sample_step
-    from ..experiment.scenario import Scenario
 
     if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
         raise ValueError("ds must be a results dataset written by pmarm (with its scenario)")

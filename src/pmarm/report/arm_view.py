@@ -15,14 +15,13 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from .._io import write_with
-from ..experiment.results import sample_step
+from ..experiment.results import check_trial, masked, sample_step
+from ..experiment.scenario import Scenario
 
 __all__ = ["plot_arm", "animate_arm"]
 
 
 def _trial(ds: xr.Dataset, trial):
-    from ..experiment.results import check_trial, masked
-    from ..experiment.scenario import Scenario
 
     if not isinstance(ds, xr.Dataset) or "q" not in ds or "scenario" not in ds.attrs:
         raise ValueError("ds must be a results dataset written by pmarm (pmarm.load)")

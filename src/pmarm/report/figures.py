@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 
 from .._io import write_atomic
 from ..control.registry import LawView
+from ..experiment.results import masked, metrics
 
 __all__ = ["write_all", "FIGURES", "actuator_force"]
 
@@ -42,7 +43,6 @@ def _ended(ds: xr.Dataset) -> str:
 
 
 def _last(ds: xr.Dataset) -> xr.Dataset:
-    from ..experiment.results import masked
 
     return masked(ds.isel(trial=[-1])).isel(trial=0)  # mask one trial, not all of them
 
@@ -218,7 +218,6 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
     """Peak error per trial (PMA, SCARA); trials a safeguard rejected are ringed. Where a
     controller identifies the elongation stiffness, a third panel shows the estimate per
     section and the learning step."""
-    from ..experiment.results import metrics
 
     learners = {n: ds for n, ds in results.items() if "k_axial" in ds}
     fig, axes = _subplots(1, 3 if learners else 2, figsize=(15 if learners else 10, 3.5))
