@@ -189,7 +189,7 @@ def test_a_barrier_law_stops_where_the_error_reaches_psi(engine):
 def test_psum_is_numpys_pairwise_sum_bit_for_bit():
     """The laws and guards sum s1^T s1 and zeta^T Phi with psum: numpy's pairwise order, on both
     sides of its 8-term blocks, its 128-term leaves and the splits above them."""
-    from pmarm.control._kernels import psum
+    from pmarm._pairwise import psum
 
     rng = np.random.default_rng(11)
     for n in (*range(0, 300), 1000, 1024, 1025, 4099):

@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..control._kernels import psum
+from .._pairwise import psum
 
 __all__ = ["Status", "Guards", "guards", "check_state", "check_error", "check_command",
            "log_barrier",
