@@ -24,7 +24,9 @@ __all__ = ["Reference", "build_reference"]
 class Reference:
     """Arrays over the sample grid ``t (T,)``: ``xc, xcd, xcdd (T, n)`` desired joint-space
     trajectory and derivatives; Cartesian ``x_d, x_e, x_r, F_int (T,)``; ``x_d_derivs (2, T)``
-    the first two derivatives of ``x_d`` (for the online outer loop of contact scenarios)."""
+    the first two derivatives of ``x_d`` (for the online outer loop of contact scenarios);
+    ``psi, psid (T,)`` the barrier's time-varying bound and its derivative, from the scenario's
+    ``Bound`` (built once here and handed to the trial loop, its guards and its figures)."""
 
     t: np.ndarray
     xc: np.ndarray
@@ -35,6 +37,8 @@ class Reference:
     x_r: np.ndarray
     F_int: np.ndarray
     x_d_derivs: np.ndarray
+    psi: np.ndarray
+    psid: np.ndarray
 
 
 def _command(sc: Scenario, t: np.ndarray) -> np.ndarray:
@@ -77,4 +81,6 @@ def build_reference(sc: Scenario) -> Reference:
             lengths[i] = guess
         spline = CubicSpline(t_ik, lengths, axis=0)
         xc[:, nb:], xcd[:, nb:], xcdd[:, nb:] = spline(t), spline(t, 1), spline(t, 2)
-    return Reference(t, xc, xcd, xcdd, xd[0], imp[:, 0], x_r[0], F, xd[1:])
+    bound = sc.barrier.build()
+    return Reference(t, xc, xcd, xcdd, xd[0], imp[:, 0], x_r[0], F, xd[1:], bound(t),
+                     bound.derivative(t))

@@ -102,7 +102,7 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     stack["blf"] = np.stack([zeros[:, 0] if r.blf is None else r.blf for r in records])
     kept = np.array([r.kept for r in records], bool)
     n_valid = np.array([r.n_valid for r in records], dtype=np.int64)
-    psi = sc.barrier.build()(reference.t)[::every]
+    psi = reference.psi[::every]
     dims3 = ("trial", "time", "channel")
     ds = xr.Dataset(
         {
@@ -367,7 +367,7 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
     group = channel_groups(sc.n, sc.n_base)
     valid = (np.arange(len(t)) < rec.n_valid)[None, :]
     figs = _figures((rec.x_ref - rec.q)[None], rec.u[None], valid, t >= sc.rho - 1e-12, group,
-                    sc.barrier.build()(t), sc.dt,
+                    reference.psi, sc.dt,
                     None if rec.force is None else rec.force[None], sc.reference.F_id)
     out = {k: v[0].item() for k, v in figs.items()}
     if rec.saturated is not None:  # pneumatic actuators

@@ -75,9 +75,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                                     x1_0, x2_0, sc.rho, sc.reconstruction)
     else:
         xg, xgd, xgdd = (np.zeros((n_samples, n)) for _ in range(3))
-    bound = sc.barrier.build()
-    psi = bound(reference.t)
-    psid = bound.derivative(reference.t)
+    psi, psid = reference.psi, reference.psid
     rec = TrialRecord(*(np.zeros((n_samples, n)) for _ in range(5)), blf=np.zeros(n_samples),
                       status="ok", n_valid=0)
     if online is not None:

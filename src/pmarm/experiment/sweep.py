@@ -188,7 +188,7 @@ def run_batch(scenario: Scenario, controller: str, cases: Sequence[Mapping], tri
     references: dict = {}
     for i, case in enumerate(cases):
         sc = apply_settings(scenario, case)
-        key = (sc.reference, sc.arm, sc.T, sc.dt, sc.force)
+        key = (sc.reference, sc.arm, sc.T, sc.dt, sc.force, sc.barrier)  # the reference and psi
         if key not in references:
             references[key] = build_reference(sc)
         ref = references[key]
