@@ -74,7 +74,9 @@ def _package_wide(base):
 
     class Locator(base):
         def get_source_stamp(self):
-            return source_stamp()
+            # numba's own stamp of the function's file stays in the key: a module compiled by a
+            # spelling the digest's marks miss still compiles again when it is edited
+            return source_stamp(), super().get_source_stamp()
 
         @classmethod
         def from_function(cls, py_func, py_file):

@@ -426,7 +426,6 @@ def _sw(s, sign, eps):
     return math.tanh(s / eps)
 
 
-
 @njit(cache=True, no_cpython_wrapper=True)
 def _learn(k, phi, s, u_fb, rate, lead, gamma, dt, st, u):
     """The learning and adaptive laws shared by ILBC and IILSMC (:mod:`.learning`), in place on

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param
+from .._records import Forward
 from . import _kernels
 from .base import RefSample
 from .learning import LearningController, LearningState
@@ -72,6 +73,10 @@ class ILBCConfig(Config):
 
 
 class ILBC(LearningController):
+    sQ = Forward("gains", doc="+Q1 (ERRATA C1) or the printed -Q1 in Eq. (58).")
+    gamma = Forward("gains", doc="``(n,)``: the adaptive step of Eq. (66).")
+    rate = Forward("gains", "varsigma", "the learning step varsigma of Eq. (65).")
+    lead = Forward("gains")
     name = "ilbc"
     uses_barrier = True
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param
+from .._records import Forward
 from . import _kernels
 from .base import RefSample
 from .learning import LearningController, LearningState
@@ -61,6 +62,11 @@ class IILSMCConfig(Config):
 
 
 class IILSMC(LearningController):
+    c1 = Forward("gains", doc="``(n,)``: the sliding surface's c1 of Eq. (98).")
+    k1 = Forward("gains", doc="``(n,)``: the gain on s of Eq. (98).")
+    gamma = Forward("gains", doc="``(n,)``: the adaptive step (ERRATA C8).")
+    rate = Forward("gains", "q", "the learning step q of Eq. (98).")
+    lead = Forward("gains")
     name = "iilsmc"
     uses_barrier = False
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param
+from .._records import Forward
 from . import _kernels
 from .base import Memory, RefSample
 from .learning import contiguous as _c
@@ -19,6 +20,8 @@ __all__ = ["PDConfig", "PD"]
 
 
 class PD:
+    P = Forward("gains", doc="``(n,)``: the proportional gains of Eq. (97).")
+    D = Forward("gains", doc="``(n,)``: the derivative gains of Eq. (97).")
     name = "pd"
     uses_barrier = False
 

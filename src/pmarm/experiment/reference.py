@@ -26,7 +26,8 @@ class Reference:
     trajectory and derivatives; Cartesian ``x_d, x_e, x_r, F_int (T,)``; ``x_d_derivs (2, T)``
     the first two derivatives of ``x_d`` (for the online outer loop of contact scenarios);
     ``psi, psid (T,)`` the barrier's time-varying bound and its derivative, from the scenario's
-    ``Bound`` (built once here and handed to the trial loop, its guards and its figures)."""
+    ``Bound`` (built once here and handed to the trial loop, its guards and its figures), and
+    ``barrier`` the scenario's barrier settings it was built from."""
 
     t: np.ndarray
     xc: np.ndarray
@@ -39,6 +40,7 @@ class Reference:
     x_d_derivs: np.ndarray
     psi: np.ndarray
     psid: np.ndarray
+    barrier: object = None
 
 
 def _command(sc: Scenario, t: np.ndarray) -> np.ndarray:
@@ -83,4 +85,4 @@ def build_reference(sc: Scenario) -> Reference:
         xc[:, nb:], xcd[:, nb:], xcdd[:, nb:] = spline(t), spline(t, 1), spline(t, 2)
     bound = sc.barrier.build()
     return Reference(t, xc, xcd, xcdd, xd[0], imp[:, 0], x_r[0], F, xd[1:], bound(t),
-                     bound.derivative(t))
+                     bound.derivative(t), sc.barrier)

@@ -111,7 +111,6 @@ def actuator_stage_fits(sc) -> None:
     "inverse"` the lag the driver inverts (`tau_model`, 0: `tau`) is not too long for the
     chamber's: a(`tau`) / a(`tau_model`) <= 1.5, a(x) = 1 - exp(-`dt` / x), a(0) = 1."""
     if sc.actuator.pneumatic:  # the stage's own checks: the braid, the chamber, the driver
-
         a = sc.actuator
         model = a.model(sc.arm)
         try:
@@ -152,6 +151,6 @@ def below_nyquist(sc) -> None:
 
 
 #: the rules, in the order they run (and are listed)
-RULES = (channels_fit_the_arm, dt_divides_the_trial, physics_steps_divide_dt,
-         reconstruction_inside_the_trial, lengths_in_range, barrier_holds, actuator_stage_fits,
-         sensor_delay_fits, kept_samples_end_at_T, below_nyquist)
+RULES = (channels_fit_the_arm, dt_divides_the_trial, kept_samples_end_at_T,
+         physics_steps_divide_dt, reconstruction_inside_the_trial, lengths_in_range,
+         barrier_holds, actuator_stage_fits, sensor_delay_fits, below_nyquist)

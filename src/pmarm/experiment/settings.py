@@ -56,6 +56,16 @@ def split_path(path: str) -> list[str]:
     return parts
 
 
+def _refuse_own_table(scenario: Scenario, name: str, leaf: str, path: str) -> None:
+    """A law with a table of its own in the scenario (``[ilbc]``, ``[practical]``, ...) reads
+    its settings there, never from ``[controllers.<name>]``: such a path would be set and have
+    no effect, so it is refused, naming the path that does."""
+    law = LAWS.get(name)
+    if law is not None and law.key in type(scenario).__dataclass_fields__:
+        raise ValueError(f"setting {path!r}: controller {name!r} reads its settings from the "
+                         f"scenario's [{law.key}] table; use {law.key}.{leaf!s}")
+
+
 def get_setting(scenario: Scenario, path: str):
     """The value of the setting at the dotted ``path`` of ``scenario`` (``"ilbc.k2"``). In a
     ``controllers.<name>.<key>`` path naming a registered law (one registered after the
@@ -66,6 +76,7 @@ def get_setting(scenario: Scenario, path: str):
     try:
         if parts[0] == "controllers" and len(parts) == 3:
             name, leaf = parts[1], parts[2]
+            _refuse_own_table(scenario, name, leaf, path)
             if name in LAWS:
                 return getattr(LAWS[name].settings_of(scenario), leaf)
             return scenario.controllers[name][leaf]
@@ -128,6 +139,7 @@ def _set_in_table(sc: Scenario, tables: dict, parts: list[str], value, path: str
     """``tables`` (the scenario's ``controllers``) with ``value`` at ``<name>.<key>``
     (``parts``); a registered law's table is checked against its settings record."""
     name, leaf = parts
+    _refuse_own_table(sc, name, leaf, path)
     table = dict(tables.get(name, {}))
     try:
         current = get_setting(sc, path)

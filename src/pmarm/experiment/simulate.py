@@ -30,10 +30,34 @@ from ..control.reconstruction import gammas, reconstruct
 from ..sensors import Sensor
 from . import _compiled
 from .reference import Reference
-from .sample import OK, Status, TrialRecord, check_command, check_error, check_state, finish_record, guards
+from .sample import (
+    OK,
+    SATURATION_WINDOW,
+    Status,
+    TrialRecord,
+    check_command,
+    check_error,
+    check_state,
+    finish_record,
+    guards,
+)
 from .scenario import Scenario
 
-__all__ = ["TrialRecord", "simulate_trial"]
+__all__ = ["TrialRecord", "simulate_trial", "status_message", "SATURATION_WINDOW"]
+
+#: the statuses by the names of the string form of :func:`status_message`
+_KINDS = {"bad state": Status.BAD_STATE, "diverged": Status.DIVERGED, "psi": Status.PSI,
+          "psi measured": Status.PSI_MEASURED, "bad command": Status.BAD_COMMAND,
+          "u_max": Status.U_MAX, "plant": Status.PLANT}
+
+
+def status_message(kind: str, t: float, sc: Scenario, **details) -> str:
+    """The status of a trial that ended at ``t``, by the name of its kind (``"bad state"``,
+    ``"diverged"``, ``"psi"``, ``"psi measured"``, ``"bad command"``, ``"u_max"``,
+    ``"plant"``): :meth:`.sample.Status.message`, which says it for both trial loops."""
+    if kind not in _KINDS:
+        raise ValueError(f"kind must be one of {', '.join(map(repr, _KINDS))}, got {kind!r}")
+    return _KINDS[kind].message(t, sc, **details)
 
 
 ENGINES = ("auto", "compiled", "reference")
@@ -75,6 +99,9 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
                                     x1_0, x2_0, sc.rho, sc.reconstruction)
     else:
         xg, xgd, xgdd = (np.zeros((n_samples, n)) for _ in range(3))
+    if reference.barrier != sc.barrier:
+        raise ValueError(f"reference was built for the barrier {reference.barrier}, the scenario has "
+                         f"{sc.barrier}: build it from this scenario (build_reference(scenario))")
     psi, psid = reference.psi, reference.psid
     rec = TrialRecord(*(np.zeros((n_samples, n)) for _ in range(5)), blf=np.zeros(n_samples),
                       status="ok", n_valid=0)
