@@ -5,8 +5,8 @@ arguments are one-line ValueErrors naming the flag, before anything is written.
 Trials of 0.6 s (1200 control steps at the paper's dt): long enough for the learning to change
 the second trial, short enough for the module to run in seconds."""
 
-import os
 import signal
+import threading
 
 import pytest
 
@@ -99,7 +99,10 @@ def test_ctrl_c_stops_after_the_current_trial_and_keeps_it(tmp_path, short, whol
     def progress(line):
         if "trial 1/3" in line and not sent:
             sent.append(line)
-            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C, sent from the controller's thread
+            # Ctrl-C, to the main thread, which a terminal's SIGINT reaches (sent to the
+            # process from this worker thread, the kernel may hand it to the worker, and the
+            # main thread then sees it only once every trial has ended)
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
 
     with pytest.raises(KeyboardInterrupt):
         pmarm.run(tmp_path, short, controllers=["ilbc"], trials=3, figures=False,
