@@ -104,9 +104,15 @@ def test_ctrl_c_stops_after_the_current_trial_and_keeps_it(tmp_path, short, whol
             # main thread then sees it only once every trial has ended)
             signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
 
-    with pytest.raises(KeyboardInterrupt):
-        pmarm.run(tmp_path, short, controllers=["ilbc"], trials=3, figures=False,
-                  progress=progress)
+    # Python's own Ctrl-C (a KeyboardInterrupt), whatever handler an earlier test or library
+    # of this process left installed
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pmarm.run(tmp_path, short, controllers=["ilbc"], trials=3, figures=False,
+                      progress=progress)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     kept = pmarm.load(tmp_path / "ilbc.nc").sizes["trial"]
     assert 1 <= kept < 3
     pmarm.run(resume=tmp_path, figures=False)  # the folder given as resume
