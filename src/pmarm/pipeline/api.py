@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import numbers
 import os
+import shlex
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +35,6 @@ class RunResult:
     statuses (``"ok"``, ``"diverged at t=..."``). ``figures``: the figures drawn (every
     folder's). ``interrupted``: the run stopped early (``stop``); the finished trials are kept
     and ``resume=True`` continues it."""
-
     out: Path
     report: str
     datasets: Mapping[str, object]
@@ -62,8 +62,6 @@ class RunResult:
 
 def resume_command(command: str, out) -> str:
     """The shell command that continues the run of ``pmarm command`` saved in ``out``."""
-    import shlex
-
     return f"pmarm {command} --resume {shlex.quote(str(out))}"
 
 
@@ -85,7 +83,6 @@ def _request(command: str, out, scenario, *, controllers, trials, plant, actuato
              record, record_every, resume, overwrite, keep_checkpoints, no_extras,
              progress, stop) -> plan.Request:
     """The arguments as the flags of the command line, checked where the parser checks them."""
-
     _whole(jobs, "--jobs")
     _whole(trials, "--trials")
     jobs, trials = (None if v is None else int(v) for v in (jobs, trials))  # numpy's: as JSON

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +44,6 @@ _SYSTEM = ("/proc", "/sys")
 def check_folder(value: str, flag: str):
     """``value`` as an output folder that can be written (it need not exist yet; nothing is
     created here), or a ValueError naming ``flag``."""
-
     if not value or not value.strip():
         raise ValueError(f"{flag} {value!r} is empty; name an output folder")
     out = Path(value)
@@ -60,7 +61,6 @@ def check_file(value: str, flag: str, overwrite: bool = False):
     """``value`` as an output file that can be written (its folder need not exist yet; nothing
     is created here); an existing file only with ``overwrite``. Else a ValueError naming
     ``flag``."""
-
     if not value or not value.strip():
         raise ValueError(f"{flag} {value!r} is empty; name an output file")
     out = Path(value)
@@ -78,7 +78,6 @@ def check_file(value: str, flag: str, overwrite: bool = False):
 
 def _system_root(path) -> str | None:
     """The system folder of :data:`_SYSTEM` that ``path`` lies in, if any."""
-
     resolved = Path(path).resolve()
     for root in _SYSTEM:
         if resolved == Path(root) or Path(root) in resolved.parents:
@@ -103,8 +102,6 @@ def _check_writable(folder, value: str, flag: str) -> None:
 def make_folder(out, flag: str) -> None:
     """Create ``out`` (checked by :func:`check_folder`) and prove a file can be written in it;
     on failure remove what was created and raise a one-line ValueError."""
-    import tempfile
-
     made = []
     there = out
     while not there.exists():
@@ -161,7 +158,6 @@ def _unfinished(out, scenario, plan: dict) -> str | None:
 def _differs(out, scenario, plan: dict) -> str | None:
     """How the run saved in ``out`` differs from ``scenario`` and ``plan``; None if it is the
     same run."""
-
     try:
         saved = json.loads((out / "run.json").read_text())
         if not isinstance(saved, dict):
@@ -204,8 +200,6 @@ def clear_run(out, controllers=()) -> None:
     """Remove the files a run of pmarm wrote in ``out`` (``--overwrite``): the results and
     checkpoints of its controllers (those its run.json names, and ``controllers``), its
     figures, tables and plans, and the same in its sub-folders; nothing else."""
-    import shutil
-
     try:
         saved = json.loads((out / "run.json").read_text())
         named, extras = saved.get("controllers", []), saved.get("extras", [])
@@ -238,8 +232,6 @@ def clear_run(out, controllers=()) -> None:
 def load_results(path, flag: str):
     """A results file of ``pmarm run`` / ``reproduce`` (``<controller>.nc``), or a one-line
     ValueError naming ``flag`` and saying what the file is instead."""
-
-
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"{flag} {str(p)!r} is not a file")

@@ -9,7 +9,9 @@ KeyboardInterrupt then stops the run after the current trials, which are saved).
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 
 __all__ = ["Interrupt"]
 
@@ -17,11 +19,8 @@ __all__ = ["Interrupt"]
 class Interrupt:
     """SIGINT during a run: the first stops every controller after its current trial (the
     finished trials are checkpointed, the run is resumable), the second stops at once."""
-
     def __init__(self, command: str, resume_cmd: str, *, newline: bool = False,
                  what: str = "stopping after the current trial"):
-        import threading
-
         self.command, self.resume_cmd = command, resume_cmd
         self.newline, self.what = newline, what  # newline: a progress bar may hold the line
         self.event = threading.Event()
@@ -33,15 +32,11 @@ class Interrupt:
         return self.event.is_set()
 
     def __enter__(self):
-        import signal
-
         if self.main:  # signal handlers live in the main thread only
             self.previous = signal.signal(signal.SIGINT, self._handle)
         return self
 
     def __exit__(self, *exc) -> None:
-        import signal
-
         if self.main:
             signal.signal(signal.SIGINT, self.previous if self.previous is not None
                           else signal.default_int_handler)

@@ -10,6 +10,7 @@ and ``keep_checkpoints``.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +41,6 @@ class Request:
     """One run as asked, field by field the flags of ``pmarm run`` / ``pmarm reproduce``
     (``command``); None or False: the flag not given. ``scenario`` is a file, a registered
     name (``reproduce`` only) or a :class:`~pmarm.Scenario`; ``resume`` the folder to resume."""
-
     command: str
     scenario: object = None
     out: str | None = None
@@ -61,7 +61,6 @@ class Request:
 def _scenario_of(req: Request):
     """The scenario of a new run and whether it is a registered one (whose figures need only
     the last trial's series, and whose reproduction adds the extra runs)."""
-
     given = req.scenario
     if isinstance(given, Scenario):
         return given, False  # a scenario of the caller's, as a file is: it keeps its [record]
@@ -78,7 +77,6 @@ def _scenario_of(req: Request):
 def new_sets(req: Request, compare_with_paper: bool) -> tuple:
     """The output folder and ``[(folder, scenario, plan)]`` of a new run, checked: the
     controllers, the folder (a folder that can be written, holding no other run)."""
-
     scenario, registered = _scenario_of(req)
     if req.plant is not None:
         scenario = scenario.replace(plant=req.plant)
@@ -189,9 +187,6 @@ def _reproduction_extras(controllers, trials) -> list:
     gains, the same controllers and the bound with the gains of the equal-effort tuning
     (``paper_tuned``), and the impedance loop closed on a compliant surface (analytic plant;
     MuJoCo when installed)."""
-    import importlib.util
-
-
     tuned = [c for c in controllers if c in GAINS and c != "computed_torque"]
     once = {"computed_torque": 1}
     out = [("bound", Scenario.paper(), {"controllers": ["computed_torque"], "trials": trials,
@@ -214,7 +209,6 @@ def row_label(name: str, plan: dict) -> str:
 
 def save_plan(out, scenario, plan: dict) -> None:
     """Write a folder's ``scenario.toml`` and ``run.json`` (what ``--resume`` reads)."""
-
     out.mkdir(parents=True, exist_ok=True)
     scenario.to_toml(out / "scenario.toml")
     write_atomic(out / "run.json", json.dumps(plan).encode())
@@ -222,7 +216,6 @@ def save_plan(out, scenario, plan: dict) -> None:
 
 def saved_plan(out):
     """The scenario and plan saved in the folder ``out``."""
-
     try:
         plan = json.loads((out / "run.json").read_text())
     except (OSError, ValueError):

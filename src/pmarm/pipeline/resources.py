@@ -4,6 +4,7 @@ ValueError when they cannot fit."""
 from __future__ import annotations
 
 import os
+import shutil
 
 from ..experiment.sweep import apply_settings
 
@@ -87,8 +88,6 @@ _PER_TRIAL = 4096
 def check_resources(sets, jobs: int | None) -> None:
     """Refuse a run that cannot fit in the memory available or on the free disk (estimated
     before it starts; :func:`_estimate`)."""
-    import shutil
-
     memory, disk, what = _estimate(sets, jobs)
     free_mem = _available_memory()
     if memory > free_mem:
@@ -109,7 +108,6 @@ def check_resources(sets, jobs: int | None) -> None:
 def check_sweep_memory(sweep, workers: int | None) -> None:
     """Refuse a sweep whose trials side by side cannot fit in the memory available: each worker
     holds a reference and one trial's record (a sweep keeps only per-trial figures)."""
-
     need, what = 0.0, ""
     side = workers or os.cpu_count() or 1
     for case in sweep.cases:

@@ -4,6 +4,8 @@ checkpointed as they finish, its results files, figures and summary."""
 from __future__ import annotations
 
 import json
+import shutil
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -28,10 +30,6 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
     controller starts another trial: the finished ones are saved (and checkpointed, so a
     resumed run continues). A KeyboardInterrupt while they run stops them the same way (each
     saves what it finished) and is raised again once they have."""
-    import shutil
-    import threading
-
-
     controllers, trials = plan["controllers"], plan["trials"]
     by = plan.get("trials_by", {})
     progress = progress or _quiet
