@@ -256,3 +256,20 @@ def test_each_section_springs_about_its_own_rest_length():
     np.testing.assert_allclose(plant.gravity(lengths), 0.0, atol=1e-12)
     G = plant.gravity(lengths + 0.01)
     np.testing.assert_allclose(G, 400.0 * 0.01, rtol=1e-9)
+
+
+@pytest.mark.parametrize("base", ["scara", "fixed"])
+def test_dynamics_gives_mass_matrix_bias_and_gravity_bit_for_bit(base):
+    """``dynamics(q, qd)`` (one evaluation of the model's terms, what computed torque calls
+    every sample) is ``mass_matrix(q), bias(q, qd), gravity(q)`` to the last bit."""
+    plant = AnalyticPlant(base=base)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q, qd = random_state(rng, Arm.paper())
+        if base == "fixed":
+            q, qd = q[2:], qd[2:]
+        M, h, G = plant.dynamics(q, qd)
+        for got, want in ((M, plant.mass_matrix(q)), (h, plant.bias(q, qd)),
+                          (G, plant.gravity(q))):
+            assert got.shape == want.shape
+            assert np.array_equal(got.view(np.uint64), want.view(np.uint64))

@@ -56,8 +56,8 @@ class ComputedTorque:
         c = self.cfg
         e = ref.xg - x1
         a = ref.xgdd + c.kd * (ref.xgd - x2) + c.kp * e + c.ki * st.integral
-        m = self.model
-        u = m.mass_matrix(x1) @ a + m.bias(x1, x2) + m.gravity(x1) + self.damping * x2
+        M, h, G = self.model.dynamics(x1, x2)  # M(x1), C(x1, x2) x2, G(x1)
+        u = M @ a + h + G + self.damping * x2
         st.integral = st.integral + st.dt * e
         return u, st
 

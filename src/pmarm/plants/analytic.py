@@ -288,17 +288,38 @@ class AnalyticPlant:
     def _x(self, q):
         return self._Tm @ self._vector("q", q)
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
-        Mx = self._terms(self._x(q))[0]
+    def _mass_of(self, Mx: np.ndarray) -> np.ndarray:
+        """``M(q)`` from the kernel's ``Mx``: ``Tm^T Mx Tm`` plus the rotors' and the PMAs'
+        axial masses on the diagonal."""
         nb = self.n_base
         extra = np.diag([self._P[4]] * nb + [self._P[0]] * (self.n - nb))
         return self._Tm.T @ Mx @ self._Tm + extra
+
+    def _gravity_of(self, Gx: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``G(q)`` from the kernel's gravity gradient ``Gx``, plus the PMA springs."""
+        G = self._Tm.T @ Gx
+        nb = self.n_base
+        G[nb:] += self._P[1] * (np.asarray(q, float)[nb:] - self._rest)
+        return G
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
+        return self._mass_of(self._terms(self._x(q))[0])
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``C(q, qd) qd`` (n,), as used by the simulation."""
         x, xd = self._x(q), self._Tm @ self._vector("qd", qd)
         return self._Tm.T @ self._terms(x, xd)[1]
+
+    def dynamics(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``M(q), C(q, qd) qd, G(q)`` from one evaluation of the model's terms: bit for bit
+        what :meth:`mass_matrix`, :meth:`bias` and :meth:`gravity` give (``M`` and ``G`` do not
+        depend on ``qd``), at a third of their cost (a controller that cancels the model calls
+        it every sample)."""
+        q = self._vector("q", q)
+        x, xd = self._Tm @ q, self._Tm @ self._vector("qd", qd)
+        Mx, hx, Gx = self._terms(x, xd)[:3]
+        return self._mass_of(Mx), self._Tm.T @ hx, self._gravity_of(Gx, q)
 
     def mass_matrix_derivatives(self, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
         """``dM/dq_k`` by central differences: (n, n, n), last axis ``k``."""
@@ -327,11 +348,7 @@ class AnalyticPlant:
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q) = dV/dq`` (n,)."""
-        x = self._x(q)
-        G = self._Tm.T @ self._terms(x)[2]
-        nb = self.n_base
-        G[nb:] += self._P[1] * (np.asarray(q, float)[nb:] - self._rest)
-        return G
+        return self._gravity_of(self._terms(self._x(q))[2], q)
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """Total mechanical energy ``1/2 qd^T M qd + V`` (J)."""
