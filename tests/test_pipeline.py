@@ -170,3 +170,44 @@ def test_run_needs_a_scenario_and_takes_no_registered_name(tmp_path):
     with pytest.raises(ValueError, match="cannot be read"):
         pmarm.run(tmp_path / "out", "paper")  # run reads files; reproduce knows the names
     assert not (tmp_path / "out").exists()
+
+
+def _short_reproduction(monkeypatch):
+    """The reproduction's scenarios (paper, tuned, contact) cut to 0.6 s trials."""
+    from pmarm.experiment import Scenario
+
+    for name in ("paper", "paper_tuned", "contact_analytic", "contact_demo"):
+        full = getattr(Scenario, name)
+        monkeypatch.setattr(Scenario, name, classmethod(
+            lambda cls, full=full: full().replace(T=0.6, rho=0.2)))
+
+
+def test_the_folders_of_a_reproduction_run_side_by_side_and_give_what_one_at_a_time_gives(
+        tmp_path, monkeypatch):
+    """Without --jobs the folders run side by side, each progress line naming its folder; a
+    stop reaches every folder, and the resumed run's files equal those of the folders run one
+    after another (--jobs 1) bit for bit."""
+    _short_reproduction(monkeypatch)
+    lines = []
+    side = pmarm.reproduce(tmp_path / "side", controllers=["pd"], trials=2, figures=False,
+                           progress=lines.append,
+                           stop=lambda: any(ln.startswith("tuned: pd: trial 1/2") for ln in lines))
+    assert side.interrupted
+    folders = [f for f in ("bound", "tuned", "contact", "contact_mujoco")
+               if (tmp_path / "side" / f / "run.json").is_file()]
+    assert folders[:3] == ["bound", "tuned", "contact"]
+    for f in folders:  # every line of a folder's run names it
+        assert f"{f}: scenario '" in "\n".join(lines)
+    assert not any(ln.startswith(("computed_torque:", "ilbc_practical:")) for ln in lines)
+    assert any(ln.startswith("pd: trial 1/2") for ln in lines)  # the paper's own folder
+    resumed = pmarm.reproduce(tmp_path / "side", resume=True, figures=False)
+    assert not resumed.interrupted
+    one = pmarm.reproduce(tmp_path / "one", controllers=["pd"], trials=2, figures=False, jobs=1)
+    assert resumed.statuses == one.statuses and resumed.report == one.report.replace(
+        str(tmp_path / "one"), str(tmp_path / "side"))
+    for f in ["."] + folders:
+        names = sorted(p.name for p in (tmp_path / "one" / f).glob("*.nc"))
+        assert names
+        for name in names:
+            a = (tmp_path / "side" / f / name).read_bytes()
+            assert a == (tmp_path / "one" / f / name).read_bytes(), f"{f}/{name}"

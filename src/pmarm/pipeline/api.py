@@ -13,7 +13,9 @@ import json
 import numbers
 import os
 import shlex
+import threading
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -192,6 +194,65 @@ def run(out: str | os.PathLike | None = None, scenario=None, *,
     return _experiment(req, False, figures=figures, progress=progress, stop=stop)
 
 
+def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> list:
+    """Run the folders of a run: ``[(folder, plan, (results, figure paths))]`` in their order
+    (``results`` None for a folder not started because the run was stopped).
+
+    Without ``--jobs`` the folders run side by side (threads; the compiled trial loop releases
+    the GIL, so a folder whose trials run in Python -- the model-based bound, the contact runs
+    -- shares the cores with the compiled ones instead of waiting for them); each folder's
+    progress lines then start with its name. Their figures are drawn once every folder has
+    finished (the drawing forks, which is safe only when no other thread runs). With
+    ``--jobs N`` the folders run one after another, N controllers side by side.
+    """
+    resuming = req.resume is not None
+    if req.jobs is not None or len(sets) == 1:
+        done = []
+        for i, (folder, sc, p) in enumerate(sets):
+            if stop is not None and stop():
+                done.append((folder, p, (None, [])))
+                continue
+            if i:
+                progress(f"{folder.relative_to(out)}: {p['label']}")
+            done.append((folder, p, runner.run_set(sc, p, folder, resuming=resuming,
+                                                   engine=req.engine, jobs=req.jobs,
+                                                   figures=figures, progress=progress,
+                                                   stop=stop)))
+        return done
+    halted = threading.Event()  # a KeyboardInterrupt in this thread
+
+    def halt() -> bool:
+        return halted.is_set() or (stop is not None and bool(stop()))
+
+    def one(i: int, folder, sc, p):
+        if halt():
+            return None, []
+        say = progress
+        if i:
+            rel = folder.relative_to(out).as_posix()
+            progress(f"{rel}: {p['label']}")
+            say = lambda msg, rel=rel: progress(f"{rel}: {msg}")  # noqa: E731
+        return runner.run_set(sc, p, folder, resuming=resuming, engine=req.engine, jobs=None,
+                              figures=False, progress=say, stop=halt)
+
+    with ThreadPoolExecutor(max_workers=len(sets)) as pool:
+        try:
+            futures = [pool.submit(one, i, *s) for i, s in enumerate(sets)]
+            finished = [f.result() for f in futures]
+        except KeyboardInterrupt:
+            halted.set()  # leaving the pool waits for the trials running now, which are saved
+            raise
+    out_sets = []
+    for i, ((folder, sc, p), (done, _)) in enumerate(zip(sets, finished, strict=True)):
+        drawn = []
+        if figures and done and runner.complete(done, p):
+            drawn = runner.draw(done, folder, progress if not i else
+                                (lambda msg, rel=folder.relative_to(out).as_posix():
+                                 progress(f"{rel}: {msg}")))
+        out_sets.append((folder, p, (done, drawn)))
+    return out_sets
+
+
 def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
                 progress: Callable[[str], None] | None,
                 stop: Callable[[], bool] | None) -> RunResult:
@@ -220,18 +281,13 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
 
     text, rows, results, paths, figs = [], {}, {}, {}, []
     short = False  # a controller or a folder was left unfinished by an interrupt
-    for i, (folder, sc, p) in enumerate(sets):
-        if stop is not None and stop():
-            short = True
-            break
-        if i:
-            progress(f"{folder.relative_to(out)}: {p['label']}")
-        done, drawn = runner.run_set(sc, p, folder, resuming=req.resume is not None,
-                                     engine=req.engine, jobs=req.jobs, figures=figures,
-                                     progress=progress, stop=stop)
+    for i, (folder, p, (done, drawn)) in enumerate(_run_sets(sets, out, req, figures, progress,
+                                                             stop)):
         figs += drawn
-        short = short or len(done) < len(p["controllers"]) or any(
+        short = short or done is None or len(done) < len(p["controllers"]) or any(
             ds.attrs.get("stopped") for ds in done.values())
+        if done is None:  # not started: the run was stopped before
+            continue
         if i == 0:
             results = done
             text = [trial_table(name, ds) for name, ds in done.items()]

@@ -62,8 +62,9 @@ def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
 
     Per controller a run holds the kept trials' records, their stack in the dataset and the
     netCDF bytes (3 copies), one trial being recorded and the reference (about 6 channels'
-    worth of arrays); on disk each kept trial is in its checkpoint and in the results file."""
-    memory = disk = 0.0
+    worth of arrays); on disk each kept trial is in its checkpoint and in the results file.
+    Without ``jobs`` the folders of a reproduction run side by side: their memory adds up."""
+    memory = disk = together = 0.0
     what = ""
     for _, sc, plan in sets:
         samples, n = sc.n_steps + 1, sc.n
@@ -73,11 +74,15 @@ def _estimate(sets, jobs: int | None) -> tuple[float, float, str]:
         side = min(jobs or len(counts), len(counts))
         each = sorted((trial * (3 * _kept(sc, t) + 1) + reference for t in counts),
                       reverse=True)
+        together += sum(each[:side])
         if _BASE + sum(each[:side]) > memory:
             memory = _BASE + sum(each[:side])
             what = (f"T = {sc.T:g} s at dt = {sc.dt:g} s: {samples} samples x {n} channels, "
                     f"{max(counts)} trials, {side} controller{'s' * (side > 1)} side by side")
         disk += sum(2 * trial * _kept(sc, t) + _PER_TRIAL * t for t in counts)
+    if jobs is None and len(sets) > 1:  # the folders run side by side (pipeline.api._run_sets)
+        memory = _BASE + together
+        what += f"; {len(sets)} folders side by side"
     return memory, disk, what
 
 

@@ -14,7 +14,7 @@ from ..experiment import run_trials, save
 from ..experiment.checkpoint import Checkpoint
 from . import folders
 
-__all__ = ["run_set"]
+__all__ = ["run_set", "complete", "draw"]
 
 
 def _quiet(msg: str) -> None:
@@ -89,8 +89,7 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
     if not results:
         return results, []
     figs = []
-    if len(results) < len(controllers) or any(ds.attrs.get("stopped") for ds in
-                                               results.values()):
+    if not complete(results, plan):
         # interrupted: what is finished is saved; drawing waits for the whole run
         progress(f"wrote {len(results)} netCDF files to {out}/ (the figures follow when the "
                  f"run completes)")
@@ -104,3 +103,20 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
                 + comparison_table(results))
     write_atomic(out / "summary.txt", ("\n\n".join(text) + "\n").encode())
     return results, list(figs)
+
+
+def complete(results: dict, plan: dict) -> bool:
+    """Whether a folder's run finished: every controller of ``plan`` ran all its trials
+    (none stopped by an interrupt)."""
+    return len(results) == len(plan["controllers"]) and not any(
+        ds.attrs.get("stopped") for ds in results.values())
+
+
+def draw(results: dict, out, progress: Callable[[str], None] | None = None) -> list:
+    """Draw the figures of a finished folder (``results``: {controller: dataset}); their
+    paths."""
+    from ..report.figures import write_all
+
+    figs = write_all(results, out)
+    (progress or _quiet)(f"wrote {len(figs)} figures to {out}/")
+    return list(figs)
