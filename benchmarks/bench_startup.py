@@ -5,7 +5,8 @@ Run: ``python benchmarks/bench_startup.py [--against PATH] [--reproduce] [--repe
 ``git worktree`` of the previous commit): every figure is measured for both, alternating, each in
 fresh processes with that checkout's ``src`` first on ``PYTHONPATH``.
 
-* ``import pmarm`` and ``pmarm --version``: wall time of a fresh interpreter (median of N);
+* ``import pmarm``, ``pmarm --version`` and ``pmarm --help``: wall time of a fresh interpreter
+  (median of N);
 * first run: a copy of the checkout's ``src`` with an empty numba cache runs one trial of
   ``ilbc`` on the paper scenario (compilation included), then the same process count again with
   the cache it wrote (warm): the difference is the one-time compilation;
@@ -58,7 +59,9 @@ def _fresh_copy(src: Path, into: Path) -> Path:
 def startup(src: Path, repeat: int) -> dict[str, float]:
     imp = [_run(src, ["-c", "import pmarm"])[0] for _ in range(repeat)]
     ver = [_run(src, ["-m", "pmarm.cli", "--version"])[0] for _ in range(repeat)]
-    return {"import pmarm (s)": statistics.median(imp), "pmarm --version (s)": statistics.median(ver)}
+    hlp = [_run(src, ["-m", "pmarm.cli", "--help"])[0] for _ in range(repeat)]
+    return {"import pmarm (s)": statistics.median(imp), "pmarm --version (s)": statistics.median(ver),
+            "pmarm --help (s)": statistics.median(hlp)}
 
 
 def first_run(src: Path) -> dict[str, float]:

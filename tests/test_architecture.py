@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "pmarm"
 #: lowest first; a module belongs to the longest prefix that names it
 LAYERS = (
     ("pmarm._validate", "pmarm._config", "pmarm._io", "pmarm._version", "pmarm._numba_cache",
-     "pmarm._records", "pmarm._pairwise"),
+     "pmarm._records", "pmarm._pairwise", "pmarm._defaults"),
     ("pmarm.kinematics",),
     ("pmarm.sensors", "pmarm.actuators"),
     ("pmarm.plants",),

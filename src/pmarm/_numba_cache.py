@@ -9,6 +9,9 @@ code, so editing any of them compiles every pmarm function again on its next use
 outside pmarm keep numba's own stamp. The locators are numba's own (in the source tree,
 ``NUMBA_CACHE_DIR``, the user's cache folder) with only the stamp changed; a
 ``NUMBA_CACHE_LOCATOR_CLASSES`` setting of the user's still takes precedence.
+
+Every pmarm module with compiled code imports this one first (``from .. import _numba_cache``),
+before numba's decorators run: ``import pmarm`` itself imports nothing but the version.
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ def digest() -> str:
     return h.hexdigest()
 
 
-#: the digest of the sources this process imports: taken before any of them is imported, so
+#: the digest of the sources this process imports: taken before any of them runs, so
 #: a process caches what it compiled under the stamp of the code it runs, even when a file
 #: changes while it runs
 _STAMP = digest()

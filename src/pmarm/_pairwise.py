@@ -9,6 +9,9 @@ versions bit for bit.
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from . import _numba_cache  # noqa: F401, I001
+
 import numpy as np
 from numba import njit
 

@@ -35,6 +35,9 @@ continuum arms built from them, modelled and measured.
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from . import _numba_cache  # noqa: F401, I001
+
 import math
 from typing import NamedTuple, Protocol
 

@@ -3,6 +3,9 @@
 
 Every user error (a ValueError from the library) is printed as one line on stderr and exits
 with status 2; ``--json`` writes machine-readable output on stdout.
+
+The parser needs only the standard library and :mod:`pmarm._defaults`: numpy, numba, scipy and
+xarray are imported by the command that runs, so ``--help`` and ``--version`` answer at once.
 """
 
 from __future__ import annotations
@@ -13,24 +16,28 @@ import math
 import os
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import numpy as np
+from ._defaults import CONTROLLERS, OUT, REGISTERED, REPRODUCE_RECORD
 
-from .kinematics import Arm, pcc
-from .pipeline import folders
-from .pipeline.interrupt import Interrupt
-from .pipeline.plan import CONTROLLERS, OUT, REPRODUCE_RECORD
-from .pipeline.resources import check_sweep_memory
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .kinematics import Arm
 
 __all__ = ["main"]
 
 
 def _fmt(values: np.ndarray, digits: int = 6) -> str:
+    import numpy as np
+
     return " ".join(f"{v: .{digits}f}" for v in np.ravel(values))
 
 
 def _arm(args: argparse.Namespace) -> tuple[Arm, str]:
     """The arm of ``--scenario`` (a file or a registered name), or the paper's; and its name."""
+    from .kinematics import Arm
+
     if args.scenario is None:
         return Arm.paper(), "paper arm"
     return _named_or_file(args.scenario, "--scenario").arm_model(), f"arm of {args.scenario}"
@@ -54,6 +61,8 @@ def _named_or_file(value: str, flag: str):
 def _strict(obj):
     """``obj`` with every float that is not finite (a straight section's radius) as None, so
     that ``--json`` writes strict JSON (``null``, never ``Infinity`` or ``NaN``)."""
+    import numpy as np
+
     if isinstance(obj, dict):
         return {k: _strict(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -79,6 +88,10 @@ def _describe_arm(arm: Arm, what: str) -> str:
 
 
 def _cmd_fk(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .kinematics import pcc
+
     arm, what = _arm(args)
     lengths = arm.neutral() if args.lengths is None else np.array(args.lengths, dtype=float)
     lengths = arm.check_lengths(lengths, check_limits=not args.no_limits, name="lengths")
@@ -111,6 +124,8 @@ def _cmd_fk(args: argparse.Namespace) -> int:
 
 
 def _cmd_ik(args: argparse.Namespace) -> int:
+    import numpy as np
+
     arm, _ = _arm(args)
     if args.pose is not None:
         target = np.array(args.pose, dtype=float).reshape(4, 4)
@@ -141,6 +156,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from . import pipeline
+    from .pipeline.interrupt import Interrupt
 
     folder = args.resume if args.resume is not None else args.out if args.out is not None else OUT
     resume_cmd = pipeline.resume_command(args.command, Path(folder))
@@ -176,11 +192,14 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     import time
 
+    import numpy as np
+
     from ._io import write_atomic
     from .control import check_name
     from .experiment import SCENARIOS, Scenario
     from .experiment.results import write_netcdf
     from .experiment.tuning import GAINS, tune, tuned_settings
+    from .pipeline import folders
 
     for flag, v in (("--budget", args.budget), ("--trials", args.trials),
                     ("--workers", args.workers)):
@@ -254,6 +273,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
     from .experiment.sweep import Sweep, SweepInterrupted, run_sweep
+    from .pipeline import folders
+    from .pipeline.interrupt import Interrupt
+    from .pipeline.resources import check_sweep_memory
 
     sweep = Sweep.from_toml(args.spec)
     out = folders.check_folder(args.out, "--out")
@@ -297,6 +319,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
+    from .pipeline import folders
     from .report.animation import animate
 
     ds = folders.load_results(args.results, "RESULTS.nc")
@@ -353,6 +376,7 @@ def _dump(name: str, out: str | None, overwrite: bool) -> None:
     """Write the registered scenario ``name`` (or the scenario file ``name``, completed with
     every key) as TOML: to stdout, or atomically to the file ``out``."""
     from ._io import write_atomic
+    from .pipeline import folders
 
     path = folders.check_file(out, "--out", overwrite) if out is not None else None
     text = _named_or_file(name, "--dump").toml()
@@ -393,8 +417,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiment.scenario import SCENARIOS
-
     p = _Parser(
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
@@ -435,7 +457,7 @@ def _parser() -> argparse.ArgumentParser:
     ):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("--scenario", metavar="FILE",
-                        help="scenario TOML" + (f" or a registered name ({', '.join(SCENARIOS)}); "
+                        help="scenario TOML" + (f" or a registered name ({', '.join(REGISTERED)}); "
                                                 "default: paper"
                                                 if name == "reproduce" else
                                                 " (required unless --resume)"))

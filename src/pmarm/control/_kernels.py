@@ -24,6 +24,9 @@ the same for every controller and one compiled loop serves them all.
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from .. import _numba_cache  # noqa: F401, I001
+
 import math
 from typing import NamedTuple
 

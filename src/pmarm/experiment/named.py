@@ -9,17 +9,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .._defaults import REGISTERED
 from .parts import ContactConfig
 
 if TYPE_CHECKING:
     from .scenario import Scenario
 
 __all__ = ["NamedScenarios", "REGISTERED"]
-
-#: the registered scenarios: name -> the constructor of :class:`NamedScenarios` that makes it
-#: (``Scenario.<constructor>()``; :data:`~pmarm.experiment.scenario.SCENARIOS` holds them)
-REGISTERED = {"paper": "paper", "paper_1khz": "paper_1khz", "paper_tuned": "paper_tuned",
-              "contact": "contact_demo", "contact_analytic": "contact_analytic"}
 
 
 class NamedScenarios:

@@ -25,6 +25,9 @@ last bit (the guards, the laws and the states do not: they are the same function
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from .. import _numba_cache  # noqa: F401, I001
+
 import math
 from dataclasses import dataclass
 from enum import IntEnum

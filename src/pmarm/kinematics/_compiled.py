@@ -6,6 +6,9 @@ path of :meth:`pmarm.Arm.forward` is the reference and ``tests/kinematics`` chec
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from .. import _numba_cache  # noqa: F401, I001
+
 import numpy as np
 from numba import njit, prange
 

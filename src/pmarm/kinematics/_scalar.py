@@ -7,6 +7,9 @@ with scalar loops for the compiled kernels (:mod:`pmarm.plants._kernel`, :mod:`.
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from .. import _numba_cache  # noqa: F401, I001
+
 import math
 
 from numba import njit

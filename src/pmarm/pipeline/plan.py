@@ -15,6 +15,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._defaults import CONTROLLERS, OUT, REPRODUCE_RECORD
 from .._io import write_atomic
 from ..control import check_name
 from ..experiment import SCENARIOS, Scenario
@@ -25,13 +26,6 @@ from . import folders
 __all__ = ["Request", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "CONTACT_TRIALS", "new_sets",
            "resumed_sets", "save_plan", "saved_plan", "row_label"]
 
-#: the controllers of ``pmarm run`` and ``pmarm reproduce`` without ``--controllers``
-CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
-#: the output folder without ``--out``
-OUT = "results"
-#: what ``pmarm reproduce`` keeps of each trial's time series without ``--record``: the last
-#: trial's, which the figures draw (the tables count every trial's figures of merit)
-REPRODUCE_RECORD = "last"
 #: trials of each contact run in ``pmarm reproduce`` (its force loop, not its learning)
 CONTACT_TRIALS = 3
 

@@ -22,6 +22,9 @@ plus connector, COM offset along the plate normal).
 
 from __future__ import annotations
 
+# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
+from .. import _numba_cache  # noqa: F401, I001
+
 import math
 from collections import namedtuple
 
