@@ -64,6 +64,17 @@ def test_run_writes_results_figures_and_table(tmp_path, capsys):
         assert (out / name).is_file(), name
 
 
+def test_no_figures_writes_the_results_and_tables_without_a_figure(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text("T = 0.6\ntrials = 1\n")
+    out = tmp_path / "out"
+    assert main(["run", "--scenario", str(path), "--controllers", "ilbc", "--no-figures",
+                 "--out", str(out)]) == 0
+    assert "max|s1| PMA" in capsys.readouterr().out
+    assert (out / "ilbc.nc").is_file() and (out / "summary.txt").is_file()
+    assert sorted(p.name for p in out.rglob("*.png")) == []
+
+
 def test_reproduce_on_the_mujoco_plant(tmp_path, capsys):
     pytest.importorskip("mujoco")
     path = tmp_path / "short.toml"

@@ -174,7 +174,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                                            "overwrite", "keep_checkpoints")}
     with Interrupt(args.command, resume_cmd) as interrupt:
         flags.update(resume=args.resume if args.resume is not None else False,
-                     progress=progress, stop=interrupt.is_set)
+                     figures=not args.no_figures, progress=progress, stop=interrupt.is_set)
         if args.command == "reproduce":
             result = pipeline.reproduce(args.out, scenario=args.scenario,
                                         extras=not args.no_extras, **flags)
@@ -504,6 +504,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="keep each controller's checkpoint (its learned memory) after the "
                              "run finishes, so that --resume DIR --trials N can extend it "
                              "(default: removed; an interrupted run always keeps them)")
+        sp.add_argument("--no-figures", action="store_true",
+                        help="write the results and the tables without drawing the figures "
+                             "(pmarm.report.figures draws them later from the saved .nc files)")
         if name == "reproduce":
             sp.add_argument("--no-extras", action="store_true",
                             help="only the paper's run: without the model-based bound, the "
