@@ -12,7 +12,12 @@ fresh processes with that checkout's ``src`` first on ``PYTHONPATH``.
   the cache it wrote (warm): the difference is the one-time compilation;
 * trial time: one compiled trial of each of ``ilbc``, ``iilsmc``, ``pd``, ``ilbc_practical`` on
   the paper scenario (10,000 steps of 0.5 ms), warm, best of N;
-* ``--reproduce``: the warm ``pmarm reproduce --out DIR`` (every set it runs by default).
+* figures: a fresh process draws the eight figures of a 3-trial ``ilbc, iilsmc, pd,
+  ilbc_practical`` run of the paper scenario (the same saved results for both checkouts; the
+  drawing alone, imports excluded), median of N;
+* ``--reproduce``: ``pmarm reproduce --out DIR`` (every set it runs by default) on a copy of the
+  checkout's ``src`` with an empty numba cache (first run, compilation included), then again with
+  the cache it wrote (warm).
 """
 
 from __future__ import annotations
@@ -85,28 +90,67 @@ def trial_times(src: Path, repeat: int) -> dict[str, float]:
     return {f"trial {k} (s)": v for k, v in best.items()}
 
 
+SMALL_RUN = """
+from pmarm import Scenario, run_trials, save
+sc = Scenario.paper().replace(trials=3)
+for name in ("ilbc", "iilsmc", "pd", "ilbc_practical"):
+    save(run_trials(sc, name), {out!r} + "/" + name + ".nc")
+"""
+
+DRAW = """
+import tempfile, time
+from pathlib import Path
+from pmarm import load
+from pmarm.report.figures import write_all
+results = {{p.stem: load(p) for p in sorted(Path({src!r}).glob("*.nc"))}}
+with tempfile.TemporaryDirectory() as out:
+    t0 = time.perf_counter()
+    n = len(write_all(results, out))
+    print(n, time.perf_counter() - t0)
+"""
+
+
+def figure_times(src: Path, repeat: int, results: Path) -> dict[str, float]:
+    walls = []
+    for _ in range(repeat):
+        _, out = _run(src, ["-c", DRAW.format(src=str(results))])
+        n, wall = out.split()
+        walls.append(float(wall))
+    return {f"{n} figures, 3-trial run (s)": statistics.median(walls)}
+
+
 def reproduce(src: Path) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
-        wall, _ = _run(src, ["-m", "pmarm.cli", "reproduce", "--out", str(Path(tmp) / "r")], cwd=Path(tmp))
-    return {"warm reproduce (s)": wall}
+        copy = _fresh_copy(src, Path(tmp))
+        args = ["-m", "pmarm.cli", "reproduce", "--out"]
+        cold, _ = _run(copy, [*args, str(Path(tmp) / "cold")], cwd=Path(tmp))
+        warm, _ = _run(copy, [*args, str(Path(tmp) / "warm")], cwd=Path(tmp))
+    return {"first reproduce, empty cache (s)": cold, "warm reproduce (s)": warm}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--against", type=Path, help="another checkout of pmarm to measure beside this one")
-    ap.add_argument("--reproduce", action="store_true", help="also time the warm pmarm reproduce")
+    ap.add_argument("--reproduce", action="store_true",
+                    help="also time pmarm reproduce, first run (empty cache) and warm")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     trees = {"this": HERE / "src"}
     if args.against is not None:
         trees["against"] = args.against.resolve() / "src"
     rows: dict[str, dict[str, float]] = {name: {} for name in trees}
-    steps = [lambda s: startup(s, args.repeat), first_run, lambda s: trial_times(s, args.repeat)]
+    results = Path(tempfile.mkdtemp())  # one small run whose figures every checkout draws
+    steps = [lambda s: startup(s, args.repeat), first_run, lambda s: trial_times(s, args.repeat),
+             lambda s: figure_times(s, args.repeat, results)]
     if args.reproduce:
         steps.append(reproduce)
-    for step in steps:  # alternate the checkouts step by step: both see the same machine load
-        for name, src in trees.items():
-            rows[name].update(step(src))
+    try:
+        _run(trees["this"], ["-c", SMALL_RUN.format(out=str(results))])
+        for step in steps:  # alternate the checkouts step by step: both see the same load
+            for name, src in trees.items():
+                rows[name].update(step(src))
+    finally:
+        shutil.rmtree(results, ignore_errors=True)
     keys = list(rows["this"])
     print(f"{'figure':32s}" + "".join(f"{name:>12s}" for name in trees)
           + ("       ratio" if len(trees) == 2 else ""))

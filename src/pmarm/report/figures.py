@@ -329,15 +329,24 @@ def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None 
     if jobs <= 1 or "fork" not in mp.get_all_start_methods():
         return _write(results, out, names)
     global _FORKED
-    chunks = [names[i::jobs] for i in range(jobs)]
+    # one figure per task, the longest first, each to the first free process: the processes
+    # finish together (fixed shares left one drawing while the others waited)
+    order = sorted(names, key=lambda n: _SECONDS.get(n, max(_SECONDS.values())), reverse=True)
     _FORKED = results  # inherited by the forked children, never pickled
     try:
         with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
-            done = list(pool.map(_write_forked, [out] * jobs, chunks))
+            done = list(pool.map(_write_forked, [out] * len(order), [[n] for n in order]))
     finally:
         _FORKED = None
     by_name = {p.stem: p for paths in done for p in paths}
     return [by_name[name] for name in names]
+
+
+#: about how long each figure takes to draw and save (s, one core, the paper's reproduction):
+#: the order in which :func:`write_all` hands them out; a figure not listed counts as the longest
+_SECONDS = {"fig11_reconstruction": 0.26, "fig12_tracking": 0.45, "fig13_errors": 0.49,
+            "fig14_force": 0.14, "fig15_impedance": 0.18, "fig16_inputs": 0.36,
+            "fig16_pressures": 0.4, "fig17_comparison": 0.7, "learning_curve": 0.66}
 
 
 _FORKED: dict | None = None
