@@ -7,10 +7,10 @@ way, the order of the numpy code they replaced, so their results stay those of e
 versions bit for bit.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from . import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from . import _numba_cache  # noqa: F401
 
 import numpy as np
 from numba import njit

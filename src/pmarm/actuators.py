@@ -33,10 +33,10 @@ A. Al-Ibadi, S. Nefti-Meziani, S. Davis (2018): extension pneumatic muscle actua
 continuum arms built from them, modelled and measured.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from . import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from . import _numba_cache  # noqa: F401
 
 import math
 from typing import NamedTuple, Protocol

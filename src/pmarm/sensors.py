@@ -22,10 +22,10 @@ and both engines see the same samples.
 Units: m and m/s on PMA lengths, rad and rad/s on base joints.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from . import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from . import _numba_cache  # noqa: F401
 
 import math
 from typing import NamedTuple

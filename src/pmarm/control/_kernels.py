@@ -22,10 +22,10 @@ hold placeholders of 1-element arrays, :func:`laws`, :func:`states`), so the arg
 the same for every controller and one compiled loop serves them all.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from .. import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from .. import _numba_cache  # noqa: F401
 
 import math
 from typing import NamedTuple

@@ -16,10 +16,10 @@ cache is keyed on all of pmarm's compiled modules (:mod:`pmarm._numba_cache`), s
 any of them compiles the loop again (docs/performance.md).
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from .. import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from .. import _numba_cache  # noqa: F401
 
 import numpy as np
 from numba import njit

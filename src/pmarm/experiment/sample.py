@@ -23,10 +23,10 @@ loop's own: :func:`log_barrier` (the C library's ``log``) in the compiled loop,
 last bit (the guards, the laws and the states do not: they are the same functions).
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from .. import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from .. import _numba_cache  # noqa: F401
 
 import math
 from dataclasses import dataclass

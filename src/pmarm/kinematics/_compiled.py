@@ -4,10 +4,10 @@ The same PCC formulas as :mod:`.pcc` (scalar form in :mod:`pmarm.plants._kernel`
 path of :meth:`pmarm.Arm.forward` is the reference and ``tests/kinematics`` checks the two agree.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from .. import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from .. import _numba_cache  # noqa: F401
 
 import numpy as np
 from numba import njit, prange

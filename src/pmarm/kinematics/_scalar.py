@@ -5,10 +5,10 @@ with scalar loops for the compiled kernels (:mod:`pmarm.plants._kernel`, :mod:`.
 ``tests`` check them against the numpy functions.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from .. import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from .. import _numba_cache  # noqa: F401
 
 import math
 

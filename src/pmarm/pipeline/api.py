@@ -243,12 +243,12 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
             halted.set()  # leaving the pool waits for the trials running now, which are saved
             raise
     out_sets = []
-    for i, ((folder, sc, p), (done, _)) in enumerate(zip(sets, finished, strict=True)):
+    for i, ((folder, _, p), (done, _)) in enumerate(zip(sets, finished, strict=True)):
         drawn = []
         if figures and done and runner.complete(done, p):
+            rel = folder.relative_to(out).as_posix()
             drawn = runner.draw(done, folder, progress if not i else
-                                (lambda msg, rel=folder.relative_to(out).as_posix():
-                                 progress(f"{rel}: {msg}")))
+                                (lambda msg, rel=rel: progress(f"{rel}: {msg}")))
         out_sets.append((folder, p, (done, drawn)))
     return out_sets
 

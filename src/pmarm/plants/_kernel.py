@@ -20,10 +20,10 @@ mid-slice ``kappa = 1/2`` (the PMAs and fittings) and a rigid body fixed to its 
 plus connector, COM offset along the plate normal).
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the cache's import comes first)
 
-# first: numba's cache keyed on all of pmarm's compiled code, before any of it is defined
-from .. import _numba_cache  # noqa: F401, I001
+# first: numba's cache keyed on all of pmarm's compiled code, before numba or any of it
+from .. import _numba_cache  # noqa: F401
 
 import math
 from collections import namedtuple
