@@ -119,6 +119,7 @@ def trial_loop(kind, laws, states, t_grid, xg, xgd, xgdd, psi, psid, q0, qd0, dt
 
 
 _SAID = []  # the first-compile notice, once per process
+_ASIDE: list = []  # the process compiling the trial loop for this one (compile_aside)
 
 
 def _cache_folder():
@@ -135,13 +136,72 @@ def _cache_folder():
         return Path(where) if where else Path(__file__).parent / "__pycache__"
 
 
+def _cached() -> bool:
+    """Whether this process has the trial loop, or numba's cache holds it."""
+    if trial_loop.signatures:
+        return True
+    folder = _cache_folder()
+    return folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi"))
+
+
+def compile_aside() -> str | None:
+    """Start compiling the trial loop in a second process when numba's cache does not hold it
+    yet (first use on this install); a notice to print then, else None.
+
+    The process has its own interpreter lock: what this one runs in Python meanwhile (trials
+    on MuJoCo, of computed torque, with the contact loop) no longer shares one with numba's
+    compiler. The first compiled trial waits for it, then loads the loop from the cache it
+    wrote (the same machine code as a compile here: the results are bit for bit the same); if
+    it fails, that trial compiles the loop itself. ``pmarm reproduce`` calls this before its
+    folders start."""
+    import atexit
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if _ASIDE or _SAID or _cached():
+        return None
+    package = Path(__file__).resolve().parents[2]  # the pmarm this process imported
+    path = os.pathsep.join(p for p in (str(package), os.environ.get("PYTHONPATH")) if p)
+    proc = subprocess.Popen([sys.executable, "-c", "from pmarm.experiment._compiled import "
+                             "_compile_here; _compile_here()"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path})
+    _ASIDE.append(proc)
+    atexit.register(_stop_aside)
+    _SAID.append(True)
+    return ("compiling the trial loop with numba in a second process (first run only, about 40 s "
+            "on 2 cores; cached for every later run)")
+
+
+def _compile_here() -> None:
+    """What :func:`compile_aside`'s process runs: one short compiled trial (every trial has the
+    loop's one signature), which caches the loop."""
+    from . import Scenario, run_trials
+
+    run_trials(Scenario.paper().replace(T=0.2, rho=0.1, trials=1), "pd", engine="compiled")
+
+
+def _wait_aside() -> None:
+    """Wait for :func:`compile_aside`'s process, once; the trial then loads the loop it cached."""
+    for proc in list(_ASIDE):  # every controller's thread may ask at once
+        proc.wait()
+    _ASIDE.clear()
+
+
+def _stop_aside() -> None:
+    """At exit: a compile nobody waits for any more is stopped."""
+    for proc in _ASIDE:
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait()
+
+
 def compile_notice(plant, controller, scenario) -> str | None:
     """A one-line notice when this trial is about to compile the trial loop (first use on
     this install: numba writes it to its cache, later runs load it in a moment), else None."""
-    if _SAID or supports(plant, controller, scenario) is not None or trial_loop.signatures:
-        return None
-    folder = _cache_folder()
-    if folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi")):
+    if _SAID or supports(plant, controller, scenario) is not None or _cached():
         return None
     _SAID.append(True)
     return ("compiling the trial loop with numba (first run only, about 40 s on 2 cores; cached for "
@@ -154,6 +214,7 @@ def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd,
     ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial),
     ``stage`` its :class:`pmarm.actuators.Stage`."""
     sc = scenario
+    _wait_aside()
     kind, laws, states = controller.kernel(state)
     q0, qd0 = plant.state()
     c = np.ascontiguousarray

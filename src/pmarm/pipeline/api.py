@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._io import write_atomic
-from ..experiment import Scenario
+from ..experiment import Scenario, _compiled
 from ..experiment.results import metrics
 from . import folders, plan, resources, runner
 
@@ -219,6 +219,9 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
                                                    figures=figures, progress=progress,
                                                    stop=stop)))
         return done
+    notice = _compiled.compile_aside()  # the Python-bound folders run while it compiles
+    if notice is not None:
+        progress(notice)
     halted = threading.Event()  # a KeyboardInterrupt in this thread
 
     def halt() -> bool:
