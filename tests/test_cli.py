@@ -161,15 +161,17 @@ def test_the_first_run_says_it_is_compiling(tmp_path):
     assert fresh.returncode == 0, fresh.stderr
     first, second = fresh.stdout.strip().splitlines()
     assert first.startswith("compiling the trial loop with numba (first run only") and second == "None"
-    # where numba's cache locator puts the trial loop under NUMBA_CACHE_DIR (a mirror of the
-    # package's path there): an index file in it means the loop is cached
+    # where numba's cache locator puts the trial loop's index under NUMBA_CACHE_DIR (a mirror
+    # of the package's path there): an index there means the loop is cached (one numba cannot
+    # read counts as written)
     where = subprocess.run([sys.executable, "-c", "from pmarm.experiment import _compiled; "
-                            "print(_compiled._cache_folder())"], capture_output=True, text=True,
+                            "print(_compiled.trial_loop._cache._cache_file._index_path)"],
+                           capture_output=True, text=True,
                            env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=300)
-    folder = Path(where.stdout.strip())
-    assert tmp_path in folder.parents, folder
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "_compiled.trial_loop-49.py311.nbi").write_bytes(b"")
+    index = Path(where.stdout.strip())
+    assert tmp_path in index.parents, index
+    index.parent.mkdir(parents=True, exist_ok=True)
+    index.write_bytes(b"")
     cached = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=300)
     assert cached.stdout.strip().splitlines() == ["None", "None"]

@@ -41,10 +41,11 @@ def test_an_empty_cache_starts_one_compile_aside_and_a_full_one_none(tmp_path):
     assert out["stopped"] == [True] and out["left"] == 0  # stopped at exit, waited for once
 
     where = subprocess.run([sys.executable, "-c", "from pmarm.experiment import _compiled; "
-                            "print(_compiled._cache_folder())"], capture_output=True, text=True,
+                            "print(_compiled.trial_loop._cache._cache_file._index_path)"],
+                           capture_output=True, text=True,
                            env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=300)
-    folder = Path(where.stdout.strip())
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "_compiled.trial_loop-59.py311.nbi").write_bytes(b"")  # the loop is cached
+    index = Path(where.stdout.strip())
+    index.parent.mkdir(parents=True, exist_ok=True)
+    index.write_bytes(b"")  # an index numba cannot read: counted as the loop cached
     out = _run(tmp_path)
     assert out["first"] is None and out["running"] == []

@@ -137,11 +137,15 @@ def _cache_folder():
 
 
 def _cached() -> bool:
-    """Whether this process has the trial loop, or numba's cache holds it."""
+    """Whether this process has the trial loop, or numba's cache holds it for the code this
+    process runs (an index written for an edited source holds nothing for it)."""
     if trial_loop.signatures:
         return True
-    folder = _cache_folder()
-    return folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi"))
+    try:  # numba's index of the loop's cache, {} when missing or stale (not public API)
+        return bool(trial_loop._cache._cache_file._load_index())
+    except Exception:  # another numba, or an index it cannot read: the index file decides
+        folder = _cache_folder()
+        return folder.is_dir() and any(folder.rglob("_compiled.trial_loop-*.nbi"))
 
 
 def compile_aside() -> str | None:

@@ -1,0 +1,54 @@
+"""Test-session set-up: with an empty numba cache and several xdist workers, pmarm's compiled
+code is compiled once, in two processes side by side, before the workers start; each worker
+then loads it from the cache instead of compiling all of it again itself (the trial loop and
+the kernels the Python reference path calls: about 45 s each on 2 cores)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: the kernels the Python path calls (plant step, laws, contact, computed torque): short
+#: reference-engine trials of each
+PYTHON_PATH = """
+from pmarm.experiment import Scenario, run_trials
+sc = Scenario.paper().replace(T=0.2, rho=0.1, trials=1)
+for name in ("ilbc", "iilsmc", "pd", "ilbc_practical", "computed_torque"):
+    run_trials(sc, name, engine="reference")
+run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_practical")
+"""
+TRIAL_LOOP = "from pmarm.experiment._compiled import _compile_here; _compile_here()"
+
+
+def pytest_configure(config) -> None:
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller did it
+        return
+    workers = getattr(config.option, "numprocesses", None)
+    if not isinstance(workers, int) or workers < 2 or getattr(config.option, "dist", "no") == "no":
+        return
+    import pmarm
+    from pmarm.experiment import _compiled
+
+    if _compiled._cached():
+        return
+    src = str(Path(pmarm.__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        p for p in (src, os.environ.get("PYTHONPATH")) if p)}
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    say = reporter.write_line if reporter is not None else (
+        lambda line: sys.__stderr__.write(line + "\n"))
+    t0 = time.perf_counter()
+    say("pmarm: empty numba cache; compiling the trial loop and the Python path's kernels once, "
+        "side by side, for every worker")
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+             for code in (TRIAL_LOOP, PYTHON_PATH)]
+    for proc in procs:  # a failure leaves the compiling to the tests that need it
+        _, err = proc.communicate()
+        if proc.returncode != 0:
+            say(f"pmarm: the compile before the workers failed; they compile themselves:\n"
+                f"{err[-2000:]}")
+    say(f"pmarm: compiled in {time.perf_counter() - t0:.0f} s")
