@@ -107,7 +107,11 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
         monkeypatch.setattr(Scenario, name, classmethod(
             lambda cls, full=full: full().replace(T=1.5, rho=0.2)))
     out = tmp_path / "out"
-    assert main(["reproduce", "--controllers", "pd", "--trials", "1", "--out", str(out)]) == 0
+    # the table is written from the runs' results, not from the figures (drawn from the saved
+    # files and tested in tests/report/ and test_run_writes_results_figures_and_table): the
+    # reproduction and its resume skip them
+    assert main(["reproduce", "--controllers", "pd", "--trials", "1", "--out", str(out),
+                 "--no-figures"]) == 0
     text = capsys.readouterr().out
     table = text[text.index("| controller |"):].split("\n\n")[0].splitlines()
     rows = {line.split(" | ")[0].lstrip("| "): line for line in table[2:]}
@@ -126,7 +130,7 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
     assert (out / "tuned" / "computed_torque.nc").is_file()
     assert "contact_analytic" in (out / "contact" / "scenario.toml").read_text()
     # resuming the whole reproduction runs nothing again
-    assert main(["reproduce", "--resume", str(out)]) == 0
+    assert main(["reproduce", "--resume", str(out), "--no-figures"]) == 0
     assert capsys.readouterr().err.count("complete in") == len(rows)
 
 

@@ -55,8 +55,12 @@ def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
     scenario = tmp_path / "s.toml"
     scenario.write_text(SCENARIO)
     ref_dir, run_dir = tmp_path / "ref", tmp_path / "run"
+    # the results files are compared, not the figures (drawn after the last trial from the
+    # saved file): the uninterrupted reference and the final resume skip them; the killed
+    # children keep them, so that where each kill lands in a run is as before
     ref = subprocess.run([sys.executable, "-m", "pmarm.cli", "run", "--scenario", str(scenario),
-                          "--out", str(ref_dir), "--controllers", "ilbc"], capture_output=True)
+                          "--out", str(ref_dir), "--controllers", "ilbc", "--no-figures"],
+                         capture_output=True)
     assert ref.returncode == 0, ref.stderr
     rng = np.random.default_rng(7)
     plan = ["REPLACING trial", "REPLACING state", "time", "REPLACING trial", "time",
@@ -80,8 +84,8 @@ def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
         if (run_dir / "ilbc.nc").is_file():
             break
     assert kills >= 5
-    done = subprocess.run([sys.executable, "-m", "pmarm.cli", "run", "--resume", str(run_dir)],
-                          capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "pmarm.cli", "run", "--resume", str(run_dir),
+                           "--no-figures"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     a, b = load(ref_dir / "ilbc.nc"), load(run_dir / "ilbc.nc")
     assert list(b["trial"].values) == list(range(1, 9))  # no trial missing or duplicated
@@ -96,9 +100,10 @@ def test_same_seed_gives_identical_netcdf_in_two_processes(tmp_path):
     files = []
     for k in range(2):
         out = tmp_path / f"out{k}"
+        # the results files are what must match; the figures drawn from them are skipped
         proc = subprocess.run([sys.executable, "-m", "pmarm.cli", "run", "--scenario",
                                str(scenario), "--out", str(out), "--controllers", "ilbc",
-                               "ilbc_practical"], capture_output=True)
+                               "ilbc_practical", "--no-figures"], capture_output=True)
         assert proc.returncode == 0
         files.append(out)
     for name in ("ilbc.nc", "ilbc_practical.nc"):
