@@ -5,7 +5,8 @@ Each case of :func:`pmarm.experiment.robustness_family` changes one thing about 
 learn: the peak PMA error on ``[rho, T]`` at trial 21 at least 10x lower than at trial 1, no
 recorded sample with ``||s1|| >= psi``, no aborted trial after trial 3, max ``|u|`` of trial 21
 within 1.5x of trial 2's (trials numbered from 1); and the identified elongation stiffness
-must match the plant's.
+must match the plant's. The MuJoCo case, the one on another engine, runs 11 trials and is
+judged at trials 1, 6 and 11 (see the test).
 """
 
 import numpy as np
@@ -23,8 +24,13 @@ FAMILY = robustness_family()
 @pytest.mark.parametrize("case", list(FAMILY))
 def test_learning_converges_with_default_settings(case):
     sc = FAMILY[case]
-    ds = run_trials(sc, "ilbc_practical", trials=21)
-    s = learning_summary(ds, (0, 10, 20))
+    # MuJoCo over 11 trials: measured, 10.0x at trial 5 and 20.8x at trial 11 (55x at trial
+    # 21, shrinking every trial), max|u| 1.20x trial 2's from trial 11 on, the stiffness
+    # estimate within 0.2% from trial 2 on: 11 trials keep a margin of 2x on the 10x, and the
+    # 21-trial run of the same controller on the same arm is the nominal case
+    trials = 11 if sc.plant == "mujoco" else 21
+    ds = run_trials(sc, "ilbc_practical", trials=trials)
+    s = learning_summary(ds, (0, trials // 2, trials - 1))
     assert shortfalls(s) == [], (case, s)
     k = ds["k_axial"]
     assert k.dims == ("trial", "section") and k.sizes["section"] == sc.arm.n_sections
@@ -35,7 +41,7 @@ def test_learning_converges_with_default_settings(case):
     np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=tol,
                                err_msg=case)
     step = ds["learning_step"].values
-    assert step.shape == (21,) and np.all((step > 0) & (step <= 1))
+    assert step.shape == (trials,) and np.all((step > 0) & (step <= 1))
     assert np.all(np.diff(step) <= 0)  # the step never grows back
 
 

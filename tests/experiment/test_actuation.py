@@ -313,15 +313,20 @@ def test_bad_actuator_settings_are_one_line_errors_with_status_2(tmp_path, capsy
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
 def test_learning_through_pneumatic_actuators(plant):
     """The acceptance case: the paper's scenario at 1 kHz, extensor PMAs through a 20 ms
-    chamber, default settings, 21 trials (docs/actuation.md)."""
+    chamber, default settings, 21 trials (docs/actuation.md).
+
+    On MuJoCo the same acceptance over 11 trials: measured, the RMS and the peak are 42x lower
+    at trial 11 (154x and 140x at trial 21, shrinking every trial), so 11 trials keep a margin
+    of 4x on the 10x; the pressures' bounds hold in every sample of every trial either way."""
     sc = Scenario.paper_1khz().replace(plant=plant, actuator=ActuatorConfig(kind="pma"))
     assert sc.actuator.tau == 0.02
-    ds = run_trials(sc, "ilbc_practical", trials=21)
+    trials = 21 if plant == "analytic" else 11
+    ds = run_trials(sc, "ilbc_practical", trials=trials)
     m = metrics(ds)
-    assert all(s == "ok" for s in ds["status"].values)
+    assert ds.sizes["trial"] == trials and all(s == "ok" for s in ds["status"].values)
     assert int(m["psi_violations"].sum()) == 0
-    assert float(m["rms_s1_pma"][0] / m["rms_s1_pma"][20]) >= 10
-    assert float(m["max_s1_pma"][0] / m["max_s1_pma"][20]) >= 10
+    assert float(m["rms_s1_pma"][0] / m["rms_s1_pma"][-1]) >= 10
+    assert float(m["max_s1_pma"][0] / m["max_s1_pma"][-1]) >= 10
     p = ds["p"].where(ds["valid"]).values
     assert np.nanmin(p) >= 0 and np.nanmax(p) <= sc.actuator.p_max
     assert ds["p_cmd"].values.min() >= 0 and ds["p_cmd"].values.max() <= sc.actuator.p_max

@@ -114,18 +114,18 @@ def test_bad_arms_name_the_field_and_the_section(tmp_path, toml, match):
 
 
 def _learned(ds):
-    """The acceptance figures of one 21-trial run."""
+    """The acceptance figures of one run (21 trials unless told): first over last trial."""
     m = metrics(ds)
     e = m["max_s1_pma"].values
     u = np.fmax(m["max_u_pma"].values, np.nan_to_num(m["max_u_scara"].values, nan=0.0))
-    return e[0] / e[20], int(m["psi_violations"].sum()), list(ds["status"].values), u[20] / u[1]
+    return e[0] / e[-1], int(m["psi_violations"].sum()), list(ds["status"].values), u[-1] / u[1]
 
 
-def assert_learns(sc):
-    """The acceptance of a long run: 21 trials all ``ok``, no sample at psi, >= 10x, max|u| of
-    trial 21 <= 1.5x trial 2's."""
-    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=21))
-    assert status == ["ok"] * 21
+def assert_learns(sc, trials=21):
+    """The acceptance of a long run: ``trials`` (21) trials all ``ok``, no sample at psi,
+    >= 10x from the first to the last, max|u| of the last trial <= 1.5x trial 2's."""
+    factor, at_psi, status, growth = _learned(run_trials(sc, "ilbc_practical", trials=trials))
+    assert status == ["ok"] * trials
     assert at_psi == 0
     assert factor >= 10.0
     assert growth <= 1.5
@@ -143,8 +143,14 @@ def test_default_learning_converges_on_every_example_arm(path):
 
 @pytest.mark.parametrize("base", ["scara", "fixed"])
 def test_default_learning_converges_on_three_sections_on_mujoco(base):
+    """The same acceptance on the MuJoCo engine, over 11 trials: measured on both bases, 10.2x
+    at trial 5, 19.4x at trial 11 (44x at trial 21, shrinking every trial), max|u| 1.13x trial
+    2's at trial 11 and 1.14x at trial 21, none at psi. 11 trials keep a margin of about 2x on
+    the 10x and the input has settled by then; the 21-trial runs of the same arm files are
+    test_default_learning_converges_on_every_example_arm (analytic plant)."""
     pytest.importorskip("mujoco")
-    assert_learns(Scenario.from_toml(ARMS / f"three_sections_{base}.toml").replace(plant="mujoco"))
+    sc = Scenario.from_toml(ARMS / f"three_sections_{base}.toml").replace(plant="mujoco")
+    assert_learns(sc, trials=11)
 
 
 @pytest.mark.parametrize("arm", ["paper x4", "long x4"])

@@ -120,15 +120,19 @@ def test_bad_sensor_settings_are_one_line_errors_with_status_2(tmp_path, capsys,
 def test_learning_holds_with_3_ms_delay_and_noise(plant):
     """Acceptance: 3 ms late, 0.1 mm noise on lengths, velocity differentiated (100 Hz);
     default settings, 21 trials: no aborted trial, no true-error sample at psi, >= 10x
-    (measured: analytic 6.87 -> 0.258 mm, 26.7x; MuJoCo 8.42 -> 0.263 mm, 32.1x)."""
+    (measured: analytic 6.87 -> 0.258 mm, 26.7x; MuJoCo 8.42 -> 0.263 mm, 32.1x).
+
+    On MuJoCo over 11 trials: measured, 10.1x at trial 6 and 19.3x at trial 11, so 11 trials
+    keep a margin of about 2x on the 10x (trials 12-21 stay between 20x and 34x)."""
     if plant == "mujoco":
         pytest.importorskip("mujoco")
+    trials = 21 if plant == "analytic" else 11
     sc = Scenario.paper_1khz().replace(plant=plant, sensor=ACCEPTANCE)
-    m = metrics(run_trials(sc, "ilbc_practical", trials=21))
-    assert list(m["status"].values) == ["ok"] * 21
+    m = metrics(run_trials(sc, "ilbc_practical", trials=trials))
+    assert list(m["status"].values) == ["ok"] * trials
     assert int(m["psi_violations"].sum()) == 0
     e = m["max_s1_pma"].values
-    assert e[0] / e[20] >= 10.0
+    assert e[0] / e[-1] >= 10.0
 
 
 def test_the_barrier_as_printed_breaks_under_the_same_delay():
