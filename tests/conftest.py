@@ -20,7 +20,6 @@ for name in ("ilbc", "iilsmc", "pd", "ilbc_practical", "computed_torque"):
     run_trials(sc, name, engine="reference")
 run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_practical")
 """
-TRIAL_LOOP = "from pmarm.experiment._compiled import _compile_here; _compile_here()"
 
 
 def pytest_configure(config) -> None:
@@ -45,7 +44,7 @@ def pytest_configure(config) -> None:
         "side by side, for every worker")
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for code in (TRIAL_LOOP, PYTHON_PATH)]
+             for code in (_compiled.COMPILE_HERE, PYTHON_PATH)]
     for proc in procs:  # a failure leaves the compiling to the tests that need it
         _, err = proc.communicate()
         if proc.returncode != 0:

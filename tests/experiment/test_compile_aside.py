@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from pmarm.experiment import _compiled
+
 CODE = """
 import json
 from pmarm.experiment import _compiled
@@ -37,7 +39,7 @@ def test_an_empty_cache_starts_one_compile_aside_and_a_full_one_none(tmp_path):
     out = _run(tmp_path)
     assert out["first"].startswith("compiling the trial loop with numba in a second process")
     assert out["second"] is None  # once per process
-    assert out["running"] == [True] and "_compile_here" in out["args"][0][-1]
+    assert out["running"] == [True] and out["args"][0][-1] == _compiled.COMPILE_HERE
     assert out["stopped"] == [True] and out["left"] == 0  # stopped at exit, waited for once
 
     where = subprocess.run([sys.executable, "-c", "from pmarm.experiment import _compiled; "

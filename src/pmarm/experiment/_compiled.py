@@ -168,8 +168,7 @@ def compile_aside() -> str | None:
         return None
     package = Path(__file__).resolve().parents[2]  # the pmarm this process imported
     path = os.pathsep.join(p for p in (str(package), os.environ.get("PYTHONPATH")) if p)
-    proc = subprocess.Popen([sys.executable, "-c", "from pmarm.experiment._compiled import "
-                             "_compile_here; _compile_here()"],
+    proc = subprocess.Popen([sys.executable, "-c", COMPILE_HERE],
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path})
     _ASIDE.append(proc)
@@ -179,12 +178,10 @@ def compile_aside() -> str | None:
             "on 2 cores; cached for every later run)")
 
 
-def _compile_here() -> None:
-    """What :func:`compile_aside`'s process runs: one short compiled trial (every trial has the
-    loop's one signature), which caches the loop."""
-    from . import Scenario, run_trials
-
-    run_trials(Scenario.paper().replace(T=0.2, rho=0.1, trials=1), "pd", engine="compiled")
+#: what :func:`compile_aside`'s process runs: one short compiled trial (every trial has the
+#: loop's one signature), which caches the loop
+COMPILE_HERE = ("from pmarm.experiment import Scenario, run_trials; run_trials(Scenario.paper()"
+                ".replace(T=0.2, rho=0.1, trials=1), 'pd', engine='compiled')")
 
 
 def _wait_aside() -> None:

@@ -152,12 +152,11 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                "record_samples": len(t),
                "pmarm_version": __version__},
     )
-    for name in STORED_METRICS:
-        if name in records[0].metrics:
-            ds[name] = ("trial", np.array([r.metrics[name] for r in records]),
-                        METRIC_ATTRS.get(name, {}))
-    for name, var in _info_variables(records, sc.arm.n_sections).items():
-        ds[name] = var
+    # one update for all of them: each assignment aligns the whole dataset again
+    ds = ds.assign({name: ("trial", np.array([r.metrics[name] for r in records]),
+                           METRIC_ATTRS.get(name, {}))
+                    for name in STORED_METRICS if name in records[0].metrics})
+    ds = ds.assign(_info_variables(records, sc.arm.n_sections))
     if "section" in ds.dims:
         ds = ds.assign_coords(section=np.arange(1, ds.sizes["section"] + 1))
     if records and "saturated_steps" in records[0].metrics:
@@ -416,16 +415,13 @@ _MASKED = ("q", "qd", "q_meas", "qd_meas", "u", "blf", "p", "p_cmd", "F_measured
 def masked(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` with the measured and commanded samples after each trial's end set to NaN (for
     statistics and plots; the saved arrays hold zeros there). :func:`load` returns this."""
-    out = _check_results(ds).copy()
+    _check_results(ds)
     valid = ds["valid"].astype(bool)
-    for name in _MASKED:
-        if name in ds:
-            out[name] = ds[name].where(valid)
+    changes = {name: ds[name].where(valid) for name in _MASKED if name in ds}
     if "recorded" in ds:  # a trial whose series are not kept has no reference either
         kept = ds["recorded"].astype(bool)
-        for name in ("x_ref", "x_ref_d"):
-            out[name] = ds[name].where(kept)
-    return out
+        changes.update({name: ds[name].where(kept) for name in ("x_ref", "x_ref_d")})
+    return ds.assign(changes)  # one update (a new dataset; ds is left as it is)
 
 
 #: the HDF5 library under netCDF-4 is not thread-safe: controllers that run side by side (and
@@ -438,26 +434,25 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     as text, booleans as int8, Python objects in the attributes left out. netCDF-4 reads in
     Python (xarray, netCDF4, h5py) and MATLAB (``ncread``)."""
     path = Path(path)
-    clean = ds.copy()
-    clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
-    if "valid" in clean:  # samples after a trial's end are 0 in the file (masked data: NaN)
-        valid = clean["valid"].astype(bool)
-        for name in _MASKED:
-            if name in clean:
-                clean[name] = clean[name].where(valid, 0.0)
-    if "recorded" in clean:
-        kept = clean["recorded"].astype(bool)
-        for name in ("x_ref", "x_ref_d"):
-            clean[name] = clean[name].where(kept, 0.0)
-    for name, var in clean.data_vars.items():
+    changes = {}  # applied in one update: each assignment aligns the whole dataset again
+    if "valid" in ds:  # samples after a trial's end are 0 in the file (masked data: NaN)
+        valid = ds["valid"].astype(bool)
+        changes.update({name: ds[name].where(valid, 0.0) for name in _MASKED if name in ds})
+    if "recorded" in ds:
+        kept = ds["recorded"].astype(bool)
+        changes.update({name: ds[name].where(kept, 0.0) for name in ("x_ref", "x_ref_d")})
+    for name, var in ds.data_vars.items():
+        var = changes.get(name, var)
         if var.dtype == object:
-            clean[name] = var.astype(str)
+            changes[name] = var.astype(str)
         elif var.dtype == bool:
-            clean[name] = var.astype(np.int8)
-    for name, true in _SAME_AS.items():  # an exact sensor: the measurement is the state
-        if name in clean and np.array_equal(clean[name].values, clean[true].values):
-            clean = clean.drop_vars(name)
-            clean.attrs[f"{name}_is"] = true
+            changes[name] = var.astype(np.int8)
+    clean = ds.assign(changes)
+    clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
+    same = [name for name, true in _SAME_AS.items()  # an exact sensor: the measurement is
+            if name in clean and np.array_equal(clean[name].values, clean[true].values)]
+    clean = clean.drop_vars(same)  # the state
+    clean.attrs.update({f"{name}_is": _SAME_AS[name] for name in same})
     encoding = {name: {"zlib": True, "complevel": 4, "shuffle": True}
                 for name, var in clean.data_vars.items() if var.dtype.kind in "fiu" and var.ndim}
     with HDF5_LOCK:
