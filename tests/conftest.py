@@ -11,14 +11,24 @@ import sys
 import time
 from pathlib import Path
 
-#: the kernels the Python path calls (plant step, laws, contact, computed torque): short
-#: reference-engine trials of each
+#: the kernels the Python path calls (plant step, laws, contact, computed torque: short
+#: reference-engine trials of each; the plant's energy and acceleration; the batched forward
+#: kinematics)
 PYTHON_PATH = """
+import numpy as np
+from pmarm import Arm
 from pmarm.experiment import Scenario, run_trials
+from pmarm.experiment.trials import make_plant
+from pmarm.kinematics import forward_batch
 sc = Scenario.paper().replace(T=0.2, rho=0.1, trials=1)
 for name in ("ilbc", "iilsmc", "pd", "ilbc_practical", "computed_torque"):
     run_trials(sc, name, engine="reference")
 run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_practical")
+plant = make_plant(sc)
+q, qd = plant.state()
+plant.energy(q, qd)
+plant.acceleration(0.0, q, qd, np.zeros_like(q))
+forward_batch(Arm.paper(), np.full((2, 8), 0.2))
 """
 
 
