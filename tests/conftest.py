@@ -38,12 +38,14 @@ def pytest_configure(config) -> None:
     workers = getattr(config.option, "numprocesses", None)
     if not isinstance(workers, int) or workers < 2 or getattr(config.option, "dist", "no") == "no":
         return
+    if config.option.collectonly or any("::" in arg for arg in config.args):
+        return  # named tests: they compile what they use
     import pmarm
     from pmarm.experiment import _compiled
 
     if _compiled._cached():
         return
-    src = str(Path(pmarm.__file__).resolve().parents[1])
+    src = str(Path(pmarm.__file__).absolute().parents[1])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         p for p in (src, os.environ.get("PYTHONPATH")) if p)}
     reporter = config.pluginmanager.get_plugin("terminalreporter")
@@ -52,7 +54,8 @@ def pytest_configure(config) -> None:
     t0 = time.perf_counter()
     say("pmarm: empty numba cache; compiling the trial loop and the Python path's kernels once, "
         "side by side, for every worker")
-    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, cwd=src,
+                              stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
              for code in (_compiled.COMPILE_HERE, PYTHON_PATH)]
     for proc in procs:  # a failure leaves the compiling to the tests that need it

@@ -211,3 +211,33 @@ def test_the_folders_of_a_reproduction_run_side_by_side_and_give_what_one_at_a_t
         for name in names:
             a = (tmp_path / "side" / f / name).read_bytes()
             assert a == (tmp_path / "one" / f / name).read_bytes(), f"{f}/{name}"
+
+
+def test_a_folder_that_fails_stops_the_others_after_their_trial_and_its_error_is_raised(
+        tmp_path, monkeypatch):
+    """Folders side by side: one raising stops the others at their next check of stop(), and
+    the error reaches the caller (not after every other folder has run to its end)."""
+    import time
+
+    from pmarm.pipeline import runner
+
+    seen = {}
+
+    def fake_run_set(sc, p, folder, *, resuming, engine, jobs, figures, progress, stop):
+        if folder == tmp_path / "out":  # the paper's folder: runs until asked to stop
+            t0 = time.perf_counter()
+            while not stop() and time.perf_counter() - t0 < 60:
+                time.sleep(0.01)
+            seen["stopped after"] = time.perf_counter() - t0
+            return {}, []
+        if folder.name == "bound":
+            time.sleep(0.2)
+            raise RuntimeError("disk full")
+        while not stop():
+            time.sleep(0.01)
+        return {}, []
+
+    monkeypatch.setattr(runner, "run_set", fake_run_set)
+    with pytest.raises(RuntimeError, match="disk full"):
+        pmarm.reproduce(tmp_path / "out", controllers=["pd"], trials=1)
+    assert seen["stopped after"] < 30  # stopped by the failure, not by its own end

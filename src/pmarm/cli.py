@@ -506,7 +506,7 @@ def _parser() -> argparse.ArgumentParser:
                              "(default: removed; an interrupted run always keeps them)")
         sp.add_argument("--no-figures", action="store_true",
                         help="write the results and the tables without drawing the figures "
-                             "(pmarm.report.figures draws them later from the saved .nc files)")
+                             "(--resume DIR on the finished run draws them from its files)")
         if name == "reproduce":
             sp.add_argument("--no-extras", action="store_true",
                             help="only the paper's run: without the model-based bound, the "

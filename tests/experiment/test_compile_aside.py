@@ -51,3 +51,23 @@ def test_an_empty_cache_starts_one_compile_aside_and_a_full_one_none(tmp_path):
     index.write_bytes(b"")  # an index numba cannot read: counted as the loop cached
     out = _run(tmp_path)
     assert out["first"] is None and out["running"] == []
+
+
+def test_every_compiled_trial_shares_the_loops_one_signature():
+    """What the compile aside (and the test session's compile) rely on: arms of other sizes, a
+    fixed base, the pneumatic stage, a late and noisy sensor and each law run the one compiled
+    loop that a short paper trial compiles."""
+    from pmarm.experiment import Scenario, run_trials
+
+    arms = Path(__file__).resolve().parents[2] / "examples" / "arms"
+    paper = Scenario.paper().replace(T=0.2, rho=0.1, trials=1)
+    cases = [(paper, "pd"),
+             (paper.replace(actuator=paper.actuator.replace(kind="pma")), "ilbc"),
+             (paper.replace(sensor=paper.sensor.replace(delay=0.003, position_noise=1e-5,
+                                                        velocity="differentiated")), "ilbc_practical"),
+             (Scenario.from_toml(arms / "three_sections_fixed.toml").replace(
+                 T=0.2, rho=0.1, trials=1), "iilsmc"),
+             (paper, "ilc_norm_optimal")]
+    for sc, name in cases:
+        run_trials(sc, name, engine="compiled")
+    assert len(_compiled.trial_loop.signatures) == 1

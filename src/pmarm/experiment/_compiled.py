@@ -139,7 +139,7 @@ def _cache_folder():
 def _cached() -> bool:
     """Whether this process has the trial loop, or numba's cache holds it for the code this
     process runs (an index written for an edited source holds nothing for it)."""
-    if trial_loop.signatures:
+    if getattr(trial_loop, "signatures", True):  # a plain function under NUMBA_DISABLE_JIT
         return True
     try:  # numba's index of the loop's cache, {} when missing or stale (not public API)
         return bool(trial_loop._cache._cache_file._load_index())
@@ -166,11 +166,15 @@ def compile_aside() -> str | None:
 
     if _ASIDE or _SAID or _cached():
         return None
-    package = Path(__file__).resolve().parents[2]  # the pmarm this process imported
+    package = Path(__file__).absolute().parents[2]  # the pmarm this process imported (the
     path = os.pathsep.join(p for p in (str(package), os.environ.get("PYTHONPATH")) if p)
-    proc = subprocess.Popen([sys.executable, "-c", COMPILE_HERE],
+    # path numba's cache folder is derived from, links kept); run there, so that no pmarm in
+    # the working folder comes first; in a session of its own, so that a Ctrl-C, which stops
+    # the run after its current trial, lets the compile that trial waits for finish
+    proc = subprocess.Popen([sys.executable, "-c", COMPILE_HERE], cwd=package,
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path})
+                            stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path},
+                            start_new_session=True)
     _ASIDE.append(proc)
     atexit.register(_stop_aside)
     _SAID.append(True)
@@ -192,7 +196,8 @@ def _wait_aside() -> None:
 
 
 def _stop_aside() -> None:
-    """At exit: a compile nobody waits for any more is stopped."""
+    """At exit: a compile nobody waits for any more is stopped (a process killed without its
+    exit handlers leaves it to finish, which only writes the cache)."""
     for proc in _ASIDE:
         if proc.poll() is None:
             proc.terminate()

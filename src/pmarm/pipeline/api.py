@@ -15,7 +15,7 @@ import os
 import shlex
 import threading
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -219,9 +219,10 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
                                                    figures=figures, progress=progress,
                                                    stop=stop)))
         return done
-    notice = _compiled.compile_aside()  # the Python-bound folders run while it compiles
-    if notice is not None:
-        progress(notice)
+    if req.engine != "reference":  # the Python-bound folders run while it compiles
+        notice = _compiled.compile_aside()
+        if notice is not None:
+            progress(notice)
     halted = threading.Event()  # a KeyboardInterrupt in this thread
 
     def halt() -> bool:
@@ -241,8 +242,11 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
     with ThreadPoolExecutor(max_workers=len(sets)) as pool:
         try:
             futures = [pool.submit(one, i, *s) for i, s in enumerate(sets)]
+            done, _ = wait(futures, return_when=FIRST_EXCEPTION)
+            for f in done:  # a folder that failed: raised at once, which stops the others
+                f.result()
             finished = [f.result() for f in futures]
-        except KeyboardInterrupt:
+        except BaseException:  # Ctrl-C, or a folder's error: the others stop after their trial
             halted.set()  # leaving the pool waits for the trials running now, which are saved
             raise
     out_sets = []
