@@ -11,20 +11,23 @@ import sys
 import time
 from pathlib import Path
 
-#: the kernels the Python path calls (plant step, laws, contact, computed torque: short
-#: reference-engine trials of each; the plant's energy and acceleration; the batched forward
-#: kinematics)
+#: the kernels the Python path calls (plant step, laws, contact, computed torque): short
+#: reference-engine trials of each
 PYTHON_PATH = """
-import numpy as np
-from pmarm import Arm
 from pmarm.experiment import Scenario, run_trials
-from pmarm.experiment.trials import make_plant
-from pmarm.kinematics import forward_batch
 sc = Scenario.paper().replace(T=0.2, rho=0.1, trials=1)
 for name in ("ilbc", "iilsmc", "pd", "ilbc_practical", "computed_torque"):
     run_trials(sc, name, engine="reference")
 run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_practical")
-plant = make_plant(sc)
+"""
+#: the rest, beside the trial loop (the two processes take about as long): the plant's energy
+#: and acceleration, the batched forward kinematics
+OTHERS = """
+import numpy as np
+from pmarm import Arm, Scenario
+from pmarm.experiment.trials import make_plant
+from pmarm.kinematics import forward_batch
+plant = make_plant(Scenario.paper())
 q, qd = plant.state()
 plant.energy(q, qd)
 plant.acceleration(0.0, q, qd, np.zeros_like(q))
@@ -57,7 +60,7 @@ def pytest_configure(config) -> None:
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env, cwd=src,
                               stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for code in (_compiled.COMPILE_HERE, PYTHON_PATH)]
+             for code in (_compiled.COMPILE_HERE + "\n" + OTHERS, PYTHON_PATH)]
     for proc in procs:  # a failure leaves the compiling to the tests that need it
         _, err = proc.communicate()
         if proc.returncode != 0:
