@@ -5,11 +5,9 @@ the kernels the Python reference path calls: about 45 s each on 2 cores)."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 #: the kernels the Python path calls (plant step, laws, contact, computed torque): short
 #: reference-engine trials of each
@@ -43,23 +41,17 @@ def pytest_configure(config) -> None:
         return
     if config.option.collectonly or any("::" in arg for arg in config.args):
         return  # named tests: they compile what they use
-    import pmarm
     from pmarm.experiment import _compiled
 
     if _compiled._cached():
         return
-    src = str(Path(pmarm.__file__).absolute().parents[1])
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        p for p in (src, os.environ.get("PYTHONPATH")) if p)}
     reporter = config.pluginmanager.get_plugin("terminalreporter")
     say = reporter.write_line if reporter is not None else (
         lambda line: sys.__stderr__.write(line + "\n"))
     t0 = time.perf_counter()
     say("pmarm: empty numba cache; compiling the trial loop and the Python path's kernels once, "
         "side by side, for every worker")
-    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, cwd=src,
-                              stdin=subprocess.DEVNULL,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    procs = [_compiled.python_here(code, stderr=subprocess.PIPE, text=True)
              for code in (_compiled.COMPILE_HERE + "\n" + OTHERS, PYTHON_PATH)]
     for proc in procs:  # a failure leaves the compiling to the tests that need it
         _, err = proc.communicate()

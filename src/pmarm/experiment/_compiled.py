@@ -159,27 +159,35 @@ def compile_aside() -> str | None:
     it fails, that trial compiles the loop itself. ``pmarm reproduce`` calls this before its
     folders start."""
     import atexit
-    import os
     import subprocess
-    import sys
-    from pathlib import Path
 
     if _ASIDE or _SAID or _cached():
         return None
-    package = Path(__file__).absolute().parents[2]  # the pmarm this process imported (the
-    path = os.pathsep.join(p for p in (str(package), os.environ.get("PYTHONPATH")) if p)
-    # path numba's cache folder is derived from, links kept); run there, so that no pmarm in
-    # the working folder comes first; in a session of its own, so that a Ctrl-C, which stops
-    # the run after its current trial, lets the compile that trial waits for finish
-    proc = subprocess.Popen([sys.executable, "-c", COMPILE_HERE], cwd=package,
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path},
-                            start_new_session=True)
+    # in a session of its own, so that a Ctrl-C, which stops the run after its current trial,
+    # lets the compile that trial waits for finish
+    proc = python_here(COMPILE_HERE, stderr=subprocess.DEVNULL, start_new_session=True)
     _ASIDE.append(proc)
     atexit.register(_stop_aside)
     _SAID.append(True)
     return ("compiling the trial loop with numba in a second process (first run only, about 40 s "
             "on 2 cores; cached for every later run)")
+
+
+def python_here(code: str, **popen):
+    """A Python process (``subprocess.Popen``, ``popen`` its further arguments) that runs
+    ``code`` with the pmarm this process imported: its folder first on ``PYTHONPATH`` (the path
+    numba's cache folder is derived from, links kept) and as the working folder, so that no
+    pmarm in the caller's working folder comes first; stdin and stdout closed."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    package = Path(__file__).absolute().parents[2]
+    path = os.pathsep.join(p for p in (str(package), os.environ.get("PYTHONPATH")) if p)
+    return subprocess.Popen([sys.executable, "-c", code], cwd=package, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path},
+                            **popen)
 
 
 #: what :func:`compile_aside`'s process runs: one short compiled trial (every trial has the

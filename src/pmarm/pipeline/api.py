@@ -228,16 +228,17 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
     def halt() -> bool:
         return halted.is_set() or (stop is not None and bool(stop()))
 
+    def said(i: int, folder) -> Callable[[str], None]:  # folder i's lines, after the first
+        rel = folder.relative_to(out).as_posix()           # folder's named by it
+        return progress if not i else lambda msg: progress(f"{rel}: {msg}")
+
     def one(i: int, folder, sc, p):
         if halt():
             return None, []
-        say = progress
         if i:
-            rel = folder.relative_to(out).as_posix()
-            progress(f"{rel}: {p['label']}")
-            say = lambda msg, rel=rel: progress(f"{rel}: {msg}")  # noqa: E731
+            said(i, folder)(p["label"])
         return runner.run_set(sc, p, folder, resuming=resuming, engine=req.engine, jobs=None,
-                              figures=False, progress=say, stop=halt)
+                              figures=False, progress=said(i, folder), stop=halt)
 
     with ThreadPoolExecutor(max_workers=len(sets)) as pool:
         try:
@@ -253,9 +254,7 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
     for i, ((folder, _, p), (done, _)) in enumerate(zip(sets, finished, strict=True)):
         drawn = []
         if figures and done and runner.complete(done, p):
-            rel = folder.relative_to(out).as_posix()
-            drawn = runner.draw(done, folder, progress if not i else
-                                (lambda msg, rel=rel: progress(f"{rel}: {msg}")))
+            drawn = runner.draw(done, folder, said(i, folder))
         out_sets.append((folder, p, (done, drawn)))
     return out_sets
 
