@@ -226,9 +226,9 @@ def test_a_folder_that_fails_stops_the_others_after_their_trial_and_its_error_is
     def fake_run_set(sc, p, folder, *, resuming, engine, jobs, figures, progress, stop):
         if folder == tmp_path / "out":  # the paper's folder: runs until asked to stop
             t0 = time.perf_counter()
-            while not stop() and time.perf_counter() - t0 < 60:
+            while not stop() and time.perf_counter() - t0 < 60:  # (a guard, not a measure)
                 time.sleep(0.01)
-            seen["stopped after"] = time.perf_counter() - t0
+            seen["asked to stop"] = stop()
             return {}, []
         if folder.name == "bound":
             time.sleep(0.2)
@@ -240,4 +240,4 @@ def test_a_folder_that_fails_stops_the_others_after_their_trial_and_its_error_is
     monkeypatch.setattr(runner, "run_set", fake_run_set)
     with pytest.raises(RuntimeError, match="disk full"):
         pmarm.reproduce(tmp_path / "out", controllers=["pd"], trials=1)
-    assert seen["stopped after"] < 30  # stopped by the failure, not by its own end
+    assert seen["asked to stop"] is True  # stopped by the failure, not by its own end
