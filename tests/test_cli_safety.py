@@ -296,7 +296,7 @@ def _interrupt(tmp_path, out, signals=1, trials=6):
     import signal
     import time
 
-    sc = _scenario(tmp_path, f"T = 0.6\ntrials = {trials}\n", "six.toml")
+    sc = _scenario(tmp_path, f"T = 0.6\ntrials = {trials}\n", "interrupted.toml")
     proc = subprocess.Popen([sys.executable, "-m", "pmarm.cli", "run", "--scenario", str(sc),
                              "--controllers", "ilbc", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -323,20 +323,22 @@ def test_ctrl_c_stops_after_the_current_trial_and_the_printed_resume_completes_i
     from pmarm.experiment import load
 
     out = tmp_path / "out"
-    rc, waited, trial_time, err = _interrupt(tmp_path, out)
+    # 30 trials of 0.6 s (about 25 ms each): with 6 a loaded machine read the first trial's line
+    # after the child had run all of them, and the SIGINT came too late to stop anything
+    rc, waited, trial_time, err = _interrupt(tmp_path, out, trials=30)
     assert rc == 130 and waited < trial_time + 5, (waited, trial_time, err)
     assert "Traceback" not in err and "stopping after the current trial" in err
     line = [ln for ln in err.splitlines() if "continue with:" in ln][-1]
     cmd = shlex.split(line.split("continue with: ")[1])
     assert cmd[:3] == ["pmarm", "run", "--resume"] and cmd[3] == str(out)
     kept = load(out / "ilbc.nc").sizes["trial"]
-    assert 1 <= kept < 6 and len(list((out / "checkpoints" / "ilbc").glob("trial_*.npz"))) == kept
-    _main_error(capsys, ["run", "--scenario", tmp_path / "six.toml", "--controllers", "ilbc",
-                         "--out", out], f"holds this run unfinished (ilbc: {kept} of 6 trials)")
+    assert 1 <= kept < 30 and len(list((out / "checkpoints" / "ilbc").glob("trial_*.npz"))) == kept
+    _main_error(capsys, ["run", "--scenario", tmp_path / "interrupted.toml", "--controllers", "ilbc",
+                         "--out", out], f"holds this run unfinished (ilbc: {kept} of 30 trials)")
     proc = _cli(*cmd[1:])
     assert proc.returncode == 0, proc.stderr
-    assert f"resuming after trial {kept}/6" in proc.stderr
-    assert main(["run", "--scenario", str(tmp_path / "six.toml"), "--controllers", "ilbc",
+    assert f"resuming after trial {kept}/30" in proc.stderr
+    assert main(["run", "--scenario", str(tmp_path / "interrupted.toml"), "--controllers", "ilbc",
                  "--out", str(tmp_path / "whole")]) == 0
     capsys.readouterr()
     _same_results(out, tmp_path / "whole", ["ilbc"])
