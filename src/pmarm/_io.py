@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import os
 import tempfile
 from pathlib import Path
@@ -40,9 +39,12 @@ def write_with(path: str | os.PathLike, write) -> None:
 
 
 def write_npz(path: str | os.PathLike, **arrays) -> None:
-    """``np.savez`` of ``arrays`` to ``path``, written atomically (:func:`write_atomic`)."""
+    """``np.savez`` of ``arrays`` to ``path``, written atomically (:func:`write_with`; straight
+    to the temporary file: a learned memory of 17 MB is not copied through a buffer first)."""
     import numpy as np
 
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    write_atomic(path, buf.getvalue())
+    def write(tmp):
+        with open(tmp, "wb") as f:  # a file, not a name: np.savez would add ".npz" to one
+            np.savez(f, **arrays)
+
+    write_with(path, write)

@@ -453,11 +453,22 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
             if name in clean and np.array_equal(clean[name].values, clean[true].values)]
     clean = clean.drop_vars(same)  # the state
     clean.attrs.update({f"{name}_is": _SAME_AS[name] for name in same})
-    encoding = {name: {"zlib": True, "complevel": 4, "shuffle": True}
-                for name, var in clean.data_vars.items() if var.dtype.kind in "fiu" and var.ndim}
+    encoding = {name: _compression(var) for name, var in clean.data_vars.items()
+                if var.dtype.kind in "fiu" and var.ndim}
     with HDF5_LOCK:
         write_with(path, lambda tmp: clean.to_netcdf(tmp, engine="netcdf4", encoding=encoding))
     return path
+
+
+def _compression(var: xr.DataArray) -> dict:
+    """How :func:`write_netcdf` stores a numeric variable: zlib level 1 with the byte shuffle,
+    one HDF5 chunk per trial. Level 1 writes a reproduction's files in about a third of level
+    4's time, 2-5 % larger; per-trial chunks let a reader take one trial without inflating the
+    others (docs/performance.md)."""
+    enc = {"zlib": True, "complevel": 1, "shuffle": True}
+    if "trial" in var.dims and var.ndim > 1 and 0 not in var.shape:
+        enc["chunksizes"] = tuple(1 if dim == "trial" else n for dim, n in var.sizes.items())
+    return enc
 
 
 def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
