@@ -22,6 +22,12 @@ from pmarm.experiment import learning_summary, robustness_family, shortfalls
 from pmarm.experiment.robustness import true_elongation_stiffness
 
 
+def _true(sc) -> str:
+    """The plant's elongation stiffness, or "-" where its variations leave none."""
+    k = true_elongation_stiffness(sc)
+    return "-" if k is None else f"{k:.0f}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=21)
@@ -49,7 +55,7 @@ def main() -> None:
         e = s["e"]
         k = s["k_axial"]
         k_text = ("-" if k is None else
-                  f"{', '.join(f'{v:.0f}' for v in k)} / {true_elongation_stiffness(sc):.0f}")
+                  f"{', '.join(f'{v:.0f}' for v in k)} / {_true(sc)}")
         print(f"| {name} | {e[at[0]]:.2e} m | {e[at[1]]:.2e} m | {e[at[2]]:.2e} m | "
               f"{s['factor']:.1f}x | {s['psi_samples']} | {s['aborted'] or 'none'} | "
               f"{s['u'][1]:.1f} -> {s['u'][last]:.1f} N ({s['u_ratio']:.2f}) | {k_text} | "

@@ -62,7 +62,8 @@ SOURCES = {
     "Scenario": "pmarm.experiment", "run_trials": "pmarm.experiment",
     "metrics": "pmarm.experiment", "save": "pmarm.experiment", "load": "pmarm.experiment",
     "Sweep": "pmarm.experiment", "run_sweep": "pmarm.experiment", "Memory": "pmarm.control",
-    "Plant": "pmarm.plants", "AnalyticPlant": "pmarm.plants", "reproduce": "pmarm.pipeline",
+    "Plant": "pmarm.plants", "AnalyticPlant": "pmarm.plants",
+    "PlantVariations": "pmarm.plants", "reproduce": "pmarm.pipeline",
     "run": "pmarm.pipeline", "RunResult": "pmarm.pipeline", "__version__": "pmarm._version",
 }
 

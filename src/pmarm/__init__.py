@@ -14,8 +14,8 @@ import importlib as _importlib
 from ._version import __version__
 
 __all__ = ["Arm", "Section", "UnreachableError", "pcc", "Scenario", "run_trials", "metrics",
-           "save", "load", "Memory", "Plant", "AnalyticPlant", "Sweep", "run_sweep", "reproduce",
-           "run", "RunResult", "__version__"]
+           "save", "load", "Memory", "Plant", "AnalyticPlant", "PlantVariations", "Sweep",
+           "run_sweep", "reproduce", "run", "RunResult", "__version__"]
 
 #: where each lazy name of ``__all__`` comes from: name -> module (relative to pmarm)
 _LAZY = {
@@ -24,7 +24,7 @@ _LAZY = {
                     ".experiment"),
     **dict.fromkeys(("Arm", "Section", "UnreachableError", "pcc"), ".kinematics"),
     **dict.fromkeys(("RunResult", "reproduce", "run"), ".pipeline"),
-    **dict.fromkeys(("AnalyticPlant", "Plant"), ".plants"),
+    **dict.fromkeys(("AnalyticPlant", "Plant", "PlantVariations"), ".plants"),
 }
 #: the modules that ``import pmarm`` made attributes of the package when it imported them all:
 #: still attributes (``pmarm.experiment.tuning`` after ``import pmarm``), imported on first use

@@ -281,7 +281,9 @@ class StageParams(NamedTuple):
     """The compiled actuator stage's settings (:func:`stage_params`): ``pneumatic`` (False:
     the ideal actuator, the command acts as is), ``n_base`` base joints, the PMA model ``pma``,
     the chamber's lag ``tau`` (s) and slew limit ``slew`` (Pa/s), the control step ``dt`` and
-    the driver's ``a_model = 1 - exp(-dt / tau_model)`` (1: it inverts no lag)."""
+    the driver's ``a_model = 1 - exp(-dt / tau_model)`` (1: it inverts no lag); ``limit
+    (n,)``: the ideal actuator delivers each channel's command clipped to ``[-limit, limit]``
+    (a plant that saturates; empty: no limit)."""
 
     pneumatic: bool
     n_base: int
@@ -290,6 +292,7 @@ class StageParams(NamedTuple):
     slew: float
     dt: float
     a_model: float
+    limit: np.ndarray
 
 
 class StageState(NamedTuple):
@@ -320,8 +323,14 @@ def actuate(k, u, qm, q, prm, st, out):
     """
     n = u.shape[0]
     if not prm.pneumatic:
+        lim = prm.limit
         for j in range(n):
             out[j] = u[j]
+            if lim.shape[0] > 0:  # the actuator saturates (a NaN passes, for the guards)
+                if u[j] > lim[j]:
+                    out[j] = lim[j]
+                elif u[j] < -lim[j]:
+                    out[j] = -lim[j]
         return
     nb = prm.n_base
     m = n - nb
@@ -343,14 +352,23 @@ def actuate(k, u, qm, q, prm, st, out):
 
 
 def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.inf,
-                 tau_model: float = 0.0) -> StageParams:
+                 tau_model: float = 0.0, limit=None) -> StageParams:
     """The :class:`StageParams` of :func:`actuate` for ``model`` (an :class:`ExtensorMcKibben`;
-    the one place they are made); ``model = None`` gives the ideal actuator. ``tau_model`` is
-    the lag the driver inverts (0: none); a driver whose ``a_model = 1 - exp(-dt / tau_model)``
-    is less than ``a_true / 1.5`` is refused (its inverse rings, :func:`check_driver`)."""
+    the one place they are made); ``model = None`` gives the ideal actuator, with ``limit``
+    (one number > 0 per channel, ``inf`` allowed; None: no limit) on what it delivers.
+    ``tau_model`` is the lag the driver inverts (0: none); a driver whose ``a_model = 1 -
+    exp(-dt / tau_model)`` is less than ``a_true / 1.5`` is refused (its inverse rings,
+    :func:`check_driver`)."""
+    lim = np.zeros(0) if limit is None else np.asarray(limit, float).ravel()
+    if lim.size and (np.isnan(lim).any() or (lim <= 0).any()):
+        raise ValueError(f"force_limit must hold numbers > 0 (inf: no limit), got "
+                         f"{lim.tolist()}")
     if model is None:
         return StageParams(pneumatic=False, n_base=int(n_base), pma=pma_placeholder(), tau=0.0,
-                           slew=0.0, dt=0.0, a_model=1.0)
+                           slew=0.0, dt=0.0, a_model=1.0, limit=lim)
+    if lim.size:
+        raise ValueError("force_limit is for the ideal actuator; the pneumatic one is "
+                         "limited by its pressure range [0, p_max]")
     dt = _finite("dt", dt, low=0.0)
     tau = _finite("tau", tau, low=0.0, strict=False)
     tau_model = _finite("tau_model", tau_model, low=0.0, strict=False)
@@ -360,7 +378,7 @@ def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.i
     check_driver(tau, tau_model, dt)
     a_model = 1.0 - math.exp(-dt / tau_model) if tau_model > 0 else 1.0
     return StageParams(pneumatic=True, n_base=int(n_base), pma=model.kernel_params(), tau=tau,
-                       slew=slew, dt=dt, a_model=float(a_model))
+                       slew=slew, dt=dt, a_model=float(a_model), limit=lim)
 
 
 #: the largest ``a_true / a_model`` a lag-inverting driver may have (its pole is ``1 - ratio``)
@@ -390,11 +408,16 @@ class Stage:
     actuator, the command acts as is) with a chamber lag ``tau`` (s), a slew limit (Pa/s) and a
     driver that inverts a lag of ``tau_model`` (s; 0: none). After the trial ``p``, ``p_cmd``
     ``(n_samples, PMAs)`` and ``saturated (n_samples,)`` (the PMAs whose force could not be
-    made) hold its records (``None`` for the ideal actuator)."""
+    made) hold its records (``None`` for the ideal actuator). ``limit (n,)``: the ideal
+    actuator's saturation per channel (:class:`StageParams`)."""
 
     def __init__(self, model, n: int, n_base: int, n_samples: int, dt: float, *,
-                 tau: float = 0.0, slew: float = math.inf, tau_model: float = 0.0):
-        self.prm = stage_params(model, n_base, dt, tau, slew, tau_model)
+                 tau: float = 0.0, slew: float = math.inf, tau_model: float = 0.0,
+                 limit=None):
+        if limit is not None and np.size(limit) != n:
+            raise ValueError(f"force_limit must have {n} entries (one per channel), got "
+                             f"{np.size(limit)}")
+        self.prm = stage_params(model, n_base, dt, tau, slew, tau_model, limit)
         self.ideal = model is None
         m = 0 if self.ideal else n - n_base
         rows = 1 if self.ideal else n_samples

@@ -121,14 +121,18 @@ def test_stage_params_name_their_keys():
     m = ExtensorMcKibben()
     prm = stage_params(m, 2, 1e-3, 0.02, slew=4e6, tau_model=0.025)
     _check(prm, dict(pneumatic=True, n_base=2, pma=m.kernel_params(), tau=0.02, slew=4e6,
-                     dt=1e-3, a_model=pytest.approx(1.0 - math.exp(-1e-3 / 0.025), rel=1e-14)))
+                     dt=1e-3, a_model=pytest.approx(1.0 - math.exp(-1e-3 / 0.025), rel=1e-14),
+                     limit=np.zeros(0)))
     ideal = stage_params(None, 2, 1e-3, 0.02)
     assert isinstance(ideal, StageParams) and ideal.pneumatic is False and ideal.a_model == 1.0
+    capped = stage_params(None, 2, 1e-3, 0.02, limit=(5.0, np.inf, 1.0))
+    np.testing.assert_array_equal(capped.limit, [5.0, np.inf, 1.0])
     # the scenario's stage is built by the same function
     sc = Scenario.from_toml("examples/pneumatic.toml")
     stage = sc.actuator.stage(sc.arm, sc.n, sc.n_base, 5, sc.dt)
-    assert stage.prm == stage_params(sc.actuator.model(sc.arm), sc.n_base, sc.dt, sc.actuator.tau,
-                                     sc.actuator.slew, sc.actuator.driver_lag())
+    same = stage_params(sc.actuator.model(sc.arm), sc.n_base, sc.dt, sc.actuator.tau,
+                        sc.actuator.slew, sc.actuator.driver_lag())
+    assert stage.prm[:-1] == same[:-1] and stage.prm.limit.size == same.limit.size == 0
 
 
 def test_sensor_params_name_their_keys():

@@ -31,15 +31,20 @@ def test_learning_converges_with_default_settings(case):
     trials = 11 if sc.plant == "mujoco" else 21
     ds = run_trials(sc, "ilbc_practical", trials=trials)
     s = learning_summary(ds, (0, trials // 2, trials - 1))
-    assert shortfalls(s) == [], (case, s)
+    # a tip force drawn anew every trial cannot be learned: what it leaves is the feedback's
+    # (measured: 7.2 -> 1.6 mm, 4.6x, at 0.3 N; 11.9x at 0.1 N), so that case asks for 3x
+    factor = 3.0 if any(sc.variations.tip_force_std) else 10.0
+    assert shortfalls(s, factor=factor) == [], (case, s)
     k = ds["k_axial"]
     assert k.dims == ("trial", "section") and k.sizes["section"] == sc.arm.n_sections
     # measured: within 3.6% on every plant that repeats (the softest PMAs, x0.15, worst); a
     # disturbance that changes every trial puts its difference between trials into the pair
-    # fit (6.3% low)
-    tol = 0.07 if sc.disturbance.random_phase else 0.04
-    np.testing.assert_allclose(k.values[-1], true_elongation_stiffness(sc), rtol=tol,
-                               err_msg=case)
+    # fit (6.3% low); the variations that leave no one stiffness (spread, hardening, friction,
+    # drift) are not compared
+    tol = 0.07 if sc.disturbance.random_phase or any(sc.variations.tip_force_std) else 0.04
+    true = true_elongation_stiffness(sc)
+    if true is not None:
+        np.testing.assert_allclose(k.values[-1], true, rtol=tol, err_msg=case)
     step = ds["learning_step"].values
     assert step.shape == (trials,) and np.all((step > 0) & (step <= 1))
     assert np.all(np.diff(step) <= 0)  # the step never grows back
@@ -55,6 +60,9 @@ def test_the_family_perturbs_one_thing_at_a_time():
     for name, sc in FAMILY.items():
         assert sc.practical == base.practical, name  # the controller never changes
     assert "MuJoCo plant" not in robustness_family(mujoco=False)
+    assert FAMILY["payload 0.4 kg"].variations.payload_mass == 0.4
+    assert FAMILY["stiffness drift +1 %/trial"].variations.stiffness_drift == 0.01
+    assert "payload 0.4 kg" not in robustness_family(variations=False)
     with pytest.raises(ValueError, match="base must be a pmarm.Scenario"):
         robustness_family("paper")
 

@@ -47,9 +47,12 @@ def _bad_values(value, check, choices, auto):
         return bad
     if isinstance(value, tuple):
         bad += ["1, 2", 2.0, True, [1.0] * (len(value) + 1)] + ([] if auto else [[]])
-        bad += [[float("nan")] * len(value), [float("inf")] * len(value), ["x"] * len(value)]
-        if check in ("positive", "nonneg"):
-            bad.append([-1.0] * len(value))
+        n = max(len(value), 1)  # an empty default (one value per PMA, or none) takes one
+        bad += [[float("nan")] * n, ["x"] * n]
+        if check != "positive_or_inf":
+            bad.append([float("inf")] * n)
+        if check in ("positive", "nonneg", "positive_or_inf"):
+            bad.append([-1.0] * n)
         return bad
     bad += ["1.0", True, [1.0, 2.0], float("nan"), -float("inf")]
     if check != "positive_or_inf":  # inf is a setting there (the paper's barrier)

@@ -21,6 +21,7 @@ from pmarm.experiment.scenario import (
     SensorConfig,
 )
 from pmarm.plants.analytic import TipForce
+from pmarm.plants.variations import PlantVariations
 
 P = Scenario.paper()
 PR = PracticalConfig()
@@ -59,6 +60,16 @@ BREAKS = {
         (lambda: P.replace(q0=(0.19,) * 3), r"q0 must have 10 entries \(2 SCARA joints \+ 4 PMAs"),
         (lambda: P.replace(practical=P.practical.replace(L=(1.0,) * 4)),
          "practical.L must have 10 entries")],
+    ("Scenario", "variations_fit_the_arm"): [
+        (lambda: P.replace(variations=PlantVariations(stiffness_scale=(1.0,) * 3)),
+         r"variations.stiffness_scale has 3 entries; each takes 8"),
+        (lambda: P.replace(variations=PlantVariations(rest_offset=(0.0,) * 9)),
+         r"variations.rest_offset has 9 entries"),
+        (lambda: P.replace(plant="mujoco", variations=PlantVariations(hardening=1.0)),
+         r"variations.hardening = 1.0 needs plant = \"analytic\"")],
+    ("PlantVariations", "spread_below_one"): [
+        (lambda: PlantVariations(stiffness_spread=1.0), "stiffness_spread must be < 1"),
+        (lambda: PlantVariations(stiffness_drift=-1.5), "stiffness_drift must be > -1")],
     ("Scenario", "dt_divides_the_trial"): [
         (lambda: P.replace(T=1.00025), "dt must divide T")],
     ("Scenario", "physics_steps_divide_dt"): [

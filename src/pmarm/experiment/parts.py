@@ -364,6 +364,10 @@ class ActuatorConfig(Config):
                                         "PMA's own, analytic.pma_stiffness)")
     rubber_rest: float = param(0.0, check="nonneg", unit="m",
                                doc="the bladder's slack length; 0 = the arm's shortest l_min")
+    force_limit: tuple = param((), auto=True, check="positive_or_inf", unit="N | N m",
+                               doc="kind = ideal: each channel's command clipped to [-limit, "
+                                   "limit] before it acts (a plant that saturates; the "
+                                   "controller is not told); empty = no limit")
     end_length: float = param(0.0, check="nonneg", unit="m",
                               doc="length held by the end caps, where the braid cannot change "
                                   "its radius (Tondu & Lopez's end effect)")
@@ -397,5 +401,5 @@ class ActuatorConfig(Config):
     def stage(self, arm: ArmConfig, n: int, n_base: int, n_samples: int, dt: float):
         """One trial's :class:`pmarm.actuators.Stage`."""
         return Stage(self.model(arm), n, n_base, n_samples, dt, tau=self.tau, slew=self.slew,
-                     tau_model=self.driver_lag())
+                     tau_model=self.driver_lag(), limit=self.force_limit or None)
 

@@ -2,8 +2,10 @@
 
 :func:`robustness_family` perturbs the plant of a scenario one way at a time -- the PMAs' axial
 stiffness x0.15, x0.3, x3; every mass x0.5, x2; the PMA damping x0.3, x3; the lumped
-disturbance x3; a disturbance whose phase changes from trial to trial -- and adds the MuJoCo
-plant. Nothing of the controller changes between cases: that is the point.
+disturbance x3; a disturbance whose phase changes from trial to trial; the variations of a real
+arm (:data:`VARIATIONS`: a payload, PMAs that differ, hardening springs with dry friction, a
+stiffness that drifts, all of them together, a tip force that never repeats) -- and adds the
+MuJoCo plant. Nothing of the controller changes between cases: that is the point.
 
 :func:`learning_summary` reduces a run to the figures docs/learning.md tabulates (peak PMA
 error on ``[rho, T]`` at chosen trials, samples at ``psi``, aborted trials, the input's growth,
@@ -17,16 +19,19 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from ..plants.variations import PlantVariations
 from .results import metrics, trial_numbers
 from .scenario import Scenario
 
-__all__ = ["robustness_family", "learning_summary", "shortfalls", "true_elongation_stiffness"]
+__all__ = ["robustness_family", "learning_summary", "shortfalls", "true_elongation_stiffness",
+           "VARIATIONS"]
 
 
-def robustness_family(base: Scenario | None = None, *, mujoco: bool = True
-                      ) -> dict[str, Scenario]:
+def robustness_family(base: Scenario | None = None, *, mujoco: bool = True,
+                      variations: bool = True) -> dict[str, Scenario]:
     """``{case name: scenario}``: ``base`` (default ``Scenario.paper_1khz()``) and its plant
-    perturbed one way at a time; ``mujoco`` adds the physics-engine plant."""
+    perturbed one way at a time; ``variations`` adds the plant variations of a real arm
+    (:data:`VARIATIONS`), ``mujoco`` the physics-engine plant."""
     b = Scenario.paper_1khz() if base is None else base
     if not isinstance(b, Scenario):
         raise ValueError(f"base must be a pmarm.Scenario or None, got {type(b).__name__}")
@@ -44,15 +49,40 @@ def robustness_family(base: Scenario | None = None, *, mujoco: bool = True
         offset=3 * d.offset, slope=3 * d.slope, amplitude=3 * d.amplitude))
     cases["disturbance phase per trial"] = b.replace(disturbance=d.replace(
         amplitude=0.2, frequency=1.3, random_phase=True))
+    if variations:  # what a real arm adds (PlantVariations), one at a time, then together
+        for name, v in VARIATIONS.items():
+            cases[name] = b.replace(variations=v)
     if mujoco:
         cases["MuJoCo plant"] = b.replace(plant="mujoco")
     return cases
 
 
-def true_elongation_stiffness(sc: Scenario) -> float:
+#: the plant variations of :func:`robustness_family` (:class:`~pmarm.plants.PlantVariations`):
+#: a tool at the tip, muscles that differ, springs that harden and braids that rub, an arm that
+#: stiffens 1 % per trial, all of these together, and a tip force that never repeats
+VARIATIONS = {
+    "payload 0.4 kg": PlantVariations(payload_mass=0.4, payload_inertia=(2e-4, 2e-4, 4e-4)),
+    "PMA spread: stiffness +-20 %, rest +-5 mm": PlantVariations(stiffness_spread=0.2,
+                                                                  rest_spread=0.005),
+    "hardening springs h = 2, dry friction 1.5 N": PlantVariations(hardening=2.0, friction=1.5),
+    "stiffness drift +1 %/trial": PlantVariations(stiffness_drift=0.01),
+    "all of these together": PlantVariations(
+        payload_mass=0.4, payload_inertia=(2e-4, 2e-4, 4e-4), stiffness_spread=0.2,
+        rest_spread=0.005, hardening=2.0, friction=1.5, stiffness_drift=0.01),
+    "random tip force 0.3 N, 2 Hz (never repeats)": PlantVariations(
+        tip_force_std=(0.3, 0.3, 0.3), tip_force_bandwidth=2.0),
+}
+
+
+def true_elongation_stiffness(sc: Scenario) -> float | None:
     """The static stiffness of a section's elongation per PMA (N/m) that the scenario's plant
     is built with: the PMA spring, plus on MuJoCo a quarter of each section's axial joint
-    (a section's slide shared by its four PMAs). For reporting only."""
+    (a section's slide shared by its four PMAs). For reporting only. ``None`` where the plant's
+    variations leave no one stiffness to compare with (spread, hardening, friction, drift)."""
+    v = sc.variations
+    if (v.stiffness_scale or v.stiffness_spread or v.hardening or v.friction
+            or v.stiffness_drift):
+        return None
     k = sc.analytic.pma_stiffness
     if sc.plant == "mujoco":
         from ..plants.mujoco import AXIAL_STIFFNESS

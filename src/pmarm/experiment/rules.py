@@ -31,6 +31,23 @@ def channels_fit_the_arm(sc) -> None:
 
 
 @rule
+def variations_fit_the_arm(sc) -> None:
+    """`variations.stiffness_scale` and `variations.rest_offset` are empty or hold 4 entries per
+    section; `variations.hardening` is 0 with `plant = "mujoco"` (MuJoCo's tendon springs are
+    linear)."""
+    v, n = sc.variations, 4 * sc.arm.n_sections
+    wrong = [f"variations.{name} has {len(getattr(v, name))}" for name in ("stiffness_scale",
+                                                                         "rest_offset")
+             if len(getattr(v, name)) not in (0, n)]
+    if wrong:
+        raise ValueError(f"{' and '.join(wrong)} entries; each takes {n} (4 per section, PMA 1.."
+                         f"{n}), or leave it out for the same on every PMA")
+    if v.hardening and sc.plant == "mujoco":
+        raise ValueError(f"variations.hardening = {v.hardening!r} needs plant = \"analytic\" "
+                         f"(MuJoCo's tendon springs are linear)")
+
+
+@rule
 def dt_divides_the_trial(sc) -> None:
     """`dt` divides `T`: `T / dt` is a whole number of control steps."""
     steps = sc.T / sc.dt
@@ -105,11 +122,17 @@ def barrier_holds(sc) -> None:
 
 @rule
 def actuator_stage_fits(sc) -> None:
-    """with `actuator.kind = "pma"`: `actuator.end_length` < the arm's shortest `l_min`, and
+    """`actuator.force_limit` is empty or holds one entry per channel with `actuator.kind =
+    "ideal"`; with `actuator.kind = "pma"`: `actuator.end_length` < the arm's shortest `l_min`, and
     the braid extends over the whole length range, `actuator.thread_length` (or its default) >
     sqrt(3) (the longest `l_max` - `actuator.end_length`); with `actuator.compensation =
     "inverse"` the lag the driver inverts (`tau_model`, 0: `tau`) is not too long for the
     chamber's: a(`tau`) / a(`tau_model`) <= 1.5, a(x) = 1 - exp(-`dt` / x), a(0) = 1."""
+    lim = sc.actuator.force_limit
+    if lim and (len(lim) != sc.n or sc.actuator.pneumatic):
+        raise ValueError(f"actuator.force_limit has {len(lim)} entries; it takes {sc.n} "
+                         f"({sc._layout()}) with actuator.kind = \"ideal\" (the pneumatic "
+                         f"stage is limited by its pressures), or leave it out")
     if sc.actuator.pneumatic:  # the stage's own checks: the braid, the chamber, the driver
         a = sc.actuator
         model = a.model(sc.arm)
@@ -151,6 +174,6 @@ def below_nyquist(sc) -> None:
 
 
 #: the rules, in the order they run (and are listed)
-RULES = (channels_fit_the_arm, dt_divides_the_trial, kept_samples_end_at_T,
+RULES = (channels_fit_the_arm, variations_fit_the_arm, dt_divides_the_trial, kept_samples_end_at_T,
          physics_steps_divide_dt, reconstruction_inside_the_trial, lengths_in_range,
          barrier_holds, actuator_stage_fits, sensor_delay_fits, below_nyquist)

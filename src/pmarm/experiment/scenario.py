@@ -33,6 +33,7 @@ from ..kinematics import Arm, Section
 from ..kinematics.arm import PAPER_CONNECTOR
 from ..plants.analytic import AnalyticParams, Disturbance, TipForce
 from ..plants.mujoco import DEFAULT_DISKS
+from ..plants.variations import PlantVariations
 from .channels import BELOW_NYQUIST, CHANNEL_DEFAULTS, channel_defaults
 from .channels import channel_setting as _channel_setting
 from .channels import with_channel_settings as _with_channel_settings
@@ -135,6 +136,7 @@ class Scenario(NamedScenarios, Config):
     reference: ReferenceConfig = param(ReferenceConfig(), check=None)
     force: TipForce = param(TipForce(), check=None)
     disturbance: Disturbance = param(Disturbance(), check=None)
+    variations: PlantVariations = param(PlantVariations(), check=None)
     barrier: BarrierConfig = param(BarrierConfig(), check=None)
     sensor: SensorConfig = param(SensorConfig(), check=None)
     actuator: ActuatorConfig = param(ActuatorConfig(), check=None)

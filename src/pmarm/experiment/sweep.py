@@ -196,7 +196,7 @@ def run_batch(scenario: Scenario, controller: str, cases: Sequence[Mapping], tri
         rng = np.random.default_rng(sc.seed)
         mem = Memory()
         for k in range(trials):
-            rec, mem = simulate_trial(make_plant(sc, rng), ctrl, mem, ref, sc, engine=engine,
+            rec, mem = simulate_trial(make_plant(sc, rng, k), ctrl, mem, ref, sc, engine=engine,
                                       rng=noise_generator(sc.seed, k))
             for name, value in record_metrics(sc, ref, rec).items():
                 if name in out:

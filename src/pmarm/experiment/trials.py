@@ -30,11 +30,18 @@ __all__ = ["run_trials", "make_plant"]
 _NOTICE = threading.Lock()  # controllers run side by side: one first-compile notice
 
 
-def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Plant:
-    """The scenario's plant (``scenario.plant``), with a per-trial disturbance phase if asked."""
+def make_plant(scenario: Scenario, rng: np.random.Generator | None = None, trial: int = 0
+               ) -> Plant:
+    """The scenario's plant (``scenario.plant``) for trial ``trial`` (from 0), with a per-trial
+    disturbance phase if asked and the scenario's plant variations (``scenario.variations``:
+    the arm's spreads drawn once from the seed, the drift and the random tip force of this
+    trial)."""
     phase = 0.0
     if scenario.disturbance.random_phase and rng is not None:
         phase = float(rng.uniform(0.0, 2 * np.pi))
+    varied = scenario.variations.plant_arguments(4 * scenario.arm.n_sections,
+                                                 scenario.analytic.pma_stiffness, scenario.seed,
+                                                 trial, scenario.T)
     if scenario.plant == "mujoco":
         from ..plants.mujoco import MujocoPlant
 
@@ -43,10 +50,11 @@ def make_plant(scenario: Scenario, rng: np.random.Generator | None = None) -> Pl
                            disturbance_phase=phase, n_disks=scenario.mujoco_disks,
                            physics_dt=scenario.physics_dt, base=scenario.base.kind,
                            axial_rest="l_rest" if scenario.actuator.pneumatic else "nominal",
-                           surface=_surface(scenario))
+                           surface=_surface(scenario), **varied)
     return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
                          tip_force=scenario.force, physics_dt=scenario.physics_dt,
-                         disturbance_phase=phase, base=scenario.base.kind, surface=_surface(scenario))
+                         disturbance_phase=phase, base=scenario.base.kind, surface=_surface(scenario),
+                         **varied)
 
 
 def _surface(scenario: Scenario) -> tuple[float, float, float] | None:
@@ -162,7 +170,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         if records and stop is not None and stop():
             stopped = True
             break
-        p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng)
+        p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng, k)
         if progress is not None and k == start and engine != "reference":
 
             with _NOTICE:

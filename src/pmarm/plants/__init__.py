@@ -2,5 +2,7 @@
 
 from .analytic import AnalyticParams, AnalyticPlant, Disturbance, TipForce
 from .base import Plant
+from .variations import PlantVariations
 
-__all__ = ["Plant", "AnalyticPlant", "AnalyticParams", "Disturbance", "TipForce"]
+__all__ = ["Plant", "AnalyticPlant", "AnalyticParams", "Disturbance", "TipForce",
+           "PlantVariations"]

@@ -97,8 +97,10 @@ def _put(out, v):
 
 
 #: Preallocated arrays of one plant evaluation (:func:`make_work`); no allocation per step.
+#: ``z (4N,)`` is the one field that carries over from a step to the next: the dry-friction state
+#: of every PMA (:func:`friction_update`), zero at the start of a trial.
 Work = namedtuple("Work", "pos rot Jv Jw av aw w tops vcol wcol tip Jtip Jl Jm Rl Rm Rf pl pm beta "
-                          "x xd M h G fx MT Mq rhs")
+                          "x xd M h G fx MT Mq rhs z")
 
 
 @njit(cache=True)
@@ -113,7 +115,7 @@ def make_work(n_sec, n_q):
                 np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros(3),
                 np.zeros(6), np.zeros(nx), np.zeros(nx), np.zeros((nx, nx)), np.zeros(nx),
                 np.zeros(nx), np.zeros(nx), np.zeros((nx, n_q)), np.zeros((n_q, n_q)),
-                np.zeros(n_q))
+                np.zeros(n_q), np.zeros(4 * n_sec))
 
 
 @njit(cache=True)
@@ -389,7 +391,61 @@ def _cholesky_solve(A, b, y):
 #: base; 0 on a fixed base, whose kernel angles stay 0), then per section the (3, 4) map from
 #: its four PMA lengths to its arc coordinates (:func:`accel_into` relies on it). ``rest (4N,)``:
 #: each PMA's unloaded length. ``surface (4,)``: the compliant floor of :func:`surface_force`.
-Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g dist force surface")
+#: ``spring (3, 4N)``: per PMA the stiffness ``k``, the hardening ``h`` and ``1 / (l_max -
+#: l_rest)`` of :func:`spring_force`. ``friction (2,)``: the Coulomb level ``F_c`` (N, 0 = no
+#: friction) and pre-sliding stiffness ``sigma_0`` (N/m) of every PMA's Dahl friction
+#: (:func:`friction_update`). ``tipf (m, 3)``: a tip force (N, world frame) sampled every
+#: ``tipf_dt`` seconds from ``t = 0``, linear in between, held after its last sample (``m = 0``:
+#: none).
+Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g dist force surface "
+                            "spring friction tipf tipf_dt")
+
+
+@njit(cache=True)
+def spring_force(d, k, h, inv_span):
+    """Elastic force of a PMA stretched ``d = l - l_rest`` (m) from its rest length: the
+    hardening spring ``k(l) d`` with ``k(l) = k (1 + h xi^2)``, ``xi = d / (l_max - l_rest)``
+    (``inv_span = 1 / (l_max - l_rest)``); ``h = 0`` is the linear spring ``k d``."""
+    f = k * d
+    if h != 0.0:
+        xi = d * inv_span
+        f *= 1.0 + h * xi * xi
+    return f
+
+
+@njit(cache=True)
+def friction_update(z, dl, friction):
+    """The Dahl friction state ``z`` (m) of a PMA after it moved by ``dl`` (m): the friction
+    force is ``sigma_0 z`` against the motion, with
+    ``dz = dl - (sigma_0 / F_c) |dl| z`` (Dahl 1968; the LuGre model of Canudas de Wit et al.
+    1995 without its Stribeck and micro-damping terms). Over a step it is integrated exactly for
+    the step's displacement, ``z -> z_s + (z - z_s) exp(-sigma_0 |dl| / F_c)`` with
+    ``z_s = sign(dl) F_c / sigma_0``, so ``|sigma_0 z| <= F_c`` at any step size (an explicit
+    step of the same equation is unstable once ``sigma_0 |v| h / F_c > 2.8``)."""
+    if dl == 0.0:
+        return z
+    a = friction[1] / friction[0]
+    zs = friction[0] / friction[1] if dl > 0.0 else -friction[0] / friction[1]
+    return zs + (z - zs) * math.exp(-a * abs(dl))
+
+
+@njit(cache=True)
+def tip_force_at(t, tipf, tipf_dt, out):
+    """The sampled tip force of :data:`Model` at ``t`` into ``out (3,)`` (linear between samples,
+    the last one held)."""
+    m = tipf.shape[0]
+    s = t / tipf_dt
+    i = int(math.floor(s))
+    if i >= m - 1:
+        for a in range(3):
+            out[a] = tipf[m - 1, a]
+        return
+    if i < 0:
+        i = 0
+        s = 0.0
+    w = s - i
+    for a in range(3):
+        out[a] = tipf[i, a] + w * (tipf[i + 1, a] - tipf[i, a])
 
 
 @njit(cache=True)
@@ -457,6 +513,11 @@ def accel_into(t, q, qd, u, model, work, out):
     for i in range(nx):
         fx[i] = -(h[i] + G[i]) - f * (Jtip[0, i] * force[3] + Jtip[1, i] * force[4]
                                       + Jtip[2, i] * force[5]) + fs * Jtip[1, i]
+    if model.tipf.shape[0] > 0:  # a random tip force (PlantVariations.tip_force_std)
+        fr = work.pl  # scratch (3,)
+        tip_force_at(t, model.tipf, model.tipf_dt, fr)
+        for i in range(nx):
+            fx[i] += Jtip[0, i] * fr[0] + Jtip[1, i] * fr[1] + Jtip[2, i] * fr[2]
     # Mq = Tm^T M Tm; Tm = blockdiag(I_nb, A_1, .., A_N), A_i (3, 4) per section
     nb = model.nb
     MT, Mq, rhs = work.MT, work.Mq, work.rhs
@@ -483,10 +544,15 @@ def accel_into(t, q, qd, u, model, work, out):
             a0, a1_, a2_ = Tm[r0, c0 + i], Tm[r0 + 1, c0 + i], Tm[r0 + 2, c0 + i]
             for j in range(n):
                 Mq[c0 + i, j] = a0 * MT[r0, j] + a1_ * MT[r0 + 1, j] + a2_ * MT[r0 + 2, j]
-    rest = model.rest
+    rest, spring = model.rest, model.spring
+    rubs = model.friction[0] != 0.0
     for j in range(nb, n):
         Mq[j, j] += P[0]
-        rhs[j] -= P[1] * (q[j] - rest[j - nb]) + P[2] * qd[j]
+        p = j - nb
+        rhs[j] -= (spring_force(q[j] - rest[p], spring[0, p], spring[1, p], spring[2, p])
+                   + P[2] * qd[j])
+        if rubs:
+            rhs[j] -= model.friction[1] * work.z[p]
     for b in range(nb):
         Mq[b, b] += P[4]
         rhs[b] -= P[3] * qd[b]
@@ -529,9 +595,14 @@ def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
         ok &= accel_into(t + h, qs, v3, u, model, work, k4)
         if not ok:
             return False
+        rubs = model.friction[0] != 0.0
+        nb = model.nb
         for j in range(n):
-            q[j] += (h / 6.0) * (v2[j] + v3[j])
+            dq = (h / 6.0) * (v2[j] + v3[j])
+            q[j] += dq
             qd[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            if rubs and j >= nb:  # held over the substep, updated from its displacement
+                work.z[j - nb] = friction_update(work.z[j - nb], dq, model.friction)
         t += h
     return True
 

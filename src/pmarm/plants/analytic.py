@@ -148,6 +148,69 @@ class TipForce(Config):
         return e / np.linalg.norm(e)
 
 
+def pma_vector(name: str, value, n_pma: int, check: str) -> np.ndarray:
+    """A per-PMA setting as an array of ``n_pma``: a number for every PMA, or ``n_pma`` of them
+    (4 per section), finite (``check="nonneg"``: and >= 0); else a ValueError naming it."""
+    v = np.asarray(value, float)
+    if v.ndim == 0:
+        v = np.full(n_pma, float(v))
+    if v.shape != (n_pma,):
+        raise ValueError(f"{name} must be a number or {n_pma} of them (4 per section), got "
+                         f"shape {v.shape}")
+    if not np.isfinite(v).all() or (check == "nonneg" and (v < 0).any()):
+        raise ValueError(f"{name} must be finite{' and >= 0' * (check == 'nonneg')}, got "
+                         f"{v.tolist()}")
+    return v
+
+
+def _friction(friction) -> np.ndarray:
+    """``[F_c, sigma_0]`` of the kernel (:func:`._kernel.friction_update`); zeros for none."""
+    if friction is None:
+        return np.zeros(2)
+    try:
+        fc, sigma = (float(v) for v in friction)
+    except (TypeError, ValueError):
+        raise ValueError(f"friction must be (F_c, sigma_0) in N and N/m, got {friction!r}") from None
+    if not (math.isfinite(fc) and fc >= 0 and math.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"friction must be (F_c >= 0, sigma_0 > 0), finite, got {friction!r}")
+    return np.array([fc, sigma]) if fc > 0 else np.zeros(2)
+
+
+def _payload(payload) -> tuple[float, list[float]]:
+    """``(mass, [Ix, Iy, Iz])`` of a payload ``(mass, inertia)``; a ValueError otherwise."""
+    try:
+        mass, inertia = payload
+        mass = float(mass)
+        inertia = [float(v) for v in inertia]
+    except (TypeError, ValueError):
+        raise ValueError(f"payload must be (mass, (Ix, Iy, Iz)) in kg and kg m^2, got "
+                         f"{payload!r}") from None
+    if not (len(inertia) == 3 and math.isfinite(mass) and mass >= 0
+            and all(math.isfinite(v) and v >= 0 for v in inertia)):
+        raise ValueError(f"payload must be (mass >= 0, (Ix, Iy, Iz) >= 0), finite, got "
+                         f"{payload!r}")
+    return mass, inertia
+
+
+def _random_force(random_force) -> tuple[np.ndarray, float]:
+    """``(samples (m, 3), dt)`` of the kernel's sampled tip force; ``(0, 3)`` for none."""
+    if random_force is None:
+        return np.zeros((0, 3)), 1.0
+    try:
+        samples, step = random_force
+        samples = np.asarray(samples, float)
+        step = float(step)
+    except (TypeError, ValueError):
+        raise ValueError(f"random_force must be (samples (m, 3) in N, dt in s), got "
+                         f"{type(random_force).__name__}") from None
+    if samples.ndim != 2 or samples.shape[1] != 3 or samples.shape[0] < 1:
+        raise ValueError(f"random_force's samples must have shape (m >= 1, 3), got "
+                         f"{samples.shape}")
+    if not (np.isfinite(samples).all() and math.isfinite(step) and step > 0):
+        raise ValueError("random_force must be finite samples with a sample step > 0")
+    return np.ascontiguousarray(samples), step
+
+
 class AnalyticPlant:
     """The analytic plant behind the :class:`~pmarm.plants.Plant` protocol.
 
@@ -157,12 +220,26 @@ class AnalyticPlant:
     mid-range arm (as :class:`~pmarm.plants.mujoco.MujocoPlant`'s surface), pushing the tip up
     with ``max(k delta - c y', 0)`` at penetration ``delta``. Model terms (``mass_matrix``, ``coriolis``,
     ``gravity``, ``energy``) are public for analysis and tests; controllers must not use them.
+
+    A real arm's differences from the nominal one (:class:`~pmarm.plants.variations.
+    PlantVariations` makes them from a scenario): ``pma_stiffness`` (N/m, one number or 4N)
+    replaces ``params.pma_stiffness`` PMA by PMA; ``rest_offset`` (m, one number or 4N) shifts
+    each PMA's rest length; ``hardening`` ``h`` makes each spring ``k (1 + h xi^2) (l -
+    l_rest)``, ``xi = (l - l_rest) / (l_max - l_rest)``; ``payload = (mass, (Ix, Iy, Iz))`` (kg,
+    kg m^2) sits at the tip plate's centre; ``friction = (F_c, sigma_0)`` (N, N/m) is each PMA's
+    Dahl dry friction, its state carried from step to step (:meth:`friction_force`; ``reset``
+    starts it stuck); ``random_force = (samples (m, 3), dt)`` is a force on the tip (N, world
+    frame) sampled every ``dt`` s from ``t = 0``. All of it runs in the kernel, so the compiled
+    trial loop simulates it as :meth:`step` does.
     """
 
     def __init__(self, arm: Arm | None = None, params: AnalyticParams | None = None, *,
                  disturbance: Disturbance | None = None, tip_force: TipForce | None = None,
                  physics_dt: float = 1e-4, disturbance_phase: float = 0.0, base: str = "scara",
-                 surface: tuple[float, float, float] | None = None):
+                 surface: tuple[float, float, float] | None = None,
+                 pma_stiffness=None, rest_offset=None, hardening: float = 0.0,
+                 payload: tuple | None = None, friction: tuple[float, float] | None = None,
+                 random_force: tuple | None = None):
         self.arm = Arm.paper() if arm is None else arm
         if not isinstance(self.arm, Arm):
             raise ValueError(f"arm must be a pmarm.Arm, got {type(arm).__name__}")
@@ -196,11 +273,27 @@ class AnalyticPlant:
             mass += [ms * p.section_mass, ms * p.plate_mass]
             mp = ms * p.plate_mass
             inertia += [[0.0, 0.0, 0.0], [mp * r * r / 4, mp * r * r / 4, mp * r * r / 2]]
-        self._mass = np.array(mass)
-        self._inertia = np.array(inertia)
         self._P = np.array([ms * p.pma_axial_mass, p.pma_stiffness, p.pma_damping,
                             p.scara_damping, ms * p.scara_rotor_inertia])
+        n_pma = arm.n_pma
         self._rest = np.repeat([s.l_rest for s in arm.sections], 4)
+        if rest_offset is not None:
+            self._rest = self._rest + pma_vector("rest_offset", rest_offset, n_pma, "finite")
+        k = (np.full(n_pma, float(p.pma_stiffness)) if pma_stiffness is None
+             else pma_vector("pma_stiffness", pma_stiffness, n_pma, "nonneg"))
+        h = check_positive("hardening", hardening, allow_zero=True)
+        span = np.repeat([s.l_max - s.l_rest for s in arm.sections], 4)
+        if h and not (span > 0).all():
+            raise ValueError("hardening needs every section's l_max above its l_rest (xi = "
+                             "(l - l_rest) / (l_max - l_rest))")
+        self._spring = np.stack([k, np.full(n_pma, h), 1.0 / np.where(span > 0, span, 1.0)])
+        self._friction = _friction(friction)
+        if payload is not None:
+            pm, pI = _payload(payload)
+            mass[-1] += pm  # the last top body: its COM is the tip plate's centre
+            inertia[-1] = [a + b for a, b in zip(inertia[-1], pI, strict=True)]
+        self._mass = np.array(mass)
+        self._inertia = np.array(inertia)
         Tm = np.zeros((2 + 3 * N, self.n))
         for b in range(nb):
             Tm[b, b] = 1.0
@@ -215,11 +308,15 @@ class AnalyticPlant:
         else:
             self._force = np.zeros(7)
         self._surface = self._floor(surface)
+        tipf, tipf_dt = _random_force(random_force)
         self._model = _kernel.Model(P=self._P, Tm=self._Tm, n_sec=int(N), nb=int(nb),
                                     rest=self._rest, conn=self._conn, com=self._com, a1=self._a1,
                                     a2=self._a2, mass=self._mass, inertia=self._inertia,
                                     g=float(p.gravity), dist=self._dist, force=self._force,
-                                    surface=self._surface)
+                                    surface=self._surface, spring=self._spring,
+                                    friction=self._friction, tipf=tipf, tipf_dt=tipf_dt)
+        self._work = _kernel.make_work(int(N), self.n)  # its z: the PMAs' friction state
+        self._scratch = np.empty((7, self.n))
         self._t = 0.0
         self._q = np.concatenate([np.zeros(nb), arm.neutral()])
         self._qd = np.zeros(self.n)
@@ -244,16 +341,26 @@ class AnalyticPlant:
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         self._q = self._vector("q0", q0).copy()
         self._qd = self._vector("qd0", qd0).copy()
+        self._work.z[:] = 0.0  # the friction sticks where the trial starts
         self._t = 0.0
 
     def step(self, u: np.ndarray, dt: float) -> None:
         u = self._vector("u", u)
         n_sub = substeps(dt, self.physics_dt)
-        q, qd, ok = _kernel.rk4(self._t, self._q, self._qd, u, dt, n_sub, self.kernel_model)
-        if not ok:
+        q, qd, z = self._q.copy(), self._qd.copy(), self._work.z.copy()
+        if not _kernel.rk4_into(self._t, q, qd, u, dt, n_sub, self.kernel_model, self._work,
+                                self._scratch):
+            self._work.z[:] = z  # the state stays as it was
             raise FloatingPointError(not_positive_definite(self._t))
         self._q, self._qd = q, qd
         self._t += float(dt)
+
+    def friction_force(self) -> np.ndarray:
+        """The dry-friction force on each PMA now (N, along its length: ``-sigma_0 z``, against
+        its sliding, at most ``F_c``; zeros without friction): (4N,)."""
+        if not self._friction[0]:
+            return np.zeros(self.arm.n_pma)
+        return -self._friction[1] * self._work.z
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self._q.copy(), self._qd.copy()
@@ -299,7 +406,10 @@ class AnalyticPlant:
         """``G(q)`` from the kernel's gravity gradient ``Gx``, plus the PMA springs."""
         G = self._Tm.T @ Gx
         nb = self.n_base
-        G[nb:] += self._P[1] * (np.asarray(q, float)[nb:] - self._rest)
+        k, h, inv = self._spring
+        d = np.asarray(q, float)[nb:] - self._rest
+        xi = d * inv
+        G[nb:] += k * d * (1.0 + h * xi * xi) if h.any() else k * d  # as the kernel's
         return G
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -343,8 +453,9 @@ class AnalyticPlant:
         q = self._vector("q", q)
         m = self._model
         Vg = _kernel.potential_x(self._Tm @ q, m.n_sec, m.conn, m.com, m.a1, m.a2, m.mass, m.g)
-        k = self._P[1]
-        return float(Vg + 0.5 * k * np.sum((q[self.n_base:] - self._rest) ** 2))
+        k, h, inv = self._spring  # of k (1 + h (d inv)^2) d: k d^2 / 2 + k h inv^2 d^4 / 4
+        d = q[self.n_base:] - self._rest
+        return float(Vg + np.sum(k * d**2 * (0.5 + 0.25 * h * (d * inv) ** 2)))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q) = dV/dq`` (n,)."""

@@ -41,7 +41,8 @@ def _fmt(*v: float) -> str:
 def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, timestep: float = 5e-4,
          bend_stiffness: float = 2.0, axial_stiffness: float = AXIAL_STIFFNESS,
          joint_damping: float = 0.05, surface: tuple[float, float, float] | None = None,
-         base: str = "scara", axial_rest: str = "nominal") -> str:
+         base: str = "scara", axial_rest: str = "nominal", pma_stiffness=None,
+         rest_offset=None, payload: tuple | None = None, friction: float = 0.0) -> str:
     """MJCF text of ``arm`` on the SCARA base (``base="scara"``) or hanging from the world
     origin (``"fixed"``).
 
@@ -54,6 +55,10 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, time
     it. ``axial_rest``: where a section's stretching spring is slack, ``"nominal"`` (mid-range,
     where the chain is built) or ``"l_rest"`` (its PMAs' unloaded length: an arm of extensor
     PMAs, whose vented sections rest at their shortest, docs/actuation.md).
+    ``pma_stiffness (4N,)`` and ``rest_offset (4N,)`` give each PMA tendon its own stiffness and
+    a shifted rest length; ``payload = (mass, (Ix, Iy, Iz))`` is a body welded to the last top
+    plate at its centre; ``friction`` (N) is every PMA tendon's dry friction (MuJoCo's
+    ``frictionloss``, a Coulomb level; :class:`~pmarm.plants.variations.PlantVariations`).
     """
     if axial_rest not in ("nominal", "l_rest"):
         raise ValueError(f"axial_rest must be 'nominal' or 'l_rest', got {axial_rest!r}")
@@ -100,6 +105,9 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, time
         if surface is not None and i == arm.n_sections - 1:
             tip = ('<geom name="tip" type="sphere" size="0.01" mass="0" contype="1" '
                    'conaffinity="1" rgba=".2 .2 .2 1"/>')
+        if payload is not None and i == arm.n_sections - 1 and payload[0] > 0:
+            tip += (f'<body name="payload"><inertial pos="0 0 0" mass="{_fmt(payload[0])}" '
+                    f'diaginertia="{_fmt(*(max(v, 1e-12) for v in payload[1]))}"/></body>')
         inner = (f'<body name="s{i}_top" pos="0 0 {_fmt(h / 2)}">{sites(f"s{i}_top", s.d)}'
                  f'<geom type="cylinder" size="{_fmt(r, 0.003)}" pos="0 0 {_fmt(conn / 2)}" '
                  f'mass="{_fmt(top_mass)}" rgba=".6 .6 .7 1"/>{tip}{nxt}</body>')
@@ -123,9 +131,12 @@ def mjcf(arm: Arm, params: AnalyticParams, *, n_disks: int = DEFAULT_DISKS, time
         for j in range(4):
             path = ([f"s{i}_base_p{j}"] + [f"s{i}_d{k}_p{j}" for k in range(1, N + 1)]
                     + [f"s{i}_top_p{j}"])
-            rest = arm.sections[i].l_rest
-            tendons += (f'<spatial name="pma{4 * i + j + 1}" stiffness="{_fmt(p.pma_stiffness)}" '
-                        f'springlength="{_fmt(rest)}" damping="{_fmt(p.pma_damping)}">'
+            c = 4 * i + j
+            rest = arm.sections[i].l_rest + (0.0 if rest_offset is None else rest_offset[c])
+            k = p.pma_stiffness if pma_stiffness is None else pma_stiffness[c]
+            rub = f' frictionloss="{_fmt(friction)}"' if friction else ""
+            tendons += (f'<spatial name="pma{c + 1}" stiffness="{_fmt(k)}" '
+                        f'springlength="{_fmt(rest)}" damping="{_fmt(p.pma_damping)}"{rub}>'
                         + "".join(f'<site site="{sname}"/>' for sname in path) + '</spatial>')
             actuators += (f'<general name="pma{4 * i + j + 1}" tendon="pma{4 * i + j + 1}" '
                           f'gainprm="1" biasprm="0 0 0"/>')
@@ -182,7 +193,9 @@ class MujocoPlant:
                  disturbance_phase: float = 0.0, n_disks: int = DEFAULT_DISKS,
                  physics_dt: float = 5e-4,
                  surface: tuple[float, float, float] | None = None, base: str = "scara",
-                 **stiffness):
+                 pma_stiffness=None, rest_offset=None, payload: tuple | None = None,
+                 friction: tuple[float, float] | None = None, random_force: tuple | None = None,
+                 hardening: float = 0.0, **stiffness):
         try:
             import mujoco
         except ImportError:  # pragma: no cover - depends on the environment
@@ -195,8 +208,21 @@ class MujocoPlant:
         self.n_disks = n_disks
         self.base = check_base(base)
         self.n_base = base_joints(base)
+        from .analytic import _friction, _payload, _random_force, pma_vector
+
+        if hardening:
+            raise ValueError(f"hardening = {hardening!r} is not available on the MuJoCo plant "
+                             f"(its tendon springs are linear)")
+        n_pma = self.arm.n_pma
         self.xml = mjcf(self.arm, self.params, n_disks=n_disks, timestep=physics_dt,
-                        surface=surface, base=base, **stiffness)
+                        surface=surface, base=base,
+                        pma_stiffness=None if pma_stiffness is None else pma_vector(
+                            "pma_stiffness", pma_stiffness, n_pma, "nonneg"),
+                        rest_offset=None if rest_offset is None else pma_vector(
+                            "rest_offset", rest_offset, n_pma, "finite"),
+                        payload=None if payload is None else _payload(payload),
+                        friction=float(_friction(friction)[0]), **stiffness)
+        self._random = _random_force(random_force) if random_force is not None else None
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.n = self.n_base + self.arm.n_pma
@@ -248,8 +274,22 @@ class MujocoPlant:
             self.data.ctrl[:] = ctrl
             if self._force is not None:  # the environment pushes back on the tip (Eq. 32)
                 self.data.xfrc_applied[self._tip, :3] = -self._force(t) * self._force.unit()
+            if self._random is not None:  # the random tip force, as the analytic plant's
+                f = self._random_at(t)
+                self.data.xfrc_applied[self._tip, :3] = f + (
+                    0.0 if self._force is None else -self._force(t) * self._force.unit())
             self._mj.mj_step(self.model, self.data)
         self._t += float(dt)
+
+    def _random_at(self, t: float) -> np.ndarray:
+        """The random tip force at ``t`` (linear between its samples, the last one held)."""
+        samples, step = self._random
+        s = t / step
+        i = min(int(s), samples.shape[0] - 1)
+        if i >= samples.shape[0] - 1:
+            return samples[-1]
+        w = s - i
+        return samples[i] + w * (samples[i + 1] - samples[i])
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.data
