@@ -10,7 +10,8 @@ __all__ = ["REGISTERED", "CONTROLLERS", "OUT", "REPRODUCE_RECORD"]
 #: :class:`~pmarm.experiment.named.NamedScenarios` that makes it (``Scenario.<constructor>()``;
 #: :data:`~pmarm.experiment.scenario.SCENARIOS` holds them)
 REGISTERED = {"paper": "paper", "paper_1khz": "paper_1khz", "paper_tuned": "paper_tuned",
-              "contact": "contact_demo", "contact_analytic": "contact_analytic"}
+              "contact": "contact_demo", "contact_analytic": "contact_analytic",
+              "realistic": "realistic"}
 #: the controllers of ``pmarm run`` and ``pmarm reproduce`` without ``--controllers``
 CONTROLLERS = ("ilbc", "iilsmc", "pd", "ilbc_practical")
 #: the output folder without ``--out``

@@ -324,13 +324,18 @@ def actuate(k, u, qm, q, prm, st, out):
     n = u.shape[0]
     if not prm.pneumatic:
         lim = prm.limit
+        clipped = 0
         for j in range(n):
             out[j] = u[j]
             if lim.shape[0] > 0:  # the actuator saturates (a NaN passes, for the guards)
                 if u[j] > lim[j]:
                     out[j] = lim[j]
+                    clipped += 1
                 elif u[j] < -lim[j]:
                     out[j] = -lim[j]
+                    clipped += 1
+        if lim.shape[0] > 0:
+            st.saturated[k] = clipped
         return
     nb = prm.n_base
     m = n - nb
@@ -419,21 +424,24 @@ class Stage:
                              f"{np.size(limit)}")
         self.prm = stage_params(model, n_base, dt, tau, slew, tau_model, limit)
         self.ideal = model is None
+        self.limited = self.ideal and self.prm.limit.size > 0  # it records its clipping
         m = 0 if self.ideal else n - n_base
         rows = 1 if self.ideal else n_samples
         self.st = StageState(p=np.zeros(max(m, 1)), rec_p=np.zeros((rows, max(m, 1))),
                              rec_pc=np.zeros((rows, max(m, 1))),
-                             saturated=np.zeros(rows, np.int64))
+                             saturated=np.zeros(n_samples if self.limited else rows, np.int64))
 
     p = Forward("st", "rec_p", "``(n_samples, PMAs)``: the chambers' pressures at every sample (Pa).")
     p_cmd = Forward("st", "rec_pc", "``(n_samples, PMAs)``: the valve commands (Pa).")
     saturated = Forward("st", "saturated",
-                        "``(n_samples,)``: how many PMAs could not make the commanded force.")
+                        "``(n_samples,)``: how many PMAs could not make the commanded force "
+                        "(of a limited ideal actuator: how many channels it clipped).")
 
     def records(self) -> dict:
-        """``p``, ``p_cmd`` and ``saturated`` of the trial (empty for the ideal actuator)."""
+        """``p``, ``p_cmd`` and ``saturated`` of the trial; of the ideal actuator, only
+        ``saturated`` (the channels it clipped) where it has a limit, else nothing."""
         if self.ideal:
-            return {}
+            return {"saturated": self.saturated} if self.limited else {}
         return {"p": self.p, "p_cmd": self.p_cmd, "saturated": self.saturated}
 
     def close(self, applied: int, n_valid: int) -> None:

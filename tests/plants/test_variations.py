@@ -188,3 +188,40 @@ def test_mujoco_carries_the_payload_the_spread_and_the_friction():
     np.testing.assert_allclose(stiff.model.tendon_stiffness.ravel(), np.linspace(300, 700, 8))
     with pytest.raises(ValueError, match="hardening"):
         MujocoPlant(hardening=1.0)
+
+
+def test_a_limited_ideal_actuator_records_and_reports_what_it_clipped(tmp_path):
+    from pmarm.experiment import load, save
+
+    sc = Scenario.paper_1khz()
+    sc = sc.replace(trials=2, T=1.0, actuator=sc.actuator.replace(
+        force_limit=(np.inf, np.inf) + (9.0,) * 8))
+    lines = []
+    fast = run_trials(sc, "ilbc_practical", engine="compiled", progress=lines.append)
+    ref = run_trials(sc, "ilbc_practical", engine="reference")
+    np.testing.assert_array_equal(fast["saturated"].values, ref["saturated"].values)
+    n = fast["n_saturated"].values
+    assert (n > 0).all() and (n == (fast["saturated"].values > 0).sum(axis=1)).all()
+    assert fast["saturated"].values.max() <= 8  # the PMA channels only: the SCARA has no limit
+    assert "p" not in fast  # no pressures: an ideal actuator
+    assert f"could not make the commanded force on {n[0]} of its 1000 steps" in lines[0]
+    back = load(save(fast, tmp_path / "r.nc"))
+    np.testing.assert_array_equal(back["n_saturated"].values, n)
+    free = run_trials(sc.replace(actuator=sc.actuator.replace(force_limit=())), "ilbc_practical",
+                      trials=1)
+    assert "saturated" not in free and np.abs(free["u"].values[0, :, 2:]).max() > 9.0
+
+
+def test_the_realistic_scenario_is_its_example_file_and_runs_compiled():
+    from pmarm.control import make_controller
+    from pmarm.experiment._compiled import supports
+
+    sc = Scenario.named("realistic")
+    assert Scenario.from_toml("examples/realistic.toml") == sc
+    assert sc.arm.n_sections == 3 and sc.n_base == 2 and sc.actuator.pneumatic
+    assert (sc.sensor.delay, sc.sensor.position_noise, sc.sensor.velocity) == (
+        0.003, 1e-4, "differentiated")
+    v = sc.variations
+    assert (v.payload_mass, v.friction, v.stiffness_spread, v.rest_spread) == (0.3, 1.0, 0.15, 0.003)
+    for name in ("ilbc_practical", "ilc_pd", "ilc_norm_optimal"):
+        assert supports(make_plant(sc), make_controller(name, sc), sc) is None, name

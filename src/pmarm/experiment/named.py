@@ -77,6 +77,35 @@ class NamedScenarios:
         return cls.from_toml_text(text, "the packaged paper_tuned.toml")
 
     @classmethod
+    def realistic(cls) -> Scenario:
+        """A lab's arm, every effect at once: three tapered sections on the SCARA base
+        (``examples/arms/three_sections_scara.toml``), extensor PMAs through 20 ms chambers,
+        lengths measured 3 ms late with 0.1 mm of noise and differentiated velocity, a 0.3 kg
+        tool at the tip, 1 N of dry friction in every PMA, stiffness +-15 % and rest length
+        +-3 mm from PMA to PMA (one draw from the seed); 1 kHz, 21 trials
+        (``examples/realistic.toml``).
+
+        It is what a real arm asks of a controller, not a case every controller meets: the
+        default ``ilbc_practical`` does not hold on it yet (docs/learning.md).
+        """
+        from ..plants.variations import PlantVariations
+        from .parts import ArmConfig, SectionConfig
+
+        base = cls()
+        arm = ArmConfig(sections=(SectionConfig(d=0.04, l_min=0.18, l_max=0.30),
+                                  SectionConfig(d=0.035, l_min=0.165, l_max=0.265),
+                                  SectionConfig(d=0.028, l_min=0.14, l_max=0.22)),
+                        connectors=(0.05, 0.04))
+        return cls(
+            name="realistic", dt=1e-3, physics_dt=5e-4, trials=21, arm=arm,
+            actuator=base.actuator.replace(kind="pma"),
+            sensor=base.sensor.replace(delay=0.003, position_noise=1e-4,
+                                       velocity="differentiated"),
+            variations=PlantVariations(payload_mass=0.3, payload_inertia=(1.5e-4, 1.5e-4, 3e-4),
+                                       friction=1.0, stiffness_spread=0.15, rest_spread=0.003),
+        )
+
+    @classmethod
     def named(cls, name: str) -> Scenario:
         """A registered scenario by name (see :data:`SCENARIOS`)."""
         try:

@@ -160,6 +160,8 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     if "section" in ds.dims:
         ds = ds.assign_coords(section=np.arange(1, ds.sizes["section"] + 1))
     if records and "saturated_steps" in records[0].metrics:
+        _add_saturation(ds, sc, records)
+    if records and "max_p" in records[0].metrics:
         _add_pressures(ds, sc, records)
     if records and "rms_force_error" in records[0].metrics:
         none = np.zeros(len(t))
@@ -184,16 +186,23 @@ def _add_pressures(ds: xr.Dataset, sc: Scenario, records) -> None:
                {"long_name": "chamber gauge pressure at the sample", "units": "Pa"})
     ds["p_cmd"] = (dims, np.stack([none if r.p_cmd is None else r.p_cmd for r in records]),
                    {"long_name": "valve command held over the next step", "units": "Pa"})
-    sat = np.stack([np.zeros(ds.sizes["time"], np.int64) if r.saturated is None
-                    else r.saturated for r in records])
-    ds["saturated"] = (("trial", "time"), sat,
-                       {"long_name": "PMAs whose commanded force they could not make"})
-    ds["n_saturated"] = ("trial", np.array([r.metrics["saturated_steps"] for r in records],
-                                           dtype=np.int64),
-                         {"long_name": "steps on which some PMA could not make its commanded "
-                                       "force (all of the trial's steps)"})
     ds.coords["pma"] = pmas
     ds.attrs["p_max"] = sc.actuator.p_max
+
+
+def _add_saturation(ds: xr.Dataset, sc: Scenario, records) -> None:
+    """What the actuators could not make: per sample the PMAs whose force the pneumatic stage
+    could not make, or the channels a limited ideal actuator clipped
+    (``actuator.force_limit``); per trial the steps with any."""
+    what = ("PMAs whose commanded force they could not make" if sc.actuator.pneumatic
+            else "channels whose command the actuator clipped (actuator.force_limit)")
+    sat = np.stack([np.zeros(ds.sizes["time"], np.int64) if r.saturated is None
+                    else r.saturated for r in records])
+    ds["saturated"] = (("trial", "time"), sat, {"long_name": what})
+    ds["n_saturated"] = ("trial", np.array([r.metrics["saturated_steps"] for r in records],
+                                           dtype=np.int64),
+                         {"long_name": "steps on which some actuator could not make its "
+                                       "commanded force (all of the trial's steps)"})
 
 
 def _measured(records, name: str, true: np.ndarray) -> np.ndarray:
@@ -352,8 +361,9 @@ def _series_metrics(ds: xr.Dataset) -> dict[str, np.ndarray]:
     figs = _figures(ds["x_ref"].values - ds["q"].values, ds["u"].values, valid,
                     ds["time"].values >= ds.attrs["rho"] - 1e-12, np.asarray(ds["group"].values),
                     ds["psi"].values, float(ds.attrs["dt"]), force, float(ds.attrs.get("F_id", 0)))
-    if "n_saturated" in ds:  # pneumatic actuators
+    if "n_saturated" in ds:  # pneumatic actuators, or a limited ideal one
         figs["saturated_steps"] = ds["n_saturated"].values
+    if "p" in ds:
         figs["max_p"] = np.where(valid[:, :, None], ds["p"].values, 0.0).max(axis=(1, 2))
     return figs
 
@@ -369,8 +379,9 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
                     reference.psi, sc.dt,
                     None if rec.force is None else rec.force[None], sc.reference.F_id)
     out = {k: v[0].item() for k, v in figs.items()}
-    if rec.saturated is not None:  # pneumatic actuators
+    if rec.saturated is not None:  # pneumatic actuators, or a limited ideal one
         out["saturated_steps"] = int(np.count_nonzero(rec.saturated))
+    if rec.p is not None:
         out["max_p"] = float(np.where(valid[0][:, None], rec.p, 0.0).max())
     out["n_valid"] = int(rec.n_valid)
     return out

@@ -62,6 +62,18 @@ def _surface(scenario: Scenario) -> tuple[float, float, float] | None:
     return (c.gap, c.stiffness, c.damping) if c.enabled else None
 
 
+def _infeasible(rec) -> str:
+    """What of a finished trial the actuators could not make, for its progress line ("" for
+    none, and for a trial whose status says it already)."""
+    if rec.saturated is None or "could not make" in rec.status:
+        return ""
+    steps = int(np.count_nonzero(rec.saturated[: max(rec.n_valid - 1, 0)]))
+    if not steps:
+        return ""
+    return (f" (the actuators could not make the commanded force on {steps} of its "
+            f"{max(rec.n_valid - 1, 1)} steps, {100 * steps / max(rec.n_valid - 1, 1):.0f} %)")
+
+
 def _drop_series(scenario: Scenario, reference, records: list, ckpt: Checkpoint | None) -> None:
     """Drop the time series of the trials that ``scenario.record`` no longer keeps now that
     another trial has ended (the last trial is no longer the last), in memory and in the
@@ -184,7 +196,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             ckpt.save(k, records[-1], mem, rng)
         _drop_series(scenario, reference, records, ckpt)
         if progress is not None:
-            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}")
+            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}{_infeasible(rec)}")
     ds = trial_dataset(scenario, name, reference, records)
     ds.attrs["memory"] = mem
     if stopped:
