@@ -100,7 +100,8 @@ class PracticalGains(NamedTuple):
     f_damping dt)`` and ``damping (n,)``, the barrier's caps ``barrier_stiffness`` and
     ``bending_cap (n,)``, the arc integral's ``ki_elongation, ki_bending``, ``n_base`` base
     joints; ``pneumatic`` and ``pma`` the PMA model the integrators' anti-windup reads
-    (:func:`saturation`; a placeholder with ideal actuators)."""
+    (:func:`saturation`; a placeholder with ideal actuators), ``limit (n,)`` an ideal
+    actuator's force limit per channel it reads instead (``inf``: none; empty: no limit)."""
 
     k1: float
     Q1: float
@@ -117,6 +118,7 @@ class PracticalGains(NamedTuple):
     bending_cap: np.ndarray
     pneumatic: bool
     pma: PMAParams
+    limit: np.ndarray
 
 
 class PracticalState(NamedTuple):
@@ -197,10 +199,13 @@ def damping_filter(f: float, dt: float) -> float:
     return float(1.0 - np.exp(-2.0 * np.pi * f * dt))
 
 
-def practical_gains(cfg, n: int, n_base: int, dt: float, actuator=None) -> PracticalGains:
+def practical_gains(cfg, n: int, n_base: int, dt: float, actuator=None, limit=None
+                    ) -> PracticalGains:
     """From a ``PracticalConfig`` at the control step ``dt``; ``actuator`` the PMA model (an
-    :class:`~pmarm.actuators.ExtensorMcKibben`; ``None``: ideal actuators)."""
+    :class:`~pmarm.actuators.ExtensorMcKibben`; ``None``: ideal actuators), ``limit`` the
+    ideal actuators' force limit per channel (``None``: none)."""
     return PracticalGains(
+        limit=np.zeros(0) if limit is None else vector(limit, n),
         k1=float(cfg.k1), Q1=float(cfg.Q1), k2=float(cfg.k2), k3=float(cfg.k3), eps=float(cfg.eps),
         gamma=float(cfg.gamma), a_damping=damping_filter(cfg.f_damping, dt),
         barrier_stiffness=float(cfg.barrier_stiffness), n_base=int(n_base),
@@ -238,7 +243,8 @@ def laws(**given) -> Laws:
         practical=PracticalGains(k1=0.0, Q1=0.0, k2=0.0, k3=0.0, eps=1.0, gamma=0.0,
                                  a_damping=0.0, barrier_stiffness=0.0, n_base=0,
                                  ki_elongation=0.0, ki_bending=0.0, damping=one,
-                                 bending_cap=one, pneumatic=False, pma=pma_placeholder()),
+                                 bending_cap=one, pneumatic=False, pma=pma_placeholder(),
+                                 limit=np.zeros(0)),
         ilc=ILCGains(kp=one, kd=one, damping=one, a_damping=0.0, n_base=0))
     out.update(given)
     return Laws(**out)
@@ -313,16 +319,23 @@ def arc_integral(s1, ki_e, ki_b, nb, dt, w, sat):
 
 
 @njit(cache=True)
-def saturation(u, x1, n_base, pneumatic, pma, sat):
+def saturation(u, x1, n_base, pneumatic, pma, limit, sat):
     """``sat[j]``: 1 where the command ``u[j]`` is above the force the PMA can make at the
     measured length ``x1[j]`` (at ``pma.p_max``), -1 where it is below its force at 0 Pa, else
-    0; 0 on the ``n_base`` base joints and with the ideal actuator (``pneumatic`` False).
+    0; 0 on the ``n_base`` base joints. With the ideal actuator (``pneumatic`` False): 1 above
+    ``limit[j]``, -1 below ``-limit[j]`` on every channel (nothing for an empty ``limit``).
     ``pma``: :class:`pmarm.actuators.PMAParams`; a length outside ``[l_lo, l_hi]`` counts at
     the nearest end, as the driver takes it."""
     n = u.shape[0]
     for j in range(n):
         sat[j] = 0.0
     if not pneumatic:
+        if limit.shape[0] == n:
+            for j in range(n):
+                if u[j] > limit[j]:
+                    sat[j] = 1.0
+                elif u[j] < -limit[j]:
+                    sat[j] = -1.0
         return
     for j in range(n_base, n):
         lj = min(max(x1[j], pma.l_lo), pma.l_hi)
@@ -377,7 +390,7 @@ def practical_step(k, g, st, x1, x2, xg, xgd, psi, dt, u):
         R[4, k, j] = x1[j]
     # the integrators stop winding a command past what the PMA can make (pneumatic actuators)
     sat = fd  # scratch from here on
-    saturation(u, x1, nb, g.pneumatic, g.pma, sat)
+    saturation(u, x1, nb, g.pneumatic, g.pma, g.limit, sat)
     for j in range(n):
         inc = dt * g.gamma * R[1, k, j]
         if sat[j] * inc <= 0.0:

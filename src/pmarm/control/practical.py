@@ -120,9 +120,12 @@ class PracticalILBC:
     #: its law stays defined when a late or noisy measurement puts s1 past psi (D is floored)
     bounded_barrier = True
 
-    def __init__(self, n: int, cfg, n_base: int = 2, actuator=None):
+    def __init__(self, n: int, cfg, n_base: int = 2, actuator=None, limit=None):
         self.n = int(n)
         self.actuator = actuator
+        # an ideal actuator's force limit per channel (actuator.force_limit), as it is told
+        self.limit = None if limit is None or not np.size(limit) else np.broadcast_to(
+            np.asarray(limit, float), (self.n,)).copy()
         if n_base not in (0, 2):
             raise ValueError(f"n_base must be 2 (SCARA joints) or 0 (a fixed base), got "
                              f"{n_base!r}")
@@ -138,7 +141,8 @@ class PracticalILBC:
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
-        gains = _kernels.practical_gains(self.cfg, self.n, self.n_base, dt, self.actuator)
+        gains = _kernels.practical_gains(self.cfg, self.n, self.n_base, dt, self.actuator,
+                                         self.limit)
         law = _kernels.PracticalState(u_ff=np.ascontiguousarray(u_ff, float),
                                       rec=np.zeros((5, n_samples, self.n)), dhat=np.zeros(self.n),
                                       vf=np.zeros(self.n), w=np.zeros(self.n))
@@ -185,8 +189,11 @@ class PracticalILBC:
         (0 Pa to ``p_max``) at the reference length ``x_g = s1 + x1`` (within the model's length
         range, as the driver takes it). The limits are kept in the memory (``u_lo, u_hi``) from
         every sample a trial's controller ran at (and the one after it), since ``x_g`` repeats;
-        nothing changes with ideal actuators."""
+        with ideal actuators the feedforward stays inside their force limit where they have one
+        (nothing changes without)."""
         if self.actuator is None:
+            if self.limit is not None:
+                A["u_ff"] = np.clip(A["u_ff"], -self.limit, self.limit)
             return
         m = min(st.steps, st.u_ff.shape[0])
         nb = self.n_base

@@ -221,10 +221,12 @@ class LawView(Mapping):
 
 def _practical(scenario, settings) -> PracticalILBC:
     """``ilbc_practical`` tells the base joints from the PMAs and keeps within the PMAs'
-    forces (the scenario's PMA model; ``None`` with ideal actuators)."""
+    forces (the scenario's PMA model; ``None`` with ideal actuators) or the ideal actuators'
+    force limit (``actuator.force_limit``)."""
     act = getattr(scenario, "actuator", None)
     return PracticalILBC(scenario.n, settings, n_base=scenario.n_base,
-                         actuator=None if act is None else act.model(scenario.arm))
+                         actuator=None if act is None else act.model(scenario.arm),
+                         limit=getattr(act, "force_limit", None) or None)
 
 
 _FEEDBACK = (("ilc_feedback", ILCFeedbackConfig),)
