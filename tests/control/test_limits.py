@@ -31,8 +31,8 @@ def test_no_windup_under_a_told_force_limit(fraction):
     """Measured (21 trials): at 80 % max |u| 13.6 -> 16.6 N and the error 7.05 -> 5.57 mm, no
     trial aborted; at 60 % 19.1 -> 19.8 N and 11.70 -> 11.44 mm, trial 14 ending at psi (the
     arm cannot follow the reference inside psi with 60 % of the force it needs). Not told, the
-    same limit let the feedforward grow to 86.3 N by trial 21 at 80 %, and every trial ended at
-    psi at 60 %."""
+    same limit lets the feedforward grow to 86.3 N by trial 21 at 80 % without the safeguard's
+    growth rule (the next test), and at 60 % every trial ends at psi."""
     sc = _limited(fraction)
     ds = run_trials(sc, "ilbc_practical", trials=21)
     s = learning_summary(ds, (0, 10, 20))
@@ -44,3 +44,19 @@ def test_no_windup_under_a_told_force_limit(fraction):
         assert s["aborted"] == [] and s["psi_samples"] == 0
     else:
         assert len(s["aborted"]) <= 1
+
+
+def test_a_plant_that_clips_silently_stops_the_feedforward_growing():
+    """The same 80 % limit, the controller not told (a plant that saturates on its own): the
+    safeguard rejects a trial that needed more than ``growth`` (1.1) times the best trial's peak
+    input for no smaller error, so the feedforward stops growing. Measured: max |u| 14.3 -> 19.7
+    N over 21 trials (86.3 N without the rule, ``growth = inf``), the error 7.05 -> 5.58 mm."""
+    sc = _limited(0.8)
+    for growth, grows in ((1.1, False), (np.inf, True)):
+        cfg = sc.practical.replace(growth=growth)
+        ds = run_trials(sc.replace(practical=cfg), PracticalILBC(sc.n, cfg, n_base=2), trials=21)
+        s = learning_summary(ds, (0, 10, 20))
+        assert bool(s["u"][20] > 3 * s["u"][0]) is grows, (growth, s["u"])
+        if not grows:
+            assert s["e"][20] <= 1.1 * s["e"][0] and s["aborted"] == []
+            assert any("for no smaller error" in str(v) for v in ds["learning"].values)

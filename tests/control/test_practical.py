@@ -329,6 +329,14 @@ def test_review_rejects_shrinks_and_regrows_by_its_rule():
     off = review(complete=True, peak=9.0, best_peak=1.0, step=1.0, accepted_run=0,
                  enabled=False, **rule)
     assert off == ("", 1.0, 1)
+    # more input for no smaller error: rejected; with a smaller error, or within growth: not
+    more = review(complete=True, peak=1.0, best_peak=1.0, step=1.0, accepted_run=2,
+                  input_ratio=1.2, growth=1.1, **rule)
+    assert more.why.startswith("max |u| 1.20x the best trial's for no smaller error")
+    assert more.step == 0.5
+    for peak, ratio in ((0.99, 1.2), (1.2, 1.05)):
+        assert review(complete=True, peak=peak, best_peak=1.0, step=1.0, accepted_run=0,
+                      input_ratio=ratio, growth=1.1, **rule).why == "", (peak, ratio)
 
 
 def test_before_any_complete_trial_a_shorter_trial_goes_back_to_the_longest():

@@ -32,7 +32,7 @@ def test_learning_converges_with_default_settings(case):
     ds = run_trials(sc, "ilbc_practical", trials=trials)
     s = learning_summary(ds, (0, trials // 2, trials - 1))
     # a tip force drawn anew every trial cannot be learned: what it leaves is the feedback's
-    # (measured: 7.2 -> 1.6 mm, 4.6x, at 0.3 N; 11.9x at 0.1 N), so that case asks for 3x
+    # (measured: 7.2 -> 1.6 mm, 4.5x, at 0.3 N; 11.9x at 0.1 N), so that case asks for 3x
     factor = 3.0 if any(sc.variations.tip_force_std) else 10.0
     assert shortfalls(s, factor=factor) == [], (case, s)
     k = ds["k_axial"]

@@ -184,6 +184,12 @@ class PracticalILBC:
                   + lowpass(c.beta * u_fb, c.f_feedback, st.dt))
         return delta0, lowpass(section_mean(s1, self.n_base), c.f_feedback, st.dt)
 
+    def _input_peaks(self, st: _State) -> tuple[float, float]:
+        """The trial's peak ``|u|`` on the base joints and on the PMAs (0 where none)."""
+        u = np.abs(st.rec[U, : st.steps]) if st.steps else np.zeros((1, self.n))
+        nb = self.n_base
+        return (float(u[:, :nb].max()) if nb else 0.0, float(u[:, nb:].max()))
+
     def _within_actuators(self, A: dict, st: _State) -> None:
         """Anti-windup of the memory: each PMA's feedforward within the forces it can make
         (0 Pa to ``p_max``) at the reference length ``x_g = s1 + x1`` (within the model's length
@@ -244,11 +250,16 @@ class PracticalILBC:
         A["k_axial"] = k_hat
         peak = float(np.sqrt((st.rec[S1, : st.steps] ** 2).sum(axis=1).max())) if st.steps else 0.0
         best = A.get("best_peak")
+        u_peak = self._input_peaks(st)
+        best_u = A.get("best_u_peak")
+        ratio = 0.0 if best_u is None else float(max(
+            (a / b for a, b in zip(u_peak, best_u, strict=True) if b > 0), default=0.0))
         verdict = review(complete=complete, peak=peak,
                          best_peak=None if best is None else float(best),
                          step=float(A.get("step", 1.0)),
                          accepted_run=int(A.get("accepted_run", 0)), worse=c.worse,
-                         shrink=c.shrink, regrow=c.regrow, enabled=c.safeguard)
+                         shrink=c.shrink, regrow=c.regrow, enabled=c.safeguard,
+                         input_ratio=ratio, growth=c.growth)
         step = verdict.step
         if verdict.why and c.safeguard and best is not None:  # back to the best memory
             delta = A["best_delta0"] + on_pmas(k_hat * A["best_es"], self.n_base)
@@ -276,7 +287,8 @@ class PracticalILBC:
             delta0, es = self._direction(st, n_samples)
             if best is None or peak < float(best):
                 A.update(best_u_ff=st.u_ff, best_delta0=delta0, best_es=es,
-                         best_peak=np.array(peak), best_trial=np.array(trial))
+                         best_peak=np.array(peak), best_trial=np.array(trial),
+                         best_u_peak=np.array(u_peak))
             A["u_ff"] = st.u_ff + step * (delta0 + on_pmas(k_hat * es, self.n_base))
             event = "learned"
         self._within_actuators(A, st)
@@ -382,6 +394,11 @@ class PracticalConfig(Config):
     regrow: int = param(0, check="count0", unit="1",
                         doc="accepted trials in a row before the step grows back by 1/shrink; "
                             "0 = never")
+    growth: float = param(1.1, check="positive_or_inf", unit="1",
+                          doc="a trial that needed more than growth times the best trial's peak "
+                              "|u| (base joints or PMAs) and was no better is rejected: the "
+                              "learning stops growing a feedforward that buys no less error (a "
+                              "plant that saturates silently); inf = off")
 
     #: per SCARA joint, per PMA; ``("lever", c)``: ``c (R_i / d_i)^1.5`` on section ``i``
     per_channel = (("L", (2.5, 2.5), (7.5,) * 4),

@@ -5,7 +5,10 @@ After each trial the learner asks :func:`review` for a verdict. A trial is *reje
 
 * it ended early (the ``psi`` bound, a divergence, any guard of the trial loop), or
 * its peak ``||s1||`` -- the norm the barrier bounds, over the whole trial -- exceeds ``worse``
-  times that of the best complete trial so far.
+  times that of the best complete trial so far, or
+* it needed more than ``growth`` times the best trial's peak input (on the base joints or on the
+  PMAs) and was no better than it: more feedforward no longer buys less error, as when the
+  actuators saturate without saying so (a plant that clips), and the learning stops growing it.
 
 On a rejection the learner goes back to the best trial's memory and the step is multiplied by
 ``shrink``, so the next trial differs from the rejected one. With ``regrow > 0`` the step is
@@ -32,14 +35,19 @@ class Review(NamedTuple):
 
 def review(*, complete: bool, peak: float, best_peak: float | None, step: float,
            accepted_run: int, worse: float, shrink: float, regrow: int,
-           enabled: bool = True) -> Review:
+           enabled: bool = True, input_ratio: float = 0.0,
+           growth: float = float("inf")) -> Review:
     """The safeguard's verdict (see the module docstring). ``peak`` is this trial's peak
     ``||s1||``, ``best_peak`` the best complete trial's (None before any); ``step`` the step
-    that produced this trial."""
+    that produced this trial; ``input_ratio`` its peak input over the best trial's (the larger
+    of the base joints' and the PMAs' ratios)."""
     if not complete:
         why = "the trial ended early"
     elif enabled and best_peak is not None and peak > worse * best_peak:
         why = f"peak ||s1|| {peak / best_peak:.2f}x the best trial's"
+    elif enabled and best_peak is not None and input_ratio > growth and peak >= best_peak:
+        why = (f"max |u| {input_ratio:.2f}x the best trial's for no smaller error (the "
+               f"actuators may saturate)")
     else:
         why = ""
     if not enabled or best_peak is None and why:
