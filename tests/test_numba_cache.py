@@ -21,7 +21,8 @@ from pmarm.actuators import ExtensorMcKibben
 from pmarm.control._kernels import saturation
 pma = ExtensorMcKibben().kernel_params()
 sat = np.zeros(3)
-saturation(np.array([0.0, 100.0, 100.0]), np.array([0.0, 0.2, 0.2]), 1, True, pma, sat)
+saturation(np.array([0.0, 100.0, 100.0]), np.array([0.0, 0.2, 0.2]), 1, True, pma,
+           np.zeros(0), sat)
 print(sat[1], saturation.stats.cache_hits.most_common(1) != [], flush=True)
 """
 

@@ -81,7 +81,10 @@ def test_practical_gains_name_their_keys():
     _check(g, dict(k1=10.5, Q1=2.75, k2=5.25, k3=0.4375, eps=0.046875, gamma=99.5,
                    a_damping=pytest.approx(a, rel=1e-14), barrier_stiffness=301.0, n_base=2,
                    ki_elongation=1999.0, ki_bending=499.0, damping=np.array(damping),
-                   bending_cap=np.array(cap), pneumatic=False, pma=PMAParams(*(0.0,) * 8)))
+                   bending_cap=np.array(cap), pneumatic=False, pma=PMAParams(*(0.0,) * 8),
+                   limit=np.zeros(0)))
+    limited = K.practical_gains(cfg, n, 2, dt, limit=np.arange(1.0, n + 1.0))
+    np.testing.assert_array_equal(limited.limit, np.arange(1.0, n + 1.0))
     pma = ExtensorMcKibben(p_max=5e5)
     g = K.practical_gains(cfg, n, 2, dt, pma)
     assert g.pneumatic is True and g.pma == pma.kernel_params()
