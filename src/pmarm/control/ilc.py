@@ -88,10 +88,15 @@ class _Family:
         self.cfg = cfg
         self.fb = scenario.ilc_feedback
         self.gains = feedback_gains(scenario, self.fb)
+        # an ideal actuator's force limit (actuator.force_limit), as the family is told it
+        limit = getattr(getattr(scenario, "actuator", None), "force_limit", ())
+        self.limit = np.asarray(limit, float) if limit else None
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         u_ff = self.trial_input(memory, u_ff)
+        if self.limit is not None:  # the feedforward it applies stays inside the limit: an
+            u_ff = np.clip(u_ff, -self.limit, self.limit)  # update grows from what acted
         gains = _kernels.ilc_gains(self.gains, self.n_base, self.fb.f_damping, dt)
         law = _kernels.ILCState(u_ff=np.ascontiguousarray(u_ff, float),
                                 rec=np.zeros((5, n_samples, self.n)), vf=np.zeros(self.n))
