@@ -164,12 +164,19 @@ def test_bad_arguments_are_value_errors_naming_the_flag(tmp_path, short, kwargs,
     assert not out.exists()
 
 
-def test_run_needs_a_scenario_and_takes_no_registered_name(tmp_path):
+def test_run_needs_a_scenario_and_takes_a_registered_name_as_its_file(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"run needs --scenario FILE \(or --resume DIR\)"):
         pmarm.run(tmp_path / "out")
-    with pytest.raises(ValueError, match="cannot be read"):
-        pmarm.run(tmp_path / "out", "paper")  # run reads files; reproduce knows the names
+    with pytest.raises(ValueError, match="scenario file 'no_such' cannot be read"):
+        pmarm.run(tmp_path / "out", "no_such")
     assert not (tmp_path / "out").exists()
+    got = pmarm.run(tmp_path / "out", "paper", controllers=["pd"], trials=1, figures=False)
+    assert set(got.datasets) == {"pd"}  # no extra runs: a registered name is run as its file
+    assert "name = \"paper\"" in (tmp_path / "out" / "scenario.toml").read_text()
+    monkeypatch.chdir(tmp_path)  # a file of that name comes first
+    (tmp_path / "paper").write_text("T = 0.6\nrho = 0.2\ntrials = 1\n")
+    mine = pmarm.run(tmp_path / "mine", "paper", controllers=["pd"], figures=False)
+    assert mine.datasets["pd"].sizes["time"] == 1201
 
 
 def _short_reproduction(monkeypatch):

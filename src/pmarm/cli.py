@@ -460,7 +460,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="scenario TOML" + (f" or a registered name ({', '.join(REGISTERED)}); "
                                                 "default: paper"
                                                 if name == "reproduce" else
-                                                " (required unless --resume)"))
+                                                f" or a registered name ({', '.join(REGISTERED)}; "
+                                                "a file of that name comes first); required "
+                                                "unless --resume"))
         sp.add_argument("--out", default=None, metavar="DIR",
                         help=f"output folder (default: {OUT}); one that holds another run (of "
                              f"another scenario, other controllers or trials) is refused "

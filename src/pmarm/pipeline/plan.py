@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,6 +66,8 @@ def _scenario_of(req: Request):
         return Scenario.paper(), registered
     if registered:
         return Scenario.named(given), registered
+    if isinstance(given, str) and given in SCENARIOS and not os.path.exists(given):
+        return Scenario.named(given), False  # `pmarm run` of a registered one: as its file
     return Scenario.from_toml(given), registered
 
 
