@@ -33,6 +33,10 @@ BREAKS = {
         (lambda: SectionConfig(l_min=0.2, l_max=0.1), "l_max must be greater than l_min")],
     ("SectionConfig", "rest_in_range"): [
         (lambda: SectionConfig(l_rest=0.5), r"l_rest must lie in \[l_min, l_max\]")],
+    ("SectionConfig", "lengths_in_metres"): [
+        (lambda: SectionConfig(d=35.0, l_min=165.0, l_max=265.0),
+         r"d = 35 m: lengths are in metres .* 35 mm is 0.035 m"),
+        (lambda: SectionConfig(l_min=0.165, l_max=265.0), r"l_max = 265 m: lengths are in metres")],
     ("ArmConfig", "one_connector_between_sections"): [
         (lambda: ArmConfig(connectors=(0.05, 0.05)), "connectors must have 1 entries")],
     ("ArmConfig", "_shorthand_not_mixed"): [

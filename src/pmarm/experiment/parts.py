@@ -53,7 +53,17 @@ class SectionConfig(Config):
                              f"{self.l_max:g}] m (or be 0: a quarter up the range), got "
                              f"{self.l_rest:g}")
 
-    rules = (range_in_order, rest_in_range)
+    @rule
+    def lengths_in_metres(self) -> None:
+        """`d` <= 1 m and `l_max` <= 5 m: lengths are in metres (a PMA arm's section is
+        centimetres to a metre; 35 for `d` is millimetres)."""
+        for name, value, most in (("d", self.d, 1.0), ("l_max", self.l_max, 5.0)):
+            if value > most:
+                raise ValueError(f"{name} = {value:g} m: lengths are in metres ({name} of a PMA "
+                                 f"section is at most {most:g} m; {value:g} mm is "
+                                 f"{value / 1000:g} m)")
+
+    rules = (range_in_order, rest_in_range, lengths_in_metres)
 
     def build(self) -> Section:
         return Section(self.d, self.l_min, self.l_max, self.l_rest or None)
