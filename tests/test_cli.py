@@ -75,6 +75,19 @@ def test_no_figures_writes_the_results_and_tables_without_a_figure(tmp_path, cap
     assert sorted(p.name for p in out.rglob("*.png")) == []
 
 
+def test_a_run_in_which_no_trial_ended_ok_exits_with_status_3(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["run", "--scenario", "paper", "--trials", "1", "--no-figures"]
+    assert main([*argv, "--controllers", "pd", "--out", str(out)]) == 3  # PD diverges
+    err = capsys.readouterr().err
+    assert "no trial of any controller ended ok (exit status 3)" in err
+    assert (out / "pd.nc").is_file()  # its results are kept all the same
+    short = tmp_path / "short.toml"
+    short.write_text("T = 0.6\ntrials = 1\n")
+    assert main(["run", "--scenario", str(short), "--controllers", "pd", "ilbc", "--no-figures",
+                 "--out", str(tmp_path / "mixed")]) == 0  # one ok trial is enough
+
+
 def test_reproduce_on_the_mujoco_plant(tmp_path, capsys):
     pytest.importorskip("mujoco")
     path = tmp_path / "short.toml"

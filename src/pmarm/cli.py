@@ -2,7 +2,8 @@
 (``reproduce`` and ``run`` are :func:`pmarm.reproduce` and :func:`pmarm.run`, printed).
 
 Every user error (a ValueError from the library) is printed as one line on stderr and exits
-with status 2; ``--json`` writes machine-readable output on stdout.
+with status 2; a run in which no trial of any controller ended ``ok`` exits with status 3, an
+interrupted one with 130; ``--json`` writes machine-readable output on stdout.
 
 The parser needs only the standard library and :mod:`pmarm._defaults`: numpy, numba, scipy and
 xarray are imported by the command that runs, so ``--help`` and ``--version`` answer at once.
@@ -186,6 +187,10 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
               flush=True)
         return 130
     progress("done")
+    if result.statuses and all(s != "ok" for v in result.statuses.values() for s in v):
+        print(f"pmarm {args.command}: no trial of any controller ended ok (exit status 3); "
+              f"their statuses are in the tables above", file=sys.stderr, flush=True)
+        return 3
     return 0
 
 
@@ -420,6 +425,10 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="pmarm",
         description="Multisection continuum arms driven by pneumatic muscle actuators.",
+        epilog="exit status: 0 done; 2 a bad argument or input (one line on stderr); 3 run or "
+               "reproduce finished but no trial of any controller ended ok (every status is "
+               "in the tables); 130 interrupted (the finished trials are kept; the line "
+               "printed says how to continue)",
     )
     from ._version import __version__
 
