@@ -167,8 +167,13 @@ def test_a_run_that_cannot_fit_is_refused_before_it_starts(tmp_path, capsys):
     err = _main_error(capsys, ["run", "--scenario", _scenario(tmp_path, "T = 100000\n"),
                                "--out", out], "the run needs about")
     assert "of memory (T = 100000 s at dt = 0.0005 s: 200000001 samples x 10 channels" in err
+    assert "--record last" not in err  # it would not fit either
     _main_error(capsys, ["run", "--scenario", _scenario(tmp_path, "trials = 1000000000\n"),
                          "--out", out], "1000000000 trials")
+    # many trials that fit when only the last one's series is kept: the refusal says so
+    err = _main_error(capsys, ["run", "--scenario", _scenario(tmp_path, "trials = 100000\n"),
+                               "--out", out], "the run needs about")
+    assert "--record last (keep only the last trial's series" in err
     assert not out.exists()
 
 

@@ -96,9 +96,15 @@ def check_resources(sets, jobs: int | None) -> None:
     memory, disk, what = _estimate(sets, jobs)
     free_mem = _available_memory()
     if memory > free_mem:
+        lean = [(_, sc.replace(record=sc.record.replace(trials="last")), plan)
+                for _, sc, plan in sets]
+        fits = (any(sc.record.trials != "last" for _, sc, _ in sets)
+                and _estimate(lean, jobs)[0] <= free_mem)
+        hint = ("--record last (keep only the last trial's series; the tables count every "
+                "trial) fits it, or " if fits else "")
         raise ValueError(f"the run needs about {_bytes(memory)} of memory ({what}), more than "
-                         f"the {_bytes(free_mem)} available; shorten T, run fewer trials, or "
-                         f"fewer controllers side by side (--jobs 1)")
+                         f"the {_bytes(free_mem)} available; {hint}shorten T, run fewer "
+                         f"trials, or fewer controllers side by side (--jobs 1)")
     out = sets[0][0]
     there = out
     while not there.exists():
