@@ -177,6 +177,7 @@ def test_a_dumped_file_runs(tmp_path, capsys, monkeypatch):
     assert "T = 5.0\n" in text
     path.write_text(text.replace("T = 5.0\n", "T = 0.6\n"))
     assert Scenario.from_toml(path) == Scenario.paper().replace(T=0.6)
+    # PD diverges on the paper's arm (its one trial ends early: exit status 3), and runs
     assert main(["run", "--scenario", str(path), "--controllers", "pd", "--trials", "1",
-                 "--out", str(tmp_path / "out")]) == 0
+                 "--out", str(tmp_path / "out")]) == 3
     assert (tmp_path / "out" / "pd.nc").is_file()

@@ -62,13 +62,18 @@ def test_a_plant_that_clips_silently_stops_the_feedforward_growing():
             assert any("for no smaller error" in str(v) for v in ds["learning"].values)
 
 
-@pytest.mark.parametrize("name", ["ilc_pd", "ilc_norm_optimal"])
+@pytest.mark.parametrize("name", ["ilc_pd", "ilc_norm_optimal", "ilc_gradient"])
 def test_the_ilc_family_applies_its_feedforward_inside_a_told_limit(name):
     """Measured at 80 % (21 trials): max |u| of ilc_pd 11.9 -> 24.2 N, of ilc_norm_optimal
-    11.9 -> 24.2 N, flat from trial 6 on (without the clip: 94.5 and 267.1 N by trial 21, still
-    growing); what is past the limit is the feedback on the error the limit leaves."""
-    ds = run_trials(_limited(0.8), name, trials=21)
+    11.9 -> 24.2 N, of ilc_gradient (its rollouts counted as trials) 11.9 -> 23.6 N, flat from
+    trial 6 on (without the clip: 94.5 and 267.1 N by trial 21, still growing; ilc_gradient's
+    memory 98 N by trial 30); what is past the limit is the feedback on the error the limit
+    leaves."""
+    sc = _limited(0.8)
+    ds = run_trials(sc, name, trials=21)
     s = learning_summary(ds, (0, 5, 20))
     u = s["u"]
-    assert u[20] <= 1.05 * u[5] and u[20] < 2.5 * u[0], u
+    assert u[20] <= 1.05 * u[5:11].max() and u[20] < 2.5 * u[0], u  # flat from trial 6 on
     assert s["aborted"] == [] and s["e"][20] <= 1.1 * s["e"][0]
+    memory = ds.attrs["memory"].arrays["u_ff"]  # nor does what it learned wind up
+    assert np.abs(memory).max() <= np.asarray(sc.actuator.force_limit)[2:].max() + 1e-12

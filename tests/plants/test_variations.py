@@ -204,7 +204,8 @@ def test_a_limited_ideal_actuator_records_and_reports_what_it_clipped(tmp_path):
     assert (n > 0).all() and (n == (fast["saturated"].values > 0).sum(axis=1)).all()
     assert fast["saturated"].values.max() <= 8  # the PMA channels only: the SCARA has no limit
     assert "p" not in fast  # no pressures: an ideal actuator
-    assert f"could not make the commanded force on {n[0]} of its 1000 steps" in lines[0]
+    first = next(line for line in lines if "trial 1/2" in line)  # after a compile notice
+    assert f"could not make the commanded force on {n[0]} of its 1000 steps" in first
     back = load(save(fast, tmp_path / "r.nc"))
     np.testing.assert_array_equal(back["n_saturated"].values, n)
     free = run_trials(sc.replace(actuator=sc.actuator.replace(force_limit=())), "ilbc_practical",

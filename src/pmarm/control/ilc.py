@@ -95,8 +95,7 @@ class _Family:
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         u_ff = self.trial_input(memory, u_ff)
-        if self.limit is not None:  # the feedforward it applies stays inside the limit: an
-            u_ff = np.clip(u_ff, -self.limit, self.limit)  # update grows from what acted
+        u_ff = self.inside(u_ff)  # what it applies stays inside the limit
         gains = _kernels.ilc_gains(self.gains, self.n_base, self.fb.f_damping, dt)
         law = _kernels.ILCState(u_ff=np.ascontiguousarray(u_ff, float),
                                 rec=np.zeros((5, n_samples, self.n)), vf=np.zeros(self.n))
@@ -105,6 +104,11 @@ class _Family:
     def trial_input(self, memory: Memory, u_ff: np.ndarray) -> np.ndarray:
         """The feedforward this trial applies (a law with rollouts of other roles changes it)."""
         return u_ff
+
+    def inside(self, u_ff: np.ndarray) -> np.ndarray:
+        """``u_ff`` clipped to the ideal actuator's force limit where it has one: what a trial
+        applies and what an update grows from (the memory never winds up past it)."""
+        return u_ff if self.limit is None else np.clip(u_ff, -self.limit, self.limit)
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         u = np.empty(self.n)
@@ -159,7 +163,7 @@ class ILCPD(_Family):
         e, lead = self.errors(st)
         kp = self.gains[0]
         upd = st.u_ff + c.gain_p * kp * lead + c.gain_d * kp * (lead - e)
-        u_ff = lowpass(upd, c.cutoff, st.dt)
+        u_ff = self.inside(lowpass(upd, c.cutoff, st.dt))
         return Memory({"u_ff": u_ff}, memory.trials + 1,
                       {"role": "nominal",
                        "learning": "learned" if st.ok else "learned (trial ended early)"})
@@ -435,7 +439,7 @@ class NormOptimalILC(_Family):
             return Memory(A, trial + 1, info)
         model, info["model"] = self._model(A, st)
         if role == "excitation":  # learn from trial 1 (without the excitation)
-            base, err = A["u_ff"], A["e0"]
+            base, err = self.inside(A["u_ff"]), A["e0"]
         else:
             base, err = st.u_ff, lead
         step = None
@@ -446,7 +450,7 @@ class NormOptimalILC(_Family):
             A["u_ff"] = base
             info["learning"] = "kept the memory: no usable model"
         else:
-            A["u_ff"] = base + c.gain * lowpass(step, c.cutoff, st.dt)
+            A["u_ff"] = self.inside(base + c.gain * lowpass(step, c.cutoff, st.dt))
             info["learning"] = "learned"
         return Memory(A, trial + 1, info)
 
@@ -515,7 +519,8 @@ class GradientILC(_Family):
             kp = self.gains[0]
             s = c.alpha * float(A.get("alpha_scale", 1.0)) * kp
             grad = (0.5 * (lead - A["e_plus"]))[::-1]  # ~ G^T S e_i
-            A["u_ff"] = lowpass(A["u_ff"] + c.gain * kp * kp / s * grad, c.cutoff, st.dt)
+            A["u_ff"] = self.inside(lowpass(self.inside(A["u_ff"]) + c.gain * kp * kp / s * grad,
+                                            c.cutoff, st.dt))
             A["phase"], A["iteration"] = np.array(0), np.array(it + 1)
             for key in ("e_nom", "e_plus"):
                 A.pop(key)
