@@ -98,9 +98,10 @@ def _put(out, v):
 
 #: Preallocated arrays of one plant evaluation (:func:`make_work`); no allocation per step.
 #: ``z (4N,)`` is the one field that carries over from a step to the next: the dry-friction state
-#: of every PMA (:func:`friction_update`), zero at the start of a trial.
+#: of every PMA (:func:`friction_update`), zero at the start of a trial; ``qn (4N,)`` holds the
+#: PMA lengths at the start of the current RK4 step, from which each stage's friction moves.
 Work = namedtuple("Work", "pos rot Jv Jw av aw w tops vcol wcol tip Jtip Jl Jm Rl Rm Rf pl pm beta "
-                          "x xd M h G fx MT Mq rhs z")
+                          "x xd M h G fx MT Mq rhs z qn")
 
 
 @njit(cache=True)
@@ -115,7 +116,7 @@ def make_work(n_sec, n_q):
                 np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros(3),
                 np.zeros(6), np.zeros(nx), np.zeros(nx), np.zeros((nx, nx)), np.zeros(nx),
                 np.zeros(nx), np.zeros(nx), np.zeros((nx, n_q)), np.zeros((n_q, n_q)),
-                np.zeros(n_q), np.zeros(4 * n_sec))
+                np.zeros(n_q), np.zeros(4 * n_sec), np.zeros(4 * n_sec))
 
 
 @njit(cache=True)
@@ -421,7 +422,10 @@ def friction_update(z, dl, friction):
     1995 without its Stribeck and micro-damping terms). Over a step it is integrated exactly for
     the step's displacement, ``z -> z_s + (z - z_s) exp(-sigma_0 |dl| / F_c)`` with
     ``z_s = sign(dl) F_c / sigma_0``, so ``|sigma_0 z| <= F_c`` at any step size (an explicit
-    step of the same equation is unstable once ``sigma_0 |v| h / F_c > 2.8``)."""
+    step of the same equation is unstable once ``sigma_0 |v| h / F_c > 2.8``). Every RK4 stage
+    takes the state its own displacement from the step's start reaches, so the stuck friction's
+    spring ``sigma_0`` is inside the integrator (stable while ``h sqrt(sigma_0 / m_axial)`` <
+    2.8: 0.32 at the defaults, 2e4 N/m, 0.05 kg and h = 0.5 ms)."""
     if dl == 0.0:
         return z
     a = friction[1] / friction[0]
@@ -551,8 +555,9 @@ def accel_into(t, q, qd, u, model, work, out):
         p = j - nb
         rhs[j] -= (spring_force(q[j] - rest[p], spring[0, p], spring[1, p], spring[2, p])
                    + P[2] * qd[j])
-        if rubs:
-            rhs[j] -= model.friction[1] * work.z[p]
+        if rubs:  # the state this stage reaches from the step's start (:func:`rk4_into`)
+            rhs[j] -= model.friction[1] * friction_update(work.z[p], q[j] - work.qn[p],
+                                                          model.friction)
     for b in range(nb):
         Mq[b, b] += P[4]
         rhs[b] -= P[3] * qd[b]
@@ -565,7 +570,10 @@ def accel_into(t, q, qd, u, model, work, out):
 def accel(t, q, qd, u, model):
     """:func:`accel_into` with fresh arrays: ``(qdd, ok)``."""
     out = np.zeros(q.shape[0])
-    ok = accel_into(t, q, qd, u, model, make_work(model.n_sec, q.shape[0]), out)
+    work = make_work(model.n_sec, q.shape[0])
+    for j in range(model.nb, q.shape[0]):
+        work.qn[j - model.nb] = q[j]  # at the friction state (0: stuck) where it is now
+    ok = accel_into(t, q, qd, u, model, work, out)
     return out, ok
 
 
@@ -578,7 +586,12 @@ def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
     n = q.shape[0]
     k1, k2, k3, k4, qs, v2, v3 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
                                   scratch[5], scratch[6])
+    rubs = model.friction[0] != 0.0
+    nb = model.nb
     for _ in range(n_sub):
+        if rubs:  # each stage's friction: the state moved by the stage's displacement
+            for j in range(nb, n):
+                work.qn[j - nb] = q[j]
         ok = accel_into(t, q, qd, u, model, work, k1)
         for j in range(n):
             qs[j] = q[j] + 0.5 * h * qd[j]
@@ -595,13 +608,11 @@ def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
         ok &= accel_into(t + h, qs, v3, u, model, work, k4)
         if not ok:
             return False
-        rubs = model.friction[0] != 0.0
-        nb = model.nb
         for j in range(n):
             dq = (h / 6.0) * (v2[j] + v3[j])
             q[j] += dq
             qd[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-            if rubs and j >= nb:  # held over the substep, updated from its displacement
+            if rubs and j >= nb:  # the step's end: the state moved by the step's displacement
                 work.z[j - nb] = friction_update(work.z[j - nb], dq, model.friction)
         t += h
     return True
