@@ -24,6 +24,10 @@ def test_the_controller_is_told_the_limit():
     assert isinstance(ctrl, PracticalILBC)
     np.testing.assert_array_equal(ctrl.limit, [np.inf, np.inf] + [0.8 * PEAK] * 8)
     assert make_controller("ilbc_practical", Scenario.paper_1khz()).limit is None
+    sc = Scenario.paper_1khz()
+    for bad in ((1.0, 2.0), (-1.0,) * 10, (float("nan"),) * 10):
+        with pytest.raises(ValueError, match="limit must be 10 numbers > 0"):
+            PracticalILBC(sc.n, sc.practical, limit=bad)
 
 
 @pytest.mark.parametrize("fraction", [0.8, 0.6])

@@ -56,6 +56,8 @@ BREAKS = {
     ("PracticalConfig", "bounds_in_order"): [
         (lambda: PR.replace(k_bounds=(5.0, 1.0)), "k_bounds must be .* low < high")],
     ("PracticalConfig", "worse_above_1"): [(lambda: PR.replace(worse=1.0), "worse must be > 1")],
+    ("PracticalConfig", "growth_at_least_1"): [
+        (lambda: PR.replace(growth=0.9), "growth must be >= 1")],
     ("PracticalConfig", "shrink_below_1"): [
         (lambda: PR.replace(shrink=1.0), r"shrink must be in \(0, 1\)")],
     ("PracticalConfig", "first_guess_in_bounds"): [
@@ -70,7 +72,16 @@ BREAKS = {
         (lambda: P.replace(variations=PlantVariations(rest_offset=(0.0,) * 9)),
          r"variations.rest_offset has 9 entries"),
         (lambda: P.replace(plant="mujoco", variations=PlantVariations(hardening=1.0)),
-         r"variations.hardening = 1.0 needs plant = \"analytic\"")],
+         r"variations.hardening = 1.0 needs plant = \"analytic\""),
+        (lambda: P.replace(variations=PlantVariations(tip_force_std=(1.0, 0.0, 0.0),
+                                                      tip_force_bandwidth=1500.0)),
+         r"tip_force_bandwidth = 1500 Hz must be below the plant's Nyquist frequency"),
+        (lambda: P.replace(variations=PlantVariations(rest_offset=(0.2,) * 8)),
+         r"PMA 1's rest length 0.19 m \+ variations.rest_offset\[0\] \(0.2\)")],
+    ("PlantVariations", "a_payload_is_a_body"): [
+        (lambda: PlantVariations(payload_inertia=(1e-4, 1e-4, 1e-4)), "needs a payload_mass > 0"),
+        (lambda: PlantVariations(payload_mass=1.0, payload_inertia=(1e-4, 1e-4, 1e-3)),
+         "is no body's")],
     ("PlantVariations", "spread_below_one"): [
         (lambda: PlantVariations(stiffness_spread=1.0), "stiffness_spread must be < 1"),
         (lambda: PlantVariations(stiffness_drift=-1.5), "stiffness_drift must be > -1")],

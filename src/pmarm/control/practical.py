@@ -124,8 +124,13 @@ class PracticalILBC:
         self.n = int(n)
         self.actuator = actuator
         # an ideal actuator's force limit per channel (actuator.force_limit), as it is told
-        self.limit = None if limit is None or not np.size(limit) else np.broadcast_to(
-            np.asarray(limit, float), (self.n,)).copy()
+        self.limit = None
+        if limit is not None and np.size(limit):
+            lim = np.asarray(limit, float).ravel()
+            if lim.shape != (self.n,) or np.isnan(lim).any() or (lim <= 0).any():
+                raise ValueError(f"limit must be {self.n} numbers > 0 (one per channel; inf: "
+                                 f"none), got {lim.tolist()}")
+            self.limit = lim
         if n_base not in (0, 2):
             raise ValueError(f"n_base must be 2 (SCARA joints) or 0 (a fixed base), got "
                              f"{n_base!r}")
@@ -443,6 +448,14 @@ class PracticalConfig(Config):
                              f"worse times the best trial's), got {self.worse:g}")
 
     @rule
+    def growth_at_least_1(self) -> None:
+        """`growth` >= 1."""
+        if not self.growth >= 1:
+            raise ValueError(f"growth must be >= 1 (a trial is rejected when it needed more than "
+                             f"growth times the best trial's input for no smaller error), got "
+                             f"{self.growth:g}")
+
+    @rule
     def shrink_below_1(self) -> None:
         """`shrink` < 1."""
         if not self.shrink < 1:
@@ -458,4 +471,5 @@ class PracticalConfig(Config):
                              f"k_bounds = {list(self.k_bounds)} N/m, got {self.k_axial:g}")
 
     rules = (beta_below_2, learning_below_twice_k2, bounds_in_order, worse_above_1,
+             growth_at_least_1,
              shrink_below_1, first_guess_in_bounds)

@@ -376,8 +376,9 @@ class ActuatorConfig(Config):
                                doc="the bladder's slack length; 0 = the arm's shortest l_min")
     force_limit: tuple = param((), auto=True, check="positive_or_inf", unit="N | N m",
                                doc="kind = ideal: each channel's command clipped to [-limit, "
-                                   "limit] before it acts (a plant that saturates; the "
-                                   "controller is not told); empty = no limit")
+                                   "limit] before it acts (a plant that saturates; "
+                                   "ilbc_practical and the ILC family read it and keep their "
+                                   "feedforward inside it); empty = no limit")
     end_length: float = param(0.0, check="nonneg", unit="m",
                               doc="length held by the end caps, where the braid cannot change "
                                   "its radius (Tondu & Lopez's end effect)")

@@ -34,7 +34,9 @@ def channels_fit_the_arm(sc) -> None:
 def variations_fit_the_arm(sc) -> None:
     """`variations.stiffness_scale` and `variations.rest_offset` are empty or hold 4 entries per
     section; `variations.hardening` is 0 with `plant = "mujoco"` (MuJoCo's tendon springs are
-    linear)."""
+    linear); with a random tip force `variations.tip_force_bandwidth` < 1 / (2 `physics_dt`);
+    every PMA's rest length with its `variations.rest_offset` +- `variations.rest_spread` lies in
+    its section's [`l_min`, `l_max`] widened by a quarter of its width at each end."""
     v, n = sc.variations, 4 * sc.arm.n_sections
     wrong = [f"variations.{name} has {len(getattr(v, name))}" for name in ("stiffness_scale",
                                                                          "rest_offset")
@@ -45,6 +47,25 @@ def variations_fit_the_arm(sc) -> None:
     if v.hardening and sc.plant == "mujoco":
         raise ValueError(f"variations.hardening = {v.hardening!r} needs plant = \"analytic\" "
                          f"(MuJoCo's tendon springs are linear)")
+    nyquist = 0.5 / sc.physics_dt
+    if any(v.tip_force_std) and not v.tip_force_bandwidth < nyquist:
+        raise ValueError(f"variations.tip_force_bandwidth = {v.tip_force_bandwidth:g} Hz must be "
+                         f"below the plant's Nyquist frequency 1 / (2 physics_dt) = "
+                         f"{nyquist:g} Hz")
+    if v.rest_offset or v.rest_spread:
+        arm = sc.arm_model()
+        offset = v.rest_offset or (0.0,) * n
+        for j in range(n):
+            sec = arm.sections[j // 4]
+            lo, hi = (sec.l_rest + offset[j] - v.rest_spread, sec.l_rest + offset[j]
+                      + v.rest_spread)
+            slack = 0.25 * (sec.l_max - sec.l_min)  # a rest just past an end is a real PMA's
+            if lo < sec.l_min - slack or hi > sec.l_max + slack:
+                raise ValueError(f"PMA {j + 1}'s rest length {sec.l_rest:g} m + "
+                                 f"variations.rest_offset[{j}] ({offset[j]:g}) +- "
+                                 f"variations.rest_spread ({v.rest_spread:g}) leaves its "
+                                 f"section's range [{sec.l_min:g}, {sec.l_max:g}] m by more "
+                                 f"than a quarter of it")
 
 
 @rule

@@ -1,7 +1,7 @@
 """What makes a real arm differ from its nominal model, as scenario data (``[variations]``).
 
 A lab's arm carries a tool, its muscles are not alike (stiffness and rest length spread from
-one PMA to the next), their elasticity hardens near full stretch, their braids rub (dry
+one PMA to the next), their elasticity hardens away from rest (stretched or squeezed), their braids rub (dry
 friction), they age from one trial to the next (a stiffness that drifts), and the world pushes
 on the tip in ways that never repeat. :class:`PlantVariations` holds all of it; every field's
 default is the nominal arm, so a scenario without ``[variations]`` is the plant as before, bit
@@ -113,12 +113,20 @@ class PlantVariations(Config):
             raise ValueError(f"stiffness_drift must be > -1 (a PMA's stiffness stays positive), "
                              f"got {self.stiffness_drift!r}")
 
-    rules = (spread_below_one,)
+    @rule
+    def a_payload_is_a_body(self) -> None:
+        """`payload_inertia` is that of a body: each principal moment at most the sum of the
+        other two, and none without `payload_mass` > 0."""
+        a, b, c = self.payload_inertia
+        if any(self.payload_inertia) and not self.payload_mass > 0:
+            raise ValueError(f"payload_inertia = {list(self.payload_inertia)} needs a "
+                             f"payload_mass > 0")
+        tol = 1e-12 * (a + b + c)
+        if a > b + c + tol or b > a + c + tol or c > a + b + tol:
+            raise ValueError(f"payload_inertia = {list(self.payload_inertia)} is no body's: each "
+                             f"principal moment must be at most the sum of the other two")
 
-    @property
-    def nominal(self) -> bool:
-        """Whether every field holds its default (the plant is the nominal one)."""
-        return self == PlantVariations()
+    rules = (spread_below_one, a_payload_is_a_body)
 
     def stiffness(self, k: float, n_pma: int, seed: int, trial: int) -> np.ndarray:
         """Each PMA's stiffness (N/m) in trial ``trial`` (from 0) for a nominal ``k``."""
