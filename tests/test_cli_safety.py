@@ -275,8 +275,9 @@ def test_resume_extends_the_sub_folders_of_a_reproduction(tmp_path, capsys, no_f
     goes through each, and a controller with fixed trials (``trials_by``) keeps them."""
     sc = _scenario(tmp_path)
     out = tmp_path / "out"
+    # PD diverges in its every trial on the paper's arm: no trial ok, exit status 3
     assert main(["run", "--scenario", str(sc), "--controllers", "pd", "--out", str(out),
-                 "--keep-checkpoints"]) == 0
+                 "--keep-checkpoints"]) == 3
     assert main(["run", "--scenario", str(sc), "--controllers", "ilbc", "computed_torque",
                  "--out", str(out / "tuned"), "--keep-checkpoints"]) == 0
     plan = json.loads((out / "run.json").read_text())
@@ -516,7 +517,7 @@ def test_reproduce_keeps_what_a_scenario_file_asks_and_says_why_a_folder_differs
     sc = _scenario(tmp_path, 'T = 0.6\ntrials = 2\n[record]\ntrials = "all"\nevery = 2\n')
     out = tmp_path / "out"
     assert main(["reproduce", "--scenario", str(sc), "--controllers", "pd", "--out",
-                 str(out)]) == 0
+                 str(out)]) == 3  # PD diverges in every trial: exit status 3, results kept
     ds = load(out / "pd.nc")
     assert list(ds["recorded"].values) == [True, True] and ds.attrs["record_every"] == 2
     capsys.readouterr()

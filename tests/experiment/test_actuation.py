@@ -177,7 +177,7 @@ def test_the_memory_keeps_the_limits_of_the_samples_the_controller_ran():
 def test_resume_refuses_flags_that_would_change_the_run(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["reproduce", "--controllers", "pd", "--trials", "1", "--no-extras", "--out",
-                 str(out)]) == 0
+                 str(out)]) == 3  # PD diverges on the paper's arm: no trial ok, exit status 3
     capsys.readouterr()
     for flag in (["--actuator", "pma"], ["--plant", "analytic"]):
         assert main(["reproduce", "--resume", str(out), *flag]) == 2
