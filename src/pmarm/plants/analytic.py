@@ -467,7 +467,8 @@ class AnalyticPlant:
         return float(0.5 * qd @ self.mass_matrix(q) @ qd + self.potential(q))
 
     def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``q''`` at time ``t`` for input ``u`` (same terms as :meth:`step`)."""
+        """``q''`` at time ``t`` for input ``u`` (the terms of :meth:`step`; a dry friction at
+        the state it starts a trial with, stuck at zero force)."""
         a, ok = _kernel.accel(float(t), self._vector("q", q), self._vector("qd", qd),
                               self._vector("u", u), self.kernel_model)
         if not ok:
