@@ -226,3 +226,25 @@ def test_the_realistic_scenario_is_its_example_file_and_runs_compiled():
     assert (v.payload_mass, v.friction, v.stiffness_spread, v.rest_spread) == (0.3, 1.0, 0.15, 0.003)
     for name in ("ilbc_practical", "ilc_pd", "ilc_norm_optimal"):
         assert supports(make_plant(sc), make_controller(name, sc), sc) is None, name
+
+
+def test_mujoco_applies_the_random_tip_force_as_a_tip_force():
+    pytest.importorskip("mujoco")
+    from pmarm.plants.mujoco import MujocoPlant
+
+    F = np.array([0.5, -2.0, 0.0])  # held: the environment pushes the tip with F
+    states = []
+    for kw in (dict(random_force=(np.tile(F, (3, 1)), 0.05)),
+               dict(tip_force=TipForce(mean=float(np.linalg.norm(F)), amplitude=0.0,
+                                       direction=tuple(-F / np.linalg.norm(F))))):
+        p = MujocoPlant(**kw)
+        p.reset(np.r_[0.0, 0.0, np.full(8, 0.215)], np.zeros(10))
+        for _ in range(200):
+            p.step(np.zeros(10), 5e-4)
+        states.append(p.state()[0])
+    np.testing.assert_allclose(states[0], states[1], atol=1e-12)
+    plain = MujocoPlant()
+    plain.reset(np.r_[0.0, 0.0, np.full(8, 0.215)], np.zeros(10))
+    for _ in range(200):
+        plain.step(np.zeros(10), 5e-4)
+    assert np.abs(plain.state()[0] - states[0]).max() > 1e-5  # and it moves the arm
