@@ -356,6 +356,20 @@ def actuate(k, u, qm, q, prm, st, out):
         out[nb + j] = _force_nb(pm, q[nb + j], pma)
 
 
+def force_limit(limit, n: int | None = None) -> np.ndarray:
+    """An ideal actuator's force limit as an array: empty for none (``None`` or empty), else
+    one number > 0 per channel (``inf``: that channel unlimited; ``n`` channels where given);
+    a ValueError otherwise. :func:`stage_params` and the controllers that read the limit take it
+    through here."""
+    lim = np.zeros(0) if limit is None else np.asarray(limit, float).ravel()
+    if lim.size and ((n is not None and lim.size != n) or np.isnan(lim).any()
+                     or (lim <= 0).any()):
+        count = "" if n is None else f"{n} "
+        raise ValueError(f"force_limit must be {count}numbers > 0 (one per channel; inf: none), "
+                         f"got {lim.tolist()}")
+    return lim
+
+
 def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.inf,
                  tau_model: float = 0.0, limit=None) -> StageParams:
     """The :class:`StageParams` of :func:`actuate` for ``model`` (an :class:`ExtensorMcKibben`;
@@ -364,10 +378,7 @@ def stage_params(model, n_base: int, dt: float, tau: float, slew: float = math.i
     ``tau_model`` is the lag the driver inverts (0: none); a driver whose ``a_model = 1 -
     exp(-dt / tau_model)`` is less than ``a_true / 1.5`` is refused (its inverse rings,
     :func:`check_driver`)."""
-    lim = np.zeros(0) if limit is None else np.asarray(limit, float).ravel()
-    if lim.size and (np.isnan(lim).any() or (lim <= 0).any()):
-        raise ValueError(f"force_limit must hold numbers > 0 (inf: no limit), got "
-                         f"{lim.tolist()}")
+    lim = force_limit(limit)
     if model is None:
         return StageParams(pneumatic=False, n_base=int(n_base), pma=pma_placeholder(), tau=0.0,
                            slew=0.0, dt=0.0, a_model=1.0, limit=lim)
@@ -419,10 +430,7 @@ class Stage:
     def __init__(self, model, n: int, n_base: int, n_samples: int, dt: float, *,
                  tau: float = 0.0, slew: float = math.inf, tau_model: float = 0.0,
                  limit=None):
-        if limit is not None and np.size(limit) != n:
-            raise ValueError(f"force_limit must have {n} entries (one per channel), got "
-                             f"{np.size(limit)}")
-        self.prm = stage_params(model, n_base, dt, tau, slew, tau_model, limit)
+        self.prm = stage_params(model, n_base, dt, tau, slew, tau_model, force_limit(limit, n))
         self.ideal = model is None
         self.limited = self.ideal and self.prm.limit.size > 0  # it records its clipping
         m = 0 if self.ideal else n - n_base

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import Config, param
+from ..actuators import force_limit
 from . import _kernels
 from .base import Memory, RefSample, stored_trajectory
 from .identify import lowpass
@@ -89,8 +90,8 @@ class _Family:
         self.fb = scenario.ilc_feedback
         self.gains = feedback_gains(scenario, self.fb)
         # an ideal actuator's force limit (actuator.force_limit), as the family is told it
-        limit = getattr(getattr(scenario, "actuator", None), "force_limit", ())
-        self.limit = np.asarray(limit, float) if limit else None
+        lim = force_limit(getattr(getattr(scenario, "actuator", None), "force_limit", ()), self.n)
+        self.limit = lim if lim.size else None
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)

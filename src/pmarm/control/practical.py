@@ -67,6 +67,7 @@ import numpy as np
 
 from .._config import Config, param, rule
 from .._records import Forward
+from ..actuators import force_limit
 from . import _kernels
 from .base import Memory, RefSample, stored_trajectory
 from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
@@ -124,13 +125,8 @@ class PracticalILBC:
         self.n = int(n)
         self.actuator = actuator
         # an ideal actuator's force limit per channel (actuator.force_limit), as it is told
-        self.limit = None
-        if limit is not None and np.size(limit):
-            lim = np.asarray(limit, float).ravel()
-            if lim.shape != (self.n,) or np.isnan(lim).any() or (lim <= 0).any():
-                raise ValueError(f"limit must be {self.n} numbers > 0 (one per channel; inf: "
-                                 f"none), got {lim.tolist()}")
-            self.limit = lim
+        lim = force_limit(limit, self.n)
+        self.limit = lim if lim.size else None
         if n_base not in (0, 2):
             raise ValueError(f"n_base must be 2 (SCARA joints) or 0 (a fixed base), got "
                              f"{n_base!r}")

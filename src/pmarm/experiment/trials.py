@@ -67,11 +67,12 @@ def _infeasible(rec) -> str:
     none, and for a trial whose status says it already)."""
     if rec.saturated is None or "could not make" in rec.status:
         return ""
-    steps = int(np.count_nonzero(rec.saturated[: max(rec.n_valid - 1, 0)]))
+    ran = max(rec.n_valid - 1, 1)  # the steps of the trial
+    steps = int(np.count_nonzero(rec.saturated[:ran]))
     if not steps:
         return ""
-    return (f" (the actuators could not make the commanded force on {steps} of its "
-            f"{max(rec.n_valid - 1, 1)} steps, {100 * steps / max(rec.n_valid - 1, 1):.0f} %)")
+    return (f" (the actuators could not make the commanded force on {steps} of its {ran} "
+            f"steps, {100 * steps / ran:.0f} %)")
 
 
 def _drop_series(scenario: Scenario, reference, records: list, ckpt: Checkpoint | None) -> None:

@@ -477,7 +477,8 @@ def accel_into(t, q, qd, u, model, work, out):
 
     ``q = [theta_1, theta_2, l_1..l_4N]`` (no angles on a fixed base, ``model.nb = 0``: the
     joints are locked, so their rows drop out); ``model.Tm`` maps them to kernel coordinates
-    (``x = Tm q``). ``model.P = [m_axial, k_pma, c_pma, b_scara, J_rotor]``.
+    (``x = Tm q``). ``model.P = [m_axial, k_pma, c_pma, b_scara, J_rotor]`` (``k_pma`` the
+    nominal stiffness; each PMA's spring is ``model.spring``'s, :func:`spring_force`).
     ``model.dist (5, n)`` rows: offset, slope, amplitude, angular frequency and phase of the
     lumped disturbance ``d(t) = c0 + c1 t + a sin(w t + phi)`` per channel.
     ``model.force (7,)``: mean, amplitude, angular frequency of ``F_int(t)``, the unit direction
@@ -616,13 +617,3 @@ def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
                 work.z[j - nb] = friction_update(work.z[j - nb], dq, model.friction)
         t += h
     return True
-
-
-@njit(cache=True)
-def rk4(t, q, qd, u, dt, n_sub, model):
-    """:func:`rk4_into` on copies: ``(q, qd, ok)``."""
-    n = q.shape[0]
-    q = q.copy()
-    qd = qd.copy()
-    ok = rk4_into(t, q, qd, u, dt, n_sub, model, make_work(model.n_sec, n), np.empty((7, n)))
-    return q, qd, ok

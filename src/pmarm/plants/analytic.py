@@ -409,7 +409,7 @@ class AnalyticPlant:
         k, h, inv = self._spring
         d = np.asarray(q, float)[nb:] - self._rest
         xi = d * inv
-        G[nb:] += k * d * (1.0 + h * xi * xi) if h.any() else k * d  # as the kernel's
+        G[nb:] += k * d * (1.0 + h * xi * xi)  # as the kernel's (h = 0: k d, bit for bit)
         return G
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

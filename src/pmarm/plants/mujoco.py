@@ -23,6 +23,7 @@ import numpy as np
 
 from .._validate import check_positive
 from ..kinematics import Arm
+from . import _kernel
 from .analytic import AnalyticParams, Disturbance, TipForce
 from .base import base_joints, channel_vector, check_base, substeps
 
@@ -223,6 +224,7 @@ class MujocoPlant:
                         payload=None if payload is None else _payload(payload),
                         friction=float(_friction(friction)[0]), **stiffness)
         self._random = _random_force(random_force) if random_force is not None else None
+        self._f3 = np.zeros(3)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.n = self.n_base + self.arm.n_pma
@@ -272,24 +274,16 @@ class MujocoPlant:
                 v = self._dist
                 ctrl = u - (v[0] + v[1] * t + v[2] * np.sin(v[3] * t + v[4]))
             self.data.ctrl[:] = ctrl
-            if self._force is not None:  # the environment pushes back on the tip (Eq. 32)
-                self.data.xfrc_applied[self._tip, :3] = -self._force(t) * self._force.unit()
-            if self._random is not None:  # the random tip force, as the analytic plant's
-                f = self._random_at(t)
-                self.data.xfrc_applied[self._tip, :3] = f + (
-                    0.0 if self._force is None else -self._force(t) * self._force.unit())
+            if self._force is not None or self._random is not None:
+                push = self.data.xfrc_applied[self._tip, :3]
+                push[:] = 0.0
+                if self._force is not None:  # the environment pushes back on the tip (Eq. 32)
+                    push -= self._force(t) * self._force.unit()
+                if self._random is not None:  # the random tip force, the analytic plant's law
+                    _kernel.tip_force_at(t, *self._random, self._f3)
+                    push += self._f3
             self._mj.mj_step(self.model, self.data)
         self._t += float(dt)
-
-    def _random_at(self, t: float) -> np.ndarray:
-        """The random tip force at ``t`` (linear between its samples, the last one held)."""
-        samples, step = self._random
-        s = t / step
-        i = min(int(s), samples.shape[0] - 1)
-        if i >= samples.shape[0] - 1:
-            return samples[-1]
-        w = s - i
-        return samples[i] + w * (samples[i + 1] - samples[i])
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.data
