@@ -15,11 +15,11 @@ import xarray as xr
 
 from ..control import make_controller
 from ..control.base import Controller, Memory
-from ..plants.analytic import AnalyticPlant
 from ..plants.base import Plant
 from ..sensors import noise_generator
-from . import _compiled
+from . import _compiled, feasibility
 from .checkpoint import Checkpoint
+from .plant import make_plant
 from .reference import build_reference
 from .results import keep_record, trial_dataset
 from .scenario import Scenario
@@ -28,38 +28,6 @@ from .simulate import check_engine, simulate_trial
 __all__ = ["run_trials", "make_plant"]
 
 _NOTICE = threading.Lock()  # controllers run side by side: one first-compile notice
-
-
-def make_plant(scenario: Scenario, rng: np.random.Generator | None = None, trial: int = 0
-               ) -> Plant:
-    """The scenario's plant (``scenario.plant``) for trial ``trial`` (from 0), with a per-trial
-    disturbance phase if asked and the scenario's plant variations (``scenario.variations``:
-    the arm's spreads drawn once from the seed, the drift and the random tip force of this
-    trial)."""
-    phase = 0.0
-    if scenario.disturbance.random_phase and rng is not None:
-        phase = float(rng.uniform(0.0, 2 * np.pi))
-    varied = scenario.variations.plant_arguments(4 * scenario.arm.n_sections,
-                                                 scenario.analytic.pma_stiffness, scenario.seed,
-                                                 trial, scenario.T)
-    if scenario.plant == "mujoco":
-        from ..plants.mujoco import MujocoPlant
-
-        return MujocoPlant(scenario.arm_model(), scenario.analytic,
-                           disturbance=scenario.disturbance, tip_force=scenario.force,
-                           disturbance_phase=phase, n_disks=scenario.mujoco_disks,
-                           physics_dt=scenario.physics_dt, base=scenario.base.kind,
-                           axial_rest="l_rest" if scenario.actuator.pneumatic else "nominal",
-                           surface=_surface(scenario), **varied)
-    return AnalyticPlant(scenario.arm_model(), scenario.analytic, disturbance=scenario.disturbance,
-                         tip_force=scenario.force, physics_dt=scenario.physics_dt,
-                         disturbance_phase=phase, base=scenario.base.kind, surface=_surface(scenario),
-                         **varied)
-
-
-def _surface(scenario: Scenario) -> tuple[float, float, float] | None:
-    c = scenario.contact
-    return (c.gap, c.stiffness, c.damping) if c.enabled else None
 
 
 def _infeasible(rec) -> str:
@@ -110,6 +78,9 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     loop, ``"compiled"`` insists on the compiled loop (see :func:`.simulate.simulate_trial`).
     The final iteration memory is in ``ds.attrs["memory"]`` (a :class:`Memory`; it is not
     written to netCDF -- save it with ``Memory.save``).
+    Before the first trial, ``progress`` gets one warning line when the reference needs force
+    the actuators cannot make (:func:`.feasibility.notice`: a pull of an extensor PMA, a
+    command beyond a ``force_limit``).
     ``stop``: a callable (e.g. ``threading.Event().is_set``) asked between trials; once it
     returns True no further trial starts and the dataset holds the trials done (at least one),
     with ``ds.attrs["stopped"] = 1``; with a checkpoint, ``resume=True`` continues from there.
@@ -178,6 +149,10 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     if stop is not None and not callable(stop):
         raise ValueError(f"stop must be a callable returning True to stop, got "
                          f"{type(stop).__name__}")
+    if progress is not None and start == 0:
+        warn = feasibility.notice(scenario, plant=fixed_plant, reference=reference)
+        if warn is not None:
+            progress(f"{name}: {warn}")
     stopped = False
     for k in range(start, int(trials)):
         if records and stop is not None and stop():

@@ -1,0 +1,137 @@
+"""Can the actuators make what the reference asks? A check of a scenario before it runs.
+
+An extensor PMA pushes and cannot pull; a limited actuator stops at its limit. A reference whose
+lengths need a pull (a bent arm whose weight and payload straighten it, lengths near the
+springs' rest) cannot be tracked by any controller: the error it leaves is the force that is
+missing over the arm's stiffness, and a tightening ``psi`` ends the trial there. This module
+computes the generalised force the reference needs on the scenario's plant model,
+
+    u_need(t) = M(x_c) x_c'' + C(x_c, x_c') x_c' + G(x_c)          (the model of Sec. 2.2)
+
+(``G`` with the PMA springs, the payload and the spreads of ``[variations]``; no disturbance,
+no friction, no feedback), and compares it with what the actuators make at the reference's
+lengths: ``[F(0 Pa, l), F(p_max, l)]`` per PMA for ``[actuator] kind = "pma"``,
+``[-limit, limit]`` for an ideal actuator with a ``force_limit``. The model is the analytic
+plant's, whatever ``scenario.plant`` is (MuJoCo's arm differs by a few percent).
+
+The trial loop reports the result in one line before the first trial (:func:`notice`);
+:func:`reference_feasibility` gives the numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .plant import make_plant
+from .results import channel_names
+from .scenario import Scenario
+
+__all__ = ["Feasibility", "reference_feasibility", "notice"]
+
+
+@dataclass(frozen=True)
+class Feasibility:
+    """``t (S,)`` the samples checked; ``need, low, high (S, n)``: the force the reference needs
+    and the least and most the actuators make there (``-inf, inf`` where nothing limits, as on
+    the base joints); ``names (n,)`` the channels (``scara1``, ``pma1``, ...)."""
+
+    t: np.ndarray
+    need: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    names: tuple
+
+    @property
+    def shortfall(self) -> np.ndarray:
+        """``(S, n)``: how far ``need`` lies outside ``[low, high]`` (N or N m; 0 inside),
+        negative below ``low`` (a pull an extensor cannot make), positive above ``high``."""
+        return np.where(self.need < self.low, self.need - self.low,
+                        np.where(self.need > self.high, self.need - self.high, 0.0))
+
+    @property
+    def feasible(self) -> bool:
+        return not bool(np.any(self.shortfall))
+
+    def summary(self, worst: int = 3) -> str:
+        """One line: ``"feasible"``, or the channels short of force, the worst first."""
+        s = self.shortfall
+        if not np.any(s):
+            return "feasible"
+        per = np.abs(s).max(axis=0)
+        order = [j for j in np.argsort(-per) if per[j] > 0]
+        parts = []
+        for j in order[:worst]:
+            i = int(np.abs(s[:, j]).argmax())
+            verb = "down to" if s[i, j] < 0 else "up to"
+            parts.append(f"{self.names[j]} needs {verb} {self.need[i, j]:.3g} at t = "
+                         f"{self.t[i]:.2f} s, where it makes {self.low[i, j]:.3g}.."
+                         f"{self.high[i, j]:.3g}")
+        share = 100.0 * np.mean(np.any(s != 0, axis=1))
+        more = f" (and {len(order) - worst} more)" if len(order) > worst else ""
+        return (f"{len(order)} of {len(self.names)} channels short of force over "
+                f"{share:.0f} % of the trial: " + "; ".join(parts) + more)
+
+
+def _model_plant(scenario: Scenario):
+    sc = scenario if scenario.plant == "analytic" else scenario.replace(plant="analytic")
+    return make_plant(sc, None, 0)
+
+
+def reference_feasibility(scenario: Scenario, every: float = 0.01, plant=None,
+                          reference=None) -> Feasibility | None:
+    """The force the scenario's reference needs against what its actuators make, at every
+    ``every`` seconds of the trial (``None`` when nothing limits the actuators: an ideal
+    actuator without ``force_limit``). ``plant``: a plant with ``dynamics(q, qd) -> (M, C qd,
+    G)`` to use instead of the scenario's analytic model; ``reference``: the
+    :class:`~.reference.Reference` if it is built already."""
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
+    if not (isinstance(every, int | float) and np.isfinite(every) and every > 0):
+        raise ValueError(f"every must be a positive number of seconds, got {every!r}")
+    act = scenario.actuator
+    model = act.model(scenario.arm)
+    if model is None and not act.force_limit:
+        return None
+    if reference is None:
+        from .reference import build_reference
+
+        reference = build_reference(scenario)
+    plant = _model_plant(scenario) if plant is None else plant
+    step = max(1, int(round(every / scenario.dt)))
+    idx = np.arange(0, reference.t.shape[0], step)
+    need = np.array([_need(plant, reference.xc[i], reference.xcd[i], reference.xcdd[i])
+                     for i in idx])
+    n, nb = scenario.n, scenario.n_base
+    low, high = np.full((idx.size, n), -np.inf), np.full((idx.size, n), np.inf)
+    if model is not None:
+        lengths = np.clip(reference.xc[idx, nb:], *model.length_range)
+        low[:, nb:], high[:, nb:] = model.force_range(lengths)
+    else:
+        lim = np.broadcast_to(np.asarray(act.force_limit, float), (n,))
+        low[:], high[:] = -lim, lim
+    return Feasibility(reference.t[idx], need, low, high, tuple(channel_names(n, nb)))
+
+
+def _need(plant, q, qd, qdd) -> np.ndarray:
+    M, h, G = plant.dynamics(q, qd)
+    return M @ qdd + h + G
+
+
+def notice(scenario: Scenario, plant=None, reference=None) -> str | None:
+    """The line the trial loop prints before the first trial when the reference needs force the
+    actuators cannot make (``None`` when it does not, when nothing limits them, or when
+    ``plant`` has no model terms to check with)."""
+    if plant is not None and not callable(getattr(plant, "dynamics", None)):
+        return None
+    f = reference_feasibility(scenario, plant=plant, reference=reference)
+    if f is None or f.feasible:
+        return None
+    pull = bool(np.any(f.shortfall < 0)) and scenario.actuator.pneumatic
+    hint = (" An extensor PMA cannot pull: raise the reference of those PMAs (reference.offset, "
+            "a smaller bend) or lighten the payload." if pull else
+            " Lower the reference's demand on those channels or raise the limit.")
+    return (f"warning: the reference needs force the actuators cannot make (the model's "
+            f"M x_c'' + C x_c' + G along x_c; no controller can track it there): "
+            f"{f.summary()}.{hint}")
