@@ -521,8 +521,8 @@ def _parser() -> argparse.ArgumentParser:
         if name == "reproduce":
             sp.add_argument("--no-extras", action="store_true",
                             help="only the paper's run: without the model-based bound, the "
-                                 "tuned gains and the contact runs (bound/, tuned/, contact/, "
-                                 "contact_mujoco/)")
+                                 "tuned gains, the realistic arm and the contact runs (bound/, "
+                                 "tuned/, realistic/, contact/, contact_mujoco/)")
         sp.set_defaults(func=func)
 
     tu = sub.add_parser("tune", help="tune controllers' gains with equal effort (compass search, "

@@ -89,15 +89,20 @@ class NamedScenarios:
         default ``ilbc_practical`` does not hold on it yet (docs/learning.md).
         """
         from ..plants.variations import PlantVariations
-        from .parts import ArmConfig, SectionConfig
+        from .parts import ArmConfig, ReferenceConfig, SectionConfig
 
         base = cls()
         arm = ArmConfig(sections=(SectionConfig(d=0.04, l_min=0.18, l_max=0.30),
                                   SectionConfig(d=0.035, l_min=0.165, l_max=0.265),
                                   SectionConfig(d=0.028, l_min=0.14, l_max=0.22)),
                         connectors=(0.05, 0.04))
+        # the upper part of each section's range, bent by a quarter of it: an extensor cannot
+        # pull, and on the default reference (mid-range, bent by half of it) the bent arm's own
+        # weight and the payload need up to 11.5 N of pull from the first section's PMAs 1-2
+        # (pmarm.experiment.feasibility); here every PMA keeps >= 12 N of push in hand
+        ref = ReferenceConfig.upper_range(arm)
         return cls(
-            name="realistic", dt=1e-3, physics_dt=5e-4, trials=21, arm=arm,
+            name="realistic", dt=1e-3, physics_dt=5e-4, trials=21, arm=arm, reference=ref,
             actuator=base.actuator.replace(kind="pma"),
             sensor=base.sensor.replace(delay=0.003, position_noise=1e-4,
                                        velocity="differentiated"),

@@ -228,6 +228,22 @@ class ReferenceConfig(Config):
 
     rules = (axis_not_zero,)
 
+    @classmethod
+    def upper_range(cls, arm: ArmConfig, n_base: int = 2, **changes) -> ReferenceConfig:
+        """A joint reference extensor PMAs can push along under a load: each section's PMAs
+        about ``l_min + 2/3 (l_max - l_min)`` (to the mm), bent by a quarter of the range
+        (``amplitude = -(l_max - l_min) / 4``), the base joints' as the paper's (0 rad, 1
+        rad); ``changes`` set other fields. The default reference (mid-range, bent by half the
+        range) asks a bent arm's lower PMAs to pull once its weight and a payload straighten it
+        (the ``realistic`` scenario's arm with its 0.3 kg payload: up to 11.5 N,
+        :mod:`pmarm.experiment.feasibility`)."""
+        off, amp = [0.0] * n_base, [1.0] * n_base
+        for s in arm.sections:
+            r = s.l_max - s.l_min
+            off += [round(s.l_min + 2.0 * r / 3.0, 3)] * 4
+            amp += [round(-0.25 * r, 6)] * 4
+        return cls(offset=tuple(off), amplitude=tuple(amp), **changes)
+
 
 @dataclass(frozen=True)
 class ContactConfig(Config):

@@ -24,7 +24,7 @@ from .results import metrics, trial_numbers
 from .scenario import Scenario
 
 __all__ = ["robustness_family", "learning_summary", "shortfalls", "true_elongation_stiffness",
-           "VARIATIONS"]
+           "on_real_arm", "VARIATIONS"]
 
 
 def robustness_family(base: Scenario | None = None, *, mujoco: bool = True,
@@ -72,6 +72,22 @@ VARIATIONS = {
     "random tip force 0.3 N, 2 Hz (never repeats)": PlantVariations(
         tip_force_std=(0.3, 0.3, 0.3), tip_force_bandwidth=2.0),
 }
+
+
+def on_real_arm(sc: Scenario, delay: float | None = None) -> Scenario:
+    """``sc``'s arm and base with everything the ``realistic`` scenario adds to its own arm:
+    extensor PMAs through 20 ms chambers, a late, noisy, differentiated measurement (``delay``
+    s; default 3 ms, 2 ms on four sections or more), the 0.3 kg payload, dry friction and PMAs
+    that differ, on the reference extensors can push along
+    (:meth:`~.parts.ReferenceConfig.upper_range`)."""
+    if not isinstance(sc, Scenario):
+        raise ValueError(f"sc must be a pmarm.Scenario, got {type(sc).__name__}")
+    real = Scenario.named("realistic")
+    if delay is None:
+        delay = 0.002 if sc.arm.n_sections >= 4 else real.sensor.delay
+    return sc.replace(actuator=real.actuator, variations=real.variations,
+                      sensor=real.sensor.replace(delay=delay),
+                      reference=type(sc.reference).upper_range(sc.arm, sc.n_base))
 
 
 def true_elongation_stiffness(sc: Scenario) -> float | None:

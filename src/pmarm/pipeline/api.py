@@ -141,8 +141,9 @@ def reproduce(out: str | os.PathLike | None = None, *, scenario=None,
     """Run the paper's simulation (Sec. 5) into the folder ``out`` (default ``results``), as
     ``pmarm reproduce`` does: each controller's results (``<controller>.nc``), the paper's
     figures, the tables (``summary.txt``), and the sub-folders of the extra runs (the
-    model-based bound ``bound/``, the equal-effort tuned gains ``tuned/``, the impedance loop
-    on a compliant surface ``contact/``, ``contact_mujoco/`` when MuJoCo is installed).
+    model-based bound ``bound/``, the equal-effort tuned gains ``tuned/``, the ``realistic``
+    arm ``realistic/``, the impedance loop on a compliant surface ``contact/``,
+    ``contact_mujoco/`` when MuJoCo is installed).
 
     ``scenario``: a registered name (default ``paper``), a scenario file or a
     :class:`~pmarm.Scenario` (these two keep their own ``[record]``; the extra runs come with

@@ -24,11 +24,16 @@ from ..experiment.checkpoint import Checkpoint
 from ..experiment.tuning import GAINS
 from . import folders
 
-__all__ = ["Request", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "CONTACT_TRIALS", "new_sets",
+__all__ = ["Request", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "CONTACT_TRIALS", "REALISTIC_TRIALS",
+           "REALISTIC_CONTROLLERS", "new_sets",
            "resumed_sets", "save_plan", "saved_plan", "row_label"]
 
 #: trials of each contact run in ``pmarm reproduce`` (its force loop, not its learning)
 CONTACT_TRIALS = 3
+#: trials of the ``realistic`` set of ``pmarm reproduce`` (the 21-trial figures are in
+#: docs/learning.md, "The real arm, all at once") and the controllers it runs
+REALISTIC_TRIALS = 6
+REALISTIC_CONTROLLERS = ("ilbc_practical", "ilc_pd", "ilc_norm_optimal")
 
 
 @dataclass(frozen=True)
@@ -182,8 +187,9 @@ def resumed_sets(req: Request) -> tuple:
 def _reproduction_extras(controllers, trials) -> list:
     """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
     gains, the same controllers and the bound with the gains of the equal-effort tuning
-    (``paper_tuned``), and the impedance loop closed on a compliant surface (analytic plant;
-    MuJoCo when installed)."""
+    (``paper_tuned``), the ``realistic`` arm (every effect of a real arm at once) for
+    ``ilbc_practical`` and the ILC family, and the impedance loop closed on a compliant surface
+    (analytic plant; MuJoCo when installed)."""
     tuned = [c for c in controllers if c in GAINS and c != "computed_torque"]
     once = {"computed_torque": 1}
     out = [("bound", Scenario.paper(), {"controllers": ["computed_torque"], "trials": trials,
@@ -191,6 +197,9 @@ def _reproduction_extras(controllers, trials) -> list:
            ("tuned", Scenario.paper_tuned(),
             {"controllers": tuned + ["computed_torque"], "trials": trials,
              "trials_by": once, "label": "tuned gains"})]
+    out.append(("realistic", Scenario.named("realistic"),
+                {"controllers": list(REALISTIC_CONTROLLERS), "trials": trials or REALISTIC_TRIALS,
+                 "label": "realistic arm"}))
     contact = {"controllers": ["ilbc_practical"], "trials": trials or CONTACT_TRIALS}
     out.append(("contact", Scenario.contact_analytic(), dict(contact, label="contact, analytic")))
     if importlib.util.find_spec("mujoco") is not None:
