@@ -343,13 +343,17 @@ def test_before_any_complete_trial_a_shorter_trial_goes_back_to_the_longest():
     """With a third of the PMAs' damping and the measurement 3 ms late and noisy, trial 1 ends
     at psi (t = 4.848 s) and trial 2, learned from it, sooner (2.649 s): trial 3 starts again
     from trial 1's update at half the step (learning from each shorter trial ran away to
-    0.1 m by trial 6)."""
+    0.1 m by trial 6). The bending damping is the earlier, stiffer 19.7 (R_i / d_i)^1.5 N s/m,
+    under which this plant fails so (the default 13.8 holds it: no trial ends early)."""
+    from pmarm.control.levers import levers
     from pmarm.experiment import robustness_family
     from pmarm.experiment.scenario import SensorConfig
 
     sc = robustness_family(mujoco=False)["PMA damping x0.3"]
+    stiff = (0.0, 0.0) + tuple(19.7 * v for v in levers(sc.arm) for _ in range(4))
     sc = sc.replace(sensor=SensorConfig(delay=0.003, position_noise=1e-4,
-                                        velocity="differentiated"))
+                                        velocity="differentiated"),
+                    practical=sc.practical.replace(damping=stiff))
     ds = run_trials(sc, "ilbc_practical", trials=3)
     learning = list(ds["learning"].values)
     assert learning[0].startswith("learned from t < 4.8480 s")

@@ -156,7 +156,7 @@ def test_default_learning_converges_on_three_sections_on_mujoco(base):
 @pytest.mark.parametrize("arm", ["paper x4", "long x4"])
 def test_default_learning_converges_on_long_uniform_arms(arm):
     """Four paper sections on the SCARA (1.01 m), and four of 0.25-0.35 m on a fixed base
-    (1.35 m): the damping's geometric gain ``19.7 (R / d)^1.5`` holds them (one gain of
+    (1.35 m): the damping's geometric gain ``c (R / d)^1.5`` holds them (one gain of
     1000 N s/m on every PMA learned 7.4x and 3.5x)."""
     if arm == "paper x4":
         sc = Scenario.paper_1khz().with_sections(4)
@@ -167,9 +167,11 @@ def test_default_learning_converges_on_long_uniform_arms(arm):
 
 
 def test_the_damping_gain_follows_the_lever_of_each_section():
+    """``19.7 (R_1 / d_1)^1.5`` on the first section (the long arm's whirl), ``13.8 (R_i /
+    d_i)^1.5`` on the outer ones (whose faster modes a late measurement destabilises)."""
     sc = Scenario.paper()
     R = (0.215 * 2 + 0.05, 0.215)
-    expected = [19.7 * (r / 0.035) ** 1.5 for r in R]
+    expected = [c * (r / 0.035) ** 1.5 for c, r in zip((19.7, 13.8), R, strict=True)]
     np.testing.assert_allclose(sc.practical.damping[2::4], expected, rtol=1e-6)
     assert sc.practical.damping[:2] == (0.0, 0.0)
     four = Scenario.paper().with_sections(4).practical.damping[2::4]

@@ -32,10 +32,10 @@ import numpy as np
 
 from .._config import Config, param
 from ..actuators import force_limit
-from . import _kernels
+from . import _kernels, envelope
 from .base import Memory, RefSample, stored_trajectory
 from .identify import lowpass
-from .levers import DAMPING_PER_LEVER, levers
+from .levers import DAMPING_PER_LEVER, OUTER_DAMPING_PER_LEVER, per_lever
 
 __all__ = ["ILCFeedbackConfig", "ILCPDConfig", "NormOptimalConfig", "GradientILCConfig",
            "ILCPD", "NormOptimalILC", "GradientILC", "ROLES", "LiftedModel", "feedback_gains",
@@ -48,14 +48,16 @@ E, ED, U_FB, U, X1 = range(5)
 def feedback_gains(scenario, fb) -> np.ndarray:
     """``(3, n)``: ``kp``, ``kd`` and the bending damping ``c`` per channel of the family's
     feedback ``fb`` (an :class:`ILCFeedbackConfig`) on the scenario's arm (``c =
-    damping_per_lever (R_i / d_i)^1.5`` on the PMAs of section ``i``, :func:`.levers.levers`;
-    the arm's geometry, no plant parameter)."""
+    damping_per_lever (R_1 / d_1)^1.5`` on the first section's PMAs, ``outer_damping_per_lever
+    (R_i / d_i)^1.5`` on those of every other section ``i``, :func:`.levers.per_lever`; the arm's
+    geometry, no plant parameter)."""
     nb, n = scenario.n_base, scenario.n
     kp = np.r_[np.full(nb, fb.kp_base), np.full(n - nb, fb.kp_pma)]
     kd = np.r_[np.full(nb, fb.kd_base), np.full(n - nb, fb.kd_pma)]
     c = np.zeros(n)
-    for i, lever in enumerate(levers(scenario.arm)):
-        c[nb + 4 * i: nb + 4 * i + 4] = fb.damping_per_lever * lever
+    for i, ci in enumerate(per_lever(scenario.arm, fb.damping_per_lever,
+                                     fb.outer_damping_per_lever)):
+        c[nb + 4 * i: nb + 4 * i + 4] = ci
     return np.vstack([kp, kd, c])
 
 
@@ -90,13 +92,16 @@ class _Family:
         self.fb = scenario.ilc_feedback
         self.gains = feedback_gains(scenario, self.fb)
         # an ideal actuator's force limit (actuator.force_limit), as the family is told it
-        lim = force_limit(getattr(getattr(scenario, "actuator", None), "force_limit", ()), self.n)
+        act = getattr(scenario, "actuator", None)
+        lim = force_limit(getattr(act, "force_limit", ()), self.n)
         self.limit = lim if lim.size else None
+        # extensor PMAs: the forces they make at each length (None: ideal actuators)
+        self.model = act.model(scenario.arm) if act is not None else None
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         u_ff = self.trial_input(memory, u_ff)
-        u_ff = self.inside(u_ff)  # what it applies stays inside the limit
+        u_ff = self.inside(u_ff, memory.arrays)  # what it applies stays inside the actuators'
         gains = _kernels.ilc_gains(self.gains, self.n_base, self.fb.f_damping, dt)
         law = _kernels.ILCState(u_ff=np.ascontiguousarray(u_ff, float),
                                 rec=np.zeros((5, n_samples, self.n)), vf=np.zeros(self.n))
@@ -106,10 +111,18 @@ class _Family:
         """The feedforward this trial applies (a law with rollouts of other roles changes it)."""
         return u_ff
 
-    def inside(self, u_ff: np.ndarray) -> np.ndarray:
-        """``u_ff`` clipped to the ideal actuator's force limit where it has one: what a trial
-        applies and what an update grows from (the memory never winds up past it)."""
-        return u_ff if self.limit is None else np.clip(u_ff, -self.limit, self.limit)
+    def inside(self, u_ff: np.ndarray, A: dict | None = None) -> np.ndarray:
+        """``u_ff`` inside what the actuators make (:mod:`.envelope`): the ideal actuator's
+        force limit where it has one, the PMAs' force range at the reference lengths the memory
+        ``A`` holds: what a trial applies and what an update grows from (the memory never winds
+        up past it)."""
+        return envelope.clip(u_ff, A, self.limit)
+
+    def learn_bounds(self, A: dict, st: _State) -> None:
+        """Add this trial's PMA force range at its reference lengths ``x_g = e + x1`` to the
+        memory ``A`` (:func:`.envelope.learn_bounds`)."""
+        m = min(st.steps, st.u_ff.shape[0])
+        envelope.learn_bounds(A, st.rec[E] + st.rec[X1], m, self.model, self.n_base)
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _State):
         u = np.empty(self.n)
@@ -161,11 +174,13 @@ class ILCPD(_Family):
 
     def finish(self, memory: Memory, st: _State) -> Memory:
         c = self.cfg
+        A = {k: v for k, v in memory.arrays.items() if k in ("u_lo", "u_hi")}
+        self.learn_bounds(A, st)
         e, lead = self.errors(st)
         kp = self.gains[0]
         upd = st.u_ff + c.gain_p * kp * lead + c.gain_d * kp * (lead - e)
-        u_ff = self.inside(lowpass(upd, c.cutoff, st.dt))
-        return Memory({"u_ff": u_ff}, memory.trials + 1,
+        A["u_ff"] = self.inside(lowpass(upd, c.cutoff, st.dt), A)
+        return Memory(A, memory.trials + 1,
                       {"role": "nominal",
                        "learning": "learned" if st.ok else "learned (trial ended early)"})
 
@@ -422,6 +437,7 @@ class NormOptimalILC(_Family):
         A = dict(memory.arrays)
         trial = memory.trials
         role = "excitation" if (self.given is None and trial == 1 and "e0" in A) else "nominal"
+        self.learn_bounds(A, st)
         complete = st.ok and st.steps >= st.u_ff.shape[0] - 1
         info = {"role": role}
         if not complete:
@@ -440,7 +456,7 @@ class NormOptimalILC(_Family):
             return Memory(A, trial + 1, info)
         model, info["model"] = self._model(A, st)
         if role == "excitation":  # learn from trial 1 (without the excitation)
-            base, err = self.inside(A["u_ff"]), A["e0"]
+            base, err = self.inside(A["u_ff"], A), A["e0"]
         else:
             base, err = st.u_ff, lead
         step = None
@@ -451,7 +467,7 @@ class NormOptimalILC(_Family):
             A["u_ff"] = base
             info["learning"] = "kept the memory: no usable model"
         else:
-            A["u_ff"] = self.inside(base + c.gain * lowpass(step, c.cutoff, st.dt))
+            A["u_ff"] = self.inside(base + c.gain * lowpass(step, c.cutoff, st.dt), A)
             info["learning"] = "learned"
         return Memory(A, trial + 1, info)
 
@@ -503,6 +519,7 @@ class GradientILC(_Family):
         info = {"role": ROLES[phase], "iteration": np.array(it + 1)}  # numbered from 1
         complete = st.ok and st.steps >= st.u_ff.shape[0] - 1
         A.setdefault("u_ff", np.zeros_like(st.u_ff))
+        self.learn_bounds(A, st)
         if not complete:
             if phase:  # a perturbation too large: halve it, measure the nominal again
                 A["alpha_scale"] = np.array(0.5 * float(A.get("alpha_scale", 1.0)))
@@ -520,8 +537,8 @@ class GradientILC(_Family):
             kp = self.gains[0]
             s = c.alpha * float(A.get("alpha_scale", 1.0)) * kp
             grad = (0.5 * (lead - A["e_plus"]))[::-1]  # ~ G^T S e_i
-            A["u_ff"] = self.inside(lowpass(self.inside(A["u_ff"]) + c.gain * kp * kp / s * grad,
-                                            c.cutoff, st.dt))
+            A["u_ff"] = self.inside(lowpass(self.inside(A["u_ff"], A) + c.gain * kp * kp / s
+                                            * grad, c.cutoff, st.dt), A)
             A["phase"], A["iteration"] = np.array(0), np.array(it + 1)
             for key in ("e_nom", "e_plus"):
                 A.pop(key)
@@ -537,21 +554,31 @@ class ILCFeedbackConfig(Config):
     ``ilc_gradient``; :mod:`pmarm.control.ilc`, docs/ilc.md):
     ``u_fb = kp o e + kd o e' + c o P v_f`` with ``e = x_g - x1`` per channel, ``kp, kd`` one
     value for the base joints and one for the PMAs, and the low-frequency damping of each
-    section's bending directions of ``ilbc_practical`` (``c = damping_per_lever (R_i /
-    d_i)^1.5`` on section ``i``, the lever rule; ``f_damping`` its cut-off). Fixed gains, no
-    plant parameter."""
+    section's bending directions of ``ilbc_practical`` (``c = damping_per_lever (R_1 /
+    d_1)^1.5`` on the first section, ``outer_damping_per_lever (R_i / d_i)^1.5`` on every other,
+    the lever rule; ``f_damping`` its cut-off). Fixed gains, no plant parameter.
 
-    kp_pma: float = param(2000.0, check="nonneg", unit="N/m",
+    The gains stand a late, noisy measurement: with ``kp, kd = 2000, 20`` on the PMAs and
+    ``200, 20`` on the base joints a 3 ms late measurement with a differentiated velocity made
+    every trial of ``ilc_pd`` diverge at ``t = 0.16-0.27 s`` (the velocity gain on the light
+    modes, the SCARA's second joint first: the mechanism of docs/sensors.md); at ``1500, 10``
+    and ``150, 10`` it converges (docs/ilc.md, "Under a late measurement")."""
+
+    kp_pma: float = param(1500.0, check="nonneg", unit="N/m",
                           doc="the feedback's stiffness kp on every PMA")
-    kd_pma: float = param(20.0, check="nonneg", unit="N s/m",
+    kd_pma: float = param(10.0, check="nonneg", unit="N s/m",
                           doc="the feedback's damping kd on every PMA")
-    kp_base: float = param(200.0, check="nonneg", unit="N m/rad",
+    kp_base: float = param(150.0, check="nonneg", unit="N m/rad",
                            doc="the feedback's stiffness kp on every base joint")
-    kd_base: float = param(20.0, check="nonneg", unit="N m s/rad",
+    kd_base: float = param(10.0, check="nonneg", unit="N m s/rad",
                            doc="the feedback's damping kd on every base joint")
     damping_per_lever: float = param(DAMPING_PER_LEVER, check="nonneg", unit="N s/m",
-                                     doc="bending damping c per unit of (R_i / d_i)^1.5 on the "
-                                         "PMAs of section i")
+                                     doc="bending damping c per unit of (R_1 / d_1)^1.5 on the "
+                                         "PMAs of the first section")
+    outer_damping_per_lever: float = param(OUTER_DAMPING_PER_LEVER, check="nonneg",
+                                           unit="N s/m",
+                                           doc="bending damping c per unit of (R_i / d_i)^1.5 "
+                                               "on the PMAs of every other section i")
     f_damping: float = param(1.0, check="positive", unit="Hz",
                              doc="cut-off of the bending damping (as practical.f_damping)")
 

@@ -68,10 +68,10 @@ import numpy as np
 from .._config import Config, param, rule
 from .._records import Forward
 from ..actuators import force_limit
-from . import _kernels
+from . import _kernels, envelope
 from .base import Memory, RefSample, stored_trajectory
 from .identify import FIT_KEYS, StiffnessFit, lowpass, section_mean
-from .levers import BENDING_PER_LEVER, DAMPING_PER_LEVER
+from .levers import BENDING_PER_LEVER, DAMPING_PER_LEVER, OUTER_DAMPING_PER_LEVER
 from .safeguard import review
 
 __all__ = ["PracticalConfig", "PracticalILBC", "elongation", "on_pmas"]
@@ -192,28 +192,13 @@ class PracticalILBC:
         return (float(u[:, :nb].max()) if nb else 0.0, float(u[:, nb:].max()))
 
     def _within_actuators(self, A: dict, st: _State) -> None:
-        """Anti-windup of the memory: each PMA's feedforward within the forces it can make
-        (0 Pa to ``p_max``) at the reference length ``x_g = s1 + x1`` (within the model's length
-        range, as the driver takes it). The limits are kept in the memory (``u_lo, u_hi``) from
-        every sample a trial's controller ran at (and the one after it), since ``x_g`` repeats;
-        with ideal actuators the feedforward stays inside their force limit where they have one
-        (nothing changes without)."""
-        if self.actuator is None:
-            if self.limit is not None:
-                A["u_ff"] = np.clip(A["u_ff"], -self.limit, self.limit)
-            return
+        """Anti-windup of the memory (:mod:`.envelope`): each PMA's feedforward within the
+        forces it can make at the reference length ``x_g = s1 + x1``, kept from every sample a
+        trial's controller ran at; with ideal actuators inside their force limit where they
+        have one (nothing changes without)."""
         m = min(st.steps, st.u_ff.shape[0])
-        nb = self.n_base
-        lo, hi = A.get("u_lo"), A.get("u_hi")
-        if lo is None or lo.shape != st.u_ff.shape:
-            lo, hi = np.full_like(st.u_ff, -np.inf), np.full_like(st.u_ff, np.inf)
-        lo, hi = lo.copy(), hi.copy()
-        xg = np.clip(st.rec[S1, :m, nb:] + st.rec[X1, :m, nb:], *self.actuator.length_range)
-        lo[:m, nb:], hi[:m, nb:] = self.actuator.force_range(xg)
-        if 0 < m < lo.shape[0]:  # the sample after the last command (the update's lead reaches it)
-            lo[m, nb:], hi[m, nb:] = lo[m - 1, nb:], hi[m - 1, nb:]
-        A["u_lo"], A["u_hi"] = lo, hi
-        A["u_ff"] = np.clip(A["u_ff"], lo, hi)
+        envelope.learn_bounds(A, st.rec[S1] + st.rec[X1], m, self.actuator, self.n_base)
+        A["u_ff"] = envelope.clip(A["u_ff"], A, self.limit)
 
     def _initial_stiffness(self) -> np.ndarray:
         return np.full(self.n_sections, float(self.cfg.k_axial))
@@ -360,7 +345,8 @@ class PracticalConfig(Config):
                          "< 2 k2); empty = 2.5 per SCARA joint, 7.5 per PMA")
     damping: tuple = param((), check="nonneg", auto=True, unit="N s/m | N m s/rad",
                            doc="low-frequency damping c per channel; empty = 0 on base joints, "
-                               "19.7 (R_i / d_i)^1.5 on the PMAs of section i")
+                               "19.7 (R_1 / d_1)^1.5 on the first section's PMAs, 13.8 "
+                               "(R_i / d_i)^1.5 on those of every other section i")
     f_damping: float = param(1.0, check="positive", unit="Hz",
                              doc="cut-off of the damping: a damper c below it, a stiffness "
                                  "2 pi f_damping c above")
@@ -401,9 +387,10 @@ class PracticalConfig(Config):
                               "learning stops growing a feedforward that buys no less error (a "
                               "plant that saturates silently); inf = off")
 
-    #: per SCARA joint, per PMA; ``("lever", c)``: ``c (R_i / d_i)^1.5`` on section ``i``
+    #: per SCARA joint, per PMA; ``("lever", c)``: ``c (R_i / d_i)^1.5`` on section ``i``;
+    #: ``("lever", c1, c)``: the same with ``c1`` on the first section
     per_channel = (("L", (2.5, 2.5), (7.5,) * 4),
-                   ("damping", (0.0, 0.0), ("lever", DAMPING_PER_LEVER)),
+                   ("damping", (0.0, 0.0), ("lever", DAMPING_PER_LEVER, OUTER_DAMPING_PER_LEVER)),
                    ("bending_stiffness", (0.0, 0.0), ("lever", BENDING_PER_LEVER)))
     below_nyquist = ("f_learn", "f_feedback", "f_damping")
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from ..control.levers import levers
+from ..control.levers import per_lever
 from ..control.registry import tables
 
 __all__ = ["CHANNEL_DEFAULTS", "BELOW_NYQUIST", "channel_defaults"]
@@ -35,7 +35,8 @@ _OWN = (
 #: law's (its settings record's ``per_channel``; Table 2's gains, ERRATA C8 for IILSMC, repeated
 #: per section). ``("range", f)`` is ``l_min + f (l_max - l_min)`` of each section, ``("span",
 #: f)`` is ``f (l_max - l_min)`` and ``("lever", c)`` is ``c (R_i / d_i)^1.5``
-#: (:func:`pmarm.control.levers.levers`).
+#: and ``("lever", c1, c)`` the same with ``c1`` on the first section
+#: (:func:`pmarm.control.levers.per_lever`).
 CHANNEL_DEFAULTS = _OWN + tuple((f"{key}.{name}", joints, pma)
                                 for key, record in tables().items()
                                 for name, joints, pma in record.per_channel)
@@ -52,16 +53,16 @@ def channel_defaults(arm, n_base: int) -> dict[str, tuple]:
     :class:`~pmarm.experiment.parts.ArmConfig`) on a base with ``n_base`` joints
     (:data:`CHANNEL_DEFAULTS`): ``{field path: tuple of n_base + 4N values}``."""
     out = {}
-    lever = levers(arm)
     for path, joints, pma in CHANNEL_DEFAULTS:
         values = list(joints[:n_base])
+        lever = per_lever(arm, *pma[1:]) if pma[0] == "lever" else None
         for i, sec in enumerate(arm.sections):
             if pma[0] == "range":
                 values += [sec.build().fraction(pma[1])] * 4
             elif pma[0] == "span":
                 values += [round(pma[1] * (sec.l_max - sec.l_min), 12)] * 4
             elif pma[0] == "lever":
-                values += [round(pma[1] * lever[i], 6)] * 4
+                values += [round(lever[i], 6)] * 4
             else:
                 values += list(pma)
         out[path] = tuple(values)
