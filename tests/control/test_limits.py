@@ -66,18 +66,54 @@ def test_a_plant_that_clips_silently_stops_the_feedforward_growing():
             assert any("for no smaller error" in str(v) for v in ds["learning"].values)
 
 
-@pytest.mark.parametrize("name", ["ilc_pd", "ilc_norm_optimal", "ilc_gradient"])
-def test_the_ilc_family_applies_its_feedforward_inside_a_told_limit(name):
-    """Measured at 80 % (21 trials): max |u| of ilc_pd 11.9 -> 24.2 N, of ilc_norm_optimal
-    11.9 -> 24.2 N, of ilc_gradient (its rollouts counted as trials) 11.9 -> 23.6 N, flat from
-    trial 6 on (without the clip: 94.5 and 267.1 N by trial 21, still growing; ilc_gradient's
-    memory 98 N by trial 30); what is past the limit is the feedback on the error the limit
-    leaves."""
-    sc = _limited(0.8)
-    ds = run_trials(sc, name, trials=21)
-    s = learning_summary(ds, (0, 5, 20))
+# (ilc_norm_optimal at 60 %: 8 trials, its slowest case; a memory that winds up grows by then)
+@pytest.mark.parametrize("name, fraction, trials", [
+    ("ilc_pd", 0.8, 21), ("ilc_norm_optimal", 0.8, 21), ("ilc_gradient", 0.8, 21),
+    ("ilc_pd", 0.6, 21), ("ilc_norm_optimal", 0.6, 8)])
+def test_the_ilc_family_stays_inside_a_told_limit(name, fraction, trials):
+    """The family applies its feedforward inside the limit, keeps its memory there and commands
+    no more than the limit (a command past it acts as the limit would). Measured (21 trials):
+    at 80 % max |u| of ilc_pd and ilc_norm_optimal 1.05x trial 1's, the error 4.44 -> 0.87 and
+    0.83 mm; at 60 % 1.00x, 4.86 -> 3.74 mm (ilc_pd). Without the clip on the command: 24.2 N
+    (2x) by trial 21; without the clip on the memory: 94.5 and 267.1 N, still growing."""
+    sc = _limited(fraction)
+    ds = run_trials(sc, name, trials=trials)
+    last = trials - 1
+    s = learning_summary(ds, (0, 5, last))
     u = s["u"]
-    assert u[20] <= 1.05 * u[5:11].max() and u[20] < 2.5 * u[0], u  # flat from trial 6 on
-    assert s["aborted"] == [] and s["e"][20] <= 1.1 * s["e"][0]
+    limit = np.asarray(sc.actuator.force_limit)[2:].max()
+    assert u[last] <= 1.5 * u[0] and u.max() <= limit + 1e-9, u  # no windup, inside the limit
+    assert s["aborted"] == [] and s["e"][last] <= 1.1 * s["e"][0]
     memory = ds.attrs["memory"].arrays["u_ff"]  # nor does what it learned wind up
-    assert np.abs(memory).max() <= np.asarray(sc.actuator.force_limit)[2:].max() + 1e-12
+    assert np.abs(memory).max() <= limit + 1e-12
+    assert int(ds["n_saturated"].sum()) == 0  # it never asks for more than the limit
+
+
+def _starved():
+    """The realistic arm with its supply at 60 % of the highest chamber pressure its converged
+    run reaches (355 kPa): the reference needs up to 45 N where the PMAs make 31 N
+    (pmarm.experiment.feasibility), so no controller follows it inside psi."""
+    sc = Scenario.named("realistic")
+    return sc.replace(actuator=sc.actuator.replace(p_max=213e3))
+
+
+@pytest.mark.parametrize("name, trials", [("ilbc_practical", 21), ("ilc_pd", 21),
+                                          ("ilc_norm_optimal", 8)])
+def test_no_windup_when_the_supply_is_short(name, trials):
+    """Measured (21 trials): ilbc_practical max |u| 1.01x trial 1's, the RMS error 7.27 -> 6.86
+    mm, every trial ending at psi from trial 1 on (the arm cannot follow, learning or not);
+    ilc_pd 1.13x, 15.6 -> 5.2 mm, ilc_norm_optimal 1.15x, 15.6 -> 5.2 mm, no trial diverged."""
+    from pmarm import metrics
+
+    ds = run_trials(_starved(), name, trials=trials)
+    m = metrics(ds)
+    u, rms = m["max_u_pma"].values, m["rms_s1_pma"].values
+    assert u[-1] <= 1.5 * u[0], u
+    assert rms[-1] <= 1.1 * rms[0], rms
+    A = ds.attrs["memory"].arrays  # the feedforward within what the PMAs make at p_max, on
+    assert np.all(A["u_ff"] <= A["u_hi"] + 1e-12)  # every sample some trial's controller ran at
+    assert np.isfinite(A["u_hi"][:1000, 2:]).all()
+    if name == "ilbc_practical":
+        assert str(ds["status"].values[0]).startswith("psi reached")  # before any learning
+    else:
+        assert list(ds["status"].values) == ["ok"] * trials

@@ -50,7 +50,7 @@ def test_a_force_limit_is_checked_both_ways():
     lim = (20.0, 20.0) + (10.0,) * 8
     f = reference_feasibility(p.replace(actuator=p.actuator.replace(force_limit=lim)))
     assert f.shortfall.max() > 1.0 and np.all(f.high == np.array(lim))
-    assert "up to" in f.summary() and "raise the limit" in notice(
+    assert "up to" in f.summary() and "Raise actuator.force_limit" in notice(
         p.replace(actuator=p.actuator.replace(force_limit=lim)))
     assert reference_feasibility(p) is None  # an ideal actuator without a limit: nothing to check
 

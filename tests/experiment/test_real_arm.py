@@ -80,11 +80,31 @@ def test_the_default_learner_holds_on_the_real_arm(name):
     assert f["u_ratio"] <= 1.5, f
 
 
+def test_the_default_learner_holds_on_the_real_arm_on_mujoco():
+    """The realistic scenario on the MuJoCo arm (its disk chains, tendons with per-PMA stiffness
+    and rest length, friction loss, a welded payload). Measured: RMS 6.06 -> 0.30 mm (20x), no
+    trial aborted, no sample at psi, max |u| 1.00x trial 1's."""
+    pytest.importorskip("mujoco")
+    ds = run_trials(Scenario.named("realistic").replace(plant="mujoco"), "ilbc_practical",
+                    trials=21)
+    f = figures(ds)
+    assert not [k for k in f["aborted"] if k > 2], f
+    assert f["at_psi"] == 0, f
+    assert f["reduction"] >= 10.0, f
+    assert f["u_ratio"] <= 1.5, f
+
+
 @pytest.mark.parametrize("controller", ["ilc_pd", "ilc_norm_optimal"])
 def test_the_ilc_family_completes_the_real_arm_and_learns(controller):
     """No trial diverges (the family has no barrier: samples at psi are counted, not stopped
     at) and each learns >= 5x. Eight trials show it (measured RMS reduction by trial 8:
     ilc_pd 23x, ilc_norm_optimal 24x; by trial 20, 124x and 58x, docs/learning.md)."""
-    f = figures(run("realistic", controller, trials=8))
+    ds = run("realistic", controller, trials=8)
+    f = figures(ds)
     assert f["aborted"] == [], f
     assert f["reduction"] >= 5.0, f
+    # what it learned and what it commanded stay inside what the PMAs make (the envelope: off,
+    # ilc_norm_optimal learned 5.2x with its command growing 3.6x)
+    A = ds.attrs["memory"].arrays
+    assert np.all(A["u_ff"] >= A["u_lo"]) and np.all(A["u_ff"] <= A["u_hi"])
+    assert np.isfinite(A["u_hi"][:, 2:]).all() and (A["u_lo"][:, 2:] == 0).all()

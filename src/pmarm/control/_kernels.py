@@ -136,13 +136,18 @@ class PracticalState(NamedTuple):
 
 class ILCGains(NamedTuple):
     """The ILC family's feedback (:mod:`.ilc`): ``kp, kd, damping (n,)``, the damping filter's
-    ``a_damping``, ``n_base`` base joints."""
+    ``a_damping``, ``n_base`` base joints; the actuators the command stays inside
+    (:func:`clip_to_actuators`): ``pneumatic`` and ``pma`` the PMA model (a placeholder with
+    ideal actuators), ``limit (n,)`` an ideal actuator's force limit (empty: none)."""
 
     kp: np.ndarray
     kd: np.ndarray
     damping: np.ndarray
     a_damping: float
     n_base: int
+    pneumatic: bool
+    pma: PMAParams
+    limit: np.ndarray
 
 
 class ILCState(NamedTuple):
@@ -215,12 +220,18 @@ def practical_gains(cfg, n: int, n_base: int, dt: float, actuator=None, limit=No
         pma=pma_placeholder() if actuator is None else actuator.kernel_params())
 
 
-def ilc_gains(gains: np.ndarray, n_base: int, f_damping: float, dt: float) -> ILCGains:
+def ilc_gains(gains: np.ndarray, n_base: int, f_damping: float, dt: float, actuator=None,
+              limit=None) -> ILCGains:
     """From the family's ``(3, n)`` feedback gains ``kp, kd, c`` (:func:`.ilc.feedback_gains`)
-    and the damping filter's ``f_damping`` at the control step ``dt``."""
+    and the damping filter's ``f_damping`` at the control step ``dt``; ``actuator`` the PMA
+    model (``None``: ideal actuators), ``limit`` the ideal actuators' force limit per channel
+    (``None``: none)."""
     n = gains.shape[1]
     return ILCGains(kp=vector(gains[0], n), kd=vector(gains[1], n), damping=vector(gains[2], n),
-                    a_damping=damping_filter(f_damping, dt), n_base=int(n_base))
+                    a_damping=damping_filter(f_damping, dt), n_base=int(n_base),
+                    pneumatic=actuator is not None,
+                    pma=pma_placeholder() if actuator is None else actuator.kernel_params(),
+                    limit=np.zeros(0) if limit is None else vector(limit, n))
 
 
 def learn_state(zeta_prev: np.ndarray, dhat: np.ndarray) -> LearnState:
@@ -245,7 +256,8 @@ def laws(**given) -> Laws:
                                  ki_elongation=0.0, ki_bending=0.0, damping=one,
                                  bending_cap=one, pneumatic=False, pma=pma_placeholder(),
                                  limit=np.zeros(0)),
-        ilc=ILCGains(kp=one, kd=one, damping=one, a_damping=0.0, n_base=0))
+        ilc=ILCGains(kp=one, kd=one, damping=one, a_damping=0.0, n_base=0, pneumatic=False,
+                     pma=pma_placeholder(), limit=np.zeros(0)))
     out.update(given)
     return Laws(**out)
 
@@ -346,6 +358,24 @@ def saturation(u, x1, n_base, pneumatic, pma, limit, sat):
 
 
 @njit(cache=True)
+def clip_to_actuators(u, x1, n_base, pneumatic, pma, limit):
+    """``u`` clipped in place to what the actuators make: on each PMA to its forces at 0 Pa
+    and at ``pma.p_max`` at the measured length ``x1[j]`` (``pneumatic``; a length outside
+    ``[l_lo, l_hi]`` at the nearest end, as the driver takes it), with the ideal actuator to
+    ``[-limit[j], limit[j]]`` (nothing for an empty ``limit``): the bounds of
+    :func:`saturation`."""
+    n = u.shape[0]
+    if not pneumatic:
+        if limit.shape[0] == n:
+            for j in range(n):
+                u[j] = min(max(u[j], -limit[j]), limit[j])
+        return
+    for j in range(n_base, n):
+        lj = min(max(x1[j], pma.l_lo), pma.l_hi)
+        u[j] = min(max(u[j], _force_nb(0.0, lj, pma)), _force_nb(pma.p_max, lj, pma))
+
+
+@njit(cache=True)
 def practical_step(k, g, st, x1, x2, xg, xgd, psi, dt, u):
     """One sample ``k`` of ``ilbc_practical`` (:mod:`.practical`), gains ``g``
     (:class:`PracticalGains`), state ``st`` (:class:`PracticalState`): writes the command into
@@ -406,7 +436,9 @@ def ilc_step(k, g, st, x1, x2, xg, xgd, u):
 
         e = x_g - x1,  u_fb = kp o e + kd o e' + c o P v_f,  u = u_ff,k + u_fb,
 
-    ``v_f`` the low-passed velocity error of :func:`bending_damping` (``st.vf``, in place).
+    clipped to what the actuators make (:func:`clip_to_actuators`: the PMAs' force range at the
+    measured lengths, an ideal actuator's limit; nothing without), ``v_f`` the low-passed
+    velocity error of :func:`bending_damping` (``st.vf``, in place).
     Writes ``u`` and the records ``st.rec[:, k]`` (``e``, ``e'``, ``u_fb``, ``u``, ``x1``)."""
     n = x1.shape[0]
     ed = np.empty(n)
@@ -417,13 +449,16 @@ def ilc_step(k, g, st, x1, x2, xg, xgd, u):
     R = st.rec
     for j in range(n):
         e = xg[j] - x1[j]
-        u_fb = g.kp[j] * e + g.kd[j] * ed[j] + fd[j]
-        u[j] = st.u_ff[k, j] + u_fb
+        fd[j] = g.kp[j] * e + g.kd[j] * ed[j] + fd[j]  # u_fb from here on
+        u[j] = st.u_ff[k, j] + fd[j]
         R[0, k, j] = e
         R[1, k, j] = ed[j]
-        R[2, k, j] = u_fb
-        R[3, k, j] = u[j]
+        R[2, k, j] = fd[j]
         R[4, k, j] = x1[j]
+    # a command past what the actuators make acts as the limit would: command the limit
+    clip_to_actuators(u, x1, g.n_base, g.pneumatic, g.pma, g.limit)
+    for j in range(n):
+        R[3, k, j] = u[j]
 
 
 @njit(cache=True)

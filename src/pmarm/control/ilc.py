@@ -102,7 +102,8 @@ class _Family:
         u_ff = stored_trajectory(memory, "u_ff", n_samples, self.n)
         u_ff = self.trial_input(memory, u_ff)
         u_ff = self.inside(u_ff, memory.arrays)  # what it applies stays inside the actuators'
-        gains = _kernels.ilc_gains(self.gains, self.n_base, self.fb.f_damping, dt)
+        gains = _kernels.ilc_gains(self.gains, self.n_base, self.fb.f_damping, dt, self.model,
+                                   self.limit)
         law = _kernels.ILCState(u_ff=np.ascontiguousarray(u_ff, float),
                                 rec=np.zeros((5, n_samples, self.n)), vf=np.zeros(self.n))
         return _State(gains, law, float(dt))

@@ -28,7 +28,7 @@ from .plant import make_plant
 from .results import channel_names
 from .scenario import Scenario
 
-__all__ = ["Feasibility", "reference_feasibility", "notice"]
+__all__ = ["Feasibility", "reference_feasibility", "notice", "actuator_range", "short_channels"]
 
 
 @dataclass(frozen=True)
@@ -90,9 +90,8 @@ def reference_feasibility(scenario: Scenario, every: float = 0.01, plant=None,
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
     if not (isinstance(every, int | float) and np.isfinite(every) and every > 0):
         raise ValueError(f"every must be a positive number of seconds, got {every!r}")
-    act = scenario.actuator
-    model = act.model(scenario.arm)
-    if model is None and not act.force_limit:
+    model = scenario.actuator.model(scenario.arm)
+    if model is None and not scenario.actuator.force_limit:
         return None
     if reference is None:
         from .reference import build_reference
@@ -103,15 +102,43 @@ def reference_feasibility(scenario: Scenario, every: float = 0.01, plant=None,
     idx = np.arange(0, reference.t.shape[0], step)
     need = np.array([_need(plant, reference.xc[i], reference.xcd[i], reference.xcdd[i])
                      for i in idx])
+    low, high = actuator_range(scenario, reference.xc[idx], model)
+    return Feasibility(reference.t[idx], need, low, high,
+                       tuple(channel_names(scenario.n, scenario.n_base)))
+
+
+def actuator_range(scenario: Scenario, q: np.ndarray, model=None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``low, high (S, n)``: the least and most force (N, N m) the scenario's actuators make at
+    the states ``q (S, n)``: ``[F(0 Pa, l), F(p_max, l)]`` on each extensor PMA at its length
+    (within the model's length range, as the driver takes it), ``[-limit, limit]`` with an ideal
+    actuator's ``force_limit``, ``-inf, inf`` elsewhere. ``model``: the scenario's PMA model,
+    if it is built already."""
+    act = scenario.actuator
+    model = act.model(scenario.arm) if model is None else model
+    q = np.atleast_2d(np.asarray(q, float))
     n, nb = scenario.n, scenario.n_base
-    low, high = np.full((idx.size, n), -np.inf), np.full((idx.size, n), np.inf)
+    low, high = np.full(q.shape, -np.inf), np.full(q.shape, np.inf)
     if model is not None:
-        lengths = np.clip(reference.xc[idx, nb:], *model.length_range)
-        low[:, nb:], high[:, nb:] = model.force_range(lengths)
-    else:
+        low[:, nb:], high[:, nb:] = model.force_range(np.clip(q[:, nb:], *model.length_range))
+    elif act.force_limit:
         lim = np.broadcast_to(np.asarray(act.force_limit, float), (n,))
         low[:], high[:] = -lim, lim
-    return Feasibility(reference.t[idx], need, low, high, tuple(channel_names(n, nb)))
+    return low, high
+
+
+def short_channels(scenario: Scenario, u: np.ndarray, q: np.ndarray, model=None) -> str:
+    """Which channels a trial commanded beyond what the actuators make, and on what share of
+    its steps: ``"pma3 12 %, pma4 8 %"`` (the worst first, at most four; ``""`` for none).
+    ``u (S, n)`` the commands, ``q (S, n)`` the measured states they were made at (the lengths
+    the pneumatic driver converts at)."""
+    low, high = actuator_range(scenario, q, model)
+    u = np.atleast_2d(np.asarray(u, float))
+    tol = 1e-6 * np.maximum(1.0, np.abs(u))
+    share = np.mean((u < low - tol) | (u > high + tol), axis=0)
+    names = channel_names(scenario.n, scenario.n_base)
+    worst = [j for j in np.argsort(-share, kind="stable") if share[j] > 0][:4]
+    return ", ".join(f"{names[j]} {100 * share[j]:.2g} %" for j in worst)
 
 
 def _need(plant, q, qd, qdd) -> np.ndarray:
@@ -128,10 +155,18 @@ def notice(scenario: Scenario, plant=None, reference=None) -> str | None:
     f = reference_feasibility(scenario, plant=plant, reference=reference)
     if f is None or f.feasible:
         return None
-    pull = bool(np.any(f.shortfall < 0)) and scenario.actuator.pneumatic
-    hint = (" An extensor PMA cannot pull: raise the reference of those PMAs (reference.offset, "
-            "a smaller bend) or lighten the payload." if pull else
-            " Lower the reference's demand on those channels or raise the limit.")
+    hints = []
+    if scenario.actuator.pneumatic:
+        if np.any(f.shortfall < 0):
+            hints.append("an extensor PMA cannot pull: raise those PMAs' reference "
+                         "(reference.offset, a smaller bend) or lighten the payload")
+        if np.any(f.shortfall > 0):
+            hints.append("past p_max: raise actuator.p_max or ask those PMAs for less (a shorter "
+                         "reference, a lighter payload)")
+    else:
+        hints.append("raise actuator.force_limit or ask those channels for less")
+    hint = "; ".join(hints)
+    hint = f" {hint[0].upper()}{hint[1:]}."
     return (f"warning: the reference needs force the actuators cannot make (the model's "
             f"M x_c'' + C x_c' + G along x_c; no controller can track it there): "
             f"{f.summary()}.{hint}")

@@ -30,17 +30,21 @@ __all__ = ["run_trials", "make_plant"]
 _NOTICE = threading.Lock()  # controllers run side by side: one first-compile notice
 
 
-def _infeasible(rec) -> str:
-    """What of a finished trial the actuators could not make, for its progress line ("" for
-    none, and for a trial whose status says it already)."""
-    if rec.saturated is None or "could not make" in rec.status:
+def _infeasible(rec, scenario: Scenario) -> str:
+    """What of a finished trial the actuators could not make, for its progress line: how many
+    steps and on which channels ("" for none; the count only where the status names it)."""
+    if rec.saturated is None:
         return ""
     ran = max(rec.n_valid - 1, 1)  # the steps of the trial
     steps = int(np.count_nonzero(rec.saturated[:ran]))
     if not steps:
         return ""
+    q = rec.q_meas if rec.q_meas is not None else rec.q
+    which = feasibility.short_channels(scenario, rec.u[:ran], q[:ran])
+    if "could not make" in rec.status:
+        return f" (over the trial: {which})" if which else ""
     return (f" (the actuators could not make the commanded force on {steps} of its {ran} "
-            f"steps, {100 * steps / ran:.0f} %)")
+            f"steps, {100 * steps / ran:.0f} %{': ' + which if which else ''})")
 
 
 def _drop_series(scenario: Scenario, reference, records: list, ckpt: Checkpoint | None) -> None:
@@ -172,7 +176,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             ckpt.save(k, records[-1], mem, rng)
         _drop_series(scenario, reference, records, ckpt)
         if progress is not None:
-            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}{_infeasible(rec)}")
+            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}{_infeasible(rec, scenario)}")
     ds = trial_dataset(scenario, name, reference, records)
     ds.attrs["memory"] = mem
     if stopped:
