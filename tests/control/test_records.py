@@ -104,8 +104,15 @@ def test_ilc_gains_name_their_keys():
                    kd=np.r_[np.full(nb, 19.0), np.full(sc.n - nb, 21.0)],
                    damping=ctrl.gains[2],
                    a_damping=pytest.approx(1.0 - math.exp(-2.0 * math.pi * 1.5 * sc.dt), rel=1e-14),
-                   n_base=nb))
+                   n_base=nb, pneumatic=False, pma=PMAParams(*(0.0,) * 8), limit=np.zeros(0)))
     assert np.abs(g.damping[nb:]).min() > 0
+    # the actuators the command stays inside: an ideal actuator's told limit, the PMA model
+    lim = (7.0, 8.0) + tuple(np.arange(1.0, 9.0))
+    limited = make_controller("ilc_pd", sc.replace(actuator=sc.actuator.replace(force_limit=lim)))
+    np.testing.assert_array_equal(limited.start(Memory(), 11, sc.dt).gains.limit, lim)
+    pneumatic = sc.replace(actuator=sc.actuator.replace(kind="pma", p_max=5e5))
+    g = make_controller("ilc_pd", pneumatic).start(Memory(), 11, sc.dt).gains
+    assert g.pneumatic is True and g.pma == pneumatic.actuator.model(sc.arm).kernel_params()
 
 
 def test_pma_params_name_the_model():
