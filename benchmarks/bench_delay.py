@@ -1,6 +1,7 @@
 """Why a delay breaks the barrier: the loop's stiffness against psi, and the delay it stands.
 
-Run: ``python benchmarks/bench_delay.py`` (prints markdown tables; asserts nothing).
+Run: ``python benchmarks/bench_delay.py [--arms]`` (prints markdown tables; asserts nothing;
+``--arms``: the arms of ``examples/arms/`` with today's bending damping and the earlier one).
 
 The paper's barrier term ``s1 / D`` has the stiffness ``1/psi^2`` at ``s1 = 0``: 1 N/m at
 ``psi = 1``, 10^4 N/m at ``psi_inf = 0.01``. For each ``psi`` the sampled loop of
@@ -58,5 +59,33 @@ def main() -> None:
         print(f"| {name} | {cells[0]} | {cells[1]} |", flush=True)
 
 
+def arms() -> None:
+    """The delay each arm of ``examples/arms/`` stands at ``psi_inf`` (ideal actuator, nominal
+    plant), with the bending damping of today's default (19.7 per unit of lever on the first
+    section, 13.8 on the outer ones) and with 19.7 on every section (the earlier default). The
+    pneumatic stage's chambers are not in the linear model."""
+    from pathlib import Path
+
+    from pmarm.control.levers import DAMPING_PER_LEVER, per_lever
+
+    print("\nThe arms of examples/arms/, at psi_inf (ideal actuator):\n")
+    print("| arm | largest delay: exact / differentiated | with 19.7 on every section |")
+    print("|---|---|---|")
+    for f in sorted((Path(__file__).resolve().parents[1] / "examples" / "arms").glob("*.toml")):
+        s = Scenario.from_toml(f)
+        A, B, _ = linearise(s)
+        psi = (s.barrier.psi_inf,)
+        old = (0.0,) * s.n_base + tuple(c for c in per_lever(s.arm, DAMPING_PER_LEVER)
+                                         for _ in range(4))
+        earlier = s.replace(practical=s.practical.replace(damping=old))
+        cells = [" / ".join(ms(x, A, B, psi, dv) for dv in (False, True)) for x in (s, earlier)]
+        print(f"| {f.stem} | {cells[0]} | {cells[1]} |", flush=True)
+
+
 if __name__ == "__main__":
-    main()
+    import sys
+
+    if "--arms" in sys.argv:
+        arms()
+    else:
+        main()

@@ -21,7 +21,6 @@ import numpy as np
 import scipy.linalg as sl
 
 from pmarm import Scenario
-from pmarm.control import make_controller
 from pmarm.experiment.trials import make_plant
 
 
@@ -63,9 +62,8 @@ def transition(sc: Scenario, A, B, *, psi: float, delay: int = 0, damping: bool 
                differentiated: bool = False, cutoff: float = 100.0) -> np.ndarray:
     """The transition matrix of the sampled loop (see the module docstring)."""
     n, dt, c = sc.n, sc.dt, sc.practical
-    ctrl = make_controller("ilbc_practical", sc)
     E, P = projections(n, sc.n_base)
-    C = np.diag(ctrl.damping) @ (P + np.diag([1.0] * sc.n_base + [0.0] * (n - sc.n_base)))
+    C = np.diag(np.asarray(c.damping, float)) @ (P + np.diag([1.0] * sc.n_base + [0.0] * (n - sc.n_base)))
     if not damping:
         C = np.zeros((n, n))
     Z = sl.expm(np.block([[A, B], [np.zeros((n, 3 * n))]]) * dt)
@@ -93,7 +91,7 @@ def transition(sc: Scenario, A, B, *, psi: float, delay: int = 0, damping: bool 
     Vf = np.zeros((n, N))
     Vf[:, ivf] = (1 - a1) * eye
     Vf -= a1 * Vm
-    gb = np.maximum(np.minimum(1.0, ctrl.bending_cap * psi**2) - g, 0.0)
+    gb = np.maximum(np.minimum(1.0, np.asarray(c.bending_stiffness, float) * psi**2) - g, 0.0)
     U = -kp * Qm - (P @ np.diag(gb) / psi**2) @ Qm - kv * Vm + C @ Vf
     U[:, idh] += eye
     U[:, iw] += eye
