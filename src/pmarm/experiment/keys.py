@@ -109,7 +109,11 @@ def _allowed(f: dataclasses.Field, path: str) -> str:
         size = (f"{length} numbers" if length else
                 "one number per channel" if path in _CHANNELS else "list of numbers")
         text = f"{size}, each {rule}" if rule else size
-        return f"{text}; empty = derived" if meta.get("auto") else text
+        # "derived" where the default follows the arm; the description says what empty means
+        # where it does not (a per-PMA factor, a limit)
+        derived = meta.get("auto") and (path in _CHANNELS or "empty =" not in (meta.get("doc")
+                                                                            or ""))
+        return f"{text}; empty = derived" if derived else text
     if isinstance(default, int) and not rule.startswith("whole number"):
         return f"whole number, {rule}" if rule else "whole number"
     return rule
