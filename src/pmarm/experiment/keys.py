@@ -109,10 +109,11 @@ def _allowed(f: dataclasses.Field, path: str) -> str:
         size = (f"{length} numbers" if length else
                 "one number per channel" if path in _CHANNELS else "list of numbers")
         text = f"{size}, each {rule}" if rule else size
-        # "derived" where the default follows the arm; the description says what empty means
-        # where it does not (a per-PMA factor, a limit)
-        derived = meta.get("auto") and (path in _CHANNELS or "empty =" not in (meta.get("doc")
-                                                                            or ""))
+        # "derived" where the default follows the arm (per channel, the connectors); elsewhere
+        # the description says what empty means (a per-PMA factor or offset, a limit: none)
+        doc = meta.get("doc") or ""
+        derived = meta.get("auto") and (path in _CHANNELS or path == "arm.connectors"
+                                        or "empty =" not in doc)
         return f"{text}; empty = derived" if derived else text
     if isinstance(default, int) and not rule.startswith("whole number"):
         return f"whole number, {rule}" if rule else "whole number"
