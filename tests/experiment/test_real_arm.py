@@ -44,6 +44,10 @@ def test_the_realistic_scenario_is_its_own_arm_on_the_real_arm():
     assert four.sensor.delay == 0.002 and four.n_base == 0 and len(four.reference.offset) == 16
     with pytest.raises(ValueError, match="sc must be a pmarm.Scenario"):
         on_real_arm("realistic")
+    own = Scenario.paper_1khz()  # the reference's other settings are kept
+    own = own.replace(reference=own.reference.replace(F_id=2.0, H=0.3))
+    kept = on_real_arm(own).reference
+    assert (kept.F_id, kept.H) == (2.0, 0.3) and kept.omega == own.reference.omega
 
 
 _RUNS: dict = {}
@@ -108,3 +112,8 @@ def test_the_ilc_family_completes_the_real_arm_and_learns(controller):
     A = ds.attrs["memory"].arrays
     assert np.all(A["u_ff"] >= A["u_lo"]) and np.all(A["u_ff"] <= A["u_hi"])
     assert np.isfinite(A["u_hi"][:, 2:]).all() and (A["u_lo"][:, 2:] == 0).all()
+    # the envelope is the PMAs' force at p_max at the reference lengths, sample by sample
+    sc = real_arm("realistic")
+    model = sc.actuator.model(sc.arm)
+    xg = np.clip(ds["x_ref"].values[-1][:-1, 2:], *model.length_range)
+    np.testing.assert_allclose(A["u_hi"][:-1, 2:], model.force_range(xg)[1], rtol=1e-12)

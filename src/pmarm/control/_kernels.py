@@ -436,9 +436,10 @@ def ilc_step(k, g, st, x1, x2, xg, xgd, u):
 
         e = x_g - x1,  u_fb = kp o e + kd o e' + c o P v_f,  u = u_ff,k + u_fb,
 
-    clipped to what the actuators make (:func:`clip_to_actuators`: the PMAs' force range at the
-    measured lengths, an ideal actuator's limit; nothing without), ``v_f`` the low-passed
-    velocity error of :func:`bending_damping` (``st.vf``, in place).
+    ``v_f`` the low-passed velocity error of :func:`bending_damping` (``st.vf``, in place); the
+    record of ``u`` holds it within what the actuators make (:func:`clip_to_actuators`: the
+    PMAs' force range at the measured lengths, an ideal actuator's limit; nothing without), the
+    force that acts, which ``ilc_norm_optimal`` fits its model to.
     Writes ``u`` and the records ``st.rec[:, k]`` (``e``, ``e'``, ``u_fb``, ``u``, ``x1``)."""
     n = x1.shape[0]
     ed = np.empty(n)
@@ -454,11 +455,11 @@ def ilc_step(k, g, st, x1, x2, xg, xgd, u):
         R[0, k, j] = e
         R[1, k, j] = ed[j]
         R[2, k, j] = fd[j]
-        R[4, k, j] = x1[j]
-    # a command past what the actuators make acts as the limit would: command the limit
-    clip_to_actuators(u, x1, g.n_base, g.pneumatic, g.pma, g.limit)
-    for j in range(n):
         R[3, k, j] = u[j]
+        R[4, k, j] = x1[j]
+    # the record keeps the force that acts: the command within what the actuators make (the
+    # command itself goes out as asked, and the stage reports what it could not make)
+    clip_to_actuators(R[3, k], x1, g.n_base, g.pneumatic, g.pma, g.limit)
 
 
 @njit(cache=True)

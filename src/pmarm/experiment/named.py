@@ -85,8 +85,9 @@ class NamedScenarios:
         +-3 mm from PMA to PMA (one draw from the seed); 1 kHz, 21 trials
         (``examples/realistic.toml``).
 
-        It is what a real arm asks of a controller, not a case every controller meets: the
-        default ``ilbc_practical`` does not hold on it yet (docs/learning.md).
+        It is what a real arm asks of a controller: the reference keeps to what extensors can
+        make (:meth:`~.parts.ReferenceConfig.upper_range`), and the default ``ilbc_practical``
+        and the ILC family learn on it (docs/learning.md, "The real arm, all at once").
         """
         from ..plants.variations import PlantVariations
         from .parts import ArmConfig, ReferenceConfig, SectionConfig
@@ -98,8 +99,8 @@ class NamedScenarios:
                         connectors=(0.05, 0.04))
         # the upper part of each section's range, bent by a quarter of it: an extensor cannot
         # pull, and on the default reference (mid-range, bent by half of it) the bent arm's own
-        # weight and the payload need up to 11.5 N of pull from the first section's PMAs 1-2
-        # (pmarm.experiment.feasibility); here every PMA keeps >= 12 N of push in hand
+        # weight and the payload need up to 11.4 N of pull from the first section's PMAs 1-2
+        # (pmarm.experiment.feasibility); here every PMA keeps >= 13 N of push in hand
         ref = ReferenceConfig.upper_range(arm)
         return cls(
             name="realistic", dt=1e-3, physics_dt=5e-4, trials=21, arm=arm, reference=ref,

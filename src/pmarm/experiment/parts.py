@@ -235,8 +235,16 @@ class ReferenceConfig(Config):
         (``amplitude = -(l_max - l_min) / 4``), the base joints' as the paper's (0 rad, 1
         rad); ``changes`` set other fields. The default reference (mid-range, bent by half the
         range) asks a bent arm's lower PMAs to pull once its weight and a payload straighten it
-        (the ``realistic`` scenario's arm with its 0.3 kg payload: up to 11.5 N,
+        (the ``realistic`` scenario's arm with its 0.3 kg payload: up to 11.4 N,
         :mod:`pmarm.experiment.feasibility`)."""
+        if not all(hasattr(arm, a) for a in ("sections", "connectors")):
+            raise ValueError(f"arm must be an ArmConfig (or an Arm), got {type(arm).__name__}")
+        if isinstance(n_base, bool) or n_base not in (0, 2):
+            raise ValueError(f"n_base must be 2 (SCARA joints) or 0 (a fixed base), got "
+                             f"{n_base!r}")
+        for key in ("offset", "amplitude"):
+            if key in changes:
+                raise ValueError(f"upper_range sets {key}; pass it to .replace() afterwards")
         off, amp = [0.0] * n_base, [1.0] * n_base
         for s in arm.sections:
             r = s.l_max - s.l_min

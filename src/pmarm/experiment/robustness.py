@@ -78,16 +78,17 @@ def on_real_arm(sc: Scenario, delay: float | None = None) -> Scenario:
     """``sc``'s arm and base with everything the ``realistic`` scenario adds to its own arm:
     extensor PMAs through 20 ms chambers, a late, noisy, differentiated measurement (``delay``
     s; default 3 ms, 2 ms on four sections or more), the 0.3 kg payload, dry friction and PMAs
-    that differ, on the reference extensors can push along
-    (:meth:`~.parts.ReferenceConfig.upper_range`)."""
+    that differ, on the offsets and amplitudes extensors can push along
+    (:meth:`~.parts.ReferenceConfig.upper_range`; the reference's other settings kept)."""
     if not isinstance(sc, Scenario):
         raise ValueError(f"sc must be a pmarm.Scenario, got {type(sc).__name__}")
     real = Scenario.named("realistic")
     if delay is None:
         delay = 0.002 if sc.arm.n_sections >= 4 else real.sensor.delay
+    up = type(sc.reference).upper_range(sc.arm, sc.n_base)
     return sc.replace(actuator=real.actuator, variations=real.variations,
                       sensor=real.sensor.replace(delay=delay),
-                      reference=type(sc.reference).upper_range(sc.arm, sc.n_base))
+                      reference=sc.reference.replace(offset=up.offset, amplitude=up.amplitude))
 
 
 def true_elongation_stiffness(sc: Scenario) -> float | None:

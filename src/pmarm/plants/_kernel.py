@@ -568,17 +568,6 @@ def accel_into(t, q, qd, u, model, work, out):
 
 
 @njit(cache=True)
-def accel(t, q, qd, u, model):
-    """:func:`accel_into` with fresh arrays: ``(qdd, ok)``."""
-    out = np.zeros(q.shape[0])
-    work = make_work(model.n_sec, q.shape[0])
-    for j in range(model.nb, q.shape[0]):
-        work.qn[j - model.nb] = q[j]  # at the friction state (0: stuck) where it is now
-    ok = accel_into(t, q, qd, u, model, work, out)
-    return out, ok
-
-
-@njit(cache=True)
 def rk4_into(t, q, qd, u, dt, n_sub, model, work, scratch):
     """``n_sub`` classical Runge-Kutta steps of ``dt / n_sub`` with ``u`` held (zero-order
     hold), updating ``q`` and ``qd`` in place; ``scratch (7, n)``. Returns False (``q, qd`` at

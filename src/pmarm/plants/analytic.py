@@ -469,8 +469,13 @@ class AnalyticPlant:
     def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``q''`` at time ``t`` for input ``u`` (the terms of :meth:`step`; a dry friction at
         the state it starts a trial with, stuck at zero force)."""
-        a, ok = _kernel.accel(float(t), self._vector("q", q), self._vector("qd", qd),
-                              self._vector("u", u), self.kernel_model)
+        q = self._vector("q", q)
+        m = self.kernel_model
+        work = _kernel.make_work(m.n_sec, self.n)  # fresh: the friction at rest, stuck here
+        work.qn[:] = q[self.n_base:]
+        a = np.zeros(self.n)
+        ok = _kernel.accel_into(float(t), q, self._vector("qd", qd), self._vector("u", u), m,
+                                work, a)
         if not ok:
             raise FloatingPointError("the mass matrix is not positive definite at this q")
         return a
