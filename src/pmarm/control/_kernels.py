@@ -330,49 +330,47 @@ def arc_integral(s1, ki_e, ki_b, nb, dt, w, sat):
                 w[j] += inc
 
 
+@njit(cache=True, inline="always")
+def actuator_bounds(j, x1j, n_base, pneumatic, pma, limit):
+    """``(lo, hi)``: the least and most force channel ``j`` makes at its measured state
+    ``x1j``: on a PMA (``pneumatic``) its forces at 0 Pa and at ``pma.p_max`` at that length
+    (outside ``[l_lo, l_hi]`` at the nearest end, as the driver takes it), with the ideal
+    actuator ``[-limit[j], limit[j]]``; ``(-inf, inf)`` where nothing limits it (base joints
+    of the pneumatic stage, an empty ``limit``). The bounds of :func:`saturation` and
+    :func:`clip_to_actuators`."""
+    if not pneumatic:
+        if limit.shape[0] > j:
+            return -limit[j], limit[j]
+        return -math.inf, math.inf
+    if j < n_base:
+        return -math.inf, math.inf
+    lj = min(max(x1j, pma.l_lo), pma.l_hi)
+    return _force_nb(0.0, lj, pma), _force_nb(pma.p_max, lj, pma)
+
+
 @njit(cache=True)
 def saturation(u, x1, n_base, pneumatic, pma, limit, sat):
-    """``sat[j]``: 1 where the command ``u[j]`` is above the force the PMA can make at the
-    measured length ``x1[j]`` (at ``pma.p_max``), -1 where it is below its force at 0 Pa, else
-    0; 0 on the ``n_base`` base joints. With the ideal actuator (``pneumatic`` False): 1 above
-    ``limit[j]``, -1 below ``-limit[j]`` on every channel (nothing for an empty ``limit``).
-    ``pma``: :class:`pmarm.actuators.PMAParams`; a length outside ``[l_lo, l_hi]`` counts at
-    the nearest end, as the driver takes it."""
-    n = u.shape[0]
-    for j in range(n):
-        sat[j] = 0.0
-    if not pneumatic:
-        if limit.shape[0] == n:
-            for j in range(n):
-                if u[j] > limit[j]:
-                    sat[j] = 1.0
-                elif u[j] < -limit[j]:
-                    sat[j] = -1.0
-        return
-    for j in range(n_base, n):
-        lj = min(max(x1[j], pma.l_lo), pma.l_hi)
-        if u[j] > _force_nb(pma.p_max, lj, pma):
-            sat[j] = 1.0
-        elif u[j] < _force_nb(0.0, lj, pma):
-            sat[j] = -1.0
+    """``sat[j]``: 1 where the command ``u[j]`` is above the force channel ``j`` can make at
+    the measured state ``x1[j]``, -1 where it is below the least, else 0
+    (:func:`actuator_bounds`: a PMA's forces at 0 Pa and at ``pma.p_max``; with the ideal
+    actuator, ``pneumatic`` False, ``[-limit[j], limit[j]]``; nothing on the base joints of the
+    pneumatic stage or for an empty ``limit``). ``pma``:
+    :class:`pmarm.actuators.PMAParams`."""
+    for j in range(u.shape[0]):
+        lo, hi = actuator_bounds(j, x1[j], n_base, pneumatic, pma, limit)
+        sat[j] = 1.0 if u[j] > hi else (-1.0 if u[j] < lo else 0.0)
 
 
 @njit(cache=True)
 def clip_to_actuators(u, x1, n_base, pneumatic, pma, limit):
-    """``u`` clipped in place to what the actuators make: on each PMA to its forces at 0 Pa
-    and at ``pma.p_max`` at the measured length ``x1[j]`` (``pneumatic``; a length outside
-    ``[l_lo, l_hi]`` at the nearest end, as the driver takes it), with the ideal actuator to
-    ``[-limit[j], limit[j]]`` (nothing for an empty ``limit``): the bounds of
-    :func:`saturation`."""
-    n = u.shape[0]
-    if not pneumatic:
-        if limit.shape[0] == n:
-            for j in range(n):
-                u[j] = min(max(u[j], -limit[j]), limit[j])
-        return
-    for j in range(n_base, n):
-        lj = min(max(x1[j], pma.l_lo), pma.l_hi)
-        u[j] = min(max(u[j], _force_nb(0.0, lj, pma)), _force_nb(pma.p_max, lj, pma))
+    """``u`` clipped in place to what the actuators make at the measured states ``x1``
+    (:func:`actuator_bounds`, the bounds of :func:`saturation`)."""
+    for j in range(u.shape[0]):
+        lo, hi = actuator_bounds(j, x1[j], n_base, pneumatic, pma, limit)
+        if u[j] > hi:
+            u[j] = hi
+        elif u[j] < lo:
+            u[j] = lo
 
 
 @njit(cache=True)

@@ -54,10 +54,8 @@ def feedback_gains(scenario, fb) -> np.ndarray:
     nb, n = scenario.n_base, scenario.n
     kp = np.r_[np.full(nb, fb.kp_base), np.full(n - nb, fb.kp_pma)]
     kd = np.r_[np.full(nb, fb.kd_base), np.full(n - nb, fb.kd_pma)]
-    c = np.zeros(n)
-    for i, ci in enumerate(per_lever(scenario.arm, fb.damping_per_lever,
-                                     fb.outer_damping_per_lever)):
-        c[nb + 4 * i: nb + 4 * i + 4] = ci
+    c = np.r_[np.zeros(nb), np.repeat(per_lever(scenario.arm, fb.damping_per_lever,
+                                               fb.outer_damping_per_lever), 4)]
     return np.vstack([kp, kd, c])
 
 
