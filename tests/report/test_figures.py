@@ -97,3 +97,25 @@ def test_plot_arm_on_thinned_results_draws_the_kept_samples_the_trial_ran(tmp_pa
     plot_arm(ds)
     gif = animate_arm(ds, tmp_path / "a.gif", fps=100.0)
     assert gif.read_bytes()[:3] == b"GIF"
+
+
+def test_one_pool_draws_every_folders_figures_as_each_alone(tmp_path):
+    """write_many hands the figures of several folders to one pool of processes; each folder
+    gets its own figures, the same files (byte for byte) as write_all of that folder alone,
+    the pressure figure only where the run has pneumatic actuators."""
+    from pmarm import Scenario, run_trials
+    from pmarm.report.figures import write_all, write_many
+
+    sc = Scenario.paper().replace(T=0.6, trials=1)
+    runs = {"ideal": {"ilbc": run_trials(sc, "ilbc")},
+            "pma": {"ilbc_practical": run_trials(sc.replace(
+                actuator=sc.actuator.replace(kind="pma")), "ilbc_practical")}}
+    together = write_many([(res, tmp_path / "many" / k) for k, res in runs.items()], jobs=2)
+    for (k, res), paths in zip(runs.items(), together, strict=True):
+        alone = write_all(res, tmp_path / "alone" / k, jobs=1)
+        assert [p.name for p in paths] == [p.name for p in alone]
+        assert all(p.parent == tmp_path / "many" / k for p in paths)
+        for a, b in zip(paths, alone, strict=True):
+            assert a.read_bytes() == b.read_bytes(), a.name
+    names = [{p.stem for p in paths} for paths in together]
+    assert "fig16_pressures" in names[1] and "fig16_pressures" not in names[0]

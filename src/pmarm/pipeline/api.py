@@ -203,7 +203,8 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
     the GIL, so a folder whose trials run in Python -- the model-based bound, the contact runs
     -- shares the cores with the compiled ones instead of waiting for them); each folder's
     progress lines then start with its name. Their figures are drawn once every folder has
-    finished (the drawing forks, which is safe only when no other thread runs). With
+    finished, all in one pool of processes (the drawing forks, which is safe only when no other
+    thread runs). With
     ``--jobs N`` the folders run one after another, N controllers side by side.
     """
     resuming = req.resume is not None
@@ -251,13 +252,12 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
         except BaseException:  # Ctrl-C, or a folder's error: the others stop after their trial
             halted.set()  # leaving the pool waits for the trials running now, which are saved
             raise
-    out_sets = []
-    for i, ((folder, _, p), (done, _)) in enumerate(zip(sets, finished, strict=True)):
-        drawn = []
-        if figures and done and runner.complete(done, p):
-            drawn = runner.draw(done, folder, said(i, folder))
-        out_sets.append((folder, p, (done, drawn)))
-    return out_sets
+    ready = [i for i, ((_, _, p), (done, _)) in enumerate(zip(sets, finished, strict=True))
+             if figures and done and runner.complete(done, p)]
+    drawn = dict(zip(ready, runner.draw([(finished[i][0], sets[i][0]) for i in ready],
+                                        [said(i, sets[i][0]) for i in ready]), strict=True))
+    return [(folder, p, (done, drawn.get(i, [])))
+            for i, ((folder, _, p), (done, _)) in enumerate(zip(sets, finished, strict=True))]
 
 
 def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,

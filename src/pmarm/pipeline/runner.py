@@ -112,11 +112,14 @@ def complete(results: dict, plan: dict) -> bool:
         ds.attrs.get("stopped") for ds in results.values())
 
 
-def draw(results: dict, out, progress: Callable[[str], None] | None = None) -> list:
-    """Draw the figures of a finished folder (``results``: {controller: dataset}); their
-    paths."""
-    from ..report.figures import write_all
+def draw(runs: list, progress: list | None = None) -> list[list]:
+    """Draw the figures of finished folders, ``runs`` ``[(results, out), ...]`` (``results``:
+    {controller: dataset}), all in one pool of processes; each folder's paths, in order.
+    ``progress``: per folder, where to say what it wrote (or None)."""
+    from ..report.figures import write_many
 
-    figs = write_all(results, out)
-    (progress or _quiet)(f"wrote {len(figs)} figures to {out}/")
-    return list(figs)
+    drawn = write_many(runs)
+    for i, ((_, out), figs) in enumerate(zip(runs, drawn, strict=True)):
+        say = progress[i] if progress is not None else None
+        (say or _quiet)(f"wrote {len(figs)} figures to {out}/")
+    return [list(figs) for figs in drawn]

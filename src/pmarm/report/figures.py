@@ -16,7 +16,7 @@ from .._io import write_atomic
 from ..control.registry import LawView
 from ..experiment.results import masked, metrics
 
-__all__ = ["write_all", "FIGURES", "actuator_force"]
+__all__ = ["write_all", "write_many", "FIGURES", "actuator_force"]
 
 #: each registered controller's name on the figures (its descriptor's ``label``)
 _LABEL = LawView(lambda law: law.label)
@@ -319,27 +319,43 @@ def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None 
     ``jobs`` processes draw them side by side (default: one per core, where the platform can
     fork: the children see ``results`` without copying or re-importing anything).
     """
+    return write_many([(results, out)], jobs)[0]
+
+
+def write_many(runs: list[tuple[dict[str, xr.Dataset], str | Path]], jobs: int | None = None
+               ) -> list[list[Path]]:
+    """:func:`write_all` of several folders at once, ``runs`` ``[(results, out), ...]``: one
+    pool of ``jobs`` forked processes draws every figure of every folder, the longest first,
+    each to the first free process, so the processes finish together and no folder waits for
+    another's pool to start; returns each folder's paths, in the order of ``runs``."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
 
-    out = Path(out)
-    names = [n for n in FIGURES if n != "fig16_pressures" or _pneumatic(results) is not None]
-    jobs = min(len(names), jobs or os.cpu_count() or 1)
+    tasks = []  # (run, folder, figure)
+    for i, (results, out) in enumerate(runs):
+        names = [n for n in FIGURES if n != "fig16_pressures" or _pneumatic(results) is not None]
+        tasks += [(i, Path(out), name) for name in names]
+    jobs = min(len(tasks), jobs or os.cpu_count() or 1)
     if jobs <= 1 or "fork" not in mp.get_all_start_methods():
-        return _write(results, out, names)
-    global _FORKED
-    # one figure per task, the longest first, each to the first free process: the processes
-    # finish together (fixed shares left one drawing while the others waited)
-    order = sorted(names, key=lambda n: _SECONDS.get(n, max(_SECONDS.values())), reverse=True)
-    _FORKED = results  # inherited by the forked children, never pickled
-    try:
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
-            done = list(pool.map(_write_forked, [out] * len(order), [[n] for n in order]))
-    finally:
-        _FORKED = None
-    by_name = {p.stem: p for paths in done for p in paths}
-    return [by_name[name] for name in names]
+        done = [_write(runs[i][0], out, [name])[0] for i, out, name in tasks]
+    else:
+        global _FORKED
+        order = sorted(range(len(tasks)), reverse=True,
+                       key=lambda t: _SECONDS.get(tasks[t][2], max(_SECONDS.values())))
+        _FORKED = [results for results, _ in runs]  # inherited by the children, never pickled
+        try:
+            with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+                drawn = list(pool.map(_write_forked, [tasks[t] for t in order]))
+        finally:
+            _FORKED = None
+        done = [None] * len(tasks)
+        for t, path in zip(order, drawn, strict=True):
+            done[t] = path
+    paths: list[list[Path]] = [[] for _ in runs]
+    for (i, _, _), path in zip(tasks, done, strict=True):
+        paths[i].append(path)
+    return paths
 
 
 #: about how long each figure takes to draw and save (s, one core, the paper's reproduction):
@@ -349,8 +365,9 @@ _SECONDS = {"fig11_reconstruction": 0.26, "fig12_tracking": 0.45, "fig13_errors"
             "fig16_pressures": 0.4, "fig17_comparison": 0.7, "learning_curve": 0.66}
 
 
-_FORKED: dict | None = None
+_FORKED: list | None = None
 
 
-def _write_forked(out: Path, names: list[str]) -> list[Path]:
-    return _write(_FORKED, out, names)
+def _write_forked(task: tuple[int, Path, str]) -> Path:
+    i, out, name = task
+    return _write(_FORKED[i], out, [name])[0]
