@@ -22,14 +22,15 @@ def _rel(a, b):
                                          if hasattr(cls, "kernel")))  # computed_torque: Python only
 def test_compiled_matches_reference_on_the_paper_scenario(name):
     """Two full 5 s trials of the paper scenario (the second one uses what the first learned):
-    every recorded array agrees to <= 1e-9 relative (in practice q, qd, u bit for bit)."""
+    q, qd, u, x_ref and the barrier's record bit for bit (both loops run the same compiled law,
+    guards, stages, plant kernel and log_barrier), the learned memory to <= 1e-9 relative."""
     sc = Scenario.paper()
     a = run_trials(sc, name, trials=2, engine="compiled")
     b = run_trials(sc, name, trials=2, engine="reference")
     assert list(a.status.values) == list(b.status.values)
     assert np.array_equal(a.valid.values, b.valid.values)
     for var in ("q", "qd", "u", "x_ref", "blf"):
-        assert _rel(a[var].values, b[var].values) <= 1e-9, var
+        assert np.array_equal(a[var].values, b[var].values, equal_nan=True), var
     for key, arr in b.attrs["memory"].arrays.items():
         assert _rel(a.attrs["memory"].arrays[key], arr) <= 1e-9, key
 

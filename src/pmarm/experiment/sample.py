@@ -148,10 +148,11 @@ def check_error(xg, q, qm, psi, g, s1, prod):
     return OK, -1, 0.0, 0.0, D
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@njit(cache=True)
 def log_barrier(psi, D):
     """``V_1 = 1/2 log(psi^2 / D)``, ``D = psi^2 - s1^T s1`` (Eq. (54)); ``inf`` outside the
-    barrier's domain (``D <= 0``)."""
+    barrier's domain (``D <= 0``). Both loops record ``blf`` with it, from the ``D`` of
+    :func:`check_error`."""
     return 0.5 * math.log(psi * psi / D) if D > 0.0 else np.inf
 
 

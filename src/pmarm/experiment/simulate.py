@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.barrier import blf
 from ..control.base import Controller, Memory, RefSample, memory_owner
 from ..control.impedance import ImpedanceFilter
 from ..control.reconstruction import gammas, reconstruct
@@ -40,6 +39,7 @@ from .sample import (
     check_state,
     finish_record,
     guards,
+    log_barrier,
 )
 from .scenario import Scenario
 
@@ -136,9 +136,9 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             rec.force[k] = plant.contact_force()
             xg[k], xgd[k], xgdd[k], rec.x_r[k] = online.sample(k, rec.force[k])
             rec.x_ref[k], rec.x_ref_d[k] = xg[k], xgd[k]
-        code, chan, value, bound, _ = check_error(np.ascontiguousarray(xg[k]), q, q_m,
+        code, chan, value, bound, D = check_error(np.ascontiguousarray(xg[k]), q, q_m,
                                                   float(psi[k]), g, s1, prod)
-        rec.blf[k] = blf(s1, psi[k])  # numpy's log (the compiled loop: log_barrier)
+        rec.blf[k] = log_barrier(float(psi[k]), D)  # the compiled loop's record
         if code != OK:
             status = Status(code).message(t, sc, channel=chan, value=value, psi=bound)
             break
