@@ -64,6 +64,7 @@ def test_fk_refuses_a_non_positive_length_even_without_limits(capsys):
 def no_figures(monkeypatch):
     """The figures are drawn from saved results and tested elsewhere; these tests skip them."""
     monkeypatch.setattr("pmarm.report.figures.write_all", lambda results, out: [])
+    monkeypatch.setattr("pmarm.report.figures.write_many", lambda runs, jobs=None: [[] for _ in runs])
 
 
 def _scenario(tmp_path, text="T = 0.6\ntrials = 1\n", name="short.toml"):

@@ -99,12 +99,17 @@ def test_plot_arm_on_thinned_results_draws_the_kept_samples_the_trial_ran(tmp_pa
     assert gif.read_bytes()[:3] == b"GIF"
 
 
-def test_one_pool_draws_every_folders_figures_as_each_alone(tmp_path):
+def test_one_pool_draws_every_folders_figures_as_each_alone(tmp_path, monkeypatch):
     """write_many hands the figures of several folders to one pool of processes; each folder
     gets its own figures, the same files (byte for byte) as write_all of that folder alone,
-    the pressure figure only where the run has pneumatic actuators."""
+    the pressure figure only where the run has pneumatic actuators. (Three of the figures, the
+    pressure one among them: the pool hands out names, whatever each figure draws.)"""
     from pmarm import Scenario, run_trials
+    from pmarm.report import figures
     from pmarm.report.figures import write_all, write_many
+
+    keep = ("fig11_reconstruction", "fig14_force", "fig16_pressures")
+    monkeypatch.setattr(figures, "FIGURES", {k: figures.FIGURES[k] for k in keep})
 
     sc = Scenario.paper().replace(T=0.6, trials=1)
     runs = {"ideal": {"ilbc": run_trials(sc, "ilbc")},

@@ -17,10 +17,9 @@ Python reference (:func:`.simulate.simulate_trial`) -- runs
 
 The guards are compiled functions (numba) that both loops call, the compiled loop on its own
 arrays and the Python loop on numpy arrays, so the two end a trial at the same sample with the
-same status. A trial that ends early gets :meth:`Status.message`. The record of ``V_1`` is each
-loop's own: :func:`log_barrier` (the C library's ``log``) in the compiled loop,
-:func:`pmarm.control.barrier.blf` (numpy's ``log``) in the Python one, which can differ in the
-last bit (the guards, the laws and the states do not: they are the same functions).
+same status. A trial that ends early gets :meth:`Status.message`. Both loops record ``V_1``
+with :func:`log_barrier` from the ``D`` of :func:`check_error`, so the record agrees bit for bit
+as the guards, the laws and the states do.
 """
 
 from __future__ import annotations  # noqa: I001 (the cache's import comes first)

@@ -359,7 +359,8 @@ def write_many(runs: list[tuple[dict[str, xr.Dataset], str | Path]], jobs: int |
 
 
 #: about how long each figure takes to draw and save (s, one core, the paper's reproduction):
-#: the order in which :func:`write_all` hands them out; a figure not listed counts as the longest
+#: the order in which :func:`write_many` hands them out (over every folder); a figure not
+#: listed counts as the longest
 _SECONDS = {"fig11_reconstruction": 0.26, "fig12_tracking": 0.45, "fig13_errors": 0.49,
             "fig14_force": 0.14, "fig15_impedance": 0.18, "fig16_inputs": 0.36,
             "fig16_pressures": 0.4, "fig17_comparison": 0.7, "learning_curve": 0.66}
