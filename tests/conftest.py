@@ -16,7 +16,8 @@ from pmarm.experiment import Scenario, run_trials
 sc = Scenario.paper().replace(T=0.2, rho=0.1, trials=1)
 for name in ("ilbc", "iilsmc", "pd", "ilbc_practical", "computed_torque"):
     run_trials(sc, name, engine="reference")
-run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_practical")
+run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_practical",
+           engine="reference")
 """
 #: the rest, beside the trial loop (the two processes take about as long): the plant's energy
 #: and acceleration, the batched forward kinematics

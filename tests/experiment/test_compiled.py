@@ -108,3 +108,19 @@ def test_compiled_leaves_the_plant_where_the_trial_ended():
             q_c, t_c = q, plant.time
         else:
             assert np.array_equal(q, q_c) and plant.time == pytest.approx(t_c)
+
+
+def test_the_contact_loop_runs_compiled_and_matches_the_reference_bit_for_bit():
+    """The outer loop on the measured contact force runs in the compiled loop too (the same
+    online_sample and contact_force_at as the Python loop): two trials on the analytic floor
+    give the same samples, references, force and x_r bit for bit in both loops."""
+    from pmarm.experiment import _compiled
+
+    sc = Scenario.contact_analytic().replace(trials=2, T=2.0)
+    assert _compiled.supports(make_plant(sc), make_controller("ilbc_practical", sc), sc) is None
+    a = run_trials(sc, "ilbc_practical", engine="compiled")
+    b = run_trials(sc, "ilbc_practical", engine="reference")
+    assert list(a.status.values) == list(b.status.values) == ["ok", "ok"]
+    for var in ("q", "qd", "u", "x_ref", "x_ref_d", "blf", "F_measured", "x_r_measured"):
+        assert np.array_equal(a[var].values, b[var].values, equal_nan=True), var
+    assert np.abs(a["F_measured"].values).max() > 0  # the tip met the floor

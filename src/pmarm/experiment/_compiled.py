@@ -6,8 +6,10 @@ same loop -- the same guards in the same order (:mod:`.sample`), the same contro
 (:mod:`pmarm.control._kernels`, the functions the controllers' ``step()`` call), the same sensor
 and actuator stages, the same RK4 kernel of the analytic plant -- without leaving compiled
 code, and gives back the same :class:`~.sample.TrialRecord`. It applies when the plant is an
-:class:`~pmarm.plants.AnalyticPlant`, the controller provides ``kernel(state)`` and the outer loop
-is offline (no contact scenario); ``simulate_trial(engine="auto")`` picks it then. The
+:class:`~pmarm.plants.AnalyticPlant` and the controller provides ``kernel(state)``, the outer
+loop offline or, in a contact scenario, online on the measured force (the same
+:func:`pmarm.control.outer.online_sample` as the Python loop); ``simulate_trial(engine="auto")``
+picks it then. The
 controller's per-sample records (``ilbc_practical``'s and the ILC family's ``rec``) are written
 by :func:`~pmarm.control._kernels.control_step` inside the loop.
 
@@ -26,6 +28,7 @@ from numba import njit
 
 from ..actuators import actuate
 from ..control._kernels import control_step
+from ..control.outer import no_online, online_sample
 from ..plants import _kernel
 from ..plants.analytic import AnalyticPlant, not_positive_definite
 from ..plants.base import substeps
@@ -51,21 +54,21 @@ def supports(plant, controller, scenario) -> str | None:
         return f"the plant is a {type(plant).__name__}, not an AnalyticPlant"
     if not callable(getattr(controller, "kernel", None)):
         return f"controller {getattr(controller, 'name', type(controller).__name__)!r} has no kernel()"
-    if scenario.contact.enabled:
-        return "the contact scenario runs its outer loop online"
     return None
 
 
 @njit(cache=True, nogil=True)
 def trial_loop(kind, laws, states, t_grid, xg, xgd, xgdd, psi, psid, q0, qd0, dt, n_sub, model,
-               g, sensor, sensor_st, stage, stage_st, rec_q, rec_qd, rec_qm, rec_qdm, rec_u,
-               rec_blf):
+               g, sensor, sensor_st, stage, stage_st, online, online_st, rec_q, rec_qd, rec_qm,
+               rec_qdm, rec_u, rec_blf, rec_force, rec_xr):
     """One trial; fills the records and returns ``(status, k, channel, a, b, n_valid, applied,
     steps, plant_t, q, qd)`` (``status`` a :class:`~.sample.Status` number). ``kind, laws,
     states`` the controller's (:func:`~pmarm.control._kernels.control_step`), ``g`` the
     :class:`~.sample.Guards`, ``sensor, sensor_st`` the sensor stage's records
     (:func:`pmarm.sensors.sense`), ``stage, stage_st`` the actuator stage's
-    (:func:`pmarm.actuators.actuate`)."""
+    (:func:`pmarm.actuators.actuate`), ``online, online_st`` the outer loop's on a measured
+    contact force (:func:`pmarm.control.outer.online_sample`: it writes ``xg[k], xgd[k],
+    xgdd[k]`` at each sample, and ``rec_force``, ``rec_xr`` record the force and ``x_r``)."""
     n_samples = t_grid.shape[0]
     n = q0.shape[0]
     q = q0.copy()
@@ -95,6 +98,10 @@ def trial_loop(kind, laws, states, t_grid, xg, xgd, xgdd, psi, psid, q0, qd0, dt
             rec_qm[k, j] = qm[j]
             rec_qdm[k, j] = qdm[j]
         n_valid = k + 1
+        if online.on:  # the outer loop on the measured force (Eqs. (47)-(50))
+            f = _kernel.contact_force_at(q, qd, model, work)
+            rec_force[k] = f
+            rec_xr[k] = online_sample(k, f, online, online_st, xg[k], xgd[k], xgdd[k])
         code, chan, a, b, D = check_error(xg[k], q, qm, psi[k], g, s1, prod)
         rec_blf[k] = log_barrier(psi[k], D)
         if code != OK:
@@ -223,20 +230,31 @@ def compile_notice(plant, controller, scenario) -> str | None:
 
 
 def run_compiled(plant: AnalyticPlant, controller, state, t_grid, xg, xgd, xgdd, psi, psid,
-                 scenario, rec, sensor, stage) -> None:
+                 scenario, rec, sensor, stage, online=None) -> None:
     """Run the trial in the compiled loop, filling ``rec`` (a TrialRecord) and ``state``;
     ``sensor`` is the trial's :class:`pmarm.sensors.Sensor` (at the start of the trial),
-    ``stage`` its :class:`pmarm.actuators.Stage`."""
+    ``stage`` its :class:`pmarm.actuators.Stage`, ``online`` the records of an outer loop on a
+    measured force (:func:`pmarm.control.outer.online_records`; None: offline, ``xg`` given)."""
     sc = scenario
     _wait_aside()
     kind, laws, states = controller.kernel(state)
     q0, qd0 = plant.state()
     c = np.ascontiguousarray
-    out = trial_loop(kind, laws, states, c(t_grid, float), c(xg), c(xgd), c(xgdd),
+    xg, xgd, xgdd = c(xg, float), c(xgd, float), c(xgdd, float)
+    if online is None:
+        prm, st = no_online(q0.shape[0])
+        force = x_r = np.zeros(1)
+    else:
+        prm, st = online
+        force, x_r = rec.force, rec.x_r
+    out = trial_loop(kind, laws, states, c(t_grid, float), xg, xgd, xgdd,
                      c(psi, float), c(psid, float), q0, qd0, float(sc.dt),
                      substeps(sc.dt, plant.physics_dt), plant.kernel_model,
-                     guards(sc, controller), sensor.prm, sensor.st, stage.prm, stage.st, rec.q,
-                     rec.qd, rec.q_meas, rec.qd_meas, rec.u, rec.blf)
+                     guards(sc, controller), sensor.prm, sensor.st, stage.prm, stage.st, prm, st,
+                     rec.q, rec.qd, rec.q_meas, rec.qd_meas, rec.u, rec.blf, force, x_r)
+    if online is not None:  # the references the outer loop made, sample by sample
+        rec.x_ref[:] = xg
+        rec.x_ref_d[:] = xgd
     code, k_end, chan, a, b, n_valid, applied, steps, plant_t, q, qd = out
     done = getattr(controller, "kernel_done", None)
     if done is not None:

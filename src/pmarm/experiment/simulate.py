@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.base import Controller, Memory, RefSample, memory_owner
-from ..control.impedance import ImpedanceFilter
-from ..control.reconstruction import gammas, reconstruct
+from ..control.outer import online_records, online_sample
+from ..control.reconstruction import reconstruct
 from ..sensors import Sensor
 from . import _compiled
 from .reference import Reference
@@ -77,7 +77,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     ``rng`` draws the sensor noise (``scenario.sensor``), and is needed only when it has noise.
     ``engine``: ``"reference"`` runs the loop below in Python (any plant, any controller);
     ``"compiled"`` runs it in one numba loop (:mod:`._compiled`: analytic plant, registered
-    controllers, offline outer loop) and gives the same record to round-off; ``"auto"`` takes
+    controllers, either outer loop) and gives the same record bit for bit; ``"auto"`` takes
     the compiled loop where it applies.
     """
     check_engine(engine)
@@ -93,7 +93,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     sensor = Sensor(sc.sensor, n, n_samples, sc.dt, rng)
     x1_0, x2_0 = sensor.fresh().measure(0, *plant.state())  # what the controller starts from
     stage = sc.actuator.stage(sc.arm, n, sc.n_base, n_samples, sc.dt)
-    online = _OnlineOuterLoop(sc, reference, x1_0, x2_0) if sc.contact.enabled else None
+    online = online_records(sc, reference, x1_0, x2_0) if sc.contact.enabled else None
     if online is None:
         xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
                                     x1_0, x2_0, sc.rho, sc.reconstruction)
@@ -113,7 +113,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
     state = controller.start(memory, n_samples, sc.dt)
     if engine != "reference" and why_not is None:
         _compiled.run_compiled(plant, controller, state, reference.t, xg, xgd, xgdd, psi, psid, sc,
-                               rec, sensor, stage)
+                               rec, sensor, stage, online)
         return _finish_trial(rec, controller, memory, state, owner)
     dt = sc.dt
     g = guards(sc, controller)
@@ -132,9 +132,9 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         q_m, qd_m = sensor.measure(k, q, qd)
         rec.q_meas[k], rec.qd_meas[k] = q_m, qd_m
         rec.n_valid = k + 1
-        if online is not None:  # outer loop on the measured force (Eqs. (47)-(49))
+        if online is not None:  # outer loop on the measured force (Eqs. (47)-(50))
             rec.force[k] = plant.contact_force()
-            xg[k], xgd[k], xgdd[k], rec.x_r[k] = online.sample(k, rec.force[k])
+            rec.x_r[k] = online_sample(k, float(rec.force[k]), *online, xg[k], xgd[k], xgdd[k])
             rec.x_ref[k], rec.x_ref_d[k] = xg[k], xgd[k]
         code, chan, value, bound, D = check_error(np.ascontiguousarray(xg[k]), q, q_m,
                                                   float(psi[k]), g, s1, prod)
@@ -146,7 +146,7 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             break
         if online is not None:  # the contact scenario: measured force, online x_r and x_c
             xr, force = float(rec.x_r[k]), float(rec.force[k])
-            xc, xcd = online.xc, online.xcd
+            xc, xcd = online[1].xc[0].copy(), online[1].xc[1].copy()
         else:
             xr, force = float(reference.x_r[k]), None
             xc, xcd = reference.xc[k], reference.xcd[k]
@@ -184,46 +184,3 @@ def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, stat
         rec.info = dict(info)
     # a new object: the memory the caller passed in (which finish() may return) keeps its owner
     return rec, Memory(new.arrays, new.trials, new.info, owner)
-
-
-class _OnlineOuterLoop:
-    """Impedance filter on the measured contact force, IK along the arm axis, reconstruction.
-
-    ``x_e`` follows the measured ``F_int`` through the exact ZOH filter; ``x_r = x_d - x_e``;
-    the PMA references move by ``-x_r`` along the arm axis through ``g``, the minimum-norm
-    inverse of the axial row of the arm Jacobian at ``x_c(0)`` (exact for a straight arm);
-    Eq. (50) is applied sample by sample with the trial's measured initial state.
-    """
-
-    def __init__(self, sc: Scenario, reference: Reference, x1_0, x2_0):
-        r = sc.reference
-        self.F_id = r.F_id
-        self.filter = ImpedanceFilter(r.H, r.B, r.K, sc.dt)
-        self.ref = reference
-        arm = sc.arm_model()
-        nb = sc.n_base
-        row = arm.jacobian(reference.xc[0, nb:])[2]  # d(tip z)/dl in the arm base frame
-        self.g = np.concatenate([np.zeros(nb), row / (row @ row)])
-        self.G = gammas(reference.t, sc.rho, sc.reconstruction)
-        self.x1_0, self.x2_0 = np.asarray(x1_0, float), np.asarray(x2_0, float)
-        self.e0 = self.e0d = None
-
-    def sample(self, k: int, force: float):
-        f_err = self.F_id - force
-        z = self.filter.step(f_err)
-        xe, xed = z
-        xedd = self.filter.acceleration(z, f_err)
-        ref = self.ref
-        xr = ref.x_d[k] - xe
-        xrd = ref.x_d_derivs[0, k] - xed
-        xrdd = ref.x_d_derivs[1, k] - xedd
-        xc = ref.xc[k] - self.g * xr
-        xcd = ref.xcd[k] - self.g * xrd
-        xcdd = ref.xcdd[k] - self.g * xrdd
-        self.xc, self.xcd = xc, xcd  # the desired trajectory before reconstruction, now
-        if self.e0 is None:
-            self.e0, self.e0d = xc - self.x1_0, xcd - self.x2_0
-        G = self.G[:, :, k]
-        return (xc - G[0, 0] * self.e0 - G[1, 0] * self.e0d,
-                xcd - G[0, 1] * self.e0 - G[1, 1] * self.e0d,
-                xcdd - G[0, 2] * self.e0 - G[1, 2] * self.e0d, xr)

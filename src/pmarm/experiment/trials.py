@@ -78,7 +78,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     (:mod:`.checkpoint`); with ``resume=True`` the run continues from what the folder holds and
     the result is bit-identical to an uninterrupted run.
     ``engine``: ``"auto"`` (default) runs each trial in the compiled loop where it applies
-    (analytic plant, registered controller, offline outer loop), ``"reference"`` in the Python
+    (analytic plant, registered controller), ``"reference"`` in the Python
     loop, ``"compiled"`` insists on the compiled loop (see :func:`.simulate.simulate_trial`).
     The final iteration memory is in ``ds.attrs["memory"]`` (a :class:`Memory`; it is not
     written to netCDF -- save it with ``Memory.save``).

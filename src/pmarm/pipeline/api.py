@@ -200,8 +200,8 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
     (``results`` None for a folder not started because the run was stopped).
 
     Without ``--jobs`` the folders run side by side (threads; the compiled trial loop releases
-    the GIL, so a folder whose trials run in Python -- the model-based bound, the contact runs
-    -- shares the cores with the compiled ones instead of waiting for them); each folder's
+    the GIL, so a folder whose trials run in Python -- the model-based bound, the contact run
+    on MuJoCo -- shares the cores with the compiled ones instead of waiting for them); each folder's
     progress lines then start with its name. Their figures are drawn once every folder has
     finished, all in one pool of processes (the drawing forks, which is safe only when no other
     thread runs). With

@@ -471,6 +471,33 @@ def surface_force(tip_y, tip_vy, surface):
     return f if f > 0.0 else 0.0
 
 
+@njit(cache=True, inline="always")  # into the trial loop, which has chain_into already
+def contact_force_at(q, qd, model, work):
+    """The normal force (N) of ``model.surface`` on the tip at the state ``(q, qd)``: the force
+    :func:`accel_into` applies there (the same kinematics pass, the same sums); 0 without a
+    surface. Uses ``work`` as scratch (its friction state ``z`` untouched)."""
+    if model.surface[0] == 0.0:
+        return 0.0
+    Tm = model.Tm
+    n = q.shape[0]
+    nx = Tm.shape[0]
+    x, xd = work.x, work.xd
+    for i in range(nx):
+        s = 0.0
+        sd = 0.0
+        for j in range(n):
+            if Tm[i, j] != 0.0:
+                s += Tm[i, j] * q[j]
+                sd += Tm[i, j] * qd[j]
+        x[i] = s
+        xd[i] = sd
+    chain_into(x, xd, model.n_sec, model.conn, model.com, model.a1, model.a2, work)
+    vy = 0.0
+    for i in range(nx):
+        vy += work.Jtip[1, i] * xd[i]
+    return surface_force(work.tip[1], vy, model.surface)
+
+
 @njit(cache=True)
 def accel_into(t, q, qd, u, model, work, out):
     """Generalised acceleration of the plant in PMA-length coordinates, into ``out``.

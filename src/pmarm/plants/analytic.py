@@ -371,11 +371,11 @@ class AnalyticPlant:
 
     def contact_force(self) -> float:
         """Normal force (N) of the floor on the tip now; 0 without a surface
-        (:func:`._kernel.surface_force`, the force the simulation applies)."""
+        (:func:`._kernel.contact_force_at`: the force the simulation applies at this state, bit
+        for bit)."""
         if self._surface[0] == 0.0:
             return 0.0
-        tip, J = self.tip_jacobian(self._q)
-        return float(_kernel.surface_force(tip[1], J[1] @ self._qd, self._surface))
+        return float(_kernel.contact_force_at(self._q, self._qd, self._model, self._work))
 
     # -------------------------------------------------------------- model terms (analysis)
     @property
