@@ -471,17 +471,12 @@ def surface_force(tip_y, tip_vy, surface):
     return f if f > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")  # into the trial loop, which has chain_into already
-def contact_force_at(q, qd, model, work):
-    """The normal force (N) of ``model.surface`` on the tip at the state ``(q, qd)``: the force
-    :func:`accel_into` applies there (the same kinematics pass, the same sums); 0 without a
-    surface. Uses ``work`` as scratch (its friction state ``z`` untouched)."""
-    if model.surface[0] == 0.0:
-        return 0.0
-    Tm = model.Tm
+@njit(cache=True, inline="always")
+def kernel_coordinates(q, qd, Tm, x, xd):
+    """``x = Tm q``, ``xd = Tm qd`` into ``x, xd``: the plant's state in the kernel's
+    coordinates (the base angles, then each section's arc), summed over the nonzero entries."""
     n = q.shape[0]
     nx = Tm.shape[0]
-    x, xd = work.x, work.xd
     for i in range(nx):
         s = 0.0
         sd = 0.0
@@ -491,11 +486,29 @@ def contact_force_at(q, qd, model, work):
                 sd += Tm[i, j] * qd[j]
         x[i] = s
         xd[i] = sd
-    chain_into(x, xd, model.n_sec, model.conn, model.com, model.a1, model.a2, work)
+
+
+@njit(cache=True, inline="always")
+def _surface_on_tip(model, work, xd):
+    """The floor's normal force on the tip from the kinematics pass in ``work`` (its ``tip``
+    and ``Jtip``) and the kernel velocity ``xd``."""
     vy = 0.0
-    for i in range(nx):
+    for i in range(xd.shape[0]):
         vy += work.Jtip[1, i] * xd[i]
     return surface_force(work.tip[1], vy, model.surface)
+
+
+@njit(cache=True, inline="always")  # into the trial loop, which has chain_into already
+def contact_force_at(q, qd, model, work):
+    """The normal force (N) of ``model.surface`` on the tip at the state ``(q, qd)``: the force
+    :func:`accel_into` applies there (the same kinematics pass, the same sums); 0 without a
+    surface. Uses ``work`` as scratch (its friction state ``z`` untouched)."""
+    if model.surface[0] == 0.0:
+        return 0.0
+    x, xd = work.x, work.xd
+    kernel_coordinates(q, qd, model.Tm, x, xd)
+    chain_into(x, xd, model.n_sec, model.conn, model.com, model.a1, model.a2, work)
+    return _surface_on_tip(model, work, xd)
 
 
 @njit(cache=True)
@@ -519,15 +532,7 @@ def accel_into(t, q, qd, u, model, work, out):
     n = q.shape[0]
     nx = Tm.shape[0]
     x, xd = work.x, work.xd
-    for i in range(nx):
-        s = 0.0
-        sd = 0.0
-        for j in range(n):
-            if Tm[i, j] != 0.0:
-                s += Tm[i, j] * q[j]
-                sd += Tm[i, j] * qd[j]
-        x[i] = s
-        xd[i] = sd
+    kernel_coordinates(q, qd, Tm, x, xd)
     terms_into(x, xd, model.n_sec, model.conn, model.com, model.a1, model.a2, model.mass,
                model.inertia, model.g, work)
     M, h, G, Jtip = work.M, work.h, work.G, work.Jtip
@@ -538,10 +543,7 @@ def accel_into(t, q, qd, u, model, work, out):
         f = force[0] + force[1] * math.sin(force[2] * t)
     fs = 0.0
     if model.surface[0] != 0.0:
-        vy = 0.0
-        for i in range(nx):
-            vy += Jtip[1, i] * xd[i]
-        fs = surface_force(work.tip[1], vy, model.surface)
+        fs = _surface_on_tip(model, work, xd)
     for i in range(nx):
         fx[i] = -(h[i] + G[i]) - f * (Jtip[0, i] * force[3] + Jtip[1, i] * force[4]
                                       + Jtip[2, i] * force[5]) + fs * Jtip[1, i]
