@@ -207,8 +207,16 @@ def test_the_folders_of_a_reproduction_run_side_by_side_and_give_what_one_at_a_t
         assert f"{f}: scenario '" in "\n".join(lines)
     assert not any(ln.startswith(("computed_torque:", "ilbc_practical:")) for ln in lines)
     assert any(ln.startswith("pd: trial 1/2") for ln in lines)  # the paper's own folder
-    resumed = pmarm.reproduce(tmp_path / "side", resume=True, figures=False)
+    pools = []  # the resumed run draws: every folder's figures in one pool, said first
+    monkeypatch.setattr("pmarm.report.figures.write_many", lambda runs, jobs=None: (
+        pools.append([out for _, out in runs]), [[] for _ in runs])[1])
+    said = []
+    resumed = pmarm.reproduce(tmp_path / "side", resume=True, progress=said.append)
     assert not resumed.interrupted
+    every = {tmp_path / "side"} | {p.parent for p in (tmp_path / "side").glob("*/run.json")}
+    assert len(pools) == 1 and set(pools[0]) == every and len(pools[0]) == len(every), pools
+    line = f"drawing the figures of {len(every)} folders side by side"
+    assert said.index(line) < min(i for i, ln in enumerate(said) if "figures to" in ln)
     one = pmarm.reproduce(tmp_path / "one", controllers=["pd"], trials=2, figures=False, jobs=1)
     assert resumed.statuses == one.statuses and resumed.report == one.report.replace(
         str(tmp_path / "one"), str(tmp_path / "side"))

@@ -254,6 +254,8 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
             raise
     ready = [i for i, ((_, _, p), (done, _)) in enumerate(zip(sets, finished, strict=True))
              if figures and done and runner.complete(done, p)]
+    if ready:  # each folder says what it wrote once the pool has drawn them all
+        progress(f"drawing the figures of {len(ready)} folder{'s' * (len(ready) != 1)} side by side")
     drawn = dict(zip(ready, runner.draw([(finished[i][0], sets[i][0]) for i in ready],
                                         [said(i, sets[i][0]) for i in ready]), strict=True))
     return [(folder, p, (done, drawn.get(i, [])))
