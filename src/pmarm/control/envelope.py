@@ -21,7 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["learn_bounds", "clip"]
+__all__ = ["pma_range", "learn_bounds", "clip"]
+
+
+def pma_range(model, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(F at 0 Pa, F at p_max)`` of the PMA ``model`` at ``lengths``, taken within the model's
+    length range as the driver takes them: the least and most force each PMA makes there."""
+    return model.force_range(np.clip(lengths, *model.length_range))
 
 
 def learn_bounds(A: dict, xg: np.ndarray, m: int, model, n_base: int) -> None:
@@ -38,8 +44,7 @@ def learn_bounds(A: dict, xg: np.ndarray, m: int, model, n_base: int) -> None:
     lo, hi = lo.copy(), hi.copy()
     m = min(int(m), shape[0])
     if m > 0:
-        lengths = np.clip(xg[:m, n_base:], *model.length_range)
-        lo[:m, n_base:], hi[:m, n_base:] = model.force_range(lengths)
+        lo[:m, n_base:], hi[:m, n_base:] = pma_range(model, xg[:m, n_base:])
         if m < shape[0]:
             lo[m, n_base:], hi[m, n_base:] = lo[m - 1, n_base:], hi[m - 1, n_base:]
     A["u_lo"], A["u_hi"] = lo, hi

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control.envelope import pma_range
 from .plant import make_plant
 from .results import channel_names
 from .scenario import Scenario
@@ -94,8 +95,7 @@ def reference_feasibility(scenario: Scenario, every: float = 0.01, plant=None,
                                        and np.isfinite(every) and 0 < every <= scenario.T):
         raise ValueError(f"every must be a positive number of seconds up to the trial's T = "
                          f"{scenario.T:g}, got {every!r}")
-    if plant is not None and not all(callable(getattr(plant, a, None))
-                                     for a in ("mass_matrix", "acceleration")):
+    if plant is not None and not _has_model_terms(plant):
         raise ValueError(f"plant must have mass_matrix(q) and acceleration(t, q, qd, u) (the "
                          f"analytic plant's model terms), got {type(plant).__name__}")
     model = scenario.actuator.model(scenario.arm)
@@ -113,6 +113,11 @@ def reference_feasibility(scenario: Scenario, every: float = 0.01, plant=None,
     low, high = actuator_range(scenario, reference.xc[idx], model)
     return Feasibility(reference.t[idx], need, low, high,
                        tuple(channel_names(scenario.n, scenario.n_base)))
+
+
+def _has_model_terms(plant) -> bool:
+    """Whether ``plant`` has the model terms the check evaluates the need with."""
+    return all(callable(getattr(plant, a, None)) for a in ("mass_matrix", "acceleration"))
 
 
 def _scenario(scenario) -> None:
@@ -142,7 +147,7 @@ def actuator_range(scenario: Scenario, q: np.ndarray, model=None
     q = _states("q", q, n)
     low, high = np.full(q.shape, -np.inf), np.full(q.shape, np.inf)
     if model is not None:
-        low[:, nb:], high[:, nb:] = model.force_range(np.clip(q[:, nb:], *model.length_range))
+        low[:, nb:], high[:, nb:] = pma_range(model, q[:, nb:])
     elif act.force_limit:
         lim = np.broadcast_to(np.asarray(act.force_limit, float), (n,))
         low[:], high[:] = -lim, lim
@@ -178,8 +183,7 @@ def notice(scenario: Scenario, plant=None, reference=None) -> str | None:
     """The line the trial loop prints before the first trial when the reference needs force the
     actuators cannot make (``None`` when it does not, when nothing limits them, or when
     ``plant`` has no model terms to check with)."""
-    if plant is not None and not all(callable(getattr(plant, a, None))
-                                     for a in ("mass_matrix", "acceleration")):
+    if plant is not None and not _has_model_terms(plant):
         return None
     f = reference_feasibility(scenario, plant=plant, reference=reference)
     if f is None or f.feasible:

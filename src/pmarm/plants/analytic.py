@@ -373,8 +373,6 @@ class AnalyticPlant:
         """Normal force (N) of the floor on the tip now; 0 without a surface
         (:func:`._kernel.contact_force_at`: the force the simulation applies at this state, bit
         for bit)."""
-        if self._surface[0] == 0.0:
-            return 0.0
         return float(_kernel.contact_force_at(self._q, self._qd, self._model, self._work))
 
     # -------------------------------------------------------------- model terms (analysis)

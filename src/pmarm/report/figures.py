@@ -346,12 +346,11 @@ def write_many(runs: list[tuple[dict[str, xr.Dataset], str | Path]], jobs: int |
         _FORKED = [results for results, _ in runs]  # inherited by the children, never pickled
         try:
             with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
-                drawn = list(pool.map(_write_forked, [tasks[t] for t in order]))
+                drawn = dict(zip(order, pool.map(_write_forked, [tasks[t] for t in order]),
+                                 strict=True))
         finally:
             _FORKED = None
-        done = [None] * len(tasks)
-        for t, path in zip(order, drawn, strict=True):
-            done[t] = path
+        done = [drawn[t] for t in range(len(tasks))]
     paths: list[list[Path]] = [[] for _ in runs]
     for (i, _, _), path in zip(tasks, done, strict=True):
         paths[i].append(path)
