@@ -359,6 +359,25 @@ def _cmd_plot_arm(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report.html import write_report
+
+    print(f"wrote {write_report(args.folder)}")
+    return 0
+
+
+def _cmd_controllers(args: argparse.Namespace) -> int:
+    from .experiment import keys
+
+    if args.list:
+        sys.stdout.write(keys.controllers_text())
+    else:
+        from .control.registry import LAWS
+
+        print("\n".join(LAWS))
+    return 0
+
+
 def _cmd_scenario(args: argparse.Namespace) -> int:
     from .experiment import keys
 
@@ -593,6 +612,19 @@ def _parser() -> argparse.ArgumentParser:
     pa.add_argument("--out", default="arm.png", metavar="FILE",
                     help="FILE.png (a picture) or FILE.gif (an animation) (default: arm.png)")
     pa.set_defaults(func=_cmd_plot_arm)
+
+    rp = sub.add_parser("report", help="write DIR/index.html: the results page of a run or "
+                                       "reproduce folder (tables, figures, learning curves, "
+                                       "a 3D view of the arm, the scenario; no network needed)")
+    rp.add_argument("folder", metavar="DIR", help="a folder written by pmarm run or reproduce")
+    rp.set_defaults(func=_cmd_report)
+
+    co = sub.add_parser("controllers", help="the registered controllers: their names, or with "
+                                            "--list what each is and its settings")
+    co.add_argument("--list", action="store_true",
+                    help="every controller: what it is, its scenario table, each setting's "
+                         "default, unit, allowed values and meaning")
+    co.set_defaults(func=_cmd_controllers)
 
     an = sub.add_parser("animate", help="render a saved trial to PNG frames and a GIF (MuJoCo)")
     an.add_argument("results", metavar="RESULTS.nc", help="a results file of run/reproduce")

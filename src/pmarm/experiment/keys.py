@@ -22,7 +22,7 @@ from typing import Any
 from .._config import RULES, Config, _default
 from .scenario import _UNIFORM, CHANNEL_DEFAULTS, SCENARIOS, ArmConfig, Scenario, SectionConfig
 
-__all__ = ["Key", "Table", "tables", "leaves", "summary", "reference_markdown"]
+__all__ = ["Key", "Table", "tables", "leaves", "summary", "reference_markdown", "controllers_text"]
 
 #: the per-channel settings (one entry per channel; empty: derived from the arm)
 _CHANNELS = frozenset(path for path, _, _ in CHANNEL_DEFAULTS)
@@ -224,3 +224,26 @@ def reference_markdown() -> str:
         if table.cls is ArmConfig:
             out += ["", *_shorthand()]
     return "\n".join(out) + "\n"
+
+
+def controllers_text() -> str:
+    """``pmarm controllers --list``: every registered law (:data:`pmarm.control.registry.LAWS`)
+    with what it is (the first paragraph of its settings record's docstring), the scenario
+    table that holds its settings, its tunable gains, and each setting's default, unit,
+    allowed values and meaning."""
+    from ..control import registry
+
+    fields = {f.name for f in dataclasses.fields(Scenario)}
+    out = []
+    for name, law in registry.LAWS.items():
+        table = f"[{law.key}]" if law.key in fields else f"[controllers.{json.dumps(name)}]"
+        what = " ".join(_markdown(_paragraphs(law.settings)[0]).replace("`", "").split()) \
+            if _paragraphs(law.settings) else ""
+        out += [f"{name}: {what}",
+                f"  label on figures: {law.label or name}; settings: {table}"
+                + (f"; tuned gains: {', '.join(law.gains)}" if law.gains else "")]
+        for key in tables(law.settings)[0].keys:
+            unit = f" {key.unit}" if key.unit and key.unit not in ("1", "-") else ""
+            out.append(f"  {key.name} = {key.default}{unit}  ({key.allowed}) {key.doc}".rstrip())
+        out.append("")
+    return "\n".join(out)

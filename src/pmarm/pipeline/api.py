@@ -36,7 +36,9 @@ class RunResult:
     ``paths``: each row's results and its netCDF file. ``statuses``: each row's trials'
     statuses (``"ok"``, ``"diverged at t=..."``). ``figures``: the figures drawn (every
     folder's). ``interrupted``: the run stopped early (``stop``); the finished trials are kept
-    and ``resume=True`` continues it."""
+    and ``resume=True`` continues it. ``page``: the results page, ``index.html``
+    (:func:`pmarm.report.html.write_report`; None when no figures were drawn or the run was
+    interrupted)."""
     out: Path
     report: str
     datasets: Mapping[str, object]
@@ -45,6 +47,7 @@ class RunResult:
     figures: tuple[Path, ...]
     summary: Path
     interrupted: bool
+    page: Path | None = None
 
     def metrics(self) -> dict:
         """Each row's figures of merit per trial (:func:`pmarm.metrics`): ``{row: xarray
@@ -286,7 +289,7 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
             write_atomic(folder / "run.json", json.dumps(p).encode())
     progress = progress or _quiet
     resume_cmd = resume_command(req.command, out)
-    from ..report.table import comparison_table, learning_table, paper_comparison, trial_table
+    from ..report.table import comparison_table, learning_table, paper_comparison, trial_table, write_csv
 
     text, rows, results, paths, figs = [], {}, {}, {}, []
     short = False  # a controller or a folder was left unfinished by an interrupt
@@ -315,6 +318,15 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
         report += ("\n\n" if report else "") + (
             f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
     write_atomic(out / "summary.txt", (report + "\n").encode())
+    if rows:
+        write_csv(out, rows)  # every row of the run (each folder's trials are beside its files)
+    page = None
+    if figures and rows and not short:
+        from ..report.html import write_report
+
+        page = write_report(out)
+        progress(f"wrote the results page {page}")
     statuses = {label: tuple(str(s) for s in ds["status"].values) for label, ds in rows.items()}
     return RunResult(out=out, report=report, datasets=rows, paths=paths, statuses=statuses,
-                     figures=tuple(figs), summary=out / "summary.txt", interrupted=short)
+                     figures=tuple(figs), summary=out / "summary.txt", interrupted=short,
+                     page=page)

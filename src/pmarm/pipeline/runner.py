@@ -75,7 +75,7 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
         try:
             futures = {name: pool.submit(one, name) for name in controllers}
             from ..report.figures import write_all  # matplotlib loads while the trials run
-            from ..report.table import comparison_table, trial_table
+            from ..report.table import comparison_table, trial_table, write_csv
 
             results = {name: futures[name].result() for name in controllers}
         except KeyboardInterrupt:
@@ -102,6 +102,7 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
     text.append("last trial of each controller (samples at psi: all trials)\n"
                 + comparison_table(results))
     write_atomic(out / "summary.txt", ("\n\n".join(text) + "\n").encode())
+    write_csv(out, results, {name: name.replace(":", ".") for name in results})
     return results, list(figs)
 
 

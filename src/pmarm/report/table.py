@@ -1,4 +1,5 @@
-"""Text tables of the reproduction (read results, never recompute)."""
+"""Tables of a run (read results, never recompute): as text (``summary.txt``), as pandas
+DataFrames and as CSV beside them (``summary.csv``, ``<controller>_trials.csv``)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import xarray as xr
 
 from ..experiment.results import metrics
 
-__all__ = ["trial_table", "paper_comparison", "comparison_table", "learning_table", "counted"]
+__all__ = ["trial_table", "trial_frame", "paper_comparison", "comparison_table", "comparison_frame",
+           "learning_table", "counted", "cell", "write_csv"]
 
 #: the columns of :func:`comparison_table`: (metric, header, scale, format)
 _COMPARE = (
@@ -23,29 +25,58 @@ _COMPARE = (
 )
 
 
-def trial_table(name: str, ds: xr.Dataset) -> str:
-    """One row per trial: the figures the paper reports, PMA (m) and SCARA (rad) apart."""
+#: the columns of :func:`trial_frame`: (metric, header, text-table width)
+_TRIAL = (
+    ("max_s1_pma", "max|s1| PMA", 12), ("max_s1_scara", "max|s1| SCARA", 14),
+    ("rms_s1_pma", "RMS PMA", 10), ("rms_s1_scara", "RMS SCARA", 10),
+    ("final_s1_pma", "|s1(T)| PMA", 12), ("final_s1_scara", "|s1(T)| SCARA", 14),
+    ("psi_violations", ">=psi", 6), ("max_u_pma", "max|u| PMA", 11),
+    ("max_u_scara", "max|u| SCARA", 12), ("saturated_steps", "saturated", 9),
+)
+#: units of the :func:`trial_frame` columns (CSV headers carry them)
+_TRIAL_UNITS = {"max_s1_pma": "m", "max_s1_scara": "rad", "rms_s1_pma": "m",
+                "rms_s1_scara": "rad", "final_s1_pma": "m", "final_s1_scara": "rad",
+                "psi_violations": "samples", "max_u_pma": "N", "max_u_scara": "N m",
+                "saturated_steps": "samples"}
+
+
+def trial_frame(ds: xr.Dataset):
+    """One row per trial (index ``trial``, from 1) of a controller's results: the figures the
+    paper reports, PMA (m) and SCARA (rad) apart, the largest input, the steps a pneumatic
+    stage could not make (where it ran) and the status; a pandas DataFrame whose headers
+    name the unit (``"max|s1| PMA (m)"``). What :func:`trial_table` prints and
+    ``<controller>_trials.csv`` holds."""
+    import pandas as pd
+
     m = metrics(ds)
-    sat = "saturated_steps" in m  # pneumatic actuators: steps with a force a PMA cannot make
-    head = (f"{name}\n"
-            f"{'trial':>5} {'max|s1| PMA':>12} {'max|s1| SCARA':>14} {'RMS PMA':>10} "
-            f"{'RMS SCARA':>10} {'|s1(T)| PMA':>12} {'|s1(T)| SCARA':>14} {'>=psi':>6} "
-            f"{'max|u| PMA':>11} {'max|u| SCARA':>12}" + (f" {'saturated':>9}" if sat else "")
-            + "  status")
-    rows = [head]
-    for k in range(m.sizes["trial"]):
-        r = m.isel(trial=k)
+    cols = {}
+    for key, head, _ in _TRIAL:
+        if key in m:
+            v = m[key].values
+            cols[f"{head} ({_TRIAL_UNITS[key]})"] = (v.astype(int) if key in _COUNTS
+                                                     else v.astype(float))
+    cols["status"] = [str(s) for s in m["status"].values]
+    return pd.DataFrame(cols, index=pd.Index(np.arange(1, m.sizes["trial"] + 1), name="trial"))
 
-        def f(v, w=10):
-            v = float(v)
-            return f"{v:>{w}.3e}" if np.isfinite(v) else f"{'-':>{w}}"
 
-        rows.append(
-            f"{k + 1:>5} {f(r.max_s1_pma, 12)} {f(r.max_s1_scara, 14)} {f(r.rms_s1_pma)} "
-            f"{f(r.rms_s1_scara)} {f(r.final_s1_pma, 12)} {f(r.final_s1_scara, 14)} "
-            f"{int(r.psi_violations):>6} {f(r.max_u_pma, 11)} {f(r.max_u_scara, 12)}"
-            + (f" {int(r.saturated_steps):>9}" if sat else "") + f"  {str(r.status.values)}"
-        )
+#: columns that count samples (integers)
+_COUNTS = ("psi_violations", "saturated_steps")
+
+
+def trial_table(name: str, ds: xr.Dataset) -> str:
+    """One row per trial: the figures the paper reports, PMA (m) and SCARA (rad) apart
+    (:func:`trial_frame`, as text)."""
+    fr = trial_frame(ds)
+    keys = [(k, h, w) for k, h, w in _TRIAL if f"{h} ({_TRIAL_UNITS[k]})" in fr]
+    rows = [f"{name}\n{'trial':>5} " + " ".join(f"{h:>{w}}" for _, h, w in keys) + "  status"]
+
+    def f(v, w):
+        return f"{v:>{w}.3e}" if np.isfinite(v) else f"{'-':>{w}}"
+
+    for trial, r in fr.iterrows():
+        cells = [f"{int(r[c]):>{w}}" if k in _COUNTS else f(float(r[c]), w)
+                 for k, h, w in keys for c in [f"{h} ({_TRIAL_UNITS[k]})"]]
+        rows.append(f"{trial:>5} " + " ".join(cells) + f"  {r['status']}")
     return "\n".join(rows)
 
 
@@ -88,39 +119,79 @@ def paper_comparison(results: dict[str, xr.Dataset]) -> str:
     return "\n".join(lines)
 
 
-def comparison_table(results: dict[str, xr.Dataset]) -> str:
-    """Every controller's last trial side by side (markdown): RMS, peak and final error on
-    ``[rho, T]`` for the PMAs and the SCARA joints, effort, total variation of ``u``, the last
-    trial's convergence rate, samples at ``psi`` over all trials and, where a force loop ran,
-    the force error. Errors and effort say where a law wins and where it loses: no single
-    figure ranks them. ``results`` maps a row label to a dataset (the label may say more than
-    the controller, e.g. ``"ilbc, tuned gains"``)."""
+def comparison_frame(results: dict[str, xr.Dataset]):
+    """Every row's last counted trial side by side (:func:`comparison_table`'s figures,
+    unrounded, in the units its headers name), a pandas DataFrame indexed by the row label
+    (``"ilbc (model-based)"`` for the computed-torque bound), with the samples at ``psi``
+    over all trials and the last trial's status (``ok`` or ``ended early: <why>``). What
+    ``summary.csv`` holds; a metric a row does not have is NaN."""
+    import pandas as pd
+
     ms = {name: metrics(ds) for name, ds in results.items()}
     psi = {name: m["psi_violations"].sum() for name, m in ms.items() if "psi_violations" in m}
     ms = {name: m.isel(trial=counted(results[name])) for name, m in ms.items()}
     cols = [c for c in _COMPARE if any(c[0] in m for m in ms.values())]
+    data, labels = {c[1]: [] for c in cols}, []
+    data["last trial"] = []
+    for name, m in ms.items():
+        for key, head, scale, fmt in cols:
+            if key not in m:
+                data[head].append(np.nan)
+                continue
+            v = float(psi[name] if key == "psi_violations" else m[key].isel(trial=-1))
+            data[head].append(v if fmt == "d" else v * scale)
+        status = str(m["status"].values[-1])
+        data["last trial"].append("ok" if status == "ok"
+                                  else "ended early: " + status.split(":")[0])
+        model_based = results[name].attrs.get("controller") == "computed_torque"
+        labels.append(f"{name} (model-based)" if model_based else name)
+    fr = pd.DataFrame(data, index=pd.Index(labels, name="controller"))
+    for _, head, _, fmt in cols:
+        if fmt == "d" and fr[head].notna().all():
+            fr[head] = fr[head].astype(int)
+    return fr
+
+
+def comparison_table(results: dict[str, xr.Dataset]) -> str:
+    """Every controller's last trial side by side (markdown): RMS, peak and final error on
+    ``[rho, T]`` for the PMAs and the SCARA joints, effort, total variation of ``u``, the last
+    trial's convergence rate, samples at ``psi`` over all trials and, where a force loop ran,
+    the force error (:func:`comparison_frame`, as text). Errors and effort say where a law
+    wins and where it loses: no single figure ranks them. ``results`` maps a row label to a
+    dataset (the label may say more than the controller, e.g. ``"ilbc, tuned gains"``)."""
+    fr = comparison_frame(results)
+    cols = [c for c in _COMPARE if c[1] in fr]
     lines = ["| controller | " + " | ".join(c[1] for c in cols) + " | last trial |",
              "|---" * (len(cols) + 2) + "|"]
-    for name, m in ms.items():
-        cells = []
-        for key, _, scale, fmt in cols:
-            if key not in m:
-                cells.append("-")
-                continue
-            v = psi[name] if key == "psi_violations" else m[key].isel(trial=-1)
-            v = float(v)
-            if not np.isfinite(v):
-                cells.append("-")
-            elif fmt == "d":
-                cells.append(str(int(v)))
-            else:
-                cells.append(format(v * scale, fmt))
-        status = str(m["status"].values[-1])
-        ended = "ok" if status == "ok" else "ended early: " + status.split(":")[0]
-        model_based = results[name].attrs.get("controller") == "computed_torque"
-        label = f"{name} (model-based)" if model_based else name
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {ended} |")
+    for label, r in fr.iterrows():
+        cells = [cell(r[head], fmt) for _, head, _, fmt in cols]
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {r['last trial']} |")
     return "\n".join(lines)
+
+
+def cell(v, fmt: str) -> str:
+    """A table's number as the text and HTML tables show it (``-`` for a missing one)."""
+    v = float(v)
+    if not np.isfinite(v):
+        return "-"
+    return str(int(v)) if fmt == "d" else format(v, fmt)
+
+
+def write_csv(out, results: dict[str, xr.Dataset], stems: dict[str, str] | None = None) -> list:
+    """Write ``out/summary.csv`` (:func:`comparison_frame` of ``results``) and, for each
+    ``stems`` entry (row label -> file stem, e.g. ``{"ilbc": "ilbc"}``), its trials,
+    ``out/<stem>_trials.csv`` (:func:`trial_frame`); atomically; the paths."""
+    from pathlib import Path
+
+    from .._io import write_atomic
+
+    out = Path(out)
+    paths = [out / "summary.csv"]
+    write_atomic(paths[0], comparison_frame(results).to_csv().encode())
+    for label, stem in (stems or {}).items():
+        paths.append(out / f"{stem}_trials.csv")
+        write_atomic(paths[-1], trial_frame(results[label]).to_csv().encode())
+    return paths
 
 
 def counted(ds: xr.Dataset) -> np.ndarray:

@@ -1,0 +1,362 @@
+"""The results page: one self-contained ``index.html`` for a folder of ``pmarm run`` or
+``pmarm reproduce`` (and its sub-folders), read from the files the run wrote.
+
+The page holds, per folder: every row's statuses, the comparison table (``summary.csv``) and
+each controller's trial table (``<controller>_trials.csv``), the learning curves and the last
+trial's tracking error as plots a reader hovers for values, an interactive 3D view of the arm
+along the last trial (rotate, zoom, scrub the time with the slider; the backbone, the PMAs and
+the plates in the arm base frame, z along the unbent arm, drawn from the results files alone),
+every figure the run drew, and the scenario as TOML. Plots are plotly figures (plotly writes
+its JavaScript into the page once), so the page opens without a network. Tables carry each
+number unrounded in a ``data-value`` attribute, the value ``summary.csv`` holds.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .._io import write_atomic
+from .table import _COMPARE, _COUNTS, _TRIAL, _TRIAL_UNITS, cell, comparison_frame, trial_frame
+
+__all__ = ["write_report", "folder_rows"]
+
+#: frames of the 3D view along a trial, and slices drawn per section
+_FRAMES, _SLICES = 41, 11
+#: the page's style (no script: plotly writes the only JavaScript on the page)
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1200px; color: #222; }
+h1 { font-size: 1.5em; } h2 { border-bottom: 1px solid #ccc; margin-top: 2em; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0 1em; }
+th, td { border: 1px solid #ddd; padding: 0.2em 0.5em; text-align: right; }
+th { background: #f4f4f4; } td.text, th.text { text-align: left; }
+tr.early td { background: #fff3f0; }
+pre { background: #f8f8f8; padding: 0.8em; overflow: auto; max-height: 30em; font-size: 0.8em; }
+figure { display: inline-block; margin: 0.5em; vertical-align: top; }
+figure img { max-width: 560px; border: 1px solid #eee; }
+figcaption { font-size: 0.8em; color: #555; }
+nav a { margin-right: 1em; }
+"""
+
+
+def folder_rows(folder: Path) -> tuple[dict, dict, dict]:
+    """A run folder's results: ``({row label: dataset}, {row label: file stem}, plan)`` in the
+    order of its ``run.json`` (or, without one, every results file in the folder, by name)."""
+    from ..experiment import load
+    from ..pipeline.plan import row_label
+
+    try:
+        plan = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        plan = {}
+    if plan.get("controllers"):
+        stems = {name: name.replace(":", ".") for name in plan["controllers"]}
+    else:
+        stems = {p.stem: p.stem for p in sorted(folder.glob("*.nc"))}
+    rows, files = {}, {}
+    for name, stem in stems.items():
+        path = folder / f"{stem}.nc"
+        if path.is_file():
+            label = row_label(name, plan)
+            rows[label], files[label] = load(path), stem
+    return rows, files, plan
+
+
+def write_report(out: str | Path) -> Path:
+    """Write ``out/index.html``, the results page of the run saved in ``out`` (its extras'
+    sub-folders included), atomically; returns its path. Needs plotly."""
+    out = Path(out)
+    if not out.is_dir():
+        raise ValueError(f"out {str(out)!r} is not a folder of pmarm run or reproduce")
+    rows, stems, plan = folder_rows(out)
+    if not rows:
+        raise ValueError(f"out {str(out)!r} holds no pmarm results file (*.nc)")
+    sets = [(out, "", rows, stems, plan)]
+    for sub in plan.get("extras", []):
+        r, s, p = folder_rows(out / sub)
+        if r:
+            sets.append((out / sub, sub, r, s, p))
+    page = _Page()
+    body = []
+    for i, (folder, sub, r, s, p) in enumerate(sets):
+        body.append(_folder_section(page, folder, sub, r, s, p, i))
+    from .. import __version__
+
+    nav = "".join(f'<a href="#set{i}">{html.escape(sub or "main run")}</a>'
+                  for i, (_, sub, *_) in enumerate(sets))
+    text = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+            f"<title>pmarm results: {html.escape(out.name)}</title><style>{_STYLE}</style>"
+            f"</head><body><h1>pmarm results: {html.escape(out.name)}</h1>"
+            f'<p class="version">pmarm {html.escape(__version__)}; every number below is read '
+            f"from the results files of this folder (tables as in summary.csv and "
+            f"&lt;controller&gt;_trials.csv).</p><nav>{nav}</nav>" + "".join(body)
+            + "</body></html>\n")
+    path = out / "index.html"
+    write_atomic(path, text.encode())
+    return path
+
+
+class _Page:
+    """Plotly figures of one page: the first carries plotly's JavaScript; each has the id it is
+    given (``arm0``: the 3D view of the first folder), so the page's bytes depend on the
+    results alone."""
+
+    def __init__(self):
+        self.n = 0
+
+    def plot(self, fig, div_id: str) -> str:
+        import plotly.io as pio
+
+        self.n += 1
+        return pio.to_html(fig, full_html=False, include_plotlyjs=self.n == 1,
+                           div_id=div_id, config={"displaylogo": False},
+                           validate=not isinstance(fig, dict), auto_play=False)
+
+
+def _folder_section(page, folder, sub, rows, stems, plan, i) -> str:
+    title = sub or "main run"
+    parts = [f'<section id="set{i}"><h2>{html.escape(title)}</h2>']
+    parts.append(_statuses(rows))
+    parts.append("<h3>Last trial of each controller</h3>"
+                 + _table(comparison_frame(rows), _comparison_formats(), f"summary{i}"))
+    parts.append("<h3>Learning</h3>" + page.plot(_learning_figure(rows), f"learning{i}"))
+    parts.append("<h3>Tracking error of the last trial</h3>" + page.plot(_error_figure(rows), f"error{i}"))
+    arm = _arm_figure(rows)
+    if arm is not None:
+        parts.append("<h3>The arm along the last trial</h3>" + page.plot(arm, f"arm{i}"))
+    for label, ds in rows.items():
+        parts.append(f"<h3>Trials: {html.escape(label)}</h3>"
+                     + _table(trial_frame(ds), _trial_formats(), f"trials{i}-{stems[label]}"))
+    figs = sorted(folder.glob("*.png"))
+    if figs:
+        parts.append("<h3>Figures</h3>" + "".join(_image(p) for p in figs))
+    scenario = next(iter(rows.values())).attrs.get("scenario", "")
+    parts.append(f"<h3>Scenario</h3><pre>{html.escape(scenario, quote=False)}</pre></section>")
+    return "".join(parts)
+
+
+def _statuses(rows: dict) -> str:
+    items = []
+    for label, ds in rows.items():
+        st = [str(s) for s in ds["status"].values]
+        early = [(k + 1, s) for k, s in enumerate(st) if s != "ok"]
+        text = f"{len(st) - len(early)} of {len(st)} trials ok"
+        if early:
+            text += "; ended early: " + "; ".join(f"trial {k}: {s}" for k, s in early)
+        items.append(f'<li class="{"early" if early else "ok"}"><b>{html.escape(label)}</b>: '
+                     f"{html.escape(text)}</li>")
+    return "<h3>Statuses</h3><ul>" + "".join(items) + "</ul>"
+
+
+def _comparison_formats() -> dict:
+    return {head: fmt for _, head, _, fmt in _COMPARE}
+
+
+def _trial_formats() -> dict:
+    return {f"{h} ({_TRIAL_UNITS[k]})": ("d" if k in _COUNTS else ".3e") for k, h, _ in _TRIAL}
+
+
+def _table(frame, formats: dict, table_id: str) -> str:
+    """An HTML table of ``frame``: numbers shown as the text tables show them, each one's
+    unrounded value (as the CSV holds it) in ``data-value``."""
+    head = (f'<th class="text">{html.escape(str(frame.index.name))}</th>'
+            + "".join(f'<th class="{"text" if c not in formats else "num"}">'
+                      f"{html.escape(str(c))}</th>" for c in frame.columns))
+    body = []
+    for idx, r in frame.iterrows():
+        cells = [f'<td class="text">{html.escape(str(idx))}</td>']
+        for c in frame.columns:
+            v = r[c]
+            if c in formats:
+                cells.append(f'<td data-value="{float(v)!r}">{cell(v, formats[c])}</td>')
+            else:
+                cells.append(f'<td class="text">{html.escape(str(v))}</td>')
+        status = str(r.get("status", r.get("last trial", "ok")))
+        cls = ' class="early"' if status != "ok" else ""
+        body.append(f"<tr{cls}>" + "".join(cells) + "</tr>")
+    return (f'<table id="{html.escape(table_id)}" data-csv="{html.escape(table_id)}">'
+            f"<thead><tr>{head}</tr></thead><tbody>" + "".join(body) + "</tbody></table>")
+
+
+def _colours(rows: dict) -> dict:
+    from plotly.colors import qualitative
+
+    pal = qualitative.Plotly
+    return {label: pal[k % len(pal)] for k, label in enumerate(rows)}
+
+
+def _learning_figure(rows: dict):
+    """RMS and peak PMA error on ``[rho, T]`` per trial, every row, log scale (mm)."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    from ..experiment.results import metrics
+
+    col = _colours(rows)
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("RMS PMA error on [rho, T] (mm)",
+                                                        "peak PMA error on [rho, T] (mm)"))
+    for label, ds in rows.items():
+        m = metrics(ds)
+        trial = ds["trial"].values
+        for j, key in enumerate(("rms_s1_pma", "max_s1_pma")):
+            y = m[key].values * 1e3
+            st = [str(s) for s in ds["status"].values]
+            fig.add_trace(go.Scatter(
+                x=trial, y=y, mode="lines+markers", name=label, legendgroup=label,
+                showlegend=j == 0, line={"color": col[label]}, customdata=st,
+                hovertemplate="trial %{x}: %{y:.4g} mm<br>%{customdata}<extra>" + label
+                + "</extra>"), row=1, col=j + 1)
+    fig.update_yaxes(type="log")
+    fig.update_xaxes(title_text="trial")
+    fig.update_layout(height=380, margin={"t": 40, "b": 40})
+    return fig
+
+
+def _error_figure(rows: dict, points: int = 1500):
+    """The last trial's PMA tracking error norm ``|s1|`` over time (mm), every row."""
+    import plotly.graph_objects as go
+
+    from ..experiment.results import masked
+
+    col = _colours(rows)
+    fig = go.Figure()
+    for label, ds in rows.items():
+        d = masked(ds).isel(trial=-1)
+        if "q" not in d or "x_ref" not in d:
+            continue
+        pma = ds["group"].values == "pma"
+        s1 = (d["x_ref"] - d["q"]).values[:, pma]  # s1 = x_g - x (Eq. 54)
+        step = max(1, s1.shape[0] // points)
+        t = d["time"].values[::step]
+        y = np.linalg.norm(s1[::step], axis=1) * 1e3
+        fig.add_trace(go.Scatter(x=t, y=y, mode="lines", name=label, line={"color": col[label]},
+                                 hovertemplate="t = %{x:.3f} s: %{y:.4g} mm<extra>" + label
+                                 + "</extra>"))
+    fig.update_layout(height=340, xaxis_title="time (s)",
+                      yaxis_title="|s1| of the PMA lengths (mm)", margin={"t": 20, "b": 40})
+    return fig
+
+
+def _arm_figure(rows: dict):
+    """The arm along each row's last kept trial (3D, frames on a slider): backbone measured
+    (solid) and reference (dashed), the PMAs and the plates, in the arm base frame; the
+    first row shown, the others a legend click away. None when no row kept a trial's series."""
+    from ..experiment.results import masked
+    from ..experiment.scenario import Scenario
+
+    col = _colours(rows)
+    shown = []  # (label, times, {what: (frames, P, 3)})
+    for label, ds in rows.items():
+        if "q" not in ds or "scenario" not in ds.attrs:
+            continue
+        kept = np.nonzero(ds["recorded"].values > 0)[0] if "recorded" in ds else [ds.sizes["trial"] - 1]
+        if not len(kept):
+            continue
+        d = masked(ds).isel(trial=int(kept[-1]))
+        sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
+        end = int(d["valid"].sum()) if "valid" in d else d.sizes["time"]
+        if end < 1:
+            continue
+        idx = np.unique(np.linspace(0, end - 1, _FRAMES).round().astype(int))
+        shown.append((label, d["time"].values[idx], _shapes(sc, d, idx)))
+    if not shown:
+        return None
+    times = shown[0][1]
+    allp = np.concatenate([v.reshape(-1, 3) for _, _, sh in shown for v in sh.values()])
+    allp = allp[np.isfinite(allp).all(1)]
+    lo, hi = allp.min(0), allp.max(0)
+    # true proportions (aspectmode "data"), the bending directions at least a third of the
+    # arm's height wide, so that a slender arm is not a line in a cube
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * 1.05 + 1e-3
+    half[:2] = max(float(half[:2].max()), float(half[2]) / 3)
+    def traces(j):  # plain dicts: plotly's validation of ~4000 traces costs seconds
+        out = []
+        for k, (label, tt, sh) in enumerate(shown):
+            jj = min(j, len(tt) - 1)
+            vis = True if k == 0 else "legendonly"
+            for what, style in (("backbone", {"width": 6}),
+                                ("reference", {"width": 3, "dash": "dash"}),
+                                ("pmas", {"width": 2}), ("plates", {"width": 3})):
+                p = sh[what][jj]
+                out.append({
+                    "type": "scatter3d", "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                    "mode": "lines", "name": label, "legendgroup": label,
+                    "showlegend": what == "backbone", "visible": vis,
+                    "line": {"color": col[label] if what != "reference" else "#444", **style},
+                    "hovertemplate": f"{label}, {what}<br>x %{{x:.4f}} m, y %{{y:.4f}} m, "
+                                     f"z %{{z:.4f}} m<extra>t = {tt[jj]:.3f} s</extra>"})
+        return out
+
+    rng = [[float(m - h), float(m + h)] for m, h in zip(mid, half, strict=True)]
+    layout = {
+        "height": 620, "margin": {"t": 30, "b": 10},
+        "title": {"text": "arm base frame (z along the unbent arm; m); solid measured, "
+                          "dashed reference"},
+        "scene": {"xaxis": {"range": rng[0], "title": {"text": "x (m)"}},
+                  "yaxis": {"range": rng[1], "title": {"text": "y (m)"}},
+                  "zaxis": {"range": rng[2], "title": {"text": "z (m)"}}, "aspectmode": "data"},
+        "sliders": [{"currentvalue": {"prefix": "t = ", "suffix": " s"}, "pad": {"t": 10},
+                     "steps": [{"label": f"{t:.2f}", "method": "animate",
+                                "args": [[f"{t:.3f}"], {"mode": "immediate",
+                                                        "frame": {"duration": 0, "redraw": True},
+                                                        "transition": {"duration": 0}}]}
+                               for t in times]}],
+        "updatemenus": [{"type": "buttons", "showactive": False, "x": 0, "y": 0,
+                         "xanchor": "right",
+                         "buttons": [{"label": "play", "method": "animate",
+                                      "args": [None, {"frame": {"duration": 80, "redraw": True},
+                                                      "fromcurrent": True}]}]}]}
+    return {"data": traces(0), "layout": layout,
+            "frames": [{"name": f"{t:.3f}", "data": traces(j)} for j, t in enumerate(times)]}
+
+
+def _shapes(sc, d: xr.Dataset, idx: np.ndarray) -> dict:
+    """Per frame ``idx``: the measured and the reference backbone, the PMAs and the plates
+    (the rings of radius d the PMAs end on, base to tip, and the base), each ``(P, 3)`` with
+    NaN between pieces; rounded to 10 um (what the page draws)."""
+    arm = sc.arm_model()
+    nb = int(sc.n_base)
+    kap = np.linspace(0.0, 1.0, _SLICES)
+    beta = np.arange(4) * np.pi / 2
+    ring = np.linspace(0.0, 2 * np.pi, 25)
+    gap = np.full((1, 3), np.nan)
+    out = {"backbone": [], "reference": [], "pmas": [], "plates": []}
+    for i in idx:
+        for var, what in (("q", "backbone"), ("x_ref", "reference")):
+            lengths = d[var].values[i, nb:]
+            if not np.isfinite(lengths).all():
+                out[what].append(out[what][-1] if out[what] else np.full((2, 3), np.nan))
+                if what == "backbone":
+                    out["pmas"].append(out["pmas"][-1] if out["pmas"] else np.full((2, 3), np.nan))
+                    out["plates"].append(out["plates"][-1] if out["plates"]
+                                         else np.full((2, 3), np.nan))
+                continue
+            fr = arm.backbone(lengths, kap)  # (N, K, 4, 4)
+            out[what].append(fr[..., :3, 3].reshape(-1, 3))
+            if what != "backbone":
+                continue
+            pm, pl = [], []
+            for s in range(fr.shape[0]):
+                r = float(arm.sections[s].d)
+                for b in beta:
+                    off = r * (np.cos(b) * fr[s, :, :3, 0] + np.sin(b) * fr[s, :, :3, 1])
+                    pm += [fr[s, :, :3, 3] + off, gap]
+                for k in (0, -1):
+                    f = fr[s, k]
+                    pl += [f[:3, 3] + r * (np.outer(np.cos(ring), f[:3, 0])
+                                           + np.outer(np.sin(ring), f[:3, 1])), gap]
+            out["pmas"].append(np.concatenate(pm))
+            out["plates"].append(np.concatenate(pl))
+    return {k: np.round(np.stack(v), 5) for k, v in out.items()}
+
+
+def _image(path: Path) -> str:
+    data = base64.b64encode(path.read_bytes()).decode()
+    name = html.escape(path.name)
+    return (f'<figure><img alt="{name}" data-file="{name}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{name}</figcaption></figure>")
