@@ -65,6 +65,7 @@ def no_figures(monkeypatch):
     """The figures are drawn from saved results and tested elsewhere; these tests skip them."""
     monkeypatch.setattr("pmarm.report.figures.write_all", lambda results, out: [])
     monkeypatch.setattr("pmarm.report.figures.write_many", lambda runs, jobs=None: [[] for _ in runs])
+    monkeypatch.setattr("pmarm.report.html.write_report", lambda out, loaded=None: out / "index.html")
 
 
 def _scenario(tmp_path, text="T = 0.6\ntrials = 1\n", name="short.toml"):
@@ -112,6 +113,7 @@ def test_out_of_another_run_is_refused_untouched_unless_overwrite(tmp_path, caps
     assert main(["run", "--scenario", str(other), "--controllers", "ilbc", "--out", str(out),
                  "--overwrite"]) == 0
     assert not (out / "pd.nc").exists() and not (out / "checkpoints" / "pd").exists()
+    assert not (out / "pd_trials.csv").exists()  # its table beside the file too
     assert "k1 = 3.0" in (out / "scenario.toml").read_text()
     assert (out / "notes.txt").read_text() == "mine" == (out / "mine.nc").read_text()
     capsys.readouterr()

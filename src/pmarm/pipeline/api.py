@@ -324,7 +324,7 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
     if figures and rows and not short:
         from ..report.html import write_report
 
-        page = write_report(out)
+        page = write_report(out, {paths[label]: ds for label, ds in rows.items()})
         progress(f"wrote the results page {page}")
     statuses = {label: tuple(str(s) for s in ds["status"].values) for label, ds in rows.items()}
     return RunResult(out=out, report=report, datasets=rows, paths=paths, statuses=statuses,

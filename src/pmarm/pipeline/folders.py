@@ -211,6 +211,7 @@ def clear_run(out, controllers=()) -> None:
         if "/" in stem or os.sep in stem or stem.startswith("."):
             continue  # not a controller's file name: nothing of a run
         (out / f"{stem}.nc").unlink(missing_ok=True)
+        (out / f"{stem}_trials.csv").unlink(missing_ok=True)
         if (out / "checkpoints" / stem).is_dir():
             shutil.rmtree(out / "checkpoints" / stem)
     if (out / "checkpoints").is_dir() and not any((out / "checkpoints").iterdir()):
@@ -219,7 +220,7 @@ def clear_run(out, controllers=()) -> None:
 
     for name in list(FIGURES) + ["learning_curve"]:
         (out / f"{name}.png").unlink(missing_ok=True)
-    for name in ("summary.txt", "scenario.toml", "run.json"):
+    for name in ("summary.txt", "summary.csv", "index.html", "scenario.toml", "run.json"):
         (out / name).unlink(missing_ok=True)
     for folder in extras if isinstance(extras, list) else []:
         sub = out / str(folder)

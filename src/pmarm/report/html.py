@@ -44,9 +44,10 @@ nav a { margin-right: 1em; }
 """
 
 
-def folder_rows(folder: Path) -> tuple[dict, dict, dict]:
+def folder_rows(folder: Path, loaded=None) -> tuple[dict, dict, dict]:
     """A run folder's results: ``({row label: dataset}, {row label: file stem}, plan)`` in the
-    order of its ``run.json`` (or, without one, every results file in the folder, by name)."""
+    order of its ``run.json`` (or, without one, every results file in the folder, by name).
+    ``loaded``: ``{results file: dataset}`` already in memory (read again otherwise)."""
     from ..experiment import load
     from ..pipeline.plan import row_label
 
@@ -63,22 +64,24 @@ def folder_rows(folder: Path) -> tuple[dict, dict, dict]:
         path = folder / f"{stem}.nc"
         if path.is_file():
             label = row_label(name, plan)
-            rows[label], files[label] = load(path), stem
+            known = (loaded or {}).get(path)
+            rows[label], files[label] = (known if known is not None else load(path)), stem
     return rows, files, plan
 
 
-def write_report(out: str | Path) -> Path:
+def write_report(out: str | Path, loaded=None) -> Path:
     """Write ``out/index.html``, the results page of the run saved in ``out`` (its extras'
-    sub-folders included), atomically; returns its path. Needs plotly."""
+    sub-folders included), atomically; returns its path. ``loaded``: ``{results file:
+    dataset}`` of files already in memory (the run that wrote them)."""
     out = Path(out)
     if not out.is_dir():
         raise ValueError(f"out {str(out)!r} is not a folder of pmarm run or reproduce")
-    rows, stems, plan = folder_rows(out)
+    rows, stems, plan = folder_rows(out, loaded)
     if not rows:
         raise ValueError(f"out {str(out)!r} holds no pmarm results file (*.nc)")
     sets = [(out, "", rows, stems, plan)]
     for sub in plan.get("extras", []):
-        r, s, p = folder_rows(out / sub)
+        r, s, p = folder_rows(out / sub, loaded)
         if r:
             sets.append((out / sub, sub, r, s, p))
     page = _Page()
