@@ -57,11 +57,19 @@ def test_run_writes_results_figures_and_table(tmp_path, capsys):
     path.write_text("T = 0.6\ntrials = 2\n")
     out = tmp_path / "out"
     assert main(["run", "--scenario", str(path), "--out", str(out)]) == 0
-    text = capsys.readouterr().out
+    said = capsys.readouterr()
+    text = said.out
     assert "max|s1| PMA" in text and "iilsmc" in text
     for name in ("ilbc.nc", "iilsmc.nc", "pd.nc", "scenario.toml", "summary.txt",
-                 "fig11_reconstruction.png", "fig13_errors.png", "fig17_comparison.png"):
+                 "fig11_reconstruction.png", "fig13_errors.png", "fig17_comparison.png",
+                 "index.html", "summary.csv", "ilbc_trials.csv", "pd_trials.csv"):
         assert (out / name).is_file(), name
+    assert f"wrote the results page {out / 'index.html'}" in said.out + said.err
+    # pmarm report writes the page again, from the files alone
+    (out / "index.html").unlink()
+    assert main(["report", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {out / 'index.html'}"
+    assert "fig17_comparison.png" in (out / "index.html").read_text()
 
 
 def test_no_figures_writes_the_results_and_tables_without_a_figure(tmp_path, capsys):
@@ -72,7 +80,7 @@ def test_no_figures_writes_the_results_and_tables_without_a_figure(tmp_path, cap
                  "--out", str(out)]) == 0
     assert "max|s1| PMA" in capsys.readouterr().out
     assert (out / "ilbc.nc").is_file() and (out / "summary.txt").is_file()
-    assert sorted(p.name for p in out.rglob("*.png")) == []
+    assert sorted(p.name for p in out.rglob("*.png")) == [] and not (out / "index.html").exists()
 
 
 def test_a_run_in_which_no_trial_ended_ok_exits_with_status_3(tmp_path, capsys):
@@ -209,3 +217,45 @@ def test_tune_and_plot_arm_refuse_what_they_cannot_do_on_one_line(tmp_path, caps
         err = capsys.readouterr().err.strip()
         assert match in err and len(err.splitlines()) == 1, err
     assert (out / "tuned.toml").read_text() == 'name = "paper_1khz_tuned"\n'
+
+
+def test_controllers_lists_every_registered_law_with_its_settings(capsys):
+    from pmarm.control.registry import LAWS
+
+    assert main(["controllers"]) == 0
+    assert capsys.readouterr().out.split() == list(LAWS)
+    assert main(["controllers", "--list"]) == 0
+    text = capsys.readouterr().out
+    for name in LAWS:
+        assert f"\n{name}: " in "\n" + text, name
+    # a setting with its default, unit, allowed values and meaning; the scenario table named
+    assert "  k1 = 10.0 1/(m^2 s)  (> 0) gain of the barrier term" in text
+    assert "settings: [practical]" in text and "settings: [ilc_gradient]" in text
+
+
+def test_report_refuses_a_folder_without_results_on_one_line(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "holds no pmarm results file" in err
+
+
+def test_every_command_of_the_readme_task_table_is_one_pmarm_takes():
+    """The README's "to ... | run" table: each pmarm command in it parses (its subcommand and
+    flags exist) and each file it names is in the repository."""
+    import shlex
+
+    from pmarm.cli import _parser
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "README.md").read_text()
+    table = text[text.index("| to ... | run |"):].split("\n\n")[0]
+    commands = [c for row in table.splitlines()[2:] for c in row.split("`")[1::2]
+                if "pmarm " in c and not c.startswith("pip")]
+    assert len(commands) >= 9
+    for command in commands:
+        words = shlex.split(command.split(">")[0])
+        words = words[words.index("pmarm") + 1:]
+        _parser().parse_args(words)  # exits (SystemExit) on an unknown subcommand or flag
+        for w in words:
+            if w.startswith("examples/"):
+                assert (root / w).is_file(), w
