@@ -229,7 +229,9 @@ def _error_figure(rows: dict, points: int = 1500):
     col = _colours(rows)
     fig = go.Figure()
     for label, ds in rows.items():
-        d = masked(ds).isel(trial=-1)
+        if "q" not in ds or "x_ref" not in ds:
+            continue
+        d = masked(ds.isel(trial=[-1])).isel(trial=0)  # one trial masked, not the whole file
         if "q" not in d or "x_ref" not in d:
             continue
         pma = ds["group"].values == "pma"
@@ -253,46 +255,52 @@ def _arm_figure(rows: dict):
     from ..experiment.scenario import Scenario
 
     col = _colours(rows)
-    shown = []  # (label, times, {what: (frames, P, 3)})
+    shown = []  # (label, {what: (frames, P, 3)}, ended ok), on one time grid
+    times = None
     for label, ds in rows.items():
         if "q" not in ds or "scenario" not in ds.attrs:
             continue
-        kept = np.nonzero(ds["recorded"].values > 0)[0] if "recorded" in ds else [ds.sizes["trial"] - 1]
+        kept = (np.nonzero(ds["recorded"].values > 0)[0] if "recorded" in ds
+                else [ds.sizes["trial"] - 1])
         if not len(kept):
             continue
-        d = masked(ds).isel(trial=int(kept[-1]))
-        sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
-        end = int(d["valid"].sum()) if "valid" in d else d.sizes["time"]
-        if end < 1:
+        d = masked(ds.isel(trial=[int(kept[-1])])).isel(trial=0)
+        if "valid" in d and int(d["valid"].sum()) < 1:
             continue
-        idx = np.unique(np.linspace(0, end - 1, _FRAMES).round().astype(int))
-        shown.append((label, d["time"].values[idx], _shapes(sc, d, idx)))
+        t = d["time"].values
+        if times is None:  # the frames' times: the whole trial (one that ended early holds)
+            times = t[np.unique(np.linspace(0, t.size - 1, _FRAMES).round().astype(int))]
+        idx = np.minimum(np.searchsorted(t, times - 1e-12), t.size - 1)
+        sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
+        shown.append((label, _shapes(sc, d, idx), str(d["status"].values) == "ok"))
     if not shown:
         return None
-    times = shown[0][1]
-    allp = np.concatenate([v.reshape(-1, 3) for _, _, sh in shown for v in sh.values()])
+    # the axes hold the trials that ended ok (one that diverged would shrink them to a dot)
+    framed = [sh for _, sh, ok in shown if ok] or [sh for _, sh, _ in shown]
+    allp = np.concatenate([v.reshape(-1, 3) for sh in framed for v in sh.values()])
     allp = allp[np.isfinite(allp).all(1)]
     lo, hi = allp.min(0), allp.max(0)
     # true proportions (aspectmode "data"), the bending directions at least a third of the
     # arm's height wide, so that a slender arm is not a line in a cube
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * 1.05 + 1e-3
     half[:2] = max(float(half[:2].max()), float(half[2]) / 3)
+
     def traces(j):  # plain dicts: plotly's validation of ~4000 traces costs seconds
         out = []
-        for k, (label, tt, sh) in enumerate(shown):
-            jj = min(j, len(tt) - 1)
+        for k, (label, sh, ok) in enumerate(shown):
             vis = True if k == 0 else "legendonly"
+            name = label if ok else f"{label} (ended early; holds its last state)"
             for what, style in (("backbone", {"width": 6}),
                                 ("reference", {"width": 3, "dash": "dash"}),
                                 ("pmas", {"width": 2}), ("plates", {"width": 3})):
-                p = sh[what][jj]
+                p = sh[what][j]
                 out.append({
                     "type": "scatter3d", "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
-                    "mode": "lines", "name": label, "legendgroup": label,
+                    "mode": "lines", "name": name, "legendgroup": label,
                     "showlegend": what == "backbone", "visible": vis,
                     "line": {"color": col[label] if what != "reference" else "#444", **style},
                     "hovertemplate": f"{label}, {what}<br>x %{{x:.4f}} m, y %{{y:.4f}} m, "
-                                     f"z %{{z:.4f}} m<extra>t = {tt[jj]:.3f} s</extra>"})
+                                     f"z %{{z:.4f}} m<extra>t = {times[j]:.3f} s</extra>"})
         return out
 
     rng = [[float(m - h), float(m + h)] for m, h in zip(mid, half, strict=True)]
@@ -302,7 +310,11 @@ def _arm_figure(rows: dict):
                           "dashed reference"},
         "scene": {"xaxis": {"range": rng[0], "title": {"text": "x (m)"}},
                   "yaxis": {"range": rng[1], "title": {"text": "y (m)"}},
-                  "zaxis": {"range": rng[2], "title": {"text": "z (m)"}}, "aspectmode": "data"},
+                  "zaxis": {"range": rng[2], "title": {"text": "z (m)"}},
+                  "aspectmode": "manual",
+                  "aspectratio": dict(zip("xyz", (half / half.max()).tolist(), strict=True)),
+                  "camera": {"eye": {"x": 1.2, "y": 1.2, "z": 0.5},
+                             "center": {"x": 0, "y": 0, "z": -0.05}}},
         "sliders": [{"currentvalue": {"prefix": "t = ", "suffix": " s"}, "pad": {"t": 10},
                      "steps": [{"label": f"{t:.2f}", "method": "animate",
                                 "args": [[f"{t:.3f}"], {"mode": "immediate",
@@ -320,42 +332,45 @@ def _arm_figure(rows: dict):
 
 def _shapes(sc, d: xr.Dataset, idx: np.ndarray) -> dict:
     """Per frame ``idx``: the measured and the reference backbone, the PMAs and the plates
-    (the rings of radius d the PMAs end on, base to tip, and the base), each ``(P, 3)`` with
-    NaN between pieces; rounded to 10 um (what the page draws)."""
+    (the rings of radius d the PMAs end on, each section's base and top), each ``(F, P, 3)``
+    with NaN between pieces; a frame after the trial's end repeats its last shape; rounded to
+    10 um (what the page draws)."""
     arm = sc.arm_model()
     nb = int(sc.n_base)
     kap = np.linspace(0.0, 1.0, _SLICES)
+    out = {}
+    for var, what in (("q", "backbone"), ("x_ref", "reference")):
+        lengths = d[var].values[idx, nb:]
+        ok = np.isfinite(lengths).all(axis=1)
+        last = np.maximum.accumulate(np.where(ok, np.arange(len(idx)), 0))
+        if not ok.any():
+            lengths = np.broadcast_to(arm.neutral(), lengths.shape)
+        else:
+            lengths = lengths[np.where(ok[last], last, np.argmax(ok))]
+        fr = arm.backbone(lengths, kap)  # (F, N, K, 4, 4)
+        out[what] = fr[..., :3, 3].reshape(len(idx), -1, 3)
+        if what == "backbone":
+            out["pmas"], out["plates"] = _pmas_and_plates(arm, fr)
+    return {k: np.round(v, 5) for k, v in out.items()}
+
+
+def _pmas_and_plates(arm, fr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The PMAs (``(F, 4 N (K + 1), 3)``: each on radius d at beta = 0, 90, 180, 270 deg of its
+    section's slice frames) and the plates (a ring of radius d at each section's base and top)
+    of backbone frames ``fr (F, N, K, 4, 4)``, NaN between pieces."""
+    F, N, K = fr.shape[:3]
+    r = np.array([float(s.d) for s in arm.sections])[None, :, None, None]  # (1, N, 1, 1)
+    o, ex, ey = fr[..., :3, 3], fr[..., :3, 0], fr[..., :3, 1]  # (F, N, K, 3)
     beta = np.arange(4) * np.pi / 2
+    pm = (o[:, :, None] + r[..., None] * (np.cos(beta)[None, None, :, None, None] * ex[:, :, None]
+                                          + np.sin(beta)[None, None, :, None, None] * ey[:, :, None]))
+    pm = np.concatenate([pm, np.full((F, N, 4, 1, 3), np.nan)], axis=3)  # (F, N, 4, K + 1, 3)
     ring = np.linspace(0.0, 2 * np.pi, 25)
-    gap = np.full((1, 3), np.nan)
-    out = {"backbone": [], "reference": [], "pmas": [], "plates": []}
-    for i in idx:
-        for var, what in (("q", "backbone"), ("x_ref", "reference")):
-            lengths = d[var].values[i, nb:]
-            if not np.isfinite(lengths).all():
-                out[what].append(out[what][-1] if out[what] else np.full((2, 3), np.nan))
-                if what == "backbone":
-                    out["pmas"].append(out["pmas"][-1] if out["pmas"] else np.full((2, 3), np.nan))
-                    out["plates"].append(out["plates"][-1] if out["plates"]
-                                         else np.full((2, 3), np.nan))
-                continue
-            fr = arm.backbone(lengths, kap)  # (N, K, 4, 4)
-            out[what].append(fr[..., :3, 3].reshape(-1, 3))
-            if what != "backbone":
-                continue
-            pm, pl = [], []
-            for s in range(fr.shape[0]):
-                r = float(arm.sections[s].d)
-                for b in beta:
-                    off = r * (np.cos(b) * fr[s, :, :3, 0] + np.sin(b) * fr[s, :, :3, 1])
-                    pm += [fr[s, :, :3, 3] + off, gap]
-                for k in (0, -1):
-                    f = fr[s, k]
-                    pl += [f[:3, 3] + r * (np.outer(np.cos(ring), f[:3, 0])
-                                           + np.outer(np.sin(ring), f[:3, 1])), gap]
-            out["pmas"].append(np.concatenate(pm))
-            out["plates"].append(np.concatenate(pl))
-    return {k: np.round(np.stack(v), 5) for k, v in out.items()}
+    ends = fr[:, :, [0, -1]]  # (F, N, 2, 4, 4)
+    pl = (ends[..., None, :3, 3] + r[..., None] * (
+        np.cos(ring)[:, None] * ends[..., None, :3, 0] + np.sin(ring)[:, None] * ends[..., None, :3, 1]))
+    pl = np.concatenate([pl, np.full((F, N, 2, 1, 3), np.nan)], axis=3)  # (F, N, 2, 26, 3)
+    return pm.reshape(F, -1, 3), pl.reshape(F, -1, 3)
 
 
 def _image(path: Path) -> str:
