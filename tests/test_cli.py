@@ -62,7 +62,7 @@ def test_run_writes_results_figures_and_table(tmp_path, capsys):
     assert "max|s1| PMA" in text and "iilsmc" in text
     for name in ("ilbc.nc", "iilsmc.nc", "pd.nc", "scenario.toml", "summary.txt",
                  "fig11_reconstruction.png", "fig13_errors.png", "fig17_comparison.png",
-                 "index.html", "summary.csv", "ilbc_trials.csv", "pd_trials.csv"):
+                 "index.html", "summary.csv", "learning.csv", "ilbc_trials.csv", "pd_trials.csv"):
         assert (out / name).is_file(), name
     assert f"wrote the results page {out / 'index.html'}" in said.out + said.err
     # pmarm report writes the page again, from the files alone

@@ -220,7 +220,8 @@ def clear_run(out, controllers=()) -> None:
 
     for name in list(FIGURES) + ["learning_curve"]:
         (out / f"{name}.png").unlink(missing_ok=True)
-    for name in ("summary.txt", "summary.csv", "index.html", "scenario.toml", "run.json"):
+    for name in ("summary.txt", "summary.csv", "learning.csv", "index.html", "scenario.toml",
+                 "run.json"):
         (out / name).unlink(missing_ok=True)
     for folder in extras if isinstance(extras, list) else []:
         sub = out / str(folder)

@@ -9,7 +9,7 @@ import xarray as xr
 from ..experiment.results import metrics
 
 __all__ = ["trial_table", "trial_frame", "paper_comparison", "comparison_table", "comparison_frame",
-           "learning_table", "counted", "cell", "write_csv"]
+           "learning_table", "learning_frame", "counted", "cell", "write_csv"]
 
 #: the columns of :func:`comparison_table`: (metric, header, scale, format)
 _COMPARE = (
@@ -178,7 +178,8 @@ def cell(v, fmt: str) -> str:
 
 
 def write_csv(out, results: dict[str, xr.Dataset], stems: dict[str, str] | None = None) -> list:
-    """Write ``out/summary.csv`` (:func:`comparison_frame` of ``results``) and, for each
+    """Write ``out/summary.csv`` (:func:`comparison_frame` of ``results``),
+    ``out/learning.csv`` (:func:`learning_frame`) and, for each
     ``stems`` entry (row label -> file stem, e.g. ``{"ilbc": "ilbc"}``), its trials,
     ``out/<stem>_trials.csv`` (:func:`trial_frame`); atomically; the paths."""
     from pathlib import Path
@@ -186,8 +187,9 @@ def write_csv(out, results: dict[str, xr.Dataset], stems: dict[str, str] | None 
     from .._io import write_atomic
 
     out = Path(out)
-    paths = [out / "summary.csv"]
+    paths = [out / "summary.csv", out / "learning.csv"]
     write_atomic(paths[0], comparison_frame(results).to_csv().encode())
+    write_atomic(paths[1], learning_frame(results).to_csv().encode())
     for label, stem in (stems or {}).items():
         paths.append(out / f"{stem}_trials.csv")
         write_atomic(paths[-1], trial_frame(results[label]).to_csv().encode())
@@ -203,30 +205,60 @@ def counted(ds: xr.Dataset) -> np.ndarray:
     return np.ones(ds.sizes["trial"], bool)
 
 
-def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
-    """What each controller's learning did (markdown): RMS and peak PMA error on ``[rho, T]`` of
-    the first and the last counted trial (:func:`counted`; ``ilc_gradient`` counts iterations),
-    their ratio, the first trial (``ilc_gradient``: iteration) whose RMS is ``factor`` times
-    lower than the first's, numbered among all the run's trials (an excitation trial counts;
-    ``-``: none in the run), and the trials that ended early."""
-    lines = ["| controller | counted | RMS PMA first (mm) | last | reduction | peak PMA first (mm) "
-             f"| last | reduction | to {factor:g}x RMS | ended early |", "|---" * 10 + "|"]
-    for name, ds in results.items():
+def learning_frame(results: dict[str, xr.Dataset], factor: float = 10.0):
+    """What each row's learning did, a pandas DataFrame indexed by the row label: how many
+    trials it counts (:func:`counted`; ``ilc_gradient`` counts iterations), the RMS and peak
+    PMA error on ``[rho, T]`` of the first and the last counted trial (mm) and their ratio,
+    the first trial (``ilc_gradient``: iteration) whose RMS is ``factor`` times lower than the
+    first's, numbered among all the run's trials (an excitation trial counts; NaN: none in the
+    run), and the trials that ended early. What :func:`learning_table` prints and
+    ``learning.csv`` holds; NaN where a row has no finite first or last error."""
+    import pandas as pd
+
+    cols = ("counted", "unit", "RMS PMA first (mm)", "RMS PMA last (mm)", "RMS reduction",
+            "peak PMA first (mm)", "peak PMA last (mm)", "peak reduction",
+            f"to {factor:g}x RMS", "ended early")
+    data = {c: [] for c in cols}
+    for ds in results.values():
         m = metrics(ds)
         keep = counted(ds)
         r, p = m["rms_s1_pma"].values[keep], m["max_s1_pma"].values[keep]
-        what = "nominal (iterations)" if "iteration" in ds else "trials"
         trial = ds["trial"].values  # trial numbers, from 1
         early = [int(k) for k, st in zip(trial, ds["status"].values, strict=True) if st != "ok"]
-        if not (r.size and np.isfinite(r[0]) and np.isfinite(r[-1]) and r[-1] > 0):
-            lines.append(f"| {name} | {r.size} {what} | - | - | - | - | - | - | - | {early} |")
+        nan = float("nan")
+        row = [r.size, "nominal (iterations)" if "iteration" in ds else "trials"]
+        if r.size and np.isfinite(r[0]) and np.isfinite(r[-1]) and r[-1] > 0:
+            # where: the iteration, or the trial counting every trial the run made (an
+            # excitation trial is one the arm had to run)
+            where = ds["iteration"].values[keep] if "iteration" in ds else trial[keep]
+            hit = where[np.nonzero(r <= r[0] / factor)[0]]
+            row += [r[0] * 1e3, r[-1] * 1e3, r[0] / r[-1], p[0] * 1e3, p[-1] * 1e3, p[0] / p[-1],
+                    int(hit[0]) if hit.size else nan]
+        else:
+            row += [nan] * 7
+        row.append(" ".join(map(str, early)))
+        for c, v in zip(cols, row, strict=True):
+            data[c].append(v)
+    return pd.DataFrame(data, index=pd.Index(list(results), name="controller"))
+
+
+def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
+    """What each controller's learning did (markdown; :func:`learning_frame` as text): RMS and
+    peak PMA error on ``[rho, T]`` of the first and the last counted trial, their ratio, the
+    first trial whose RMS is ``factor`` times lower than the first's (``-``: none in the run),
+    and the trials that ended early."""
+    fr = learning_frame(results, factor)
+    lines = ["| controller | counted | RMS PMA first (mm) | last | reduction | peak PMA first (mm) "
+             f"| last | reduction | to {factor:g}x RMS | ended early |", "|---" * 10 + "|"]
+    for name, r in fr.iterrows():
+        early = [int(k) for k in r["ended early"].split()]
+        head = f"| {name} | {r['counted']} {r['unit']} | "
+        if not np.isfinite(r["RMS PMA first (mm)"]):
+            lines.append(head + f"- | - | - | - | - | - | - | {early} |")
             continue
-        # where: the iteration, or the trial counting every trial the run made (an excitation
-        # trial is one the arm had to run)
-        where = ds["iteration"].values[keep] if "iteration" in ds else trial[keep]
-        hit = where[np.nonzero(r <= r[0] / factor)[0]]
-        lines.append(f"| {name} | {r.size} {what} | {r[0] * 1e3:.3f} | {r[-1] * 1e3:.4f} | "
-                     f"{r[0] / r[-1]:.1f}x | {p[0] * 1e3:.3f} | {p[-1] * 1e3:.4f} | "
-                     f"{p[0] / p[-1]:.1f}x | {int(hit[0]) if hit.size else '-'} | "
-                     f"{early if early else 'none'} |")
+        hit = r[f"to {factor:g}x RMS"]
+        lines.append(head + f"{r['RMS PMA first (mm)']:.3f} | {r['RMS PMA last (mm)']:.4f} | "
+                     f"{r['RMS reduction']:.1f}x | {r['peak PMA first (mm)']:.3f} | "
+                     f"{r['peak PMA last (mm)']:.4f} | {r['peak reduction']:.1f}x | "
+                     f"{int(hit) if np.isfinite(hit) else '-'} | {early if early else 'none'} |")
     return "\n".join(lines)
