@@ -40,8 +40,9 @@ def test_figures_name_the_controller_and_trial_and_say_what_is_missing():
         assert "proposed (ILBC), trial 2" in fig._suptitle.get_text()
     only_pd = fig13_errors({"pd": results["pd"]})._suptitle.get_text()
     assert "impedance PD, trial 2" in only_pd and "ended early: diverged" in only_pd
-    legend = [t.get_text() for t in learning_curve(results).axes[0].get_legend().get_texts()]
-    assert "impedance PD: no trial reached rho (nothing to draw)" in legend
+    legend = [t.get_text() for t in learning_curve(results).legends[0].get_texts()]
+    assert any(t.startswith("impedance PD: no trial reached rho (nothing to draw; ended early: "
+                            "diverged at t=") for t in legend), legend
     ticks = learning_curve(results).axes[0].get_xticks()
     assert np.allclose(ticks, np.round(ticks))  # whole trials
 
@@ -54,7 +55,7 @@ def test_plot_arm_draws_measured_beside_reference_and_refuses_bad_times(tmp_path
     ds = run_trials(Scenario.paper().replace(T=0.6, trials=2), "ilbc")
     fig = plot_arm(ds, trial=1, times=[0.0, 0.3])
     ax = fig.axes[0]
-    drawn = [line for line in ax.get_lines() if len(line.get_xdata())]
+    drawn = [line for line in ax.get_lines() if line.get_gid() == "backbone"]
     assert len(drawn) == 4  # 2 times x (measured, reference)
     assert {line.get_linestyle() for line in drawn} == {"-", "--"}
     assert "trial 1" in fig._suptitle.get_text()
@@ -108,7 +109,7 @@ def test_one_pool_draws_every_folders_figures_as_each_alone(tmp_path, monkeypatc
     from pmarm.report import figures
     from pmarm.report.figures import write_all, write_many
 
-    keep = ("fig11_reconstruction", "fig14_force", "fig16_pressures")
+    keep = ("fig11_reconstruction", "fig14_force", "pma_pressures")
     monkeypatch.setattr(figures, "FIGURES", {k: figures.FIGURES[k] for k in keep})
 
     sc = Scenario.paper().replace(T=0.6, trials=1)
@@ -123,4 +124,237 @@ def test_one_pool_draws_every_folders_figures_as_each_alone(tmp_path, monkeypatc
         for a, b in zip(paths, alone, strict=True):
             assert a.read_bytes() == b.read_bytes(), a.name
     names = [{p.stem for p in paths} for paths in together]
-    assert "fig16_pressures" in names[1] and "fig16_pressures" not in names[0]
+    assert "pma_pressures" in names[1] and "pma_pressures" not in names[0]
+
+
+# --- what each figure draws, read from the Figure objects -------------------------------------
+
+@pytest.fixture(scope="module")
+def paper():
+    """Short paper trials: ``ilbc`` runs to T, ``pd`` diverges at 0.44 s (before rho)."""
+    from pmarm import Scenario, run_trials
+
+    sc = Scenario.paper().replace(T=0.6, trials=2)
+    return {"ilbc": run_trials(sc, "ilbc"), "pd": run_trials(sc, "pd")}
+
+
+@pytest.fixture(scope="module")
+def three_sections():
+    from pmarm import Scenario, run_trials
+
+    sc = Scenario.paper().with_sections(3).replace(T=0.6, trials=1)
+    return {"ilbc": run_trials(sc, "ilbc")}
+
+
+@pytest.fixture(scope="module")
+def pneumatic():
+    from pmarm import Scenario, run_trials
+
+    sc = Scenario.paper().replace(T=0.6, trials=2)
+    return {"ilbc_practical": run_trials(sc.replace(actuator=sc.actuator.replace(kind="pma")),
+                                         "ilbc_practical")}
+
+
+def _visible(fig):
+    return [ax for ax in fig.axes if ax.get_visible()]
+
+
+def _texts(fig):
+    return [t.get_text() for ax in fig.axes for t in ax.texts]
+
+
+def test_fig15_of_a_contact_run_draws_the_x_r_the_controller_followed():
+    """In a contact run the impedance loop is closed on the measured force: Fig. 15 draws the
+    ``x_r_measured`` the controller followed (last trial), not the ``x_r`` of the prescribed
+    ``[force]`` sinusoid, which the run does not apply, and says so."""
+    from pmarm import Scenario, run_trials
+    from pmarm.experiment.results import masked
+    from pmarm.report.figures import fig15_impedance
+
+    ds = run_trials(Scenario.contact_analytic().replace(T=0.6, trials=1), "ilbc_practical")
+    fig = fig15_impedance({"ilbc_practical": ds})
+    ax = fig.axes[0]
+    followed = masked(ds)["x_r_measured"].values[-1]
+    lines = {line.get_label(): line.get_ydata() for line in ax.get_lines()}
+    xr_line = [y for label, y in lines.items() if label.startswith("desired $x_r")]
+    assert len(xr_line) == 1
+    np.testing.assert_array_equal(xr_line[0], followed)
+    assert not np.allclose(xr_line[0], ds["x_r"].values)  # the prescribed one is another curve
+    assert "measured" in next(k for k in lines if k.startswith("desired $x_r"))
+    assert "is not applied" in ax.get_title() and "measured contact force" in ax.get_title()
+
+
+def test_fig15_without_contact_draws_the_x_r_of_the_prescribed_force(paper):
+    from pmarm.report.figures import fig15_impedance
+
+    ax = fig15_impedance(paper).axes[0]
+    np.testing.assert_array_equal(ax.get_lines()[1].get_ydata(), paper["ilbc"]["x_r"].values)
+
+
+@pytest.mark.parametrize("name", ["fig11_reconstruction", "fig12_tracking"])
+def test_figs_11_and_12_show_the_scara_and_one_pma_of_every_section(name, three_sections, paper):
+    """A panel for the SCARA joints, then one per section, base to tip (PMA 1, 5, 9), each
+    with its own legend."""
+    from pmarm.report.figures import FIGURES
+
+    axes = _visible(FIGURES[name](three_sections))
+    assert [ax.get_title() for ax in axes] == [
+        "(a) SCARA joints", "(b) section 1: PMA 1", "(c) section 2: PMA 5",
+        "(d) section 3: PMA 9 (tip)"]
+    assert all(ax.get_legend() is not None for ax in axes)
+    labels = [line.get_label() for line in axes[0].get_lines()]
+    assert any(label.startswith("scara1") for label in labels)
+    assert any(label.startswith("scara2") for label in labels)
+    # the paper's arm: SCARA, PMA 1 (section 1), PMA 5 (section 2, the tip)
+    assert len(_visible(FIGURES[name](paper))) == 3
+
+
+def test_fig13_names_s1_on_its_y_axes(paper):
+    from pmarm.report.figures import fig13_errors
+
+    labels = [ax.get_ylabel() for ax in _visible(fig13_errors(paper))]
+    assert labels == ["$s_1 = x_g - x_1$ (rad)", "$s_1 = x_g - x_1$ (m)", "$s_1 = x_g - x_1$ (m)"]
+
+
+def test_fig17_shows_every_section_in_one_colour_per_controller(paper, three_sections):
+    from pmarm.report.figures import colour, fig17_comparison, learning_curve
+
+    axes = _visible(fig17_comparison(three_sections))
+    assert [ax.get_title() for ax in axes] == [
+        "(a) section 1: PMA 1, last trial", "(b) section 2: PMA 5, last trial",
+        "(c) section 3: PMA 9 (tip), last trial"]
+
+    def colours(fig):
+        return {line.get_label().split(" (ended")[0]: line.get_color()
+                for line in fig.axes[0].get_lines() if not line.get_label().startswith("_")}
+
+    both = colours(fig17_comparison(paper))
+    alone = colours(fig17_comparison({"pd": paper["pd"]}))
+    swapped = colours(fig17_comparison({"pd": paper["pd"], "ilbc": paper["ilbc"]}))
+    assert both["impedance PD"] == alone["impedance PD"] == swapped["impedance PD"] == colour("pd")
+    assert both["proposed (ILBC)"] == swapped["proposed (ILBC)"] == colour("ilbc")
+    assert colour("pd") != colour("ilbc")
+    curve = learning_curve({"pd": paper["pd"], "ilbc": paper["ilbc"]})
+    drawn = {line.get_label(): line.get_color() for line in curve.axes[0].get_lines()}
+    assert drawn["proposed (ILBC)"] == colour("ilbc")
+    # a controller of one's own: the same colour every time, whatever else ran
+    assert colour("my.module:Law") == colour("my.module:Law")
+
+
+def test_a_trial_that_ended_early_is_marked_with_its_status(paper):
+    """PD diverges at 0.44 s: Fig. 17 ends its line in an X and says why (legend and text
+    beside it); the one-trial figures draw where it ended, with the reason."""
+    from pmarm.report.figures import FIGURES
+
+    fig = FIGURES["fig17_comparison"](paper)
+    ax = fig.axes[0]
+    pd_line = next(line for line in ax.get_lines() if line.get_label().startswith("impedance PD"))
+    assert "ended: diverged at t=0.4" in pd_line.get_label()
+    marks = [line for line in ax.get_lines() if line.get_marker() == "X"]
+    assert len(marks) == 1 and marks[0].get_color() == pd_line.get_color()
+    t_end = marks[0].get_xdata()[0]
+    assert 0.43 < t_end < 0.45
+    assert "diverged" in [t.get_text() for t in ax.texts]
+    for name in ("fig11_reconstruction", "fig12_tracking", "fig13_errors", "fig16_inputs"):
+        fig = FIGURES[name]({"pd": paper["pd"]})
+        for ax in _visible(fig):
+            texts = [t.get_text() for t in ax.texts]
+            assert any(t.startswith("ended: diverged at t=0.4") and "SCARA joint" in t
+                       for t in texts), (name, texts)
+    # a trial that ran to T is not marked
+    assert not _texts(FIGURES["fig12_tracking"]({"ilbc": paper["ilbc"]}))
+
+
+def test_fig16_draws_a_running_mean_and_the_chattering_as_a_band(paper):
+    from scipy.ndimage import uniform_filter1d
+
+    from pmarm.report.figures import INPUT_WINDOW, fig16_inputs
+
+    fig = fig16_inputs(paper)
+    ax = fig.axes[0]
+    lines = [line for line in ax.get_lines() if line.get_label().startswith("pma")]
+    assert len({line.get_linestyle() for line in lines}) == 4  # overlapping PMAs stay visible
+    ds = paper["ilbc"]
+    n = round(INPUT_WINDOW / float(ds["time"][1] - ds["time"][0]))
+    u = ds["u"].sel(channel="pma1").values[-1]
+    np.testing.assert_allclose(lines[0].get_ydata(), uniform_filter1d(u, n, mode="nearest"))
+    assert len(ax.collections) == 4  # a band per PMA
+    assert ax.get_ylabel() == "u (N)"  # ideal actuators: u is what acts
+
+
+def test_the_pneumatic_stage_names_commanded_force_and_draws_p_cmd(pneumatic):
+    from pmarm.report.figures import FIGURES
+
+    fig = FIGURES["fig16_inputs"](pneumatic)
+    assert all(ax.get_ylabel() == "commanded force u (N)" for ax in _visible(fig))
+    assert "the PMAs deliver the force of their chamber pressure" in fig._suptitle.get_text()
+    fig = FIGURES["pma_pressures"](pneumatic)
+    cmd = [line for ax in fig.axes for line in ax.get_lines() if line.get_gid() == "p_cmd"]
+    assert len(cmd) == 8  # every PMA's valve command, beside its pressure
+    assert any("$p_{cmd}$" in ax.get_ylabel() for ax in fig.axes)
+    assert any("chamber pressure $p$" in ax.get_ylabel() for ax in fig.axes)
+
+
+def test_the_figure_files_have_distinct_names(tmp_path, pneumatic):
+    """One file per figure of the paper (``figNN``); the pressure figure, not one of the
+    paper's, is not a second Fig. 16."""
+    from pmarm.report.figures import write_all
+
+    stems = [p.stem for p in write_all(pneumatic, tmp_path, jobs=1)]
+    numbers = [s.split("_")[0] for s in stems if s.startswith("fig")]
+    assert len(numbers) == len(set(numbers)) and "pma_pressures" in stems
+
+
+def test_the_learning_curve_keeps_its_legend_off_the_curves_and_splits_the_step(pneumatic):
+    from pmarm.report.figures import learning_curve
+
+    fig = learning_curve(pneumatic)
+    axes = _visible(fig)
+    assert [ax.get_title() for ax in axes] == [
+        "PMA", "SCARA", "elongation stiffness identified", "learning step of the update"]
+    assert axes[0].get_legend() is None and axes[1].get_legend() is None
+    assert len(fig.legends) == 1  # below the panels, over no curve
+    fig.draw_without_rendering()
+    legend_box = fig.legends[0].get_window_extent()
+    for ax in axes:
+        assert not legend_box.overlaps(ax.get_window_extent())
+    assert axes[2].get_ylabel() == "N/m per PMA" and axes[3].get_ylabel() == "learning step"
+
+
+def test_one_trial_gets_no_learning_curve(tmp_path):
+    from pmarm import Scenario, run_trials
+    from pmarm.report.figures import has_learning_curve, write_all
+
+    one = {"ilbc": run_trials(Scenario.paper().replace(T=0.3, rho=0.1, trials=1), "ilbc")}
+    assert not has_learning_curve(one)
+    stems = {p.stem for p in write_all(one, tmp_path, jobs=1)}
+    assert "learning_curve" not in stems and "fig17_comparison" in stems
+
+
+def test_plot_arm_draws_plates_base_and_scara_in_the_arm_base_frame(paper):
+    """Every drawn time: 2 plates per section (rim of radius d, the 4 PMA ends on it), the
+    SCARA's links; the arm's base once; the axes and title name B_0, the frame of pmarm fk."""
+    from pmarm import Scenario
+    from pmarm.report.arm_view import plot_arm, scara_links
+
+    ds = paper["ilbc"]
+    fig = plot_arm(ds, trial=2, times=[0.0, 0.3])
+    ax = fig.axes[0]
+    by_gid = {}
+    for line in ax.get_lines():
+        by_gid.setdefault(line.get_gid(), []).append(line)
+    assert len(by_gid["plate"]) == 2 * 2 * 2  # 2 times x 2 sections x (base, top)
+    assert len(by_gid["pma_end"]) == 8 and len(by_gid["base"]) == 1
+    assert len(by_gid["scara"]) == 4  # 2 times x (links, joints)
+    arm = Scenario.paper().arm_model()
+    q = ds["q"].values[1, 0]
+    tip = arm.forward(q[2:])
+    x, y, z = by_gid["pma_end"][3].get_data_3d()  # time 0: the tip plate's PMA ends
+    ends = np.stack([x, y, z], -1)
+    np.testing.assert_allclose(np.linalg.norm(ends - tip[:3, 3], axis=1), arm.sections[1].d)
+    np.testing.assert_allclose((ends - tip[:3, 3]) @ tip[:3, 2], 0.0, atol=1e-12)  # in the plate
+    x, y, z = by_gid["scara"][0].get_data_3d()
+    np.testing.assert_allclose(np.stack([x, y, z], -1),
+                               scara_links(Scenario.paper().analytic.scara_link_lengths, q[:2]))
+    assert "B_0" in ax.get_xlabel() and "B_0" in ax.get_zlabel()
+    assert "arm base frame $B_0$ (pmarm fk" in fig._suptitle.get_text()

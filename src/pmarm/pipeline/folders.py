@@ -217,7 +217,7 @@ def clear_run(out, controllers=()) -> None:
         (out / "checkpoints").rmdir()
     from ..report.figures import FIGURES
 
-    for name in list(FIGURES) + ["learning_curve"]:
+    for name in list(FIGURES) + ["learning_curve", "fig16_pressures"]:  # and the former name
         (out / f"{name}.png").unlink(missing_ok=True)
     for name in ("summary.txt", "scenario.toml", "run.json"):
         (out / name).unlink(missing_ok=True)

@@ -2,6 +2,10 @@
 
 The frames replay the recorded SCARA angles and PMA lengths on the MuJoCo model of the
 scenario's arm (each section placed on the PCC arc of its lengths); nothing is simulated again.
+The camera rides on the arm's base plate: the frames show the arm in the arm base frame ``B_0``
+of the kinematics and ``pmarm fk``, as ``pmarm plot-arm`` draws it (:mod:`.arm_view`): ``x``
+to the right, ``z`` (the straight arm, the world's ``-Y``) down, seen from ``+y``; the SCARA's
+links swing about ``z`` above it.
 Offscreen rendering needs an OpenGL backend chosen with ``MUJOCO_GL`` before MuJoCo is imported:
 ``egl`` (a GPU driver) or ``osmesa`` (CPU; Debian package ``libosmesa6``). Without one,
 :func:`animate` raises a ValueError that says so.
@@ -26,13 +30,27 @@ _NO_GL = ("offscreen rendering needs an OpenGL backend: set MUJOCO_GL=egl (with 
           "or MUJOCO_GL=osmesa (CPU, Debian package libosmesa6) before running; MuJoCo said: ")
 
 
-def _camera_xml(model_xml: str) -> str:
-    # a fixed side camera for the Y-up world: looks along -Z, image x = world X, y = world Y
-    cam = ('<camera name="side" pos="0.3 -0.25 1.4" xyaxes="1 0 0 0 1 0" fovy="45"/>'
-           '<light pos="0.3 0.5 1.5" dir="0 -0.3 -1" diffuse=".8 .8 .8"/>')
+#: the frame the pictures show, said on every frame
+FRAME = "arm base frame B0 (pmarm fk): x right, z down"
+
+
+def _camera_xml(model_xml: str, reach: float = 0.5, scara: bool = True) -> str:
+    """The model with a side camera fixed to the arm base ``s0_base`` (the frame ``B_0``: it
+    looks along ``-y``, image x = ``x``, image up = ``-z``, the arm's straight axis down),
+    framing an arm of ``reach`` metres (and the SCARA's links, toward ``-x``, if any)."""
+    dist = max(1.4, 1.45 * reach + 0.25)
+    x0 = -0.15 if scara else 0.0
+    cam = (f'<camera name="side" pos="{x0:.4g} {dist:.4g} {0.5 * reach:.4g}" '
+           'xyaxes="1 0 0 0 0 -1" fovy="45"/>')
+    light = '<light pos="0.3 0.5 1.5" dir="0 -0.3 -1" diffuse=".8 .8 .8"/>'
     sky = ('<asset><texture type="skybox" builtin="gradient" rgb1=".85 .88 .92" rgb2=".35 .4 .45" '
            'width="64" height="64"/></asset>')
-    return model_xml.replace("<worldbody>", sky + "<worldbody>" + cam, 1)
+    head, sep, rest = model_xml.partition('<body name="s0_base"')
+    if not sep:
+        raise ValueError("the MuJoCo model has no arm base body s0_base")
+    tag_end = rest.index(">") + 1
+    model_xml = head + sep + rest[:tag_end] + cam + rest[tag_end:]
+    return model_xml.replace("<worldbody>", sky + "<worldbody>" + light, 1)
 
 
 def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: float = 15.0,
@@ -68,7 +86,9 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: f
     plant = MujocoPlant(sc.arm_model(), sc.analytic, n_disks=sc.mujoco_disks,
                         physics_dt=sc.physics_dt, base=sc.base.kind,
                         surface=(c.gap, c.stiffness, c.damping) if c.enabled else None)
-    model = mujoco.MjModel.from_xml_string(_camera_xml(plant.xml))
+    arm = sc.arm_model()
+    reach = sum(s.nominal for s in arm.sections) + sum(arm.connectors)
+    model = mujoco.MjModel.from_xml_string(_camera_xml(plant.xml, reach, sc.n_base > 0))
     plant.model, plant.data = model, mujoco.MjData(model)
     width, height = size
     try:
@@ -89,9 +109,9 @@ def animate(ds: xr.Dataset, out: str | Path, *, trial: int | None = None, fps: f
         img = renderer.render()
         buf = io.BytesIO()
         frame = Image.fromarray(img)
-        ImageDraw.Draw(frame).text(  # what and when, on every frame
-            (8, 8), f"{ds.attrs.get('controller', '')}, trial {trial}, t = {times[k]:.2f} s",
-            fill=(255, 255, 255))
+        ImageDraw.Draw(frame).text(  # what, when and in which frame, on every frame
+            (8, 8), f"{ds.attrs.get('controller', '')}, trial {trial}, t = {times[k]:.2f} s\n"
+                    f"{FRAME}", fill=(255, 255, 255))
         frame.save(buf, format="png")
         path = out / f"frame_{len(frames):04d}.png"
         write_atomic(path, buf.getvalue())

@@ -6,6 +6,7 @@ Every function takes datasets as written by :func:`pmarm.experiment.results.save
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,8 @@ from .._io import write_atomic
 from ..control.registry import LawView
 from ..experiment.results import masked, metrics
 
-__all__ = ["write_all", "write_many", "FIGURES", "actuator_force"]
+__all__ = ["write_all", "write_many", "FIGURES", "actuator_force", "colour", "early_end",
+           "has_learning_curve"]
 
 #: each registered controller's name on the figures (its descriptor's ``label``)
 _LABEL = LawView(lambda law: law.label)
@@ -52,18 +54,65 @@ def _proposed(results: dict[str, xr.Dataset]) -> xr.Dataset:
     return results.get("ilbc", next(iter(results.values())))
 
 
-def fig11_reconstruction(results: dict[str, xr.Dataset]) -> Figure:
-    ds = _last(next(iter(results.values())))
-    fig, ax = _subplots(figsize=(6, 3.5))
-    t = ds["time"]
-    ax.plot(t, ds["x_c"].sel(channel="pma1"), label="desired $x_c$ (before)", color="tab:blue")
-    ax.plot(t, ds["x_ref"].sel(channel="pma1"), label="reconstructed $x_g$", color="tab:red",
-            ls="--")
-    ax.axvline(ds.attrs["rho"], color="k", lw=0.8, ls=":", label=r"$\rho$")
-    ax.set(xlabel="t (s)", ylabel="PMA 1 length (m)", title="Fig. 11 - trajectory reconstruction")
-    ax.legend()
-    fig.tight_layout()
-    return fig
+#: the colours of the registered controllers, in the registry's order (``C0`` for ``ilbc``,
+#: ``C1`` ``iilsmc``, ``C2`` ``pd``, ...), and of controllers of your own (by their name's
+#: CRC-32): one colour per controller in every figure and every folder
+_PALETTE = tuple(f"C{i}" for i in range(10))
+_OWN = ("#17becf", "#bcbd22", "#8c6d31", "#7b4173", "#393b79", "#637939", "#843c39", "#5254a3")
+
+
+def colour(name: str) -> str:
+    """The colour of controller ``name`` on every figure: the registry's order for the laws
+    registered (:data:`pmarm.control.registry.LAWS`), a fixed colour of the name for others."""
+    import zlib
+
+    from ..control.registry import LAWS
+
+    names = list(LAWS)
+    if name in names and names.index(name) < len(_PALETTE):
+        return _PALETTE[names.index(name)]
+    return _OWN[zlib.crc32(str(name).encode()) % len(_OWN)]
+
+
+def early_end(ds: xr.Dataset) -> tuple[float, str] | None:
+    """``None`` for a trial (of :func:`_last`) that ran to ``T``; else the time of its last
+    sample and why it ended (its status up to the first ``:``, with the channel it names)."""
+    status = str(ds["status"].values)
+    if status == "ok":
+        return None
+    valid = np.asarray(ds["valid"].values, bool)
+    t = ds["time"].values
+    t_end = float(t[valid][-1]) if valid.any() else float(t[0])
+    why = early_reason(status)
+    on = re.search(r" on (SCARA joint \d+|PMA \d+)", status)
+    return t_end, why + (f" on {on.group(1)}" if on and on.group(1) not in why else "")
+
+
+def _mark_end(ax, ds: xr.Dataset, colour: str = "k", y=None, line: bool = True) -> None:
+    """Where a trial that ended early ended, on an axis that draws it: a dotted vertical line
+    with the reason (``line``), and, with ``y`` (the series drawn), an ``X`` on the last sample
+    drawn, with the reason beside it when there is no line."""
+    end = early_end(ds)
+    if end is None:
+        return
+    t_end, why = end
+    if line:
+        ax.axvline(t_end, color=colour, ls=":", lw=1.0, gid="ended")
+        ax.annotate(f"ended: {why}", xy=(t_end, 0.02), xycoords=("data", "axes fraction"),
+                    xytext=(-2, 0), textcoords="offset points", rotation=90, ha="right",
+                    va="bottom", fontsize=6.5, color=colour, gid="ended")
+    if y is not None:
+        y = np.asarray(y, float)
+        finite = np.flatnonzero(np.isfinite(y))
+        if finite.size:
+            k = finite[-1]
+            x_end = ds["time"].values[k]
+            ax.plot([x_end], [y[k]], "X", color=colour, ms=8, mec="k", mew=0.6, gid="ended",
+                    label=f"_ended: {why}")
+            if not line:  # the reason's first words: the legend says the rest
+                ax.annotate(why.split(" at t=")[0], xy=(x_end, y[k]),
+                            xytext=(6, -4), textcoords="offset points", ha="left", va="top",
+                            fontsize=6.5, color=colour, gid="ended")
 
 
 def _panels(ds: xr.Dataset, base: bool) -> list[tuple[list[str], str]]:
@@ -79,6 +128,30 @@ def _panels(ds: xr.Dataset, base: bool) -> list[tuple[list[str], str]]:
     return [(chans, f"({chr(97 + k)}) {title}") for k, (chans, title) in enumerate(groups)]
 
 
+#: the PMA of each section a figure that shows one channel per section draws (1-4 in the
+#: section: 1 is the section's PMA at beta = 0, PMA 1 of the paper's Figs. 12 and 17)
+SHOWN_PMA = 1
+
+
+def _by_section(ds: xr.Dataset, base: bool = True, pma: int = SHOWN_PMA
+                ) -> list[tuple[list[str], str]]:
+    """One channel group per panel: the SCARA joints (when the arm has them and ``base``), then
+    PMA ``pma`` of every section, base to tip; with their panel titles."""
+    names = [str(c) for c in ds["channel"].values]
+    joints = [c for c in names if c.startswith("scara")]
+    n_pma = sum(c.startswith("pma") for c in names)
+    groups = [(joints, "SCARA joints")] if base and joints else []
+    for i in range(n_pma // 4):
+        j = 4 * i + pma
+        groups.append(([f"pma{j}"], f"section {i + 1}: PMA {j}"
+                       + (" (tip)" if i == n_pma // 4 - 1 and i else "")))
+    return [(chans, f"({chr(97 + k)}) {title}") for k, (chans, title) in enumerate(groups)]
+
+
+def _unit(ch: str) -> str:
+    return "rad" if ch.startswith("scara") else "m"
+
+
 def _grid(k: int, width: float = 4.0, height: float = 3.5):
     """``k`` axes, at most four a row."""
     cols = min(k, 4)
@@ -89,20 +162,48 @@ def _grid(k: int, width: float = 4.0, height: float = 3.5):
     return fig, list(axes.ravel()[:k])
 
 
-def fig12_tracking(results: dict[str, xr.Dataset]) -> Figure:
-    ds = _last(_proposed(results))
-    fig, axes = _subplots(1, 3, figsize=(12, 3.5))
+#: line colours of the channels of one panel: (first series, second series) per channel
+_PAIRS = (("tab:blue", "tab:red"), ("tab:cyan", "tab:orange"), ("tab:purple", "tab:olive"),
+          ("tab:green", "tab:brown"))
+
+
+def _two_series(results, title: str, first: tuple[str, str, str], second: tuple[str, str, str]
+                ) -> Figure:
+    """Figs. 11 and 12: per panel of :func:`_by_section`, two series of each channel,
+    ``(variable, label, line style)`` each, a legend in every panel."""
+    ds = _last(results)
+    panels = _by_section(ds)
+    fig, axes = _grid(len(panels))
     t = ds["time"]
-    first = "scara1" if "scara1" in ds["channel"] else "pma2"
-    for ax, ch in zip(axes, (first, "pma1", "pma3"), strict=True):
-        unit = "rad" if ch.startswith("scara") else "m"
-        ax.plot(t, ds["x_ref"].sel(channel=ch), label="reference $x_g$", color="tab:red")
-        ax.plot(t, ds["q"].sel(channel=ch), label="measured", color="tab:blue", ls="--")
-        ax.set(xlabel="t (s)", ylabel=f"{ch} ({unit})", title=ch)
-    axes[0].legend()
-    fig.suptitle(f"Fig. 12 - tracking ({_which(ds)}){_ended(ds)}")
+    for ax, (chans, ptitle) in zip(axes, panels, strict=True):
+        for ch, cols in zip(chans, _PAIRS, strict=False):
+            pre = f"{ch}: " if len(chans) > 1 else ""
+            for (var, label, ls), c in zip((first, second), cols, strict=True):
+                ax.plot(t, ds[var].sel(channel=ch), label=pre + label, color=c, ls=ls)
+        if first[0] == "x_c":
+            ax.axvline(ds.attrs["rho"], color="k", lw=0.8, ls=":", label=r"$\rho$")
+        kind = "angle" if chans[0].startswith("scara") else "length"
+        ax.set(xlabel="t (s)", ylabel=f"{kind} ({_unit(chans[0])})", title=ptitle)
+        _mark_end(ax, ds, y=ds["q"].sel(channel=chans[0]).values if first[0] != "x_c" else None)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{title} ({_which(ds)}){_ended(ds)}")
     fig.tight_layout()
     return fig
+
+
+def fig11_reconstruction(results: dict[str, xr.Dataset]) -> Figure:
+    """The desired trajectory before (``x_c``) and after (``x_g``) the reconstruction: the SCARA
+    joints, then one PMA of every section (:data:`SHOWN_PMA`)."""
+    return _two_series(next(iter(results.values())), "Fig. 11 - trajectory reconstruction",
+                       ("x_c", "desired $x_c$ (before)", "-"),
+                       ("x_ref", "reconstructed $x_g$", "--"))
+
+
+def fig12_tracking(results: dict[str, xr.Dataset]) -> Figure:
+    """The reference ``x_g`` and the measured motion: the SCARA joints, then one PMA of every
+    section (:data:`SHOWN_PMA`), base to tip."""
+    return _two_series(_proposed(results), "Fig. 12 - tracking",
+                       ("x_ref", "reference $x_g$", "-"), ("q", "measured", "--"))
 
 
 def fig13_errors(results: dict[str, xr.Dataset]) -> Figure:
@@ -120,7 +221,10 @@ def fig13_errors(results: dict[str, xr.Dataset]) -> Figure:
         lim = float(np.nanmax(np.abs(s1.sel(channel=chans))))
         if np.isfinite(lim) and lim > 0:
             ax.set_ylim(-1.5 * lim, 1.5 * lim)
-        ax.set(xlabel="t (s)", title=title + (" (m)" if chans[0].startswith("pma") else ""))
+        unit = _unit(chans[0])
+        ax.set(xlabel="t (s)", ylabel=f"$s_1 = x_g - x_1$ ({unit})",
+               title=title + (" (m)" if unit == "m" else ""))
+        _mark_end(ax, ds)
         ax.legend(fontsize=7)
     fig.suptitle(f"Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$ ({_which(ds)})"
                  + _ended(ds))
@@ -132,7 +236,9 @@ def fig14_force(results: dict[str, xr.Dataset]) -> Figure:
     ds = next(iter(results.values()))
     fig, ax = _subplots(figsize=(6, 3.5))
     if "F_measured" in ds:  # contact scenario: the force measured at the tip, last trial
-        ax.plot(ds["time"], _last(ds)["F_measured"], label="$F_{int}$ measured (last trial)")
+        last = _last(ds)
+        ax.plot(ds["time"], last["F_measured"], label="$F_{int}$ measured (last trial)")
+        _mark_end(ax, last, y=last["F_measured"].values)
     else:
         ax.plot(ds["time"], ds["F_int"], label="$F_{int}$")
     ax.axhline(ds.attrs["F_id"], color="tab:red", ls="--", label="$F_{id}$")
@@ -143,28 +249,100 @@ def fig14_force(results: dict[str, xr.Dataset]) -> Figure:
     return fig
 
 
+def _force_on_plant(ds: xr.Dataset) -> bool:
+    """The prescribed ``[force]`` sinusoid pushes on the plant's tip in this run."""
+    import tomllib
+
+    try:
+        return bool(tomllib.loads(ds.attrs["scenario"]).get("force", {}).get("on_plant", True))
+    except (KeyError, tomllib.TOMLDecodeError):
+        return True
+
+
 def fig15_impedance(results: dict[str, xr.Dataset]) -> Figure:
+    """The tip command ``x_d`` and the desired trajectory ``x_r = x_d - x_e`` the run used: in a
+    contact run (``x_r_measured``), the one the controller followed, from the force measured
+    at the tip in the last trial; else the one of the prescribed ``[force]`` ``F_int(t)``."""
     ds = next(iter(results.values()))
-    fig, ax = _subplots(figsize=(6, 3.5))
+    contact = "x_r_measured" in ds
+    fig, ax = _subplots(figsize=(6.5, 4.0) if contact else (6, 3.5))
     ax.plot(ds["time"], ds["x_d"], label="command $x_d$")
-    ax.plot(ds["time"], ds["x_r"], label="desired $x_r = x_d - x_e$", ls="--")
-    ax.set(xlabel="t (s)", ylabel="tip position (m)", title="Fig. 15 - impedance outer loop")
+    title = "Fig. 15 - impedance outer loop"
+    if contact:
+        last = _last(ds)
+        ax.plot(ds["time"], last["x_r_measured"], ls="--", gid="x_r_followed",
+                label="desired $x_r = x_d - x_e$, followed\n($F_{int}$ measured at the tip, "
+                      f"trial {int(last['trial'])})")
+        _mark_end(ax, last, y=last["x_r_measured"].values)
+        title += ("\n$x_e$ from the measured contact force; the prescribed [force] $F_{int}(t)$\n"
+                  + ("also pushes on the tip" if _force_on_plant(ds)
+                     else "is not applied (force.on_plant = false) and not drawn"))
+    else:
+        ax.plot(ds["time"], ds["x_r"], label="desired $x_r = x_d - x_e$", ls="--")
+    ax.set(xlabel="t (s)", ylabel="tip position (m)")
+    ax.set_title(title, **({"fontsize": 10} if contact else {}))
     ax.legend()
     fig.tight_layout()
     return fig
 
 
+#: the window (s) of the running mean and range :func:`fig16_inputs` draws of each input
+INPUT_WINDOW = 0.02
+_STYLES = ("-", "--", "-.", ":")
+
+
+def _windowed(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centred running mean, minimum and maximum over ``n`` samples of the finite prefix of
+    ``y`` (a trial's samples; NaN after its end stays NaN)."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
+
+    out = [np.full(y.shape, np.nan) for _ in range(3)]
+    finite = np.isfinite(y)
+    end = int(np.argmin(finite)) if not finite.all() else len(y)
+    if end:
+        v = y[:end]
+        for o, f in zip(out, (uniform_filter1d, minimum_filter1d, maximum_filter1d),
+                        strict=True):
+            o[:end] = f(v, n, mode="nearest")
+    return out[0], out[1], out[2]
+
+
+def _pneumatic_stage(ds: xr.Dataset) -> bool:
+    """The run turned the commands into chamber pressures (``[actuator] kind = "pma"``)."""
+    return "p" in ds and "p_cmd" in ds
+
+
 def fig16_inputs(results: dict[str, xr.Dataset]) -> Figure:
-    """One panel per section."""
+    """One panel per section: each PMA's input ``u`` as its running mean over
+    :data:`INPUT_WINDOW` (a line, one style per PMA) and its range over the same window (the
+    band: the chattering). With the pneumatic stage ``u`` is the force commanded; the PMAs
+    deliver the force of their chamber pressure (``pma_pressures``)."""
     ds = _last(_proposed(results))
     panels = _panels(ds, base=False)
     fig, axes = _grid(len(panels), width=5.0)
+    t = ds["time"].values
+    step = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    n = max(int(round(INPUT_WINDOW / step)), 1)
+    stride = max(n // 4, 1)  # the band's outline: a point every quarter window is enough
+    ms = f"{INPUT_WINDOW * 1e3:g} ms"
+    pneumatic = _pneumatic_stage(ds)
+    what = "commanded force u" if pneumatic else "u"
     for ax, (chans, title) in zip(axes, panels, strict=True):
-        for ch in chans:
-            ax.plot(ds["time"], ds["u"].sel(channel=ch), label=ch, lw=1)
-        ax.set(xlabel="t (s)", ylabel="u (N)", title=title)
-        ax.legend(fontsize=7)
-    fig.suptitle(f"Fig. 16 - input of each PMA ({_which(ds)}){_ended(ds)}")
+        for i, ch in enumerate(chans):
+            mean, lo, hi = _windowed(ds["u"].sel(channel=ch).values, n)
+            line, = ax.plot(t, mean, label=f"{ch}", lw=1.2, ls=_STYLES[i % 4], zorder=3)
+            ax.fill_between(t[::stride], lo[::stride], hi[::stride], color=line.get_color(),
+                            alpha=0.22, lw=0, zorder=2,
+                            label=f"range over {ms} (chattering)" if i == 0 else None)
+        ax.set(xlabel="t (s)", ylabel=f"{what} (N)", title=title)
+        _mark_end(ax, ds)
+        handles, labels = ax.get_legend_handles_labels()
+        order = sorted(range(len(labels)), key=lambda j: labels[j].startswith("range"))
+        ax.legend([handles[j] for j in order], [labels[j] for j in order], fontsize=7)
+    note = (f"lines: mean over {ms}; bands: range over {ms}"
+            + ("\nu is the force commanded; the PMAs deliver the force of their chamber "
+               "pressure (pma_pressures.png)" if pneumatic else ""))
+    fig.suptitle(f"Fig. 16 - input of each PMA ({_which(ds)}){_ended(ds)}\n{note}")
     fig.tight_layout()
     return fig
 
@@ -176,52 +354,101 @@ def _pneumatic(results: dict[str, xr.Dataset]) -> xr.Dataset | None:
     return next((results[n] for n in order if n in results and "p" in results[n]), None)
 
 
-def fig16_pressures(results: dict[str, xr.Dataset]) -> Figure:
-    """Fig. 16 with pneumatic actuators: every PMA's chamber pressure (kPa), last trial, one
-    panel per section, the supply's ``p_max`` dashed."""
+def pma_pressures(results: dict[str, xr.Dataset]) -> Figure:
+    """With pneumatic actuators (not a figure of the paper), last trial, one column per
+    section: every PMA's chamber pressure ``p`` (top row, the supply's ``p_max`` dashed) and,
+    below it, its valve command ``p_cmd`` (held over each step) as the running mean over
+    :data:`INPUT_WINDOW` (line) and its range over the window (band), kPa."""
     full = _pneumatic(results)
     ds = _last(full)
     panels = _panels(ds, base=False)
-    fig, axes = _grid(len(panels), width=5.0)
-    for ax, (chans, title) in zip(axes, panels, strict=True):
-        for i, ch in enumerate(chans):  # dashed every other: symmetric PMAs overlap
-            ax.plot(ds["time"], ds["p"].sel(pma=ch) / 1e3, label=ch, lw=1,
-                    ls="--" if i % 2 else "-")
-        ax.axhline(full.attrs["p_max"] / 1e3, color="k", ls="--", lw=0.8, label="$p_{max}$")
-        ax.set(xlabel="t (s)", ylabel="chamber pressure (kPa)", title=title)
-        ax.set_ylim(bottom=0)
-        ax.legend(fontsize=7)
-    fig.suptitle(f"Fig. 16 - pressure of each PMA ({_which(ds)}){_ended(ds)}")
+    cols = len(panels)
+    fig, grid = _subplots(2, cols, figsize=(5.0 * cols, 6.4), squeeze=False, sharex=True)
+    t = ds["time"].values
+    step = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    n = max(int(round(INPUT_WINDOW / step)), 1)
+    stride = max(n // 4, 1)  # the band's outline: a point every quarter window is enough
+    ms = f"{INPUT_WINDOW * 1e3:g} ms"
+    p_max = full.attrs["p_max"] / 1e3
+    for k, (chans, title) in enumerate(panels):
+        ax, cmd_ax = grid[0, k], grid[1, k]
+        for i, ch in enumerate(chans):  # one style each: symmetric PMAs overlap
+            line, = ax.plot(t, ds["p"].sel(pma=ch).values / 1e3, label=ch, lw=1,
+                            ls=_STYLES[i % 4])
+            if "p_cmd" in ds:
+                mean, lo, hi = _windowed(ds["p_cmd"].sel(pma=ch).values / 1e3, n)
+                cmd_ax.plot(t, mean, color=line.get_color(), lw=1.2, ls=_STYLES[i % 4],
+                            label=ch, gid="p_cmd", zorder=3)
+                cmd_ax.fill_between(t[::stride], lo[::stride], hi[::stride],
+                                    color=line.get_color(), alpha=0.18, lw=0, zorder=2,
+                                    label=f"range over {ms}" if i == 0 else None)
+        for a in (ax, cmd_ax):
+            a.axhline(p_max, color="k", ls="--", lw=0.8, label="$p_{max}$")
+            a.set_ylim(0, 1.05 * p_max)
+            _mark_end(a, ds)
+            a.legend(fontsize=6.5, ncol=2)
+        ax.set(ylabel="chamber pressure $p$ (kPa)", title=title)
+        cmd_ax.set(xlabel="t (s)", ylabel="valve command $p_{cmd}$ (kPa)",
+                   title=f"{title[:4]}valve command, mean over {ms}")
+    fig.suptitle("Chamber pressure $p$ and valve command $p_{cmd}$ of each PMA "
+                 f"({_which(ds)}){_ended(ds)}")
     fig.tight_layout()
     return fig
 
 
 def fig17_comparison(results: dict[str, xr.Dataset]) -> Figure:
-    fig, axes = _subplots(1, 2, figsize=(10, 3.5))
-    for ax, ch in zip(axes, ("pma1", "pma3"), strict=True):
+    """Every controller's tracking error on one PMA of every section (:data:`SHOWN_PMA`), one
+    colour per controller (:func:`colour`); a trial that ended early ends in an ``X`` and says
+    why."""
+    first = _last(next(iter(results.values())))
+    panels = _by_section(first, base=False)
+    fig, axes = _grid(len(panels), width=5.0)
+    for ax, (chans, title) in zip(axes, panels, strict=True):
+        ch = chans[0]
         for name, ds in results.items():
             d = _last(ds)
             e = (d["x_ref"] - d["q"]).sel(channel=ch)
-            ax.plot(d["time"], e, label=_LABEL.get(name, name), lw=1)
-        d = _last(next(iter(results.values())))
-        ax.plot(d["time"], d["psi"], "k--", lw=0.8, label=r"$\pm\psi$")
-        ax.plot(d["time"], -d["psi"], "k--", lw=0.8)
+            end = early_end(d)
+            label = _LABEL.get(name, name) + ("" if end is None else f" (ended: {end[1]})")
+            c = colour(name)
+            ax.plot(d["time"], e, label=label, lw=1, color=c)
+            _mark_end(ax, d, colour=c, y=np.clip(e.values, -0.06, 0.06), line=False)
+        ax.plot(first["time"], first["psi"], "k--", lw=0.8, label=r"$\pm\psi$")
+        ax.plot(first["time"], -first["psi"], "k--", lw=0.8)
         ax.set_ylim(-0.06, 0.06)
-        ax.set(xlabel="t (s)", ylabel=f"{ch} error (m)", title=f"{ch}, last trial")
+        ax.set(xlabel="t (s)", ylabel=f"{ch} error $s_1$ (m)", title=f"{title}, last trial")
         ax.legend(fontsize=7)
     fig.suptitle("Fig. 17 - controllers compared")
     fig.tight_layout()
     return fig
 
 
-def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
-    """Peak error per trial (PMA, SCARA); trials a safeguard rejected are ringed. Where a
-    controller identifies the elongation stiffness, a third panel shows the estimate per
-    section and the learning step."""
+def _curve_points(ds: xr.Dataset) -> int:
+    """How many points the learning curve draws of a controller (its nominal trials)."""
+    return int(np.sum(ds["role"].values == "nominal")) if "role" in ds else ds.sizes["trial"]
 
+
+def has_learning_curve(results: dict[str, xr.Dataset]) -> bool:
+    """Some controller ran two trials (nominal ones) or more: a curve to draw. With one trial
+    each there is none; :func:`write_many` then writes no ``learning_curve.png`` (the trial's
+    figures of merit are in the folder's ``summary.txt``)."""
+    return any(_curve_points(ds) >= 2 for ds in results.values())
+
+
+def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
+    """Peak error per trial (PMA, SCARA where the arm has a base), one colour per controller;
+    trials a safeguard rejected are ringed, trials that ended early crossed. Where a
+    controller identifies the elongation stiffness, a panel shows the estimate per section and
+    another the learning step. The legend sits below the panels."""
     learners = {n: ds for n, ds in results.items() if "k_axial" in ds}
-    fig, axes = _subplots(1, 3 if learners else 2, figsize=(15 if learners else 10, 3.5))
-    ringed = False
+    scara = any(str(c).startswith("scara") for ds in results.values()
+                for c in ds["channel"].values)
+    errors = [("max_s1_pma", "PMA", "m")] + ([("max_s1_scara", "SCARA", "rad")] if scara else [])
+    k_panels = len(errors) + (2 if learners else 0)
+    fig, axes = _subplots(1, k_panels, figsize=(4.4 * k_panels, 4.0), squeeze=False)
+    axes = list(axes[0])
+    ringed = crossed = False
+    handles: dict[str, object] = {}
     for name, ds in results.items():
         m = metrics(ds)
         k = m["trial"].values
@@ -231,36 +458,66 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
         x = ds["iteration"].values[keep] if "iteration" in ds else k[keep]
         bad = np.array([s != "learned" for s in ds["learning"].values]
                        if "learning" in ds and "role" not in ds else [False] * len(k), dtype=bool)
+        early = np.array([str(s) != "ok" for s in ds["status"].values], dtype=bool)
         label = _LABEL.get(name, name) + (" (per iteration)" if "iteration" in ds else "")
-        for ax, var in zip(axes[:2], ("max_s1_pma", "max_s1_scara"), strict=True):
+        c = colour(name)
+        for ax, (var, _, _) in zip(axes, errors, strict=False):
+            y = m[var].values
             shown = label
-            if not np.isfinite(m[var].values[keep]).any():  # said, not drawn as nothing
-                shown += ": no trial reached rho (nothing to draw)"
-            ax.semilogy(x, m[var].values[keep], "o-", label=shown)
+            if not np.isfinite(y[keep]).any():  # said, not drawn as nothing
+                why = sorted({early_reason(s) for s in ds["status"].values if str(s) != "ok"})
+                shown += (": no trial reached rho (nothing to draw"
+                          + (f"; ended early: {', '.join(why)})" if why else ")"))
+            line, = ax.semilogy(x, y[keep], "o-", label=shown, color=c)
+            if ax is axes[0]:
+                handles[shown] = line
             if bad.any():
-                ax.semilogy(k[bad], m[var].values[bad], "o", ms=11, mfc="none", color="red",
-                            label=None if ringed else "rejected by the safeguard")
-                ringed = True
-    axes[0].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (m)", title="PMA")
-    axes[1].set(xlabel="trial", ylabel=r"max $|s_1|$ on $[\rho, T]$ (rad)", title="SCARA")
-    axes[0].legend(fontsize=7)
+                ring, = ax.semilogy(k[bad], y[bad], "o", ms=11, mfc="none", color="red",
+                                    label="rejected by the safeguard")
+                if not ringed:
+                    handles["rejected by the safeguard"] = ring
+                    ringed = True
+            hit = early & np.isfinite(y)
+            if hit.any():
+                cross, = ax.semilogy(k[hit], y[hit], "X", ms=9, color="k", gid="ended",
+                                     label="ended early (status in summary.txt)")
+                if not crossed:
+                    handles["ended early (status in summary.txt)"] = cross
+                    crossed = True
+    for ax, (_, title, unit) in zip(axes, errors, strict=False):
+        ax.set(xlabel="trial", ylabel=rf"max $|s_1|$ on $[\rho, T]$ ({unit})", title=title)
     if learners:
-        ax = axes[2]
-        step_ax = ax.twinx()
+        ax, step_ax = axes[len(errors)], axes[len(errors) + 1]
+        styles = ("o-", "s--", "^-.", "v:", "D-", "P--")
         for name, ds in learners.items():
             k = ds["trial"].values
+            c = colour(name)
             for i, sec in enumerate(ds["section"].values):
-                ax.plot(k, ds["k_axial"].values[:, i], "o-", ms=3,
+                ax.plot(k, ds["k_axial"].values[:, i], styles[i % len(styles)], ms=3, color=c,
                         label=f"{_LABEL.get(name, name)}: section {sec}")
-            step_ax.step(k, ds["learning_step"].values, "k--", where="post", lw=1)
-        step_ax.set(ylabel="learning step (dashed)", ylim=(0, 1.05))
+            step_ax.step(k, ds["learning_step"].values, where="post", color=c, lw=1.2,
+                         label=_LABEL.get(name, name))
+            step_ax.plot(k, ds["learning_step"].values, "o", ms=3, color=c)
         ax.set(xlabel="trial", ylabel="N/m per PMA", title="elongation stiffness identified")
         ax.legend(fontsize=7)
+        step_ax.set(xlabel="trial", ylabel="learning step", ylim=(0, 1.05),
+                    title="learning step of the update")
     for ax in axes:
         ax.xaxis.get_major_locator().set_params(integer=True)
+    ncol = min(len(handles), 3)
+    legend = fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=ncol,
+                        fontsize=8, frameon=False)
+    rows = -(-len(handles) // ncol)
     fig.suptitle("Learning curve")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.045 + 0.055 * rows, 1, 1))
+    legend.set_gid("curves")
     return fig
+
+
+def early_reason(status) -> str:
+    """A status's reason (up to the first ``:``), ``""`` for ``"ok"``."""
+    status = str(status)
+    return "" if status == "ok" else status.split(":")[0]
 
 
 FIGURES = {
@@ -270,7 +527,7 @@ FIGURES = {
     "fig14_force": fig14_force,
     "fig15_impedance": fig15_impedance,
     "fig16_inputs": fig16_inputs,
-    "fig16_pressures": fig16_pressures,
+    "pma_pressures": pma_pressures,
     "fig17_comparison": fig17_comparison,
     "learning_curve": learning_curve,
 }
@@ -297,6 +554,15 @@ def actuator_force(model, pressures=None, lengths=None) -> Figure:
     return fig
 
 
+def _drawn(name: str, results: dict[str, xr.Dataset]) -> bool:
+    """Figure ``name`` has something to show for ``results``."""
+    if name == "pma_pressures":
+        return _pneumatic(results) is not None
+    if name == "learning_curve":
+        return has_learning_curve(results)
+    return True
+
+
 def _write(results: dict[str, xr.Dataset], out: Path, names: list[str]) -> list[Path]:
     import io
 
@@ -313,8 +579,9 @@ def _write(results: dict[str, xr.Dataset], out: Path, names: list[str]) -> list[
 
 def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None = None
               ) -> list[Path]:
-    """Save every figure as ``out/<name>.png`` (atomic; ``fig16_pressures`` only for runs with
-    pneumatic actuators); returns the paths.
+    """Save every figure as ``out/<name>.png`` (atomic; ``pma_pressures`` only for runs with
+    pneumatic actuators, ``learning_curve`` only where a controller ran two trials or more,
+    :func:`has_learning_curve`); returns the paths.
 
     ``jobs`` processes draw them side by side (default: one per core, where the platform can
     fork: the children see ``results`` without copying or re-importing anything).
@@ -334,7 +601,7 @@ def write_many(runs: list[tuple[dict[str, xr.Dataset], str | Path]], jobs: int |
 
     tasks = []  # (run, folder, figure)
     for i, (results, out) in enumerate(runs):
-        names = [n for n in FIGURES if n != "fig16_pressures" or _pneumatic(results) is not None]
+        names = [n for n in FIGURES if _drawn(n, results)]
         tasks += [(i, Path(out), name) for name in names]
     jobs = min(len(tasks), jobs or os.cpu_count() or 1)
     if jobs <= 1 or "fork" not in mp.get_all_start_methods():
@@ -360,9 +627,9 @@ def write_many(runs: list[tuple[dict[str, xr.Dataset], str | Path]], jobs: int |
 #: about how long each figure takes to draw and save (s, one core, the paper's reproduction):
 #: the order in which :func:`write_many` hands them out (over every folder); a figure not
 #: listed counts as the longest
-_SECONDS = {"fig11_reconstruction": 0.26, "fig12_tracking": 0.45, "fig13_errors": 0.49,
-            "fig14_force": 0.14, "fig15_impedance": 0.18, "fig16_inputs": 0.36,
-            "fig16_pressures": 0.4, "fig17_comparison": 0.7, "learning_curve": 0.66}
+_SECONDS = {"fig11_reconstruction": 0.6, "fig12_tracking": 0.6, "fig13_errors": 0.49,
+            "fig14_force": 0.14, "fig15_impedance": 0.18, "fig16_inputs": 0.6,
+            "pma_pressures": 1.2, "fig17_comparison": 0.8, "learning_curve": 0.8}
 
 
 _FORKED: list | None = None
