@@ -5,7 +5,8 @@ The page holds, per folder: every row's statuses, the comparison table (``summar
 each controller's trial table (``<controller>_trials.csv``), the learning curves and the last
 trial's tracking error as plots a reader hovers for values, an interactive 3D view of the arm
 along the last trial (rotate, zoom, scrub the time with the slider; the backbone, the PMAs and
-the plates in the arm base frame, z along the unbent arm, drawn from the results files alone),
+the plates in the arm base frame B0 of ``pmarm fk`` and ``plot-arm``, z drawn down as the arm
+hangs, drawn from the results files alone),
 every figure the run drew, and the scenario as TOML. Plots are plotly figures (plotly writes
 its JavaScript into the page once), so the page opens without a network. Tables carry each
 number unrounded in a ``data-value`` attribute, the value ``summary.csv`` holds.
@@ -26,6 +27,8 @@ from .table import _COMPARE, _COUNTS, _TRIAL, _TRIAL_UNITS, cell, comparison_fra
 
 __all__ = ["write_report", "folder_rows"]
 
+#: the frame of the 3D view, plot-arm's (:data:`.arm_view.FRAME`)
+_FRAME = "arm base frame B0 (pmarm fk; z drawn down: the arm hangs; m)"
 #: frames of the 3D view along a trial, and slices drawn per section
 _FRAMES, _SLICES = 41, 11
 #: the page's style (no script: plotly writes the only JavaScript on the page)
@@ -187,10 +190,13 @@ def _table(frame, formats: dict, table_id: str) -> str:
 
 
 def _colours(rows: dict) -> dict:
-    from plotly.colors import qualitative
+    """Each row's colour: its controller's on every figure (:func:`.figures.colour`)."""
+    from matplotlib.colors import to_hex
 
-    pal = qualitative.Plotly
-    return {label: pal[k % len(pal)] for k, label in enumerate(rows)}
+    from .figures import colour
+
+    return {label: to_hex(colour(str(ds.attrs.get("controller", label))))
+            for label, ds in rows.items()}
 
 
 def _learning_figure(rows: dict):
@@ -306,15 +312,14 @@ def _arm_figure(rows: dict):
     rng = [[float(m - h), float(m + h)] for m, h in zip(mid, half, strict=True)]
     layout = {
         "height": 620, "margin": {"t": 30, "b": 10},
-        "title": {"text": "arm base frame (z along the unbent arm; m); solid measured, "
-                          "dashed reference"},
-        "scene": {"xaxis": {"range": rng[0], "title": {"text": "x (m)"}},
-                  "yaxis": {"range": rng[1], "title": {"text": "y (m)"}},
-                  "zaxis": {"range": rng[2], "title": {"text": "z (m)"}},
+        "title": {"text": f"{_FRAME}; solid measured, dashed reference"},
+        "scene": {"xaxis": {"range": rng[0], "title": {"text": "x_B0 (m)"}},
+                  "yaxis": {"range": rng[1], "title": {"text": "y_B0 (m)"}},
+                  "zaxis": {"range": rng[2], "title": {"text": "z_B0 (m)"}},
                   "aspectmode": "manual",
                   "aspectratio": dict(zip("xyz", (half / half.max()).tolist(), strict=True)),
-                  "camera": {"eye": {"x": 1.2, "y": 1.2, "z": 0.5},
-                             "center": {"x": 0, "y": 0, "z": -0.05}}},
+                  "camera": {"up": {"x": 0, "y": 0, "z": -1}, "eye": {"x": 1.2, "y": 1.2, "z": -0.4}},
+                  "dragmode": "orbit"},
         "sliders": [{"currentvalue": {"prefix": "t = ", "suffix": " s"}, "pad": {"t": 10},
                      "steps": [{"label": f"{t:.2f}", "method": "animate",
                                 "args": [[f"{t:.3f}"], {"mode": "immediate",
@@ -350,14 +355,16 @@ def _shapes(sc, d: xr.Dataset, idx: np.ndarray) -> dict:
         fr = arm.backbone(lengths, kap)  # (F, N, K, 4, 4)
         out[what] = fr[..., :3, 3].reshape(len(idx), -1, 3)
         if what == "backbone":
-            out["pmas"], out["plates"] = _pmas_and_plates(arm, fr)
+            out["pmas"], out["plates"] = _pmas_and_plates(arm, fr, lengths)
     return {k: np.round(v, 5) for k, v in out.items()}
 
 
-def _pmas_and_plates(arm, fr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _pmas_and_plates(arm, fr: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The PMAs (``(F, 4 N (K + 1), 3)``: each on radius d at beta = 0, 90, 180, 270 deg of its
-    section's slice frames) and the plates (a ring of radius d at each section's base and top)
-    of backbone frames ``fr (F, N, K, 4, 4)``, NaN between pieces."""
+    section's slice frames ``fr (F, N, K, 4, 4)``) and the plates (the rims of
+    :func:`.arm_view.plates` at ``lengths (F, 4N)``), NaN between pieces."""
+    from .arm_view import plates
+
     F, N, K = fr.shape[:3]
     r = np.array([float(s.d) for s in arm.sections])[None, :, None, None]  # (1, N, 1, 1)
     o, ex, ey = fr[..., :3, 3], fr[..., :3, 0], fr[..., :3, 1]  # (F, N, K, 3)
@@ -365,12 +372,10 @@ def _pmas_and_plates(arm, fr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     pm = (o[:, :, None] + r[..., None] * (np.cos(beta)[None, None, :, None, None] * ex[:, :, None]
                                           + np.sin(beta)[None, None, :, None, None] * ey[:, :, None]))
     pm = np.concatenate([pm, np.full((F, N, 4, 1, 3), np.nan)], axis=3)  # (F, N, 4, K + 1, 3)
-    ring = np.linspace(0.0, 2 * np.pi, 25)
-    ends = fr[:, :, [0, -1]]  # (F, N, 2, 4, 4)
-    pl = (ends[..., None, :3, 3] + r[..., None] * (
-        np.cos(ring)[:, None] * ends[..., None, :3, 0] + np.sin(ring)[:, None] * ends[..., None, :3, 1]))
-    pl = np.concatenate([pl, np.full((F, N, 2, 1, 3), np.nan)], axis=3)  # (F, N, 2, 26, 3)
-    return pm.reshape(F, -1, 3), pl.reshape(F, -1, 3)
+    gap = np.full((1, 3), np.nan)
+    pl = np.stack([np.concatenate([x for rim, _ in plates(arm, row) for x in (rim, gap)])
+                   for row in lengths])
+    return pm.reshape(F, -1, 3), pl
 
 
 def _image(path: Path) -> str:
