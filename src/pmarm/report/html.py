@@ -226,24 +226,39 @@ def _learning_figure(rows: dict):
     return fig
 
 
-def _error_figure(rows: dict, points: int = 1500):
-    """The last trial's PMA tracking error norm ``|s1|`` over time (mm), every row."""
-    import plotly.graph_objects as go
+def _last_kept(ds: xr.Dataset):
+    """The last trial whose series the file keeps: ``(index, {"q": (time, channel), "x_ref":
+    ...})``, NaN after the trial's end (as :func:`pmarm.load` masks them); None when no trial
+    kept them or its first sample is past its end."""
+    if "q" not in ds or "x_ref" not in ds:
+        return None
+    kept = (np.nonzero(ds["recorded"].values > 0)[0] if "recorded" in ds
+            else [ds.sizes["trial"] - 1])
+    if not len(kept):
+        return None
+    k = int(kept[-1])
+    valid = (ds["valid"].isel(trial=k).values.astype(bool) if "valid" in ds
+             else np.ones(ds.sizes["time"], bool))
+    if not valid.any():
+        return None
+    return k, {v: np.where(valid[:, None], ds[v].isel(trial=k).values, np.nan)
+               for v in ("q", "x_ref")}
 
-    from ..experiment.results import masked
+
+def _error_figure(rows: dict, points: int = 1500):
+    """The last kept trial's PMA tracking error norm ``|s1|`` over time (mm), every row."""
+    import plotly.graph_objects as go
 
     col = _colours(rows)
     fig = go.Figure()
     for label, ds in rows.items():
-        if "q" not in ds or "x_ref" not in ds:
-            continue
-        d = masked(ds.isel(trial=[-1])).isel(trial=0)  # one trial masked, not the whole file
-        if "q" not in d or "x_ref" not in d:
+        last = _last_kept(ds)
+        if last is None:
             continue
         pma = ds["group"].values == "pma"
-        s1 = (d["x_ref"] - d["q"]).values[:, pma]  # s1 = x_g - x (Eq. 54)
+        s1 = (last[1]["x_ref"] - last[1]["q"])[:, pma]  # s1 = x_g - x (Eq. 54)
         step = max(1, s1.shape[0] // points)
-        t = d["time"].values[::step]
+        t = ds["time"].values[::step]
         y = np.linalg.norm(s1[::step], axis=1) * 1e3
         fig.add_trace(go.Scatter(x=t, y=y, mode="lines", name=label, line={"color": col[label]},
                                  hovertemplate="t = %{x:.3f} s: %{y:.4g} mm<extra>" + label
@@ -257,28 +272,22 @@ def _arm_figure(rows: dict):
     """The arm along each row's last kept trial (3D, frames on a slider): backbone measured
     (solid) and reference (dashed), the PMAs and the plates, in the arm base frame; the
     first row shown, the others a legend click away. None when no row kept a trial's series."""
-    from ..experiment.results import masked
     from ..experiment.scenario import Scenario
 
     col = _colours(rows)
     shown = []  # (label, {what: (frames, P, 3)}, ended ok), on one time grid
     times = None
     for label, ds in rows.items():
-        if "q" not in ds or "scenario" not in ds.attrs:
+        last = _last_kept(ds)
+        if last is None or "scenario" not in ds.attrs:
             continue
-        kept = (np.nonzero(ds["recorded"].values > 0)[0] if "recorded" in ds
-                else [ds.sizes["trial"] - 1])
-        if not len(kept):
-            continue
-        d = masked(ds.isel(trial=[int(kept[-1])])).isel(trial=0)
-        if "valid" in d and int(d["valid"].sum()) < 1:
-            continue
-        t = d["time"].values
+        k, d = last
+        t = ds["time"].values
         if times is None:  # the frames' times: the whole trial (one that ended early holds)
             times = t[np.unique(np.linspace(0, t.size - 1, _FRAMES).round().astype(int))]
         idx = np.minimum(np.searchsorted(t, times - 1e-12), t.size - 1)
         sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
-        shown.append((label, _shapes(sc, d, idx), str(d["status"].values) == "ok"))
+        shown.append((label, _shapes(sc, d, idx), str(ds["status"].values[k]) == "ok"))
     if not shown:
         return None
     # the axes hold the trials that ended ok (one that diverged would shrink them to a dot)
@@ -335,7 +344,7 @@ def _arm_figure(rows: dict):
             "frames": [{"name": f"{t:.3f}", "data": traces(j)} for j, t in enumerate(times)]}
 
 
-def _shapes(sc, d: xr.Dataset, idx: np.ndarray) -> dict:
+def _shapes(sc, d: dict, idx: np.ndarray) -> dict:
     """Per frame ``idx``: the measured and the reference backbone, the PMAs and the plates
     (the rings of radius d the PMAs end on, each section's base and top), each ``(F, P, 3)``
     with NaN between pieces; a frame after the trial's end repeats its last shape; rounded to
@@ -345,7 +354,7 @@ def _shapes(sc, d: xr.Dataset, idx: np.ndarray) -> dict:
     kap = np.linspace(0.0, 1.0, _SLICES)
     out = {}
     for var, what in (("q", "backbone"), ("x_ref", "reference")):
-        lengths = d[var].values[idx, nb:]
+        lengths = d[var][idx, nb:]
         ok = np.isfinite(lengths).all(axis=1)
         last = np.maximum.accumulate(np.where(ok, np.arange(len(idx)), 0))
         if not ok.any():
