@@ -447,7 +447,6 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
     k_panels = len(errors) + (2 if learners else 0)
     fig, axes = _subplots(1, k_panels, figsize=(4.4 * k_panels, 4.0), squeeze=False)
     axes = list(axes[0])
-    ringed = crossed = False
     handles: dict[str, object] = {}
     for name, ds in results.items():
         m = metrics(ds)
@@ -471,19 +470,13 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
             line, = ax.semilogy(x, y[keep], "o-", label=shown, color=c)
             if ax is axes[0]:
                 handles[shown] = line
-            if bad.any():
-                ring, = ax.semilogy(k[bad], y[bad], "o", ms=11, mfc="none", color="red",
-                                    label="rejected by the safeguard")
-                if not ringed:
-                    handles["rejected by the safeguard"] = ring
-                    ringed = True
-            hit = early & np.isfinite(y)
-            if hit.any():
-                cross, = ax.semilogy(k[hit], y[hit], "X", ms=9, color="k", gid="ended",
-                                     label="ended early (status in summary.txt)")
-                if not crossed:
-                    handles["ended early (status in summary.txt)"] = cross
-                    crossed = True
+            marks = ((bad, "o", "rejected by the safeguard", {"ms": 11, "mfc": "none", "color": "red"}),
+                     (early & np.isfinite(y), "X", "ended early (status in summary.txt)",
+                      {"ms": 9, "color": "k", "gid": "ended"}))
+            for which, fmt, what, style in marks:
+                if which.any():  # the legend names each kind of mark once
+                    mark, = ax.semilogy(k[which], y[which], fmt, label=what, **style)
+                    handles.setdefault(what, mark)
     for ax, (_, title, unit) in zip(axes, errors, strict=False):
         ax.set(xlabel="trial", ylabel=rf"max $|s_1|$ on $[\rho, T]$ ({unit})", title=title)
     if learners:
