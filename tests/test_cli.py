@@ -49,7 +49,7 @@ def test_bad_scenario_in_a_subprocess_has_no_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
-        "pmarm run: error: ilbc.k1 must be a finite number > 0, got -3.0"]
+        "pmarm run: error: ilbc.k1 must be a finite number > 0, got -3.0 1/(m^2 s)"]
 
 
 def test_run_writes_results_figures_and_table(tmp_path, capsys):

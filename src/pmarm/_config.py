@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import inspect
 import math
 import numbers
 from collections.abc import Callable
 from typing import Any, ClassVar
 
-__all__ = ["Config", "param", "rule", "RULES"]
+__all__ = ["Config", "param", "rule", "RULES", "did_you_mean"]
 
 _CHECKS = {
     "finite": ("a finite number", lambda v: math.isfinite(v)),
@@ -75,6 +76,36 @@ def rule(fn: Callable | None = None, **fill: str):
 def _describe(v: Any) -> str:
     text = repr(v)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _unit_words(unit: str) -> str:
+    """A field's unit as an error says it: ``"s"``; a per-channel ``"m | rad"`` as ``"m on a
+    PMA, rad on a base joint"`` (docs/scenario.md, "Units"); ``""`` for none, ``"1"`` or
+    ``"-"``."""
+    if not unit or unit in ("1", "-"):
+        return ""
+    pma, sep, joint = unit.partition(" | ")
+    return f"{pma} on a PMA, {joint} on a base joint" if sep else unit
+
+
+def _with_unit(v: Any, unit: str) -> str:
+    """``v`` followed by its unit: ``3.0 s``, ``-1.0 (m on a PMA, rad on a base joint)``."""
+    words = _unit_words(unit)
+    if not words:
+        return _describe(v)
+    return f"{_describe(v)} ({words})" if " on a " in words else f"{_describe(v)} {words}"
+
+
+def did_you_mean(key: str, names) -> str:
+    """``"did you mean k1? "`` when ``key`` differs from one of ``names`` only in case, or is
+    close to one in spelling (:func:`difflib.get_close_matches`); else ``""``."""
+    names = sorted(map(str, names))
+    lower = {n.lower(): n for n in names}
+    match = lower.get(str(key).lower())
+    if match is None:
+        close = difflib.get_close_matches(str(key).lower(), list(lower), n=1)
+        match = lower[close[0]] if close else None
+    return f"did you mean {match}? " if match is not None else ""
 
 
 class Config:
@@ -146,8 +177,8 @@ class Config:
         unknown = sorted(set(data) - set(names))
         if unknown:
             raise ValueError(
-                f"unknown setting {path}{unknown[0]!s}: allowed keys here are "
-                f"{', '.join(sorted(names))}"
+                f"unknown setting {path}{unknown[0]!s}: {did_you_mean(unknown[0], names)}"
+                f"allowed keys here are {', '.join(sorted(names))}"
             )
         kwargs = {}
         for key, value in data.items():
@@ -164,8 +195,9 @@ class Config:
         names = {f.name for f in dataclasses.fields(self)}
         unknown = sorted(set(changes) - names)
         if unknown:
-            raise ValueError(f"unknown setting {unknown[0]!s} of {type(self).__name__}: allowed "
-                             f"keys are {', '.join(sorted(names))}")
+            raise ValueError(f"unknown setting {unknown[0]!s} of {type(self).__name__}: "
+                             f"{did_you_mean(unknown[0], names)}allowed keys are "
+                             f"{', '.join(sorted(names))}")
         return dataclasses.replace(self, **changes)
 
 
@@ -182,20 +214,24 @@ def _default(f: dataclasses.Field) -> Any:
     return f.default_factory()  # type: ignore[misc]
 
 
-def _number(name: str, v: Any, want_int: bool, check: str | None) -> float | int:
+def _number(name: str, v: Any, want_int: bool, check: str | None,
+            unit: str = "") -> float | int:
+    """``v`` as the number field ``name`` takes; errors name its ``unit``."""
     if isinstance(v, bool) or not isinstance(v, numbers.Real):
         kind = "a whole number" if want_int else "a number"
-        raise ValueError(f"{name} must be {kind}, got {_describe(v)}")
+        words = _unit_words(unit)
+        raise ValueError(f"{name} must be {kind}{f' ({words})' if words else ''}, got "
+                         f"{_describe(v)}")
     if want_int:
         if isinstance(v, float) and not v.is_integer():
-            raise ValueError(f"{name} must be a whole number, got {v!r}")
+            raise ValueError(f"{name} must be a whole number, got {_with_unit(v, unit)}")
         v = int(v)
     else:
         v = float(v)
     if check is not None:
         what, ok = _CHECKS[check]
         if not ok(v):
-            raise ValueError(f"{name} must be {what}, got {v!r}")
+            raise ValueError(f"{name} must be {what}, got {_with_unit(v, unit)}")
     return v
 
 
@@ -224,6 +260,7 @@ def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
     default = _default(f)
     meta = f.metadata
     check = meta.get("check", "finite")
+    unit = meta.get("unit", "")
     if isinstance(default, Config):
         if not isinstance(v, type(default)):
             raise ValueError(f"{name} must be a {type(default).__name__}, got {_describe(v)}")
@@ -260,9 +297,10 @@ def _coerce(f: dataclasses.Field, v: Any, name: str) -> Any:
             raise ValueError(f"{name} must not be empty")
         want_int = bool(default) and all(isinstance(x, int) and not isinstance(x, bool)
                                          for x in default)
-        return tuple(_number(f"{name}[{i}]", x, want_int, check) for i, x in enumerate(items))
+        return tuple(_number(f"{name}[{i}]", x, want_int, check, unit)
+                     for i, x in enumerate(items))
     if isinstance(default, int):
-        return _number(name, v, True, check)
+        return _number(name, v, True, check, unit)
     if isinstance(default, float):
-        return _number(name, v, False, check)
+        return _number(name, v, False, check, unit)
     return v  # pragma: no cover

@@ -109,7 +109,7 @@ BREAKS = {
     ("Scenario", "sensor_delay_fits"): [
         (lambda: P.replace(sensor=SensorConfig(delay=3e-4)),
          "sensor.delay must be a whole number of control steps"),
-        (lambda: P.replace(sensor=SensorConfig(delay=5.0)), "sensor.delay must be shorter")],
+        (lambda: P.replace(sensor=SensorConfig(delay=5.0)), "sensor.delay = 5 s must be shorter")],
     ("Scenario", "kept_samples_end_at_T"): [
         (lambda: P.replace(record=RecordConfig(every=3)), "record.every must divide")],
     ("Scenario", "below_nyquist"): [

@@ -1,12 +1,14 @@
 """Scenario: the paper's values, TOML round trip, validation of every kind of bad input."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 
 from pmarm import Scenario
 from pmarm.experiment.results import load, save
+from pmarm.experiment.scenario import tomllib
 
 
 def test_paper_values_table_2():
@@ -44,7 +46,8 @@ def test_partial_toml_takes_the_paper_defaults(tmp_path):
         ("Tend = 2.0", "unknown setting Tend"),
         ("[ilbc]\nkk = 1", r"unknown setting ilbc\.kk"),
         ("[ilbc]\nk1 = -1.0", r"ilbc\.k1 must be a finite number > 0, got -1\.0"),
-        ("[ilbc]\nk2 = 'big'", r"ilbc\.k2 must be a number, got 'big'"),
+        ("[ilbc]\nk2 = 'big'", r"ilbc\.k2 must be a number \(N s/m on a PMA, N m s/rad on a base "
+                                r"joint\), got 'big'"),
         ("dt = 0.0007", "dt must divide T"),
         ("physics_dt = 0.0003", "dt must be an integer multiple of physics_dt"),
         ("rho = 6.0", "rho must be smaller than T"),
@@ -66,6 +69,54 @@ def test_bad_scenarios_name_the_field(tmp_path, toml, match):
     path.write_text(toml + "\n")
     with pytest.raises(ValueError, match=match):
         Scenario.from_toml(path)
+
+
+@pytest.mark.parametrize("toml, match", [
+    ("[ilbc]\nK1 = 3.0", r"^ilbc\.K1: did you mean k1\? allowed keys here are Q1, "),  # case
+    ("[sensor]\ndelya = 0.003", r"^sensor\.delya: did you mean delay\? allowed"),  # spelling
+    ("[ilbc]\nzzz = 1", r"^ilbc\.zzz: allowed keys here are"),  # nothing close: no guess
+])
+def test_an_unknown_key_suggests_the_key_it_is_close_to(toml, match):
+    with pytest.raises(ValueError, match="unknown setting") as info:
+        Scenario.from_toml_text(toml)
+    assert re.search(match, str(info.value).removeprefix("unknown setting "))
+
+
+@pytest.mark.parametrize("toml, line", [
+    ("T = 2.0\n[sensor]\ndelay = 3", "sensor.delay = 3 s must be shorter than the trial "
+     "(expected 0 <= delay < T = 2 s; delays are in seconds: 3 ms is 0.003 s)"),
+    ("[sensor]\ndelay = -0.5", "sensor.delay must be a finite number >= 0, got -0.5 s"),
+    ("[ilbc]\nk1 = -3.0", "ilbc.k1 must be a finite number > 0, got -3.0 1/(m^2 s)"),
+    ("q0 = [0, 0, -0.1, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]\n[barrier]\npsi0 = -1",
+     "barrier.psi0 must be a finite number > 0, got -1.0 (m on a PMA, rad on a base joint)"),
+    ("trials = 'ten'", "trials must be a whole number, got 'ten'"),
+])
+def test_range_and_type_errors_give_the_key_s_unit(toml, line):
+    with pytest.raises(ValueError) as info:
+        Scenario.from_toml_text(toml)
+    assert str(info.value) == line
+
+
+def test_a_dumped_file_given_a_third_section_names_every_list_that_no_longer_fits():
+    """One error for all of them, with the way out, instead of one key per try."""
+    data = tomllib.loads(Scenario.paper().toml())  # pmarm scenario --dump paper
+    data["arm"]["sections"].append(dict(data["arm"]["sections"][0]))
+    data["arm"]["connectors"].append(0.05)
+    data["practical"]["L"] = [7.5] * 4  # another wrong length: named with its own count
+    with pytest.raises(ValueError) as info:
+        Scenario.from_dict(data)
+    msg = str(info.value)
+    assert msg.startswith("13 per-channel settings must have 14 entries each (2 SCARA joints + "
+                          "4 PMAs x 3 sections), got 10: q0, qd0, reference.offset, ")
+    assert "; got 4: practical.L;" in msg and "\n" not in msg
+    assert msg.endswith("leave them out (or []) to follow the arm")
+    from pmarm.experiment.channels import CHANNEL_DEFAULTS
+
+    assert all(path in msg for path, _, _ in CHANNEL_DEFAULTS)
+    for path, _, _ in CHANNEL_DEFAULTS:  # left out, every one follows the arm
+        head, _, leaf = path.rpartition(".")
+        (data[head] if head else data).pop(leaf)
+    assert Scenario.from_dict(data).n == 14
 
 
 def test_missing_file_and_unknown_name():

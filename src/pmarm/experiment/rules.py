@@ -23,11 +23,21 @@ def _keys(paths) -> str:
 def channels_fit_the_arm(sc) -> None:
     """every per-channel setting ({paths}) has one entry per channel: the base joints (2 with
     `base.kind = "scara"`, none with `"fixed"`), then 4 per section."""
+    wrong: dict[int, list[str]] = {}  # every mis-sized setting at once, by its length
     for name, _, _ in CHANNEL_DEFAULTS:
         value = channel_setting(sc, name)
         if len(value) != sc.n:
-            raise ValueError(f"{name} must have {sc.n} entries ({sc._layout()}), got "
-                             f"{len(value)}")
+            wrong.setdefault(len(value), []).append(name)
+    if not wrong:
+        return
+    names = [name for group in wrong.values() for name in group]
+    hint = f"leave {'it' if len(names) == 1 else 'them'} out (or []) to follow the arm"
+    if len(names) == 1:
+        raise ValueError(f"{names[0]} must have {sc.n} entries ({sc._layout()}), got "
+                         f"{next(iter(wrong))}; {hint}")
+    got = "; ".join(f"got {m}: {', '.join(group)}" for m, group in wrong.items())
+    raise ValueError(f"{len(names)} per-channel settings must have {sc.n} entries each "
+                     f"({sc._layout()}), {got}; {hint}")
 
 
 @rule
@@ -167,9 +177,11 @@ def actuator_stage_fits(sc) -> None:
 def sensor_delay_fits(sc) -> None:
     """`sensor.delay` is a whole number of control steps and shorter than `T`."""
     delay_steps(sc.sensor.delay, sc.dt)
-    if not sc.sensor.delay < sc.T:
-        raise ValueError(f"sensor.delay must be shorter than the trial (T = {sc.T} s), got "
-                         f"{sc.sensor.delay}")
+    d = sc.sensor.delay
+    if not d < sc.T:
+        ms = f"; delays are in seconds: {d:g} ms is {d / 1000:g} s" if d >= 1 else ""
+        raise ValueError(f"sensor.delay = {d:g} s must be shorter than the trial (expected 0 <= "
+                         f"delay < T = {sc.T:g} s{ms})")
 
 
 @rule

@@ -10,7 +10,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from .._config import Config
+from .._config import Config, did_you_mean
 from ..control import LAWS
 from .scenario import Scenario
 
@@ -112,8 +112,8 @@ def _set(cfg: Config, parts: list[str], value, path: str) -> Config:
     names = {f.name: f for f in fields(cfg)}
     head = parts[0]
     if head not in names:
-        raise ValueError(f"unknown setting {path!r}: {type(cfg).__name__} has no {head!r} "
-                         f"(known: {', '.join(sorted(names))})")
+        raise ValueError(f"unknown setting {path!r}: {type(cfg).__name__} has no {head!r}; "
+                         f"{did_you_mean(head, names)}known: {', '.join(sorted(names))}")
     current = getattr(cfg, head)
     if isinstance(current, dict) and len(parts) == 3:  # [controllers.<name>] tables
         return cfg.replace(**{head: _set_in_table(cfg, current, parts[1:], value, path)})
