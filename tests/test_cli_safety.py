@@ -311,7 +311,7 @@ def _interrupt(tmp_path, out, signals=1, trials=6):
     for line in proc.stderr:
         err.append(line)
         if sent is None and "trial 1/" in line:
-            assert line.rstrip().endswith(": ok"), line
+            assert ": ok (" in line, line
             trial_time = float(line[1:8])  # "[    0.4 s] ...": the run's start to trial 1's end
             sent = time.perf_counter()
             for _ in range(signals):

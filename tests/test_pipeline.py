@@ -80,6 +80,26 @@ def test_progress_goes_to_the_callback(tmp_path):
     assert lines[-1] == f"wrote 1 netCDF files to {tmp_path}/"
 
 
+def test_each_trial_s_progress_line_gives_the_time_elapsed_and_an_estimate_of_what_is_left(
+        tmp_path, monkeypatch):
+    """The first trial (which may compile) takes 30 s of a fake clock, the others 2 s each:
+    once a second trial has run the estimate is at their rate; the last says no more."""
+    from pmarm.experiment import trials
+
+    ticks = iter([0.0, 30.0, 32.0, 34.0, 36.0])
+    monkeypatch.setattr(trials, "_clock", lambda: next(ticks))
+    lines = []
+    pmarm.run(tmp_path, pmarm.Scenario.paper().replace(T=0.6, trials=4),
+              controllers=["ilbc"], figures=False, progress=lines.append)
+    assert [ln for ln in lines if ": trial " in ln] == [
+        "ilbc: trial 1/4: ok (30.0 s elapsed, about 1.5 min left)",  # 3 x 30 s: the first's rate
+        "ilbc: trial 2/4: ok (32.0 s elapsed, about 4.0 s left)",
+        "ilbc: trial 3/4: ok (34.0 s elapsed, about 2.0 s left)",
+        "ilbc: trial 4/4: ok (36.0 s elapsed)"]
+    assert [trials._duration(t) for t in (59.0, 599.0, 1500.0, 5400.0)] == [
+        "59.0 s", "10.0 min", "25 min", "1.5 h"]
+
+
 def test_a_stopped_run_resumes_bit_identically(tmp_path, short, whole):
     lines = []
     result = pmarm.run(tmp_path, short, controllers=["ilbc"], trials=3, figures=False,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -28,6 +29,7 @@ from .simulate import check_engine, simulate_trial
 __all__ = ["run_trials", "make_plant"]
 
 _NOTICE = threading.Lock()  # controllers run side by side: one first-compile notice
+_clock = time.perf_counter  # the progress lines' clock
 
 
 def _infeasible(rec, scenario: Scenario) -> str:
@@ -45,6 +47,25 @@ def _infeasible(rec, scenario: Scenario) -> str:
         return f" (over the trial: {which})" if which else ""
     return (f" (the actuators could not make the commanded force on {steps} of its {ran} "
             f"steps, {100 * steps / ran:.0f} %{': ' + which if which else ''})")
+
+
+def _duration(seconds: float) -> str:
+    """A duration as a progress line gives it: ``12.3 s``, ``4.5 min``, ``25 min``, ``2.5 h``."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    if seconds < 3600:
+        return f"{seconds / 60:.{1 if seconds < 600 else 0}f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _timing(elapsed: float, first: float, done: int, left: int) -> str:
+    """`` (12.3 s elapsed, about 4 min left)`` after ``done`` trials of this call, the first of
+    which took ``first`` seconds (it may have compiled the trial loop: once a second trial has
+    run, the rate is that of the trials after it), with ``left`` trials still to run."""
+    if not left:
+        return f" ({_duration(elapsed)} elapsed)"
+    rate = (elapsed - first) / (done - 1) if done > 1 else elapsed / done
+    return f" ({_duration(elapsed)} elapsed, about {_duration(rate * left)} left)"
 
 
 def _drop_series(scenario: Scenario, reference, records: list, ckpt: Checkpoint | None) -> None:
@@ -158,6 +179,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         if warn is not None:
             progress(f"{name}: {warn}")
     stopped = False
+    t0, first = _clock(), 0.0
     for k in range(start, int(trials)):
         if records and stop is not None and stop():
             stopped = True
@@ -176,7 +198,10 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             ckpt.save(k, records[-1], mem, rng)
         _drop_series(scenario, reference, records, ckpt)
         if progress is not None:
-            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}{_infeasible(rec, scenario)}")
+            elapsed = _clock() - t0
+            first = elapsed if k == start else first
+            progress(f"{name}: trial {k + 1}/{trials}: {rec.status}{_infeasible(rec, scenario)}"
+                     + _timing(elapsed, first, k + 1 - start, int(trials) - k - 1))
     ds = trial_dataset(scenario, name, reference, records)
     ds.attrs["memory"] = mem
     if stopped:
