@@ -19,6 +19,22 @@ def test_fk_human_and_json(capsys):
     assert len(out["tip_pose"]) == 4 and len(out["sections"]) == 2
 
 
+def test_fk_and_ik_name_the_arm_and_the_one_frame_they_both_use(capsys):
+    assert main(["fk"]) == 0
+    fk = capsys.readouterr().out.splitlines()
+    assert main(["ik", "--position", "0.05", "0.02", "0.45"]) == 0
+    ik = capsys.readouterr().out.splitlines()
+    arm = "paper arm (2 sections: d = 0.035 m, [0.165, 0.265] m each, connectors 0.050 m)"
+    assert fk[0] == f"pmarm fk -- {arm}" and ik[0] == f"pmarm ik -- {arm}"
+    assert fk[1] == ik[1] == ("frame: the arm's base frame: origin at the centre of section 1's "
+                              "base plate, z along the unbent arm, x towards PMA 1 (the plants "
+                              "hang the arm from the SCARA's flange or the fixed base, z along "
+                              "-Y)")
+    for argv in (["fk", "--json"], ["ik", "--position", "0.05", "0.02", "0.45", "--json"]):
+        assert main(argv) == 0
+        assert json.loads(capsys.readouterr().out)["frame"] == fk[1].removeprefix("frame: ")
+
+
 def test_ik_json(capsys):
     assert main(["ik", "--position", "0.05", "0.02", "0.45", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -97,6 +113,57 @@ def test_reproduce_on_the_mujoco_plant(tmp_path, capsys):
                  "--out", str(out)]) == 0
     assert 'plant = "mujoco"' in (out / "scenario.toml").read_text()
     assert "ilbc" in capsys.readouterr().out
+
+
+def _interrupted_import(monkeypatch, what: str, swallowed: bool) -> None:
+    """The next ``from ... import <what>`` meets Ctrl-C: a KeyboardInterrupt, or (``swallowed``)
+    the ImportError an extension module raises when Ctrl-C interrupts its initialisation."""
+    import builtins
+    import signal
+
+    real = builtins.__import__
+
+    def interrupted(name, globals=None, locals=None, fromlist=(), level=0):
+        if fromlist and what in fromlist:
+            monkeypatch.setattr(builtins, "__import__", real)
+            if not swallowed:
+                raise KeyboardInterrupt
+            try:
+                signal.raise_signal(signal.SIGINT)  # the Ctrl-C, as the terminal sends it
+            except KeyboardInterrupt:
+                raise ImportError("initialization failed") from None
+        return real(name, globals, locals, fromlist, level)
+
+    monkeypatch.setattr(builtins, "__import__", interrupted)
+
+
+@pytest.mark.parametrize("swallowed", [False, True], ids=["KeyboardInterrupt", "ImportError"])
+@pytest.mark.parametrize("argv, what", [(["fk"], "Arm"), (["ik", "--position", "0", "0", "0.4"], "Arm"),
+                                        (["run", "--scenario", "paper"], "pipeline"),
+                                        (["scenario", "--list"], "keys")])
+def test_ctrl_c_while_a_command_imports_exits_with_one_line_and_status_130(
+        capsys, monkeypatch, argv, what, swallowed):
+    import signal
+
+    before = signal.getsignal(signal.SIGINT)
+    _interrupted_import(monkeypatch, what, swallowed)
+    assert main(argv) == 130
+    assert capsys.readouterr().err == f"pmarm {argv[0]}: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is before  # the handler is the caller's again
+
+
+@pytest.mark.parametrize("command", ["run", "reproduce"])
+def test_run_and_reproduce_help_says_what_one_and_two_ctrl_c_do(capsys, command):
+    with pytest.raises(SystemExit) as info:
+        main([command, "--help"])
+    assert info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert ("Ctrl-C (SIGINT): the first lets every controller finish its current trial, saves "
+            "the finished trials (results files, tables, checkpoints) and prints the --resume "
+            "command that continues the run (exit status 130); a second stops at once: no "
+            "results file is written for the controllers still running, their finished trials "
+            "stay in the checkpoints and --resume DIR continues from them.") in text
+    assert "timeout --foreground -s INT" in text
 
 
 @pytest.mark.parametrize("argv", [["run", "--actuator", "hydraulic"], ["reproduce", "--plant", "x"],

@@ -15,7 +15,9 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -88,6 +90,13 @@ def _describe_arm(arm: Arm, what: str) -> str:
     return f"{what} ({N} section{'s' if N > 1 else ''}: {geo}{conn})"
 
 
+#: the frame of every position and pose ``pmarm fk`` and ``pmarm ik`` read and print
+#: (:mod:`pmarm.kinematics.arm`: ``B_0``; :mod:`pmarm.kinematics.pcc`: PMA 1 at ``beta = 0``)
+FRAME = ("the arm's base frame: origin at the centre of section 1's base plate, z along the "
+         "unbent arm, x towards PMA 1 (the plants hang the arm from the SCARA's flange or the "
+         "fixed base, z along -Y)")
+
+
 def _cmd_fk(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -107,10 +116,12 @@ def _cmd_fk(args: argparse.Namespace) -> int:
             "frames": frames.tolist(),
             "sections": [{k: float(v) for k, v in a.items()} for a in arcs],
             "manifold_residual": residual.tolist(),
+            "frame": FRAME,
         }
         _print_json(out)
         return 0
     print(f"pmarm fk -- {_describe_arm(arm, what)}")
+    print(f"frame: {FRAME}")
     print(f"lengths (m):   {_fmt(lengths, 4)}")
     for i, a in enumerate(arcs):
         print(
@@ -127,7 +138,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
 def _cmd_ik(args: argparse.Namespace) -> int:
     import numpy as np
 
-    arm, _ = _arm(args)
+    arm, what = _arm(args)
     if args.pose is not None:
         target = np.array(args.pose, dtype=float).reshape(4, 4)
     elif args.position is not None:
@@ -142,8 +153,10 @@ def _cmd_ik(args: argparse.Namespace) -> int:
            else np.linalg.norm(T[:3, 3] - target))
     if args.json:
         _print_json({"lengths": lengths.tolist(), "tip_pose": T.tolist(),
-                     "position_error": float(err)})
+                     "position_error": float(err), "frame": FRAME})
         return 0
+    print(f"pmarm ik -- {_describe_arm(arm, what)}")
+    print(f"frame: {FRAME}")
     print(f"lengths (m): {_fmt(lengths)}")
     print(f"tip position (m): {_fmt(T[:3, 3])}   error {err:.2e} m")
     return 0
@@ -395,6 +408,16 @@ def _dump(name: str, out: str | None, overwrite: bool) -> None:
     print(f"wrote {path}")
 
 
+#: what Ctrl-C does to ``pmarm run`` and ``pmarm reproduce`` (:mod:`pmarm.pipeline.interrupt`)
+CTRL_C = ("Ctrl-C (SIGINT): the first lets every controller finish its current trial, saves the "
+          "finished trials (results files, tables, checkpoints) and prints the --resume command "
+          "that continues the run (exit status 130); a second stops at once: no results file "
+          "is written for the controllers still running, their finished trials stay in the "
+          "checkpoints and --resume DIR continues from them. `timeout -s INT` signals the "
+          "command and then its process group, which may count as two: `timeout --foreground "
+          "-s INT` signals it once.")
+
+
 class _Formatter(argparse.HelpFormatter):
     """Help that shows every default: ``(default: ...)`` is added where the text does not give
     it already."""
@@ -439,7 +462,9 @@ def _parser() -> argparse.ArgumentParser:
                  "(the radius of a straight section) is null")
     arm_help = ("scenario TOML (or a registered name) whose arm to use (default: the paper's "
                 "two-section arm)")
-    fk = sub.add_parser("fk", help="forward kinematics: 4N PMA lengths -> tip pose")
+    frame = f"Positions and poses are in {FRAME}."
+    fk = sub.add_parser("fk", help="forward kinematics: 4N PMA lengths -> tip pose",
+                        description=f"Forward kinematics: 4N PMA lengths -> tip pose. {frame}")
     fk.add_argument("lengths", nargs="*", type=float, default=None,
                     help="4N PMA lengths in metres, section 1 first (default: the straight "
                          "mid-range arm)")
@@ -449,7 +474,9 @@ def _parser() -> argparse.ArgumentParser:
     fk.add_argument("--json", action="store_true", help=json_help)
     fk.set_defaults(func=_cmd_fk)
 
-    ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 4N PMA lengths")
+    ik = sub.add_parser("ik", help="inverse kinematics: tip position or pose -> 4N PMA lengths",
+                        description=f"Inverse kinematics: tip position or pose -> 4N PMA "
+                                    f"lengths. {frame}")
     ik.add_argument("--scenario", metavar="FILE", default=None, help=arm_help)
     g = ik.add_mutually_exclusive_group()
     g.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"))
@@ -464,7 +491,7 @@ def _parser() -> argparse.ArgumentParser:
         ("reproduce", _cmd_experiment, "run the paper's simulation (Sec. 5): results, figures, table"),
         ("run", _cmd_experiment, "run a scenario file: results, figures, table"),
     ):
-        sp = sub.add_parser(name, help=helptext)
+        sp = sub.add_parser(name, help=helptext, epilog=CTRL_C)
         sp.add_argument("--scenario", metavar="FILE",
                         help="scenario TOML" + (f" or a registered name ({', '.join(REGISTERED)}); "
                                                 "default: paper"
@@ -617,18 +644,50 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+class _Interrupted:
+    """Ctrl-C while a command starts (it imports numpy, numba, scipy, xarray), before a run's
+    own handler (:class:`pmarm.pipeline.interrupt.Interrupt`) takes over: a KeyboardInterrupt,
+    as Python raises it, that is remembered, because an extension module interrupted while it
+    initialises raises another error instead (scipy's HiGHS: ``ImportError: initialization
+    failed``). A SIGINT the shell ignores (a background job) stays ignored."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self.previous = None
+
+    def __enter__(self) -> _Interrupted:
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+
+    def _handle(self, signum, frame) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+
 def _main(argv: Sequence[str] | None) -> int:
     args = _parser().parse_args(argv)
     if getattr(args, "lengths", None) == []:
         args.lengths = None
-    try:
-        return int(args.func(args) or 0)
-    except ValueError as exc:
-        print(f"pmarm {args.command}: error: {exc}".replace("\n", " "), file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"pmarm {args.command}: interrupted", file=sys.stderr)
-        return 130
+    with _Interrupted() as interrupted:
+        try:
+            return int(args.func(args) or 0)
+        except KeyboardInterrupt:
+            pass
+        except Exception as exc:
+            if not interrupted.seen:  # an error of its own, not one an interrupt caused
+                if isinstance(exc, ValueError):
+                    print(f"pmarm {args.command}: error: {exc}".replace("\n", " "),
+                          file=sys.stderr)
+                    return 2
+                raise
+    print(f"pmarm {args.command}: interrupted", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":  # pragma: no cover
