@@ -418,6 +418,18 @@ def test_ctrl_c_during_a_dask_sweep_is_quiet_and_the_printed_command_resumes_it(
     assert ran + resumed == 24 and resumed >= 2
 
 
+def test_a_dask_sweep_without_dask_names_the_in_process_flag_and_the_install(tmp_path, capsys,
+                                                                              monkeypatch):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(_SWEEP)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import dask.distributed fails
+    err = _main_error(capsys, ["sweep", spec, "--out", tmp_path / "out"], "--inprocess")
+    assert err == ("pmarm sweep: error: a sweep on Dask needs dask.distributed, which is not "
+                   "installed: run it here without Dask with --inprocess, or install the sweep "
+                   "extra in pmarm's folder: python -m pip install -e '.[sweep]'")
+    assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
 def test_a_sweep_that_cannot_fit_is_refused_in_one_line(tmp_path, capsys):
     spec = tmp_path / "big.toml"
     spec.write_text('trials = 1\n[base]\nT = 100000.0\n[grid]\n"ilbc.k2" = [10.0]\n')

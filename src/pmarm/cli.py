@@ -286,6 +286,17 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _need_dask() -> None:
+    """A sweep on Dask without dask.distributed: refused before anything is written, naming
+    the flag that runs it without Dask and the install (README) that adds Dask."""
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        raise ValueError("a sweep on Dask needs dask.distributed, which is not installed: run "
+                         "it here without Dask with --inprocess, or install the sweep extra "
+                         "in pmarm's folder: python -m pip install -e '.[sweep]'") from None
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import shlex
     import time
@@ -300,6 +311,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.controller is not None:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
+    if scheduler != "inprocess":
+        _need_dask()
     check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
     n = len(sweep.cases)
     where = ("in this process" if scheduler == "inprocess" else

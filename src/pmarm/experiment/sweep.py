@@ -369,8 +369,9 @@ def _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop) ->
     try:
         from dask.distributed import Client, LocalCluster, wait
     except ImportError:  # pragma: no cover - the [sweep] extra is missing
-        raise ValueError("a Dask sweep needs dask.distributed: pip install 'pmarm[sweep]' "
-                         "(or use scheduler='inprocess')") from None
+        raise ValueError("a Dask sweep needs dask.distributed, which is not installed: "
+                         "python -m pip install -e '.[sweep]' in pmarm's folder (or run it "
+                         "without Dask: scheduler='inprocess', pmarm sweep --inprocess)") from None
     _warm_up(sweep, engine)
     if stop():
         return
