@@ -248,6 +248,28 @@ def test_the_folders_of_a_reproduction_run_side_by_side_and_give_what_one_at_a_t
             assert a == (tmp_path / "one" / f / name).read_bytes(), f"{f}/{name}"
 
 
+def test_a_reproduction_without_mujoco_says_it_skips_the_contact_run_on_it_and_why(
+        tmp_path, monkeypatch, capsys):
+    """On the progress lines, in the report (and summary.txt) and in the result; stopped at
+    once: the plan is what is tested, not the trials."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "mujoco" else real(name, *a))
+    line = ("contact_mujoco/ skipped: MuJoCo is not installed; python -m pip install -e "
+            "'.[mujoco]' adds it")
+    lines = []
+    r = pmarm.reproduce(tmp_path / "out", figures=False, progress=lines.append, stop=lambda: True)
+    assert line in lines and r.skipped == (line,) and line in r.report
+    assert line in r.summary.read_text()
+    assert not (tmp_path / "out" / "contact_mujoco").exists()
+    assert (tmp_path / "out" / "contact" / "run.json").is_file()
+    assert main(["reproduce", "--out", str(tmp_path / "cli"), "--no-figures", "--trials", "1",
+                 "--controllers", "pd", "--no-extras"]) == 3  # no extras: nothing skipped
+    assert "skipped" not in capsys.readouterr().err
+
+
 def test_a_folder_that_fails_stops_the_others_after_their_trial_and_its_error_is_raised(
         tmp_path, monkeypatch):
     """Folders side by side: one raising stops the others at their next check of stop(), and

@@ -36,7 +36,8 @@ class RunResult:
     ``paths``: each row's results and its netCDF file. ``statuses``: each row's trials'
     statuses (``"ok"``, ``"diverged at t=..."``). ``figures``: the figures drawn (every
     folder's). ``interrupted``: the run stopped early (``stop``); the finished trials are kept
-    and ``resume=True`` continues it."""
+    and ``resume=True`` continues it. ``skipped``: one line per extra run of a reproduction
+    left out, and why (``contact_mujoco/`` without MuJoCo); the report ends with them."""
     out: Path
     report: str
     datasets: Mapping[str, object]
@@ -45,6 +46,7 @@ class RunResult:
     figures: tuple[Path, ...]
     summary: Path
     interrupted: bool
+    skipped: tuple[str, ...] = ()
 
     def metrics(self) -> dict:
         """Each row's figures of merit per trial (:func:`pmarm.metrics`): ``{row: xarray
@@ -285,6 +287,9 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
         for folder, _, p in sets:
             write_atomic(folder / "run.json", json.dumps(p).encode())
     progress = progress or _quiet
+    skipped = plan.skipped_extras(req, compare_with_paper)
+    for line in skipped:
+        progress(line)
     resume_cmd = resume_command(req.command, out)
     from ..report.table import comparison_table, learning_table, paper_comparison, trial_table
 
@@ -310,11 +315,12 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
                     "iterations; docs/ilc.md)\n" + learning_table(rows))
     if compare_with_paper and results and not short:
         text.append(paper_comparison(results))
-    report = "\n\n".join(text)
+    report = "\n\n".join(text + (["\n".join(skipped)] if skipped else []))
     if short:
         report += ("\n\n" if report else "") + (
             f"interrupted: the finished trials are kept in {out}/; continue with: {resume_cmd}")
     write_atomic(out / "summary.txt", (report + "\n").encode())
     statuses = {label: tuple(str(s) for s in ds["status"].values) for label, ds in rows.items()}
     return RunResult(out=out, report=report, datasets=rows, paths=paths, statuses=statuses,
-                     figures=tuple(figs), summary=out / "summary.txt", interrupted=short)
+                     figures=tuple(figs), summary=out / "summary.txt", interrupted=short,
+                     skipped=tuple(skipped))

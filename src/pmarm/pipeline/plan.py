@@ -26,7 +26,7 @@ from . import folders
 
 __all__ = ["Request", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "CONTACT_TRIALS", "REALISTIC_TRIALS",
            "REALISTIC_CONTROLLERS", "new_sets",
-           "resumed_sets", "save_plan", "saved_plan", "row_label"]
+           "resumed_sets", "save_plan", "saved_plan", "row_label", "skipped_extras"]
 
 #: trials of each contact run in ``pmarm reproduce`` (its force loop, not its learning)
 CONTACT_TRIALS = 3
@@ -94,10 +94,8 @@ def new_sets(req: Request, compare_with_paper: bool) -> tuple:
     twice = sorted({c for c in controllers if controllers.count(c) > 1})
     if twice:
         raise ValueError(f"--controllers names {twice[0]!r} twice; give each controller once")
-    extras = (_reproduction_extras(controllers, trials)
-              if compare_with_paper and req.scenario in (None, "paper")
-              and req.plant is None and req.actuator is None and not req.no_extras
-              else [])
+    extras = _reproduction_extras(controllers, trials) if _with_extras(req, compare_with_paper) \
+        else []
     plan = {"controllers": controllers, "trials": trials,  # rows say whose gains when the
             "label": "printed gains" if extras else "",       # table mixes given and tuned
             "extras": [e[0] for e in extras]}
@@ -184,6 +182,32 @@ def resumed_sets(req: Request) -> tuple:
     return out, sets
 
 
+def _with_extras(req: Request, compare_with_paper: bool) -> bool:
+    """Whether a new run adds the reproduction's extra runs: ``pmarm reproduce`` of the
+    paper's scenario, its plant and actuator, without ``--no-extras``."""
+    return (compare_with_paper and req.scenario in (None, "paper") and req.plant is None
+            and req.actuator is None and not req.no_extras)
+
+
+def _installed(module: str) -> bool:
+    """Whether ``module`` can be imported (without importing it)."""
+    return importlib.util.find_spec(module) is not None
+
+
+#: the extra runs that need a package of their own: folder -> (module, what adds it)
+_NEEDS = {"contact_mujoco": ("mujoco", "MuJoCo is not installed; python -m pip install -e "
+                                        "'.[mujoco]' adds it")}
+
+
+def skipped_extras(req: Request, compare_with_paper: bool) -> list[str]:
+    """One line per extra run that a new reproduction leaves out because what it needs is
+    not installed (``contact_mujoco/`` without MuJoCo), saying why."""
+    if req.resume is not None or not _with_extras(req, compare_with_paper):
+        return []
+    return [f"{folder}/ skipped: {why}" for folder, (module, why) in _NEEDS.items()
+            if not _installed(module)]
+
+
 def _reproduction_extras(controllers, trials) -> list:
     """The runs ``pmarm reproduce`` adds to the paper's: the model-based bound with its default
     gains, the same controllers and the bound with the gains of the equal-effort tuning
@@ -202,7 +226,7 @@ def _reproduction_extras(controllers, trials) -> list:
                  "label": "realistic arm"}))
     contact = {"controllers": ["ilbc_practical"], "trials": trials or CONTACT_TRIALS}
     out.append(("contact", Scenario.contact_analytic(), dict(contact, label="contact, analytic")))
-    if importlib.util.find_spec("mujoco") is not None:
+    if _installed(_NEEDS["contact_mujoco"][0]):
         out.append(("contact_mujoco", Scenario.contact_demo(),
                     dict(contact, label="contact, MuJoCo")))
     return out
