@@ -214,18 +214,43 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
     assert capsys.readouterr().err.count("complete in") == len(rows)
 
 
-def test_tune_writes_the_tuned_gains_as_a_partial_scenario(tmp_path, capsys):
+def test_tune_defines_its_cost_and_writes_the_whole_scenario_with_the_tuned_gains(tmp_path,
+                                                                                  capsys):
+    """tuned.toml is the tuned scenario, every key (not the gains over the paper's values):
+    `pmarm run --scenario tuned.toml` runs what was tuned; a later tune of another controller
+    into the folder keeps the gains tuned there before."""
+    from pmarm.experiment import Scenario
+
     path = tmp_path / "short.toml"
     path.write_text("T = 0.6\nrho = 0.2\ntrials = 1\n")
+    short = Scenario.from_toml(path)
     out = tmp_path / "tuning"
     assert main(["tune", "--scenario", str(path), "--controllers", "pd", "--budget", "6",
                  "--out", str(out)]) == 0
-    assert "| pd |" in capsys.readouterr().out
-    from pmarm.experiment import Scenario
-
+    printed = capsys.readouterr()
+    assert "| pd |" in printed.out
+    defined = [ln for ln in printed.out.splitlines() if ln.startswith("cost (lower is better)")]
+    assert defined == [
+        "cost (lower is better), of a run's last trial: RMS |s1| on [rho, T] / 1 mm on the PMAs "
+        "+ / 1 mrad on the SCARA joints, + 0.1 x the RMS input per channel / 1 N (N m), + 0.001 "
+        "x its total variation per channel and second / 1 N/s (N m/s); a run in which some "
+        "trial ended early costs more than any run that completes (pmarm.experiment.tuning, "
+        "docs/reproduction.md)"]
+    assert defined[0] in printed.err  # and beside the costs the progress lines give
     tuned = Scenario.from_toml(out / "tuned.toml")
-    assert tuned.pd != Scenario.paper().pd and tuned.ilbc == Scenario.paper().ilbc
+    assert tuned.T == 0.6 and tuned.rho == 0.2 and tuned.trials == 1  # the tuned scenario's
+    assert tuned.pd != short.pd and tuned.ilbc == short.ilbc and tuned.name == "paper_tuned"
+    assert tuned.replace(pd=short.pd, name="paper") == short  # it differs in the gains only
+    assert (out / "tuned.toml").read_text() == tuned.toml()  # every key
     assert (out / "pd_history.nc").is_file()
+    assert main(["tune", "--scenario", str(path), "--controllers", "iilsmc", "--budget", "2",
+                 "--out", str(out)]) == 0
+    both = Scenario.from_toml(out / "tuned.toml")
+    assert both.pd == tuned.pd and both.T == 0.6  # pd: tuned before, from its history
+    capsys.readouterr()
+    assert main(["run", "--scenario", str(out / "tuned.toml"), "--controllers", "pd",
+                 "--no-figures", "--out", str(tmp_path / "run")]) in (0, 3)  # it runs as it is
+    assert Scenario.from_toml(tmp_path / "run" / "scenario.toml") == both
     assert main(["tune", "--controllers", "mpc", "--out", str(out)]) == 2
     assert "--controllers: unknown controller 'mpc'" in capsys.readouterr().err
 

@@ -216,7 +216,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from .control import check_name
     from .experiment import SCENARIOS, Scenario
     from .experiment.results import write_netcdf
-    from .experiment.tuning import GAINS, tune, tuned_settings
+    from .experiment.settings import apply_settings
+    from .experiment.tuning import GAINS, cost_definition, tune
     from .pipeline import folders
 
     for flag, v in (("--budget", args.budget), ("--trials", args.trials),
@@ -258,7 +259,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - start:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     progress(f"tuning {', '.join(args.controllers)} on scenario {scenario.name!r}: "
-             f"{args.budget} runs of {args.trials or scenario.trials} trials each")
+             f"{args.budget} runs of {args.trials or scenario.trials} trials each; "
+             f"{cost_definition()}")
     results = []
     for name in dict.fromkeys(args.controllers):
         t = tune(scenario, name, budget=args.budget, trials=args.trials, workers=args.workers,
@@ -266,14 +268,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         results.append(t)
         write_netcdf(t.history, out / f"{name.replace(':', '.')}_history.nc")
         progress(f"{name}: cost {t.start_cost:.4g} -> {t.cost:.4g} in {t.runs} runs")
-    # tuned.toml: the tuned gains as a partial scenario (merged with what the folder holds)
-    import tomli_w
-
-    table["name"] = mine
-    for head, values in tuned_settings(results).items():
-        table.setdefault(head, {}).update(values)
-    write_atomic(path, tomli_w.dumps(table).encode())
-    lines = ["| controller | cost, given gains | cost, tuned | runs | gain scales |",
+    # tuned.toml: the whole scenario with the tuned gains, those of this run and those the
+    # folder's histories hold of the controllers tuned there before
+    settings = _tuned_before(out, scenario, {t.controller for t in results})
+    for t in results:
+        settings.update(t.settings)
+    tuned = apply_settings(scenario, settings).replace(name=mine)
+    write_atomic(path, tuned.toml().encode())
+    lines = [cost_definition(), "",
+             "| controller | cost, given gains | cost, tuned | runs | gain scales |",
              "|---|---|---|---|---|"]
     for t in results:
         scales = ", ".join(f"{g} x{10 ** x:.3g}" for g, x in
@@ -282,8 +285,23 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         lines.append(f"| {t.controller} | {t.start_cost:.4g} | {t.cost:.4g} | {t.runs} | "
                      f"{scales} |")
     print("\n".join(lines))
-    progress(f"wrote {path} (the tuned gains: pmarm run --scenario with them merged in)")
+    progress(f"wrote {path}: scenario {scenario.name!r} with the tuned gains, every key "
+             f"(pmarm run --scenario {path})")
     return 0
+
+
+def _tuned_before(out, scenario, now: set) -> dict:
+    """The tuned gains, as settings of ``scenario``, of every controller whose history
+    (``<controller>_history.nc``) ``out`` holds, except those of ``now`` (tuned again)."""
+    from .experiment.results import read_netcdf
+    from .experiment.tuning import best_settings
+
+    settings = {}
+    for p in sorted(out.glob("*_history.nc")):
+        history = read_netcdf(p, "tuning history")
+        if history.attrs.get("controller") not in now:
+            settings.update(best_settings(scenario, history))
+    return settings
 
 
 def _need_dask() -> None:

@@ -57,7 +57,8 @@ from .scenario import Scenario
 from .settings import apply_settings, get_setting, split_path
 from .sweep import run_batch
 
-__all__ = ["GAINS", "Tuning", "tune", "cost", "fail_cost", "COST_WEIGHT", "tuned_settings"]
+__all__ = ["GAINS", "Tuning", "tune", "cost", "fail_cost", "COST_WEIGHT", "tuned_settings",
+           "cost_definition", "best_settings"]
 
 #: the gains :func:`tune` scales, per registered controller (dotted paths of the scenario):
 #: each law's ``gains`` (:class:`pmarm.control.registry.Law`), for the laws that have some
@@ -66,6 +67,16 @@ GAINS = LawView(lambda law: law.gains, keep=lambda law: bool(law.gains))
 #: ``(w_u, w_v)`` of :func:`cost`: the weights of 1 N (N m) of RMS input and of 1 N/s (N m/s)
 #: of its total variation, against 1 mm (1 mrad) of RMS error
 COST_WEIGHT = (0.1, 1e-3)
+
+
+def cost_definition(weight: tuple[float, float] = COST_WEIGHT) -> str:
+    """What :func:`cost` is, in one line (``pmarm tune`` prints it beside its costs)."""
+    w_u, w_v = weight
+    return (f"cost (lower is better), of a run's last trial: RMS |s1| on [rho, T] / 1 mm on the "
+            f"PMAs + / 1 mrad on the SCARA joints, + {w_u:g} x the RMS input per channel / 1 N "
+            f"(N m), + {w_v:g} x its total variation per channel and second / 1 N/s (N m/s); a "
+            f"run in which some trial ended early costs more than any run that completes "
+            f"(pmarm.experiment.tuning, docs/reproduction.md)")
 
 
 def cost(figures: Mapping[str, np.ndarray], scenario: Scenario, *,
@@ -289,6 +300,14 @@ def _history(controller: str, gains: tuple, rows: list[dict], weight) -> xr.Data
     return xr.Dataset(data, coords={"evaluation": np.arange(n), "gain": list(gains)},
                       attrs={"controller": controller, "cost_weight_u": weight[0],
                              "cost_weight_v": weight[1]})
+
+
+def best_settings(scenario: Scenario, history: xr.Dataset) -> dict:
+    """The gains of the best evaluation of a tuning's ``history`` (as :func:`tune` returns it
+    and ``pmarm tune`` saves it) as settings of ``scenario``: ``{dotted path: value}``."""
+    best = int(np.argmin(history["cost"].values))
+    return _scaled(scenario, [str(g) for g in history["gain"].values],
+                   history["log10_scale"].values[best])
 
 
 def tuned_settings(tunings: Sequence[Tuning]) -> dict:
