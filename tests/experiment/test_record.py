@@ -228,14 +228,15 @@ def test_a_record_read_back_keeps_its_series_only_where_the_file_kept_them(runs)
     assert rec.kept and rec.every == 1 and rec.q is not None
 
 
-def test_a_masked_thin_dataset_saves_zeros_where_nothing_is_kept(runs, tmp_path):
-    """Saved again as loaded (NaN in the dropped trials), the file holds zeros there, the
-    masks as int8, and no copy of an exactly measured state."""
+def test_a_masked_thin_dataset_saves_its_fill_value_where_nothing_is_kept(runs, tmp_path):
+    """Saved again as loaded (NaN in the dropped trials), the file holds its fill value, NaN,
+    there (as the run's own file does), the masks as int8, and no copy of an exactly
+    measured state."""
     _, thin = runs
     path = save(load(save(thin, tmp_path / "a.nc")), tmp_path / "b.nc")
     with xr.open_dataset(path, engine="netcdf4") as raw:
         for name in ("x_ref", "x_ref_d", "q"):
-            assert (raw[name].values[:2] == 0).all(), name
+            assert np.isnan(raw[name].values[:2]).all(), name
         assert raw["valid"].dtype == np.int8 and raw["recorded"].dtype == np.int8
         assert "q_meas" not in raw and raw.attrs["q_meas_is"] == "q"
 

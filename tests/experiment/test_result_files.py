@@ -1,5 +1,7 @@
 """Result files: compressed netCDF-4, trials numbered from 1, masked on loading, units."""
 
+import re
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -22,43 +24,86 @@ def test_trials_are_numbered_from_1_in_data_metrics_and_checkpoints(tmp_path, pd
     assert [p.name for p in tmp_path.glob("trial_*.npz")] == ["trial_0001.npz"]
 
 
-def test_a_file_is_compressed_netcdf4_without_nan_and_loads_masked(tmp_path, pd_run):
+def test_a_file_is_compressed_netcdf4_whose_unrun_samples_any_reader_sees_missing(tmp_path,
+                                                                                   pd_run):
     path = save(pd_run, tmp_path / "pd.nc")
     assert path.read_bytes()[:4] == b"\x89HDF"  # netCDF-4 (HDF5)
-    assert path.stat().st_size < 0.5 * pd_run.nbytes  # zlib: the zero tails cost nothing
+    assert path.stat().st_size < 0.5 * pd_run.nbytes  # zlib: the NaN tails cost nothing
     with xr.open_dataset(path, engine="netcdf4") as raw:  # zlib on every array of samples
         for name, var in raw.data_vars.items():
             if "time" in var.dims:
                 assert var.encoding.get("zlib") and var.encoding.get("shuffle"), name
-    with xr.open_dataset(path, engine="netcdf4") as raw:  # the file's samples: no NaN
-        for name, var in raw.data_vars.items():
-            if var.dtype.kind == "f" and "time" in var.dims:
-                assert not np.isnan(var.values).any(), name
+    end = int(pd_run["n_valid"].values[0])
+    assert 0 < end < pd_run.sizes["time"]
+    with xr.open_dataset(path, engine="netcdf4") as raw:  # a plain reader: NaN where no
+        for name in ("q", "qd", "u", "blf"):                # sample ran, never elsewhere
+            var = raw[name]
+            assert np.isnan(var.values[0, end:]).all(), name
+            assert not np.isnan(var.values[0, :end]).any(), name
+            assert var.encoding["_FillValue"] != var.encoding["_FillValue"], name  # NaN
+        assert not np.isnan(raw["x_ref"].values).any()  # the reference: the whole trial's
         # a per-trial figure with no sample to count is NaN: pd diverges before rho here
         assert np.isnan(raw["rms_s1_pma"].values).all()
         assert np.isfinite(raw["max_u_pma"].values).all()
+    import netCDF4  # the C library's reader, without xarray's decoding: the same NaN
+
+    with netCDF4.Dataset(path) as nc:
+        assert np.isnan(np.ma.filled(nc["q"][0, end:], np.nan)).all()
     ds = load(path)
-    end = int(ds["n_valid"].values[0])
-    assert 0 < end < ds.sizes["time"]
     assert np.isnan(ds["q"].values[0, end:]).all() and np.isfinite(ds["q"].values[0, :end]).all()
     assert np.isnan(ds["u"].values[0, end:]).all()
-    raw = load(path, mask=False)
+    raw = load(path, mask=False)  # the arrays as the run held them
     assert (raw["q"].values[0, end:] == 0).all()
-    np.testing.assert_array_equal(raw["q"].values[0, :end], ds["q"].values[0, :end])
+    np.testing.assert_array_equal(raw["q"].values, pd_run["q"].values)
     # what is loaded masked saves to the same file contents as the unmasked data
     again = save(ds, tmp_path / "again.nc")
+    assert again.read_bytes() == save(raw, tmp_path / "raw.nc").read_bytes()
     np.testing.assert_array_equal(load(again, mask=False)["q"].values, raw["q"].values)
     xr.testing.assert_identical(metrics(ds), metrics(raw))
 
 
-def test_every_variable_says_what_it_is_and_in_which_units(pd_run):
-    for name, var in pd_run.variables.items():
-        if name in ("channel", "group", "status"):
-            assert "long_name" in var.attrs or name in ("group", "status"), name
-            continue
-        assert "long_name" in var.attrs, name
-        if var.dtype.kind == "f" or name in ("time",):
-            assert "units" in var.attrs, name
+def test_a_trial_whose_series_are_not_kept_reads_missing_in_any_reader(tmp_path):
+    sc = SHORT.replace(trials=2)
+    ds = run_trials(sc.replace(record=sc.record.replace(trials="last")), "ilbc")
+    path = save(ds, tmp_path / "ilbc.nc")
+    with xr.open_dataset(path, engine="netcdf4") as raw:
+        assert list(raw["recorded"].values) == [0, 1]
+        for name in ("q", "qd", "u", "x_ref", "x_ref_d", "blf"):
+            assert np.isnan(raw[name].values[0]).all(), name
+            assert np.isfinite(raw[name].values[1]).all(), name
+
+
+#: what a ``units`` attribute may be: UDUNITS products and quotients of these symbols, with
+#: integer powers ("N^2 m^2 s", "N/(m s)"); never two units in one string ("rad | m")
+_SYMBOLS = ("1", "s", "m", "rad", "N", "Pa", "kg", "Hz", "J")
+_FACTOR = rf"(?:{'|'.join(_SYMBOLS)})(?:\^-?[0-9]+)?"
+_UNIT = re.compile(rf"{_FACTOR}(?: {_FACTOR})*(?:/(?:{_FACTOR}|\({_FACTOR}(?: {_FACTOR})+\)))?")
+
+
+def test_every_variable_says_what_it_is_in_units_a_parser_reads(tmp_path, pd_run):
+    """One UDUNITS string in ``units`` where a variable has one unit; where it mixes them
+    over channels (rad on the SCARA joints, m on the PMAs), ``units_per_channel`` names a
+    coordinate over ``channel`` holding each channel's, in the file as in memory."""
+    for ds in (pd_run, load(save(pd_run, tmp_path / "pd.nc"))):
+        for name, var in ds.variables.items():
+            if name in ("channel", "group", "status") or var.dtype.kind in "OUS":
+                assert "long_name" in var.attrs or name in ("group", "status"), name
+                continue
+            assert "long_name" in var.attrs, name
+            if "units" in var.attrs:
+                assert _UNIT.fullmatch(var.attrs["units"]), (name, var.attrs["units"])
+            elif "units_per_channel" in var.attrs:
+                coord = ds[var.attrs["units_per_channel"]]
+                assert "channel" in var.dims and coord.dims == ("channel",), name
+                assert all(_UNIT.fullmatch(str(u)) for u in coord.values), name
+            elif var.dtype.kind == "f" or name == "time":
+                assert "norm over every channel" in var.attrs["comment"], name
+        assert list(ds["channel_units"].values) == ["rad", "rad"] + ["m"] * 8
+        assert list(ds["channel_force_units"].values) == ["N m", "N m"] + ["N"] * 8
+        assert ds["q"].attrs["units_per_channel"] == "channel_units"
+        assert ds["qd"].attrs["units_per_channel"] == "channel_rate_units"
+        assert ds["u"].attrs["units_per_channel"] == "channel_force_units"
+    assert not _UNIT.fullmatch("rad | m") and not _UNIT.fullmatch("1 (log of a ratio)")
 
 
 def test_a_file_that_holds_no_results_is_refused_on_one_line(tmp_path):

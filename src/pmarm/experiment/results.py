@@ -9,9 +9,15 @@ pma4N``; coordinate ``group``: "scara" or "pma"). Variables:
   simulated), ``recorded`` (its time series are kept), the figures of merit of :func:`metrics`
   (computed at the full control rate as the trial ended) and the mask ``valid (trial,
   time)``; samples after a trial ended early, and the series of a trial not kept, are 0 in
-  the arrays, never NaN;
+  the arrays of a run, and NaN (the variable's ``_FillValue``) in its file, so that any
+  netCDF reader sees them missing;
 * shared: ``x_c`` (desired trajectory before reconstruction), ``psi``, and the outer loop
-  ``x_d``, ``x_e``, ``x_r``, ``F_int``.
+  ``x_d``, ``x_e``, ``x_r``, ``F_int``;
+* units: every variable in one unit has it in ``units`` (UDUNITS); one over ``channel`` in
+  rad on the SCARA joints and m on the PMAs (``q``, ``u``, ...) has no ``units`` but
+  ``units_per_channel``, the name of a coordinate over ``channel`` that gives each channel's
+  (``channel_units``, ``channel_rate_units``, ``channel_force_units``;
+  :data:`CHANNEL_UNITS`).
 
 The time series are kept as the scenario's ``record`` settings say (:func:`keep_record`:
 every ``record.every``-th sample, of every trial or of the first and last, or the last).
@@ -34,12 +40,39 @@ from .._io import write_with
 from .._version import __version__
 from .scenario import Scenario
 
-__all__ = ["trial_dataset", "metrics", "masked", "save", "load", "channel_names"]
+__all__ = ["trial_dataset", "metrics", "masked", "unmasked", "save", "load", "channel_names",
+           "CHANNEL_UNITS"]
 
 
 def channel_names(n: int, n_base: int = 2) -> list[str]:
     """``scara1, scara2`` (on the SCARA base, ``n_base = 2``), then ``pma1 .. pma4N``."""
     return [f"scara{j}" for j in range(1, n_base + 1)] + [f"pma{j}" for j in range(1, n - n_base + 1)]
+
+
+#: the per-channel units of the variables over ``channel`` that mix them (SCARA joints in rad,
+#: PMAs in m): coordinate over ``channel`` -> (its unit on a base joint, on a PMA). Such a
+#: variable has no ``units`` (no single UDUNITS string fits) and names its coordinate in
+#: ``units_per_channel`` instead.
+CHANNEL_UNITS = {"channel_units": ("rad", "m"), "channel_rate_units": ("rad/s", "m/s"),
+                 "channel_force_units": ("N m", "N")}
+
+
+def per_channel(coordinate: str, long_name: str) -> dict:
+    """The attributes of a variable over ``channel`` in the per-channel units of
+    ``coordinate`` (:data:`CHANNEL_UNITS`)."""
+    return {"long_name": long_name, "units_per_channel": coordinate}
+
+
+def channel_units(n: int, n_base: int = 2) -> dict[str, tuple]:
+    """The coordinates of :data:`CHANNEL_UNITS` for ``n`` channels, ``n_base`` base joints."""
+    return {name: ("channel", np.array([joint] * n_base + [pma] * (n - n_base), dtype=object),
+                   {"long_name": f"units of each channel's {what}"})
+            for (name, (joint, pma)), what in zip(CHANNEL_UNITS.items(),
+                                                  ("position", "velocity", "force"), strict=True)}
+
+
+#: the attributes of a norm over every channel at once (the barrier's bound): rad and m added
+_MIXED_NORM = "a norm over every channel at once, SCARA joints in rad and PMAs in m (ERRATA S2)"
 
 
 def channel_groups(n: int, n_base: int = 2) -> np.ndarray:
@@ -106,22 +139,21 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
     dims3 = ("trial", "time", "channel")
     ds = xr.Dataset(
         {
-            "q": (dims3, stack["q"], {"long_name": "position (the plant's state)",
-                                       "units": "rad | m"}),
-            "qd": (dims3, stack["qd"], {"long_name": "velocity (the plant's state)",
-                                         "units": "rad/s | m/s"}),
+            "q": (dims3, stack["q"], per_channel("channel_units", "position (the plant's state)")),
+            "qd": (dims3, stack["qd"], per_channel("channel_rate_units",
+                                                   "velocity (the plant's state)")),
             "q_meas": (dims3, _measured(records, "q_meas", stack["q"]),
                        _MEASURED_ATTRS["q_meas"]),
             "qd_meas": (dims3, _measured(records, "qd_meas", stack["qd"]),
                         _MEASURED_ATTRS["qd_meas"]),
-            "x_ref": (dims3, stack["x_ref"], {"long_name": "reconstructed reference x_g (Eq. 50)",
-                                               "units": "rad | m"}),
-            "x_ref_d": (dims3, stack["x_ref_d"], {"long_name": "derivative of x_g",
-                                                   "units": "rad/s | m/s"}),
-            "u": (dims3, stack["u"], {"long_name": "command", "units": "N m | N"}),
+            "x_ref": (dims3, stack["x_ref"], per_channel("channel_units",
+                                                         "reconstructed reference x_g (Eq. 50)")),
+            "x_ref_d": (dims3, stack["x_ref_d"], per_channel("channel_rate_units",
+                                                             "derivative of x_g")),
+            "u": (dims3, stack["u"], per_channel("channel_force_units", "command")),
             "blf": (("trial", "time"), stack["blf"],
-                    {"long_name": "barrier V1 (Eq. 54), inf outside its domain",
-                     "units": "1 (log of a ratio)"}),
+                    {"long_name": "barrier V1 (Eq. 54), the log of a ratio; inf outside its "
+                                  "domain", "units": "1"}),
             "status": ("trial", np.array([r.status for r in records], dtype=object),
                        {"long_name": "how the trial ended: ok, or why it ended early"}),
             "n_valid": ("trial", n_valid,
@@ -133,8 +165,9 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                       {"long_name": "the sample ran and is kept (after a trial's end, or in a "
                                     "trial whose series are not kept: not)"}),
             "x_c": (("time", "channel"), reference.xc[::every],
-                    {"long_name": "desired trajectory x_c", "units": "rad | m"}),
-            "psi": ("time", psi, {"long_name": "bound psi(t) on ||s1||", "units": "rad | m"}),
+                    per_channel("channel_units", "desired trajectory x_c")),
+            "psi": ("time", psi, {"long_name": "bound psi(t) on ||s1||",
+                                  "comment": _MIXED_NORM}),
             "x_d": ("time", reference.x_d[::every], {"long_name": "command x_d (Eq. 92)",
                                                       "units": "m"}),
             "x_e": ("time", reference.x_e[::every],
@@ -145,7 +178,8 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                                                           "units": "N"}),
         },
         coords={"trial": trial_numbers(len(records)), "time": t, "channel": ch,
-                "group": ("channel", channel_groups(sc.n, sc.n_base))},
+                "group": ("channel", channel_groups(sc.n, sc.n_base)),
+                **channel_units(sc.n, sc.n_base)},
         attrs={"controller": controller, "scenario": sc.toml(),
                "dt": sc.dt, "rho": sc.rho, "F_id": sc.reference.F_id,
                "record_every": every, "record_trials": sc.record.trials,
@@ -220,7 +254,7 @@ INFO_ATTRS = {
     "k_axial_source": {"long_name": "where k_axial came from (pairs of trials, the first trial, "
                                     "given, kept, fixed)"},
     "peak_s1": {"long_name": "peak measured ||s1|| of the trial (the safeguard's score)",
-                "units": "rad | m"},
+                "comment": _MIXED_NORM},
 }
 
 
@@ -427,12 +461,25 @@ def masked(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` with the measured and commanded samples after each trial's end set to NaN (for
     statistics and plots; the saved arrays hold zeros there). :func:`load` returns this."""
     _check_results(ds)
+    return ds.assign(_masked_changes(ds))  # one update (a new dataset; ds is left as it is)
+
+
+def _masked_changes(ds: xr.Dataset, fill: float = np.nan) -> dict:
+    """The variables of :func:`masked` (with ``fill`` where a sample did not run or is not
+    kept), to assign in one update."""
     valid = ds["valid"].astype(bool)
-    changes = {name: ds[name].where(valid) for name in _MASKED if name in ds}
+    changes = {name: ds[name].where(valid, fill) for name in _MASKED if name in ds}
     if "recorded" in ds:  # a trial whose series are not kept has no reference either
         kept = ds["recorded"].astype(bool)
-        changes.update({name: ds[name].where(kept) for name in ("x_ref", "x_ref_d")})
-    return ds.assign(changes)  # one update (a new dataset; ds is left as it is)
+        changes.update({name: ds[name].where(kept, fill) for name in ("x_ref", "x_ref_d")})
+    return changes
+
+
+def unmasked(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with 0 where :func:`masked` has NaN: the arrays as the run held them (a file's
+    samples there are its fill value, NaN)."""
+    _check_results(ds)
+    return ds.assign(_masked_changes(ds, 0.0))
 
 
 #: the HDF5 library under netCDF-4 is not thread-safe: controllers that run side by side (and
@@ -446,12 +493,8 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     Python (xarray, netCDF4, h5py) and MATLAB (``ncread``)."""
     path = Path(path)
     changes = {}  # applied in one update: each assignment aligns the whole dataset again
-    if "valid" in ds:  # samples after a trial's end are 0 in the file (masked data: NaN)
-        valid = ds["valid"].astype(bool)
-        changes.update({name: ds[name].where(valid, 0.0) for name in _MASKED if name in ds})
-    if "recorded" in ds:
-        kept = ds["recorded"].astype(bool)
-        changes.update({name: ds[name].where(kept, 0.0) for name in ("x_ref", "x_ref_d")})
+    if "valid" in ds:  # samples after a trial's end, and unkept series: the fill value, NaN
+        changes.update(_masked_changes(ds))
     for name, var in ds.data_vars.items():
         var = changes.get(name, var)
         if var.dtype == object:
@@ -461,7 +504,8 @@ def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     clean = ds.assign(changes)
     clean.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, str | int | float)}
     same = [name for name, true in _SAME_AS.items()  # an exact sensor: the measurement is
-            if name in clean and np.array_equal(clean[name].values, clean[true].values)]
+            if name in clean and np.array_equal(clean[name].values, clean[true].values,
+                                                equal_nan=True)]
     clean = clean.drop_vars(same)  # the state
     clean.attrs.update({f"{name}_is": _SAME_AS[name] for name in same})
     encoding = {name: _compression(var) for name, var in clean.data_vars.items()
@@ -475,8 +519,12 @@ def _compression(var: xr.DataArray) -> dict:
     """How :func:`write_netcdf` stores a numeric variable: zlib level 1 with the byte shuffle,
     one HDF5 chunk per trial. Level 1 writes a reproduction's files in about a third of level
     4's time, 2-5 % larger; per-trial chunks let a reader take one trial without inflating the
-    others (docs/performance.md)."""
+    others (docs/performance.md). A float variable's ``_FillValue`` is NaN: the samples a
+    trial did not run, and the series a file does not keep, read as missing in any netCDF
+    reader."""
     enc = {"zlib": True, "complevel": 1, "shuffle": True}
+    if var.dtype.kind == "f":
+        enc["_FillValue"] = np.nan
     if "trial" in var.dims and var.ndim > 1 and 0 not in var.shape:
         enc["chunksizes"] = tuple(1 if dim == "trial" else n for dim, n in var.sizes.items())
     return enc
@@ -514,9 +562,9 @@ def read_netcdf(path: str | os.PathLike, what: str) -> xr.Dataset:
 #: variables a file leaves out when they equal another (exact sensing), restored on reading
 _SAME_AS = {"q_meas": "q", "qd_meas": "qd"}
 _MEASURED_ATTRS = {
-    "q_meas": {"long_name": "position the controller measured (sensor stage)", "units": "rad | m"},
-    "qd_meas": {"long_name": "velocity the controller measured (sensor stage)",
-                "units": "rad/s | m/s"},
+    "q_meas": per_channel("channel_units", "position the controller measured (sensor stage)"),
+    "qd_meas": per_channel("channel_rate_units",
+                           "velocity the controller measured (sensor stage)"),
 }
 
 
@@ -530,7 +578,9 @@ def load(path: str | os.PathLike, *, mask: bool = True) -> xr.Dataset:
     after each trial's end (a trial that diverged or reached ``psi``) are NaN in what was
     measured and commanded, and so is every series -- ``x_ref`` and ``x_ref_d`` too -- of a
     trial whose series the file does not keep (``recorded``; :func:`masked`), so they cannot
-    pass for data; ``mask=False`` gives the arrays as saved (zeros there)."""
+    pass for data; ``mask=False`` gives the arrays as the run held them (zeros there).
+    Variables over ``channel`` in mixed units name their per-channel units' coordinate in
+    ``units_per_channel`` (:data:`CHANNEL_UNITS`)."""
     out = read_netcdf(path, "results")
     try:
         _check_results(out)
@@ -540,4 +590,4 @@ def load(path: str | os.PathLike, *, mask: bool = True) -> xr.Dataset:
     out["valid"] = out["valid"].astype(bool)
     if "recorded" in out:
         out["recorded"] = out["recorded"].astype(bool)
-    return masked(out) if mask else out
+    return masked(out) if mask else unmasked(out)
