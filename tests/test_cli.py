@@ -58,6 +58,25 @@ def test_errors_are_one_line_with_status_2(capsys, argv, match):
     assert match in err and "\n" not in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("argv", [["fk"], ["ik", "--position", "0", "0", "0.4"],
+                                  ["run"], ["scenario", "--dump"]])
+def test_an_arm_in_millimetres_is_refused_in_one_line_by_every_command_that_takes_it(
+        tmp_path, capsys, argv):
+    from pmarm.experiment import Scenario
+
+    path = tmp_path / "mm.toml"  # pmarm scenario --dump paper, its lengths written in mm
+    path.write_text(Scenario.paper().toml().replace("d = 0.035, l_min = 0.165, l_max = 0.265",
+                                                    "d = 35, l_min = 165, l_max = 265"))
+    assert "d = 35," in path.read_text()
+    argv = [*argv, path] if argv[0] == "scenario" else [*argv, "--scenario", path]
+    argv += ["--out", tmp_path / "never"] if argv[0] == "run" else []
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"pmarm {argv[0]}: error: arm.sections[0] (section 1): d = 35 m: lengths "
+                   f"are in metres (d of a PMA section is at most 1 m; 35 mm is 0.035 m)\n")
+    assert not (tmp_path / "never").exists()
+
+
 def test_bad_scenario_in_a_subprocess_has_no_traceback(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("[ilbc]\nk1 = -3.0\n")
