@@ -19,6 +19,22 @@ def test_fk_human_and_json(capsys):
     assert len(out["tip_pose"]) == 4 and len(out["sections"]) == 2
 
 
+def test_fk_and_ik_name_the_arm_and_the_one_frame_they_both_use(capsys):
+    assert main(["fk"]) == 0
+    fk = capsys.readouterr().out.splitlines()
+    assert main(["ik", "--position", "0.05", "0.02", "0.45"]) == 0
+    ik = capsys.readouterr().out.splitlines()
+    arm = "paper arm (2 sections: d = 0.035 m, [0.165, 0.265] m each, connectors 0.050 m)"
+    assert fk[0] == f"pmarm fk -- {arm}" and ik[0] == f"pmarm ik -- {arm}"
+    assert fk[1] == ik[1] == ("frame: the arm's base frame: origin at the centre of section 1's "
+                              "base plate, z along the unbent arm, x towards PMA 1 (the plants "
+                              "hang the arm from the SCARA's flange or the fixed base, z along "
+                              "-Y)")
+    for argv in (["fk", "--json"], ["ik", "--position", "0.05", "0.02", "0.45", "--json"]):
+        assert main(argv) == 0
+        assert json.loads(capsys.readouterr().out)["frame"] == fk[1].removeprefix("frame: ")
+
+
 def test_ik_json(capsys):
     assert main(["ik", "--position", "0.05", "0.02", "0.45", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -42,6 +58,25 @@ def test_errors_are_one_line_with_status_2(capsys, argv, match):
     assert match in err and "\n" not in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("argv", [["fk"], ["ik", "--position", "0", "0", "0.4"],
+                                  ["run"], ["scenario", "--dump"]])
+def test_an_arm_in_millimetres_is_refused_in_one_line_by_every_command_that_takes_it(
+        tmp_path, capsys, argv):
+    from pmarm.experiment import Scenario
+
+    path = tmp_path / "mm.toml"  # pmarm scenario --dump paper, its lengths written in mm
+    path.write_text(Scenario.paper().toml().replace("d = 0.035, l_min = 0.165, l_max = 0.265",
+                                                    "d = 35, l_min = 165, l_max = 265"))
+    assert "d = 35," in path.read_text()
+    argv = [*argv, path] if argv[0] == "scenario" else [*argv, "--scenario", path]
+    argv += ["--out", tmp_path / "never"] if argv[0] == "run" else []
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"pmarm {argv[0]}: error: arm.sections[0] (section 1): d = 35 m: lengths "
+                   f"are in metres (d of a PMA section is at most 1 m; 35 mm is 0.035 m)\n")
+    assert not (tmp_path / "never").exists()
+
+
 def test_bad_scenario_in_a_subprocess_has_no_traceback(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("[ilbc]\nk1 = -3.0\n")
@@ -49,7 +84,7 @@ def test_bad_scenario_in_a_subprocess_has_no_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
-        "pmarm run: error: ilbc.k1 must be a finite number > 0, got -3.0"]
+        "pmarm run: error: ilbc.k1 must be a finite number > 0, got -3.0 1/(m^2 s)"]
 
 
 def test_run_writes_results_figures_and_table(tmp_path, capsys):
@@ -107,6 +142,57 @@ def test_reproduce_on_the_mujoco_plant(tmp_path, capsys):
     assert "ilbc" in capsys.readouterr().out
 
 
+def _interrupted_import(monkeypatch, what: str, swallowed: bool) -> None:
+    """The next ``from ... import <what>`` meets Ctrl-C: a KeyboardInterrupt, or (``swallowed``)
+    the ImportError an extension module raises when Ctrl-C interrupts its initialisation."""
+    import builtins
+    import signal
+
+    real = builtins.__import__
+
+    def interrupted(name, globals=None, locals=None, fromlist=(), level=0):
+        if fromlist and what in fromlist:
+            monkeypatch.setattr(builtins, "__import__", real)
+            if not swallowed:
+                raise KeyboardInterrupt
+            try:
+                signal.raise_signal(signal.SIGINT)  # the Ctrl-C, as the terminal sends it
+            except KeyboardInterrupt:
+                raise ImportError("initialization failed") from None
+        return real(name, globals, locals, fromlist, level)
+
+    monkeypatch.setattr(builtins, "__import__", interrupted)
+
+
+@pytest.mark.parametrize("swallowed", [False, True], ids=["KeyboardInterrupt", "ImportError"])
+@pytest.mark.parametrize("argv, what", [(["fk"], "Arm"), (["ik", "--position", "0", "0", "0.4"], "Arm"),
+                                        (["run", "--scenario", "paper"], "pipeline"),
+                                        (["scenario", "--list"], "keys")])
+def test_ctrl_c_while_a_command_imports_exits_with_one_line_and_status_130(
+        capsys, monkeypatch, argv, what, swallowed):
+    import signal
+
+    before = signal.getsignal(signal.SIGINT)
+    _interrupted_import(monkeypatch, what, swallowed)
+    assert main(argv) == 130
+    assert capsys.readouterr().err == f"pmarm {argv[0]}: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is before  # the handler is the caller's again
+
+
+@pytest.mark.parametrize("command", ["run", "reproduce"])
+def test_run_and_reproduce_help_says_what_one_and_two_ctrl_c_do(capsys, command):
+    with pytest.raises(SystemExit) as info:
+        main([command, "--help"])
+    assert info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert ("Ctrl-C (SIGINT): the first lets every controller finish its current trial, saves "
+            "the finished trials (results files, tables, checkpoints) and prints the --resume "
+            "command that continues the run (exit status 130); a second stops at once: no "
+            "results file is written for the controllers still running, their finished trials "
+            "stay in the checkpoints and --resume DIR continues from them.") in text
+    assert "timeout --foreground -s INT" in text
+
+
 @pytest.mark.parametrize("argv", [["run", "--actuator", "hydraulic"], ["reproduce", "--plant", "x"],
                                   ["run", "--engine", "fast"], ["fk", "--bogus"], []])
 def test_usage_errors_are_one_line_with_status_2(capsys, argv):
@@ -155,18 +241,43 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
     assert capsys.readouterr().err.count("complete in") == len(rows)
 
 
-def test_tune_writes_the_tuned_gains_as_a_partial_scenario(tmp_path, capsys):
+def test_tune_defines_its_cost_and_writes_the_whole_scenario_with_the_tuned_gains(tmp_path,
+                                                                                  capsys):
+    """tuned.toml is the tuned scenario, every key (not the gains over the paper's values):
+    `pmarm run --scenario tuned.toml` runs what was tuned; a later tune of another controller
+    into the folder keeps the gains tuned there before."""
+    from pmarm.experiment import Scenario
+
     path = tmp_path / "short.toml"
     path.write_text("T = 0.6\nrho = 0.2\ntrials = 1\n")
+    short = Scenario.from_toml(path)
     out = tmp_path / "tuning"
     assert main(["tune", "--scenario", str(path), "--controllers", "pd", "--budget", "6",
                  "--out", str(out)]) == 0
-    assert "| pd |" in capsys.readouterr().out
-    from pmarm.experiment import Scenario
-
+    printed = capsys.readouterr()
+    assert "| pd |" in printed.out
+    defined = [ln for ln in printed.out.splitlines() if ln.startswith("cost (lower is better)")]
+    assert defined == [
+        "cost (lower is better), of a run's last trial: RMS |s1| on [rho, T] / 1 mm on the PMAs "
+        "+ / 1 mrad on the SCARA joints, + 0.1 x the RMS input per channel / 1 N (N m), + 0.001 "
+        "x its total variation per channel and second / 1 N/s (N m/s); a run in which some "
+        "trial ended early costs more than any run that completes (pmarm.experiment.tuning, "
+        "docs/reproduction.md)"]
+    assert defined[0] in printed.err  # and beside the costs the progress lines give
     tuned = Scenario.from_toml(out / "tuned.toml")
-    assert tuned.pd != Scenario.paper().pd and tuned.ilbc == Scenario.paper().ilbc
+    assert tuned.T == 0.6 and tuned.rho == 0.2 and tuned.trials == 1  # the tuned scenario's
+    assert tuned.pd != short.pd and tuned.ilbc == short.ilbc and tuned.name == "paper_tuned"
+    assert tuned.replace(pd=short.pd, name="paper") == short  # it differs in the gains only
+    assert (out / "tuned.toml").read_text() == tuned.toml()  # every key
     assert (out / "pd_history.nc").is_file()
+    assert main(["tune", "--scenario", str(path), "--controllers", "iilsmc", "--budget", "2",
+                 "--out", str(out)]) == 0
+    both = Scenario.from_toml(out / "tuned.toml")
+    assert both.pd == tuned.pd and both.T == 0.6  # pd: tuned before, from its history
+    capsys.readouterr()
+    assert main(["run", "--scenario", str(out / "tuned.toml"), "--controllers", "pd",
+                 "--no-figures", "--out", str(tmp_path / "run")]) in (0, 3)  # it runs as it is
+    assert Scenario.from_toml(tmp_path / "run" / "scenario.toml") == both
     assert main(["tune", "--controllers", "mpc", "--out", str(out)]) == 2
     assert "--controllers: unknown controller 'mpc'" in capsys.readouterr().err
 

@@ -313,7 +313,7 @@ def _interrupt(tmp_path, out, signals=1, trials=6):
     for line in proc.stderr:
         err.append(line)
         if sent is None and "trial 1/" in line:
-            assert line.rstrip().endswith(": ok"), line
+            assert ": ok (" in line, line
             trial_time = float(line[1:8])  # "[    0.4 s] ...": the run's start to trial 1's end
             sent = time.perf_counter()
             for _ in range(signals):
@@ -418,6 +418,18 @@ def test_ctrl_c_during_a_dask_sweep_is_quiet_and_the_printed_command_resumes_it(
     ran, resumed = (int(again.stdout.split(" trials in ")[0]),
                     int(again.stdout.split(", ")[1].split(" resumed")[0]))
     assert ran + resumed == 24 and resumed >= 2
+
+
+def test_a_dask_sweep_without_dask_names_the_in_process_flag_and_the_install(tmp_path, capsys,
+                                                                              monkeypatch):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(_SWEEP)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import dask.distributed fails
+    err = _main_error(capsys, ["sweep", spec, "--out", tmp_path / "out"], "--inprocess")
+    assert err == ("pmarm sweep: error: a sweep on Dask needs dask.distributed, which is not "
+                   "installed: run it here without Dask with --inprocess, or install the sweep "
+                   "extra in pmarm's folder: python -m pip install -e '.[sweep]'")
+    assert not (tmp_path / "out").exists()  # refused before anything is written
 
 
 def test_a_sweep_that_cannot_fit_is_refused_in_one_line(tmp_path, capsys):
