@@ -103,6 +103,7 @@ def test_the_page_holds_every_table_figure_and_the_scenario(run):
     assert 'name = "paper"' in text and "T = 0.6" in text  # the scenario as TOML
     assert "pd</b>: 0 of 2 trials ok; ended early: trial 1: diverged" in text
     assert f"pmarm {pmarm.__version__}" in text
+    assert "last trial of each controller (samples at psi: all trials)" in text  # summary.txt
     assert "<script src=" not in text  # no script from the network: plotly's is in the file
 
 

@@ -7,8 +7,10 @@ trial's tracking error as plots a reader hovers for values, an interactive 3D vi
 along the last trial (rotate, zoom, scrub the time with the slider; the backbone, the PMAs and
 the plates in the arm base frame B0 of ``pmarm fk`` and ``plot-arm``, z drawn down as the arm
 hangs, drawn from the results files alone),
-every figure the run drew, and the scenario as TOML. Plots are plotly figures (plotly writes
-its JavaScript into the page once), so the page opens without a network. Tables carry each
+every figure the run drew, the report as printed (``summary.txt``: the paper's claims beside
+the measured figures, the extra runs left out) and the scenario as TOML. Plots are plotly
+figures (plotly writes its JavaScript into the page once), so the page opens without a
+network. Tables carry each
 number unrounded in a ``data-value`` attribute, the value ``summary.csv`` holds.
 """
 
@@ -141,6 +143,10 @@ def _folder_section(page, folder, sub, rows, stems, plan, i) -> str:
     figs = sorted(folder.glob("*.png"))
     if figs:
         parts.append("<h3>Figures</h3>" + "".join(_image(p) for p in figs))
+    if (folder / "summary.txt").is_file():  # the tables as printed, the paper's claims beside
+        text = (folder / "summary.txt").read_text()
+        parts.append("<h3>The report as printed (summary.txt)</h3>"
+                     f'<pre class="summary">{html.escape(text, quote=False)}</pre>')
     scenario = next(iter(rows.values())).attrs.get("scenario", "")
     parts.append(f"<h3>Scenario</h3><pre>{html.escape(scenario, quote=False)}</pre></section>")
     return "".join(parts)
