@@ -26,7 +26,7 @@ def test_fk_and_ik_name_the_arm_and_the_one_frame_they_both_use(capsys):
     ik = capsys.readouterr().out.splitlines()
     arm = "paper arm (2 sections: d = 0.035 m, [0.165, 0.265] m each, connectors 0.050 m)"
     assert fk[0] == f"pmarm fk -- {arm}" and ik[0] == f"pmarm ik -- {arm}"
-    assert fk[1] == ik[1] == ("frame: the arm's base frame: origin at the centre of section 1's "
+    assert fk[1] == ik[1] == ("frame: the arm base frame B0: origin at the centre of section 1's "
                               "base plate, z along the unbent arm, x towards PMA 1 (the plants "
                               "hang the arm from the SCARA's flange or the fixed base, z along "
                               "-Y)")
@@ -172,11 +172,28 @@ def test_ctrl_c_while_a_command_imports_exits_with_one_line_and_status_130(
         capsys, monkeypatch, argv, what, swallowed):
     import signal
 
-    before = signal.getsignal(signal.SIGINT)
-    _interrupted_import(monkeypatch, what, swallowed)
-    assert main(argv) == 130
-    assert capsys.readouterr().err == f"pmarm {argv[0]}: interrupted\n"
-    assert signal.getsignal(signal.SIGINT) is before  # the handler is the caller's again
+    # Ctrl-C as a terminal delivers it: a job started in the background by a shell without job
+    # control (a CI runner's) inherits SIGINT ignored, and a Ctrl-C never reaches it
+    outside = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _interrupted_import(monkeypatch, what, swallowed)
+        assert main(argv) == 130
+        assert capsys.readouterr().err == f"pmarm {argv[0]}: interrupted\n"
+        # the handler is the caller's again
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, outside)
+
+
+def test_a_sigint_the_shell_ignores_stays_ignored(capsys):
+    import signal
+
+    outside = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a background job's
+    try:
+        assert main(["scenario", "--list"]) == 0
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, outside)
 
 
 @pytest.mark.parametrize("command", ["run", "reproduce"])
@@ -236,6 +253,18 @@ def test_reproduce_adds_the_tuned_gains_the_bound_and_the_closed_force_loop(tmp_
         assert (out / folder / "summary.txt").is_file() and (out / folder / "run.json").is_file()
     assert (out / "tuned" / "computed_torque.nc").is_file()
     assert "contact_analytic" in (out / "contact" / "scenario.toml").read_text()
+    # the CSV tables: every row of the reproduction in summary.csv, each folder's beside it,
+    # rows named as in the printed table; the results page (from the files) shows each as is
+    import pandas as pd
+
+    from pmarm.report.html import write_report
+    from tests.report.test_html import assert_tables_are_their_csv
+
+    assert set(pd.read_csv(out / "summary.csv", index_col=0).index) == set(rows)
+    assert "pd, tuned gains" in pd.read_csv(out / "tuned" / "summary.csv", index_col=0).index
+    n, page = assert_tables_are_their_csv(write_report(out))
+    assert {"summary.csv", "learning.csv", "tuned/summary.csv", "tuned/pd_trials.csv",
+            "contact/learning.csv"} <= {t["csv"] for t in page.tables.values()}
     # resuming the whole reproduction runs nothing again
     assert main(["reproduce", "--resume", str(out), "--no-figures"]) == 0
     assert capsys.readouterr().err.count("complete in") == len(rows)

@@ -4,7 +4,7 @@ registered scenarios' names and the defaults of ``pmarm run`` and ``pmarm reprod
 ``pmarm --help`` reads them without importing numpy, numba, scipy or xarray.
 """
 
-__all__ = ["REGISTERED", "CONTROLLERS", "OUT", "REPRODUCE_RECORD"]
+__all__ = ["REGISTERED", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "BASE_FRAME", "BASE_FRAME_DEFINITION"]
 
 #: the registered scenarios: name -> the constructor of
 #: :class:`~pmarm.experiment.named.NamedScenarios` that makes it (``Scenario.<constructor>()``;
@@ -19,3 +19,10 @@ OUT = "results"
 #: what ``pmarm reproduce`` keeps of each trial's time series without ``--record``: the last
 #: trial's, which the figures draw (the tables count every trial's figures of merit)
 REPRODUCE_RECORD = "last"
+
+#: the frame of every position and pose of the arm pmarm reads and gives (fk, ik, the
+#: pictures of the arm): B_0 of :mod:`pmarm.kinematics.arm`, PMA 1 at beta = 0
+#: (:mod:`pmarm.kinematics.pcc`)
+BASE_FRAME = "arm base frame B0"
+BASE_FRAME_DEFINITION = ("origin at the centre of section 1's base plate, z along the unbent "
+                         "arm, x towards PMA 1")

@@ -21,7 +21,7 @@ import threading
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from ._defaults import CONTROLLERS, OUT, REGISTERED, REPRODUCE_RECORD
+from ._defaults import BASE_FRAME, BASE_FRAME_DEFINITION, CONTROLLERS, OUT, REGISTERED, REPRODUCE_RECORD
 
 if TYPE_CHECKING:
     import numpy as np
@@ -92,9 +92,8 @@ def _describe_arm(arm: Arm, what: str) -> str:
 
 #: the frame of every position and pose ``pmarm fk`` and ``pmarm ik`` read and print
 #: (:mod:`pmarm.kinematics.arm`: ``B_0``; :mod:`pmarm.kinematics.pcc`: PMA 1 at ``beta = 0``)
-FRAME = ("the arm's base frame: origin at the centre of section 1's base plate, z along the "
-         "unbent arm, x towards PMA 1 (the plants hang the arm from the SCARA's flange or the "
-         "fixed base, z along -Y)")
+FRAME = (f"the {BASE_FRAME}: {BASE_FRAME_DEFINITION} (the plants hang the arm from the "
+         f"SCARA's flange or the fixed base, z along -Y)")
 
 
 def _cmd_fk(args: argparse.Namespace) -> int:
@@ -215,7 +214,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from ._io import write_atomic
     from .control import check_name
     from .experiment import SCENARIOS, Scenario
-    from .experiment.results import write_netcdf
+    from .experiment.results import file_stem, write_netcdf
     from .experiment.settings import apply_settings
     from .experiment.tuning import GAINS, cost_definition, tune
     from .pipeline import folders
@@ -266,7 +265,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         t = tune(scenario, name, budget=args.budget, trials=args.trials, workers=args.workers,
                  gains=args.gains, out=out, progress=progress)
         results.append(t)
-        write_netcdf(t.history, out / f"{name.replace(':', '.')}_history.nc")
+        write_netcdf(t.history, out / f"{file_stem(name)}_history.nc")
         progress(f"{name}: cost {t.start_cost:.4g} -> {t.cost:.4g} in {t.runs} runs")
     # tuned.toml: the whole scenario with the tuned gains, those of this run and those the
     # folder's histories hold of the controllers tuned there before

@@ -357,4 +357,4 @@ def test_plot_arm_draws_plates_base_and_scara_in_the_arm_base_frame(paper):
     np.testing.assert_allclose(np.stack([x, y, z], -1),
                                scara_links(Scenario.paper().analytic.scara_link_lengths, q[:2]))
     assert "B_0" in ax.get_xlabel() and "B_0" in ax.get_zlabel()
-    assert "arm base frame $B_0$ (pmarm fk" in fig._suptitle.get_text()
+    assert "arm base frame B0 (pmarm fk" in fig._suptitle.get_text()

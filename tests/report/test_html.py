@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import shutil
+from decimal import Decimal
 from html.parser import HTMLParser
 
 import numpy as np
@@ -16,6 +17,15 @@ import pytest
 import pmarm
 from pmarm.experiment import Scenario
 from pmarm.report.html import write_report
+
+
+def pmarm_colour(name: str) -> str:
+    """Controller ``name``'s colour on the page (the figures'), as #rrggbb."""
+    from matplotlib.colors import to_hex
+
+    from pmarm.report.figures import colour
+
+    return to_hex(colour(name))
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
@@ -31,7 +41,8 @@ def run(tmp_path_factory):
 
 
 class _Tables(HTMLParser):
-    """Every table of the page: {id: [[(text, data-value or None), ...] per body row]}."""
+    """Every table of the page: {id: {"csv": file, "head": [...], "rows": [[(text, data-value
+    or None), ...] per body row]}}, and the figures' file names."""
 
     def __init__(self):
         super().__init__()
@@ -41,10 +52,10 @@ class _Tables(HTMLParser):
         a = dict(attrs)
         if tag == "table":
             self._id = a["id"]
-            self.tables[self._id] = []
+            self.tables[self._id] = {"csv": a.get("data-csv"), "head": [], "rows": []}
         elif tag == "tr" and self._id is not None:
             self._row = []
-        elif tag == "td" and self._row is not None:
+        elif tag in ("td", "th") and self._row is not None:
             self._cell = [a.get("data-value"), ""]
         elif tag == "img":
             self.imgs.append(a.get("data-file"))
@@ -54,19 +65,44 @@ class _Tables(HTMLParser):
             self._cell[1] += data
 
     def handle_endtag(self, tag):
-        if tag == "td" and self._cell is not None:
+        if tag in ("td", "th") and self._cell is not None:
             self._row.append((self._cell[1], self._cell[0]))
             self._cell = None
         elif tag == "tr" and self._row is not None:
-            if self._row:
-                self.tables[self._id].append(self._row)
+            t = self.tables[self._id]
+            if t["head"] or not self._row:
+                t["rows"].append(self._row)
+            else:
+                t["head"] = [text for text, _ in self._row]
             self._row = None
         elif tag == "table":
             self._id = None
 
 
-def _values(rows) -> np.ndarray:
-    return np.array([[float(v) for _, v in r if v is not None] for r in rows])
+def assert_tables_are_their_csv(page):
+    """Each table of the results page ``page`` is the CSV file it names: its rows (by label)
+    and headers, its numbers unrounded (``data-value``) and as shown (rounded, or ``-`` for a
+    missing one). Returns the number of tables checked."""
+    p = _Tables()
+    p.feed(page.read_text())
+    assert p.tables
+    for tid, t in p.tables.items():
+        fr = pd.read_csv(page.parent / t["csv"], index_col=0, dtype=str, keep_default_na=False)
+        assert t["head"] == [fr.index.name, *fr.columns], tid
+        assert [r[0][0] for r in t["rows"]] == list(fr.index), tid
+        for r, (_, want) in zip(t["rows"], fr.iterrows(), strict=True):
+            for (text, value), column in zip(r[1:], fr.columns, strict=True):
+                if value is None:  # a text cell
+                    assert text == want[column], (tid, column)
+                    continue
+                v = float(want[column]) if want[column] else float("nan")
+                assert np.array_equal(float(value), v, equal_nan=True), (tid, column)
+                if np.isnan(v):
+                    assert text == "-", (tid, column)
+                else:  # shown rounded to its last digit (the text tables' format)
+                    unit = 10.0 ** Decimal(text).as_tuple().exponent
+                    assert abs(float(text) - v) <= 0.5 * unit * (1 + 1e-9), (tid, column)
+    return len(p.tables), p
 
 
 def _csv_numbers(path) -> np.ndarray:
@@ -91,13 +127,10 @@ def test_a_run_writes_the_page_and_the_csv_tables(run):
 
 def test_the_page_holds_every_table_figure_and_the_scenario(run):
     text = run.page.read_text()
-    p = _Tables()
-    p.feed(text)
-    # the tables' numbers are summary.csv's and the trial CSVs', unrounded
-    np.testing.assert_array_equal(_values(p.tables["summary0"]), _csv_numbers(run.out / "summary.csv"))
-    for stem in ("ilbc", "pd"):
-        np.testing.assert_array_equal(_values(p.tables[f"trials0-{stem}"]),
-                                      _csv_numbers(run.out / f"{stem}_trials.csv"))
+    # the comparison, learning and trial tables, each the CSV beside it
+    n, p = assert_tables_are_their_csv(run.page)
+    assert n == 4 and {t["csv"] for t in p.tables.values()} == {
+        "summary.csv", "learning.csv", "ilbc_trials.csv", "pd_trials.csv"}
     pngs = sorted(f.name for f in run.out.glob("*.png"))
     assert pngs and sorted(p.imgs) == pngs
     assert 'name = "paper"' in text and "T = 0.6" in text  # the scenario as TOML
@@ -110,8 +143,11 @@ def test_the_page_holds_every_table_figure_and_the_scenario(run):
 def test_report_of_a_folder_that_is_not_a_run_is_refused(tmp_path):
     with pytest.raises(ValueError, match="holds no pmarm results file"):
         write_report(tmp_path)
-    with pytest.raises(ValueError, match="is not a folder"):
+    with pytest.raises(ValueError, match="does not exist"):
         write_report(tmp_path / "nothing")
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ValueError, match="is not a folder"):
+        write_report(tmp_path / "file")
 
 
 @pytest.mark.skipif(CHROMIUM is None or DRIVER is None,
@@ -142,19 +178,30 @@ def test_the_page_renders_in_headless_chromium(run):
                                   "i => [i.dataset.file, i.complete && i.naturalWidth > 0])")
         pngs = sorted(f.name for f in run.out.glob("*.png"))
         assert sorted(f for f, _ in imgs) == pngs and all(ok for _, ok in imgs)
+        # nothing fetched: every resource the page loaded is in the file
+        assert drv.execute_script("return performance.getEntriesByType('resource')"
+                                  ".map(e => e.name)") == []
         # the tables as the browser shows them are summary.csv's numbers
         shown = drv.execute_script(
-            "return [...document.querySelectorAll('#summary0 tbody tr')].map(r => "
+            "return [...document.querySelectorAll('#summary-0 tbody tr')].map(r => "
             "[...r.querySelectorAll('td[data-value]')].map(c => parseFloat(c.dataset.value)))")
         np.testing.assert_array_equal(np.array(shown, float), _csv_numbers(run.out / "summary.csv"))
         # the 3D view: a WebGL canvas, drawn (not one colour)
         scene = drv.find_element(By.CSS_SELECTOR, "#arm0 .gl-container canvas")
         drv.execute_script("arguments[0].scrollIntoView()", scene)
-        shot = np.asarray(Image.open(io.BytesIO(scene.screenshot_as_png)).convert("RGB"))
+
+        def pixels():
+            return np.asarray(Image.open(io.BytesIO(scene.screenshot_as_png)).convert("RGB"))
+
+        shot = pixels()
         colours, counts = np.unique(shot.reshape(-1, 3), axis=0, return_counts=True)
         # a slender arm in a cube of axes: a few per cent of the canvas, in many shades
         assert shot.size and len(colours) > 20 and counts.max() < 0.99 * counts.sum()
-        # scrubbing the time: the slider's last frame moves the arm (the drawn tip changes)
+        # the arm in the controller's colour (its backbone, PMAs and plates), not axes alone
+        colour = np.array([int(pmarm_colour("ilbc")[i:i + 2], 16) for i in (1, 3, 5)])
+        assert (np.abs(shot.astype(int) - colour).sum(axis=2) < 40).sum() > 200
+        # scrubbing the time: the slider's last frame moves the arm (the drawn tip changes,
+        # and so do the canvas's pixels)
         tip = ("const g = document.getElementById('arm0'); "
                "const x = Array.from(g._fullData[0].x); return x[x.length - 1];")
         before = drv.execute_script(tip)
@@ -169,6 +216,7 @@ def test_the_page_renders_in_headless_chromium(run):
         WebDriverWait(drv, 20).until(lambda d: d.execute_script("return window.animated"))
         assert drv.execute_script("return window.animated") == "done"
         assert drv.execute_script(tip) != before
+        assert not np.array_equal(pixels(), shot)
         assert [e for e in drv.get_log("browser") if e["level"] == "SEVERE"] == []
     finally:
         drv.quit()

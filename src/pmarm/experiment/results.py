@@ -40,7 +40,7 @@ from .._io import write_with
 from .._version import __version__
 from .scenario import Scenario
 
-__all__ = ["trial_dataset", "metrics", "masked", "unmasked", "save", "load", "channel_names",
+__all__ = ["trial_dataset", "metrics", "masked", "unmasked", "save", "load", "file_stem", "channel_names",
            "CHANNEL_UNITS"]
 
 
@@ -457,9 +457,17 @@ _MASKED = ("q", "qd", "q_meas", "qd_meas", "u", "blf", "p", "p_cmd", "F_measured
            "x_r_measured")
 
 
+def file_stem(name: str) -> str:
+    """The stem of controller ``name``'s files (``<stem>.nc``, ``<stem>_trials.csv``,
+    ``checkpoints/<stem>/``): the name, a class of your own (``package.module:Class``) with
+    ``.`` for ``:``, which some file systems refuse."""
+    return str(name).replace(":", ".")
+
+
 def masked(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` with the measured and commanded samples after each trial's end set to NaN (for
-    statistics and plots; the saved arrays hold zeros there). :func:`load` returns this."""
+    statistics and plots; a run holds zeros there, a file its fill value, NaN). :func:`load`
+    returns this."""
     _check_results(ds)
     return ds.assign(_masked_changes(ds))  # one update (a new dataset; ds is left as it is)
 

@@ -53,6 +53,7 @@ import xarray as xr
 from .._io import write_atomic
 from .._version import __version__
 from ..control import LawView, check_name
+from .results import file_stem
 from .scenario import Scenario
 from .settings import apply_settings, get_setting, split_path
 from .sweep import run_batch
@@ -185,7 +186,7 @@ def tune(scenario: Scenario, controller: str, *, budget: int = 40, trials: int |
     trials = scenario.trials if trials is None else trials
     workers = workers or os.cpu_count() or 1
     d = len(gains)
-    log = Path(out) / f"{controller.replace(':', '.')}.json" if out is not None else None
+    log = Path(out) / f"{file_stem(controller)}.json" if out is not None else None
 
     key = json.dumps([scenario.toml(), controller, trials, gains, weight, __version__],
                      sort_keys=True)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .._io import write_atomic
 from ..experiment import Scenario, _compiled
-from ..experiment.results import metrics
+from ..experiment.results import file_stem, metrics
 from . import folders, plan, resources, runner
 
 __all__ = ["RunResult", "reproduce", "run", "resume_command"]
@@ -309,7 +309,7 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
             results = done
             text = [trial_table(name, ds) for name, ds in done.items()]
         rows.update({plan.row_label(name, p): ds for name, ds in done.items()})
-        paths.update({plan.row_label(name, p): folder / f"{name.replace(':', '.')}.nc"
+        paths.update({plan.row_label(name, p): folder / f"{file_stem(name)}.nc"
                       for name in done})
     if rows:
         text.append("last trial of each controller (samples at psi: all trials)\n"
@@ -329,8 +329,12 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
     if figures and rows and not short:
         from ..report.html import write_report
 
-        page = write_report(out, {paths[label]: ds for label, ds in rows.items()})
-        progress(f"wrote the results page {page}")
+        try:  # the results are saved: a page that cannot be drawn is said, not fatal
+            page = write_report(out, {paths[label]: ds for label, ds in rows.items()})
+            progress(f"wrote the results page {page}")
+        except Exception as exc:  # any failure of an optional output
+            progress(f"the results page was not written ({type(exc).__name__}: {exc}); "
+                     f"pmarm report {out} tries again")
     statuses = {label: tuple(str(s) for s in ds["status"].values) for label, ds in rows.items()}
     return RunResult(out=out, report=report, datasets=rows, paths=paths, statuses=statuses,
                      figures=tuple(figs), summary=out / "summary.txt", interrupted=short,

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..experiment import Scenario, load
+from ..experiment.results import file_stem
 
 __all__ = ["check_folder", "check_file", "make_folder", "refuse_another_run", "clear_run",
            "load_results", "trials_done"]
@@ -23,7 +24,7 @@ __all__ = ["check_folder", "check_file", "make_folder", "refuse_another_run", "c
 
 def trials_done(folder, scenario, name: str) -> int:
     """Trials of ``name`` finished in ``folder``: its results file's, else its checkpoint's."""
-    stem = name.replace(":", ".")
+    stem = file_stem(name)
     final = folder / f"{stem}.nc"
     if final.is_file():
         return int(load_results(final, "--resume").sizes["trial"])
@@ -125,7 +126,7 @@ def refuse_another_run(out, scenario, plan: dict, command: str) -> None:
     """Refuse an ``--out`` that holds the results of another run (another scenario, other
     controllers or trials): the folder would mix two runs. The same run again is fine (it
     writes the same files)."""
-    stems = [c.replace(":", ".") for c in plan["controllers"]]
+    stems = [file_stem(c) for c in plan["controllers"]]
     markers = [out / "run.json", out / "scenario.toml"] + [out / f"{s}.nc" for s in stems]
     if not any(p.exists() for p in markers):
         return
@@ -205,7 +206,7 @@ def clear_run(out, controllers=()) -> None:
         named, extras = saved.get("controllers", []), saved.get("extras", [])
     except (OSError, ValueError, AttributeError):
         named, extras = [], []
-    stems = {str(c).replace(":", ".") for c in [*controllers, *(
+    stems = {file_stem(c) for c in [*controllers, *(
         named if isinstance(named, list) else [])]}
     for stem in stems:
         if "/" in stem or os.sep in stem or stem.startswith("."):

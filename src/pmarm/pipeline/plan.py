@@ -21,7 +21,9 @@ from .._io import write_atomic
 from ..control import check_name
 from ..experiment import SCENARIOS, Scenario
 from ..experiment.checkpoint import Checkpoint
+from ..experiment.results import file_stem
 from ..experiment.tuning import GAINS
+from ..report.table import row_label
 from . import folders
 
 __all__ = ["Request", "CONTROLLERS", "OUT", "REPRODUCE_RECORD", "CONTACT_TRIALS", "REALISTIC_TRIALS",
@@ -154,7 +156,7 @@ def resumed_sets(req: Request) -> tuple:
     removed = []  # per controller: finished, its checkpoints removed
     for folder, sc, p in sets:
         for name in p["controllers"]:
-            stem = name.replace(":", ".")
+            stem = file_stem(name)
             Checkpoint(folder / "checkpoints" / stem, sc.toml(), name).check()  # before writing
             have = folders.trials_done(folder, sc, name)  # also: its results file is one
             finished = (folder / f"{stem}.nc").is_file() and not (
@@ -230,11 +232,6 @@ def _reproduction_extras(controllers, trials) -> list:
         out.append(("contact_mujoco", Scenario.contact_demo(),
                     dict(contact, label="contact, MuJoCo")))
     return out
-
-
-def row_label(name: str, plan: dict) -> str:
-    """The row of controller ``name`` of a folder with ``plan`` in the tables."""
-    return f"{name}, {plan['label']}" if plan.get("label") else name
 
 
 def save_plan(out, scenario, plan: dict) -> None:

@@ -12,6 +12,8 @@ from concurrent.futures import ThreadPoolExecutor
 from .._io import write_atomic
 from ..experiment import run_trials, save
 from ..experiment.checkpoint import Checkpoint
+from ..experiment.results import file_stem
+from ..report.table import row_label
 from . import folders
 
 __all__ = ["run_set", "complete", "draw"]
@@ -48,7 +50,7 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
                      f"controller of this run")
 
     def one(name: str):
-        stem = name.replace(":", ".")  # a class of your own, package.module:Class
+        stem = file_stem(name)
         final = out / f"{stem}.nc"
         want = by.get(name, trials) or scenario.trials
         if resuming and final.is_file():
@@ -102,7 +104,9 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
     text.append("last trial of each controller (samples at psi: all trials)\n"
                 + comparison_table(results))
     write_atomic(out / "summary.txt", ("\n\n".join(text) + "\n").encode())
-    write_csv(out, results, {name: name.replace(":", ".") for name in results})
+    # the CSV rows are named as in the page and the reproduction's tables ("pd, tuned gains")
+    labelled = {row_label(name, plan): ds for name, ds in results.items()}
+    write_csv(out, labelled, {row_label(name, plan): file_stem(name) for name in results})
     return results, list(figs)
 
 

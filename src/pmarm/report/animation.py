@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .._defaults import BASE_FRAME
 from .._io import write_atomic
 from ..experiment.results import check_trial, masked, sample_step
 from ..experiment.scenario import Scenario
@@ -31,7 +32,7 @@ _NO_GL = ("offscreen rendering needs an OpenGL backend: set MUJOCO_GL=egl (with 
 
 
 #: the frame the pictures show, said on every frame
-FRAME = "arm base frame B0 (pmarm fk): x right, z down"
+FRAME = f"{BASE_FRAME} (pmarm fk): x right, z down"
 
 
 def _camera_xml(model_xml: str, reach: float = 0.5, scara: bool = True) -> str:

@@ -24,6 +24,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
+from .._defaults import BASE_FRAME
 from .._io import write_with
 from ..experiment.results import check_trial, masked, sample_step
 from ..experiment.scenario import Scenario
@@ -110,7 +111,7 @@ def scara_links(links: tuple[float, float], angles) -> np.ndarray:
 
 
 #: the name of the frame on the pictures
-FRAME = "arm base frame $B_0$ (pmarm fk; z drawn down: the arm hangs)"
+FRAME = f"{BASE_FRAME} (pmarm fk; z drawn down: the arm hangs)"
 
 
 def _view(ax, allp: np.ndarray) -> None:

@@ -25,12 +25,21 @@ import numpy as np
 import xarray as xr
 
 from .._io import write_atomic
-from .table import _COMPARE, _COUNTS, _TRIAL, _TRIAL_UNITS, cell, comparison_frame, trial_frame
+from .arm_view import FRAME
+from .table import (
+    _COMPARE,
+    _COUNTS,
+    _TRIAL,
+    _TRIAL_UNITS,
+    cell,
+    comparison_frame,
+    learning_frame,
+    trial_frame,
+)
 
 __all__ = ["write_report", "folder_rows"]
 
-#: the frame of the 3D view, plot-arm's (:data:`.arm_view.FRAME`)
-_FRAME = "arm base frame B0 (pmarm fk; z drawn down: the arm hangs; m)"
+
 #: frames of the 3D view along a trial, and slices drawn per section
 _FRAMES, _SLICES = 41, 11
 #: the page's style (no script: plotly writes the only JavaScript on the page)
@@ -54,14 +63,15 @@ def folder_rows(folder: Path, loaded=None) -> tuple[dict, dict, dict]:
     order of its ``run.json`` (or, without one, every results file in the folder, by name).
     ``loaded``: ``{results file: dataset}`` already in memory (read again otherwise)."""
     from ..experiment import load
-    from ..pipeline.plan import row_label
+    from ..experiment.results import file_stem
+    from .table import row_label
 
     try:
         plan = json.loads((folder / "run.json").read_text())
     except (OSError, ValueError):
         plan = {}
     if plan.get("controllers"):
-        stems = {name: name.replace(":", ".") for name in plan["controllers"]}
+        stems = {name: file_stem(name) for name in plan["controllers"]}
     else:
         stems = {p.stem: p.stem for p in sorted(folder.glob("*.nc"))}
     rows, files = {}, {}
@@ -79,11 +89,13 @@ def write_report(out: str | Path, loaded=None) -> Path:
     sub-folders included), atomically; returns its path. ``loaded``: ``{results file:
     dataset}`` of files already in memory (the run that wrote them)."""
     out = Path(out)
+    if not out.exists():
+        raise ValueError(f"{str(out)!r} does not exist (a folder of pmarm run or reproduce)")
     if not out.is_dir():
-        raise ValueError(f"out {str(out)!r} is not a folder of pmarm run or reproduce")
+        raise ValueError(f"{str(out)!r} is not a folder (a folder of pmarm run or reproduce)")
     rows, stems, plan = folder_rows(out, loaded)
     if not rows:
-        raise ValueError(f"out {str(out)!r} holds no pmarm results file (*.nc)")
+        raise ValueError(f"{str(out)!r} holds no pmarm results file (*.nc)")
     sets = [(out, "", rows, stems, plan)]
     for sub in plan.get("extras", []):
         r, s, p = folder_rows(out / sub, loaded)
@@ -91,22 +103,44 @@ def write_report(out: str | Path, loaded=None) -> Path:
             sets.append((out / sub, sub, r, s, p))
     page = _Page()
     body = []
-    for i, (folder, sub, r, s, p) in enumerate(sets):
-        body.append(_folder_section(page, folder, sub, r, s, p, i))
-    from .. import __version__
+    if len(sets) > 1:  # a reproduction: summary.csv and learning.csv hold the rows of every run
+        every = {label: ds for *_, r, _, _ in sets for label, ds in r.items()}
+        body.append('<section id="all"><h2>Every run</h2>' + _tables(every, "", "all")
+                    + "</section>")
+    for i, (folder, sub, r, s, _) in enumerate(sets):
+        body.append(_folder_section(page, out, folder, sub, r, s, i, tables=len(sets) == 1 or i > 0))
+    from .._version import __version__
 
+    name = html.escape(out.resolve().name)
     nav = "".join(f'<a href="#set{i}">{html.escape(sub or "main run")}</a>'
                   for i, (_, sub, *_) in enumerate(sets))
+    if len(sets) > 1:
+        nav = '<a href="#all">every run</a>' + nav
     text = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-            f"<title>pmarm results: {html.escape(out.name)}</title><style>{_STYLE}</style>"
-            f"</head><body><h1>pmarm results: {html.escape(out.name)}</h1>"
+            f"<title>pmarm results: {name}</title><style>{_STYLE}</style>"
+            f"</head><body><h1>pmarm results: {name}</h1>"
             f'<p class="version">pmarm {html.escape(__version__)}; every number below is read '
-            f"from the results files of this folder (tables as in summary.csv and "
-            f"&lt;controller&gt;_trials.csv).</p><nav>{nav}</nav>" + "".join(body)
-            + "</body></html>\n")
+            f"from the results files of this folder; each table is the CSV file it names."
+            f"</p><nav>{nav}</nav>" + "".join(body) + "</body></html>\n")
     path = out / "index.html"
     write_atomic(path, text.encode())
     return path
+
+
+def _tables(rows: dict, rel: str, tag: str) -> str:
+    """The comparison and the learning table of ``rows``: ``summary.csv`` and ``learning.csv``
+    of the folder ``rel`` (relative to the page)."""
+    return ("<h3>Last trial of each controller</h3>"
+            + _table(comparison_frame(rows), _comparison_formats(), f"summary-{tag}",
+                     rel + "summary.csv")
+            + "<h3>Learning</h3>"
+            + _table(learning_frame(rows), _LEARNING, f"learning-{tag}", rel + "learning.csv"))
+
+
+#: how the learning table shows its numbers (:func:`.table.learning_frame`)
+_LEARNING = {"counted": "d", "RMS PMA first (mm)": ".3f", "RMS PMA last (mm)": ".4f",
+             "RMS reduction": ".1f", "peak PMA first (mm)": ".3f", "peak PMA last (mm)": ".4f",
+             "peak reduction": ".1f", "to 10x RMS": "d"}
 
 
 class _Page:
@@ -126,20 +160,27 @@ class _Page:
                            validate=not isinstance(fig, dict), auto_play=False)
 
 
-def _folder_section(page, folder, sub, rows, stems, plan, i) -> str:
+def _folder_section(page, out, folder, sub, rows, stems, i, tables: bool = True) -> str:
+    """One folder's section; ``tables``: with its comparison and learning tables (a
+    reproduction's main folder has its rows in the table of every run)."""
     title = sub or "main run"
+    rel = "" if folder == out else folder.relative_to(out).as_posix() + "/"
     parts = [f'<section id="set{i}"><h2>{html.escape(title)}</h2>']
     parts.append(_statuses(rows))
-    parts.append("<h3>Last trial of each controller</h3>"
-                 + _table(comparison_frame(rows), _comparison_formats(), f"summary{i}"))
-    parts.append("<h3>Learning</h3>" + page.plot(_learning_figure(rows), f"learning{i}"))
-    parts.append("<h3>Tracking error of the last trial</h3>" + page.plot(_error_figure(rows), f"error{i}"))
+    if tables:
+        parts.append(_tables(rows, rel, str(i)))
+    else:
+        parts.append('<p>Its tables are in <a href="#all">every run</a>\'s.</p>')
+    parts.append("<h3>Learning curves</h3>" + page.plot(_learning_figure(rows), f"learning{i}"))
+    parts.append("<h3>Tracking error of the last trial</h3>"
+                 + page.plot(_error_figure(rows), f"error{i}"))
     arm = _arm_figure(rows)
     if arm is not None:
         parts.append("<h3>The arm along the last trial</h3>" + page.plot(arm, f"arm{i}"))
     for label, ds in rows.items():
         parts.append(f"<h3>Trials: {html.escape(label)}</h3>"
-                     + _table(trial_frame(ds), _trial_formats(), f"trials{i}-{stems[label]}"))
+                     + _table(trial_frame(ds), _trial_formats(), f"trials{i}-{stems[label]}",
+                              f"{rel}{stems[label]}_trials.csv"))
     figs = sorted(folder.glob("*.png"))
     if figs:
         parts.append("<h3>Figures</h3>" + "".join(_image(p) for p in figs))
@@ -173,9 +214,10 @@ def _trial_formats() -> dict:
     return {f"{h} ({_TRIAL_UNITS[k]})": ("d" if k in _COUNTS else ".3e") for k, h, _ in _TRIAL}
 
 
-def _table(frame, formats: dict, table_id: str) -> str:
-    """An HTML table of ``frame``: numbers shown as the text tables show them, each one's
-    unrounded value (as the CSV holds it) in ``data-value``."""
+def _table(frame, formats: dict, table_id: str, csv: str) -> str:
+    """An HTML table of ``frame``, the table of the file ``csv`` (relative to the page, named
+    in ``data-csv``): numbers shown as the text tables show them, each one's unrounded value
+    (as the CSV holds it) in ``data-value``."""
     head = (f'<th class="text">{html.escape(str(frame.index.name))}</th>'
             + "".join(f'<th class="{"text" if c not in formats else "num"}">'
                       f"{html.escape(str(c))}</th>" for c in frame.columns))
@@ -189,9 +231,9 @@ def _table(frame, formats: dict, table_id: str) -> str:
             else:
                 cells.append(f'<td class="text">{html.escape(str(v))}</td>')
         status = str(r.get("status", r.get("last trial", "ok")))
-        cls = ' class="early"' if status != "ok" else ""
+        cls = ' class="early"' if status not in ("ok", "nan") and status.strip() else ""
         body.append(f"<tr{cls}>" + "".join(cells) + "</tr>")
-    return (f'<table id="{html.escape(table_id)}" data-csv="{html.escape(table_id)}">'
+    return (f'<table id="{html.escape(table_id)}" data-csv="{html.escape(csv)}">'
             f"<thead><tr>{head}</tr></thead><tbody>" + "".join(body) + "</tbody></table>")
 
 
@@ -206,36 +248,38 @@ def _colours(rows: dict) -> dict:
 
 
 def _learning_figure(rows: dict):
-    """RMS and peak PMA error on ``[rho, T]`` per trial, every row, log scale (mm)."""
+    """RMS and peak PMA error on ``[rho, T]`` per counted trial (:func:`.table.counted`:
+    ``ilc_gradient`` per iteration, as ``learning.csv`` and ``learning_curve.png``), every row,
+    log scale (mm)."""
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
     from ..experiment.results import metrics
+    from .table import counted
 
     col = _colours(rows)
     fig = make_subplots(rows=1, cols=2, subplot_titles=("RMS PMA error on [rho, T] (mm)",
                                                         "peak PMA error on [rho, T] (mm)"))
     for label, ds in rows.items():
-        m = metrics(ds)
-        trial = ds["trial"].values
+        m, keep = metrics(ds), counted(ds)
+        x = (ds["iteration"] if "iteration" in ds else ds["trial"]).values[keep]
+        st = [str(v) for v in ds["status"].values[keep]]
         for j, key in enumerate(("rms_s1_pma", "max_s1_pma")):
-            y = m[key].values * 1e3
-            st = [str(s) for s in ds["status"].values]
             fig.add_trace(go.Scatter(
-                x=trial, y=y, mode="lines+markers", name=label, legendgroup=label,
-                showlegend=j == 0, line={"color": col[label]}, customdata=st,
-                hovertemplate="trial %{x}: %{y:.4g} mm<br>%{customdata}<extra>" + label
-                + "</extra>"), row=1, col=j + 1)
+                x=x, y=m[key].values[keep] * 1e3, mode="lines+markers", name=_plain(label),
+                legendgroup=label, showlegend=j == 0, line={"color": col[label]},
+                customdata=st, hovertemplate="%{x}: %{y:.4g} mm<br>%{customdata}<extra>"
+                + _plain(label) + "</extra>"), row=1, col=j + 1)
     fig.update_yaxes(type="log")
-    fig.update_xaxes(title_text="trial")
+    fig.update_xaxes(title_text="trial (ilc_gradient: iteration)")
     fig.update_layout(height=380, margin={"t": 40, "b": 40})
     return fig
 
 
 def _last_kept(ds: xr.Dataset):
     """The last trial whose series the file keeps: ``(index, {"q": (time, channel), "x_ref":
-    ...})``, NaN after the trial's end (as :func:`pmarm.load` masks them); None when no trial
-    kept them or its first sample is past its end."""
+    ..., "end": its last sample})``, NaN after the trial's end (as :func:`pmarm.load` masks
+    them); None when no trial kept them or its first sample is past its end."""
     if "q" not in ds or "x_ref" not in ds:
         return None
     kept = (np.nonzero(ds["recorded"].values > 0)[0] if "recorded" in ds
@@ -248,7 +292,7 @@ def _last_kept(ds: xr.Dataset):
     if not valid.any():
         return None
     return k, {v: np.where(valid[:, None], ds[v].isel(trial=k).values, np.nan)
-               for v in ("q", "x_ref")}
+               for v in ("q", "x_ref")} | {"end": int(np.nonzero(valid)[0][-1])}
 
 
 def _error_figure(rows: dict, points: int = 1500):
@@ -266,9 +310,10 @@ def _error_figure(rows: dict, points: int = 1500):
         step = max(1, s1.shape[0] // points)
         t = ds["time"].values[::step]
         y = np.linalg.norm(s1[::step], axis=1) * 1e3
-        fig.add_trace(go.Scatter(x=t, y=y, mode="lines", name=label, line={"color": col[label]},
-                                 hovertemplate="t = %{x:.3f} s: %{y:.4g} mm<extra>" + label
-                                 + "</extra>"))
+        fig.add_trace(go.Scatter(x=t, y=y, mode="lines", name=_plain(label),
+                                 line={"color": col[label]},
+                                 hovertemplate="t = %{x:.3f} s: %{y:.4g} mm<extra>"
+                                 + _plain(label) + "</extra>"))
     fig.update_layout(height=340, xaxis_title="time (s)",
                       yaxis_title="|s1| of the PMA lengths (mm)", margin={"t": 20, "b": 40})
     return fig
@@ -291,7 +336,8 @@ def _arm_figure(rows: dict):
         t = ds["time"].values
         if times is None:  # the frames' times: the whole trial (one that ended early holds)
             times = t[np.unique(np.linspace(0, t.size - 1, _FRAMES).round().astype(int))]
-        idx = np.minimum(np.searchsorted(t, times - 1e-12), t.size - 1)
+        # past a trial's end its frames hold its last sample
+        idx = np.minimum(np.searchsorted(t, times - 1e-12), d["end"])
         sc = Scenario.from_toml_text(ds.attrs["scenario"], "the results' scenario")
         shown.append((label, _shapes(sc, d, idx), str(ds["status"].values[k]) == "ok"))
     if not shown:
@@ -310,7 +356,7 @@ def _arm_figure(rows: dict):
         out = []
         for k, (label, sh, ok) in enumerate(shown):
             vis = True if k == 0 else "legendonly"
-            name = label if ok else f"{label} (ended early; holds its last state)"
+            name = _plain(label if ok else f"{label} (ended early; holds its last state)")
             for what, style in (("backbone", {"width": 6}),
                                 ("reference", {"width": 3, "dash": "dash"}),
                                 ("pmas", {"width": 2}), ("plates", {"width": 3})):
@@ -320,14 +366,14 @@ def _arm_figure(rows: dict):
                     "mode": "lines", "name": name, "legendgroup": label,
                     "showlegend": what == "backbone", "visible": vis,
                     "line": {"color": col[label] if what != "reference" else "#444", **style},
-                    "hovertemplate": f"{label}, {what}<br>x %{{x:.4f}} m, y %{{y:.4f}} m, "
+                    "hovertemplate": f"{_plain(label)}, {what}<br>x %{{x:.4f}} m, y %{{y:.4f}} m, "
                                      f"z %{{z:.4f}} m<extra>t = {times[j]:.3f} s</extra>"})
         return out
 
     rng = [[float(m - h), float(m + h)] for m, h in zip(mid, half, strict=True)]
     layout = {
         "height": 620, "margin": {"t": 30, "b": 10},
-        "title": {"text": f"{_FRAME}; solid measured, dashed reference"},
+        "title": {"text": f"{FRAME}, m; solid measured, dashed reference"},
         "scene": {"xaxis": {"range": rng[0], "title": {"text": "x_B0 (m)"}},
                   "yaxis": {"range": rng[1], "title": {"text": "y_B0 (m)"}},
                   "zaxis": {"range": rng[2], "title": {"text": "z_B0 (m)"}},
@@ -391,6 +437,12 @@ def _pmas_and_plates(arm, fr: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarr
     pl = np.stack([np.concatenate([x for rim, _ in plates(arm, row) for x in (rim, gap)])
                    for row in lengths])
     return pm.reshape(F, -1, 3), pl
+
+
+def _plain(label: str) -> str:
+    """A label as plotly's legend and hover text show it literally (they read ``<...>`` as
+    markup and ``%{...}`` as a field)."""
+    return html.escape(str(label)).replace("%", "&#37;")
 
 
 def _image(path: Path) -> str:

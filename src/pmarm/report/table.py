@@ -9,7 +9,7 @@ import xarray as xr
 from ..experiment.results import metrics
 
 __all__ = ["trial_table", "trial_frame", "paper_comparison", "comparison_table", "comparison_frame",
-           "learning_table", "learning_frame", "counted", "cell", "write_csv"]
+           "learning_table", "learning_frame", "counted", "cell", "write_csv", "row_label"]
 
 #: the columns of :func:`comparison_table`: (metric, header, scale, format)
 _COMPARE = (
@@ -194,6 +194,12 @@ def write_csv(out, results: dict[str, xr.Dataset], stems: dict[str, str] | None 
         paths.append(out / f"{stem}_trials.csv")
         write_atomic(paths[-1], trial_frame(results[label]).to_csv().encode())
     return paths
+
+
+def row_label(name: str, plan: dict) -> str:
+    """The row of controller ``name`` of a folder whose ``run.json`` is ``plan``, in the
+    tables: the name, and the folder's label where it has one (``"pd, tuned gains"``)."""
+    return f"{name}, {plan['label']}" if plan.get("label") else name
 
 
 def counted(ds: xr.Dataset) -> np.ndarray:
