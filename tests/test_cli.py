@@ -304,6 +304,16 @@ def test_tune_defines_its_cost_and_writes_the_whole_scenario_with_the_tuned_gain
     both = Scenario.from_toml(out / "tuned.toml")
     assert both.pd == tuned.pd and both.T == 0.6  # pd: tuned before, from its history
     capsys.readouterr()
+    # a history of another scenario: its scales are of that scenario's gains, so left out
+    other = tmp_path / "other.toml"
+    other.write_text("T = 0.6\nrho = 0.2\ntrials = 1\n[pd]\nD = [1.0, 1.0" + ", 2.0" * 8 + "]\n")
+    assert main(["tune", "--scenario", str(other), "--controllers", "iilsmc", "--budget", "2",
+                 "--out", str(tmp_path / "tuning2")]) == 0
+    (tmp_path / "tuning2" / "pd_history.nc").write_bytes((out / "pd_history.nc").read_bytes())
+    assert main(["tune", "--scenario", str(other), "--controllers", "iilsmc", "--budget", "2",
+                 "--out", str(tmp_path / "tuning2")]) == 0
+    assert "pd_history.nc was tuned on another scenario" in capsys.readouterr().err
+    assert Scenario.from_toml(tmp_path / "tuning2" / "tuned.toml").pd == Scenario.from_toml(other).pd
     assert main(["run", "--scenario", str(out / "tuned.toml"), "--controllers", "pd",
                  "--no-figures", "--out", str(tmp_path / "run")]) in (0, 3)  # it runs as it is
     assert Scenario.from_toml(tmp_path / "run" / "scenario.toml") == both

@@ -427,8 +427,9 @@ def test_a_dask_sweep_without_dask_names_the_in_process_flag_and_the_install(tmp
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import dask.distributed fails
     err = _main_error(capsys, ["sweep", spec, "--out", tmp_path / "out"], "--inprocess")
     assert err == ("pmarm sweep: error: a sweep on Dask needs dask.distributed, which is not "
-                   "installed: run it here without Dask with --inprocess, or install the sweep "
-                   "extra in pmarm's folder: python -m pip install -e '.[sweep]'")
+                   "installed: run it here without Dask with --inprocess (scheduler='inprocess' "
+                   "from Python), or install the sweep extra in pmarm's folder: python -m pip "
+                   "install -e '.[sweep]'")
     assert not (tmp_path / "out").exists()  # refused before anything is written
 
 

@@ -265,7 +265,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         t = tune(scenario, name, budget=args.budget, trials=args.trials, workers=args.workers,
                  gains=args.gains, out=out, progress=progress)
         results.append(t)
-        write_netcdf(t.history, out / f"{file_stem(name)}_history.nc")
+        # the history names its scenario: its scales are of that scenario's gains
+        write_netcdf(t.history.assign_attrs(scenario=scenario.toml()),
+                     out / f"{file_stem(name)}_history.nc")
         progress(f"{name}: cost {t.start_cost:.4g} -> {t.cost:.4g} in {t.runs} runs")
     # tuned.toml: the whole scenario with the tuned gains, those of this run and those the
     # folder's histories hold of the controllers tuned there before
@@ -291,34 +293,30 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 def _tuned_before(out, scenario, now: set) -> dict:
     """The tuned gains, as settings of ``scenario``, of every controller whose history
-    (``<controller>_history.nc``) ``out`` holds, except those of ``now`` (tuned again)."""
+    (``<controller>_history.nc``) ``out`` holds, tuned on the same scenario, except those of
+    ``now`` (tuned again). A history of another scenario (its gain scales are of that one's
+    gains) is left out, and said."""
     from .experiment.results import read_netcdf
     from .experiment.tuning import best_settings
 
-    settings = {}
+    settings, text = {}, scenario.toml()
     for p in sorted(out.glob("*_history.nc")):
         history = read_netcdf(p, "tuning history")
-        if history.attrs.get("controller") not in now:
-            settings.update(best_settings(scenario, history))
+        if history.attrs.get("controller") in now:
+            continue
+        if history.attrs.get("scenario") != text:
+            print(f"pmarm tune: {p.name} was tuned on another scenario; its gains are not in "
+                  f"tuned.toml", file=sys.stderr)
+            continue
+        settings.update(best_settings(scenario, history))
     return settings
-
-
-def _need_dask() -> None:
-    """A sweep on Dask without dask.distributed: refused before anything is written, naming
-    the flag that runs it without Dask and the install (README) that adds Dask."""
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        raise ValueError("a sweep on Dask needs dask.distributed, which is not installed: run "
-                         "it here without Dask with --inprocess, or install the sweep extra "
-                         "in pmarm's folder: python -m pip install -e '.[sweep]'") from None
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import shlex
     import time
 
-    from .experiment.sweep import Sweep, SweepInterrupted, run_sweep
+    from .experiment.sweep import Sweep, SweepInterrupted, check_dask, run_sweep
     from .pipeline import folders
     from .pipeline.interrupt import Interrupt
     from .pipeline.resources import check_sweep_memory
@@ -329,7 +327,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         sweep = Sweep(sweep.scenario, args.controller, sweep.cases, sweep.trials)
     scheduler = "inprocess" if args.inprocess else args.scheduler
     if scheduler != "inprocess":
-        _need_dask()
+        check_dask()  # before anything is written
     check_sweep_memory(sweep, 1 if scheduler == "inprocess" else args.workers)
     n = len(sweep.cases)
     where = ("in this process" if scheduler == "inprocess" else

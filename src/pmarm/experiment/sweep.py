@@ -365,13 +365,23 @@ def _warm_up(sweep: Sweep, engine: str) -> None:
     run_batch(short, sweep.controller, [{}], 1, engine)
 
 
-def _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop) -> None:
+def check_dask() -> None:
+    """Refuse a sweep on Dask where dask.distributed is not installed: a ValueError naming
+    the way without Dask (``pmarm sweep --inprocess``, ``scheduler="inprocess"``) and the
+    install that adds it (the README's)."""
     try:
-        from dask.distributed import Client, LocalCluster, wait
-    except ImportError:  # pragma: no cover - the [sweep] extra is missing
-        raise ValueError("a Dask sweep needs dask.distributed, which is not installed: "
-                         "python -m pip install -e '.[sweep]' in pmarm's folder (or run it "
-                         "without Dask: scheduler='inprocess', pmarm sweep --inprocess)") from None
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        raise ValueError("a sweep on Dask needs dask.distributed, which is not installed: run "
+                         "it here without Dask with --inprocess (scheduler='inprocess' from "
+                         "Python), or install the sweep extra in pmarm's folder: python -m pip "
+                         "install -e '.[sweep]'") from None
+
+
+def _run_dask(sweep, todo, scheduler, workers, processes, engine, done, stop) -> None:
+    check_dask()
+    from dask.distributed import Client, LocalCluster, wait
+
     _warm_up(sweep, engine)
     if stop():
         return

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from .._io import write_atomic
 from ..control.registry import LawView
 from ..experiment.results import masked, metrics
+from .table import early_reason
 
 __all__ = ["write_all", "write_many", "FIGURES", "actuator_force", "colour", "early_end",
            "has_learning_curve"]
@@ -307,6 +308,24 @@ def _windowed(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return out[0], out[1], out[2]
 
 
+def _window(t: np.ndarray) -> int:
+    """The samples of :data:`INPUT_WINDOW` on the time axis ``t``."""
+    step = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    return max(int(round(INPUT_WINDOW / step)), 1)
+
+
+def _mean_and_band(ax, t, y, n: int, *, style: str, label: str, band: str | None,
+                   alpha: float, **line):
+    """``y``'s running mean over ``n`` samples (a line) and its range over them (a band in the
+    line's colour, outlined by a point every quarter window); returns the line."""
+    stride = max(n // 4, 1)
+    mean, lo, hi = _windowed(y, n)
+    drawn, = ax.plot(t, mean, lw=1.2, ls=style, label=label, zorder=3, **line)
+    ax.fill_between(t[::stride], lo[::stride], hi[::stride], color=drawn.get_color(),
+                    alpha=alpha, lw=0, zorder=2, label=band)
+    return drawn
+
+
 def _pneumatic_stage(ds: xr.Dataset) -> bool:
     """The run turned the commands into chamber pressures (``[actuator] kind = "pma"``)."""
     return "p" in ds and "p_cmd" in ds
@@ -321,19 +340,15 @@ def fig16_inputs(results: dict[str, xr.Dataset]) -> Figure:
     panels = _panels(ds, base=False)
     fig, axes = _grid(len(panels), width=5.0)
     t = ds["time"].values
-    step = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    n = max(int(round(INPUT_WINDOW / step)), 1)
-    stride = max(n // 4, 1)  # the band's outline: a point every quarter window is enough
+    n = _window(t)
     ms = f"{INPUT_WINDOW * 1e3:g} ms"
     pneumatic = _pneumatic_stage(ds)
     what = "commanded force u" if pneumatic else "u"
     for ax, (chans, title) in zip(axes, panels, strict=True):
         for i, ch in enumerate(chans):
-            mean, lo, hi = _windowed(ds["u"].sel(channel=ch).values, n)
-            line, = ax.plot(t, mean, label=f"{ch}", lw=1.2, ls=_STYLES[i % 4], zorder=3)
-            ax.fill_between(t[::stride], lo[::stride], hi[::stride], color=line.get_color(),
-                            alpha=0.22, lw=0, zorder=2,
-                            label=f"range over {ms} (chattering)" if i == 0 else None)
+            _mean_and_band(ax, t, ds["u"].sel(channel=ch).values, n, style=_STYLES[i % 4],
+                           label=f"{ch}", alpha=0.22,
+                           band=f"range over {ms} (chattering)" if i == 0 else None)
         ax.set(xlabel="t (s)", ylabel=f"{what} (N)", title=title)
         _mark_end(ax, ds)
         handles, labels = ax.get_legend_handles_labels()
@@ -365,9 +380,7 @@ def pma_pressures(results: dict[str, xr.Dataset]) -> Figure:
     cols = len(panels)
     fig, grid = _subplots(2, cols, figsize=(5.0 * cols, 6.4), squeeze=False, sharex=True)
     t = ds["time"].values
-    step = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    n = max(int(round(INPUT_WINDOW / step)), 1)
-    stride = max(n // 4, 1)  # the band's outline: a point every quarter window is enough
+    n = _window(t)
     ms = f"{INPUT_WINDOW * 1e3:g} ms"
     p_max = full.attrs["p_max"] / 1e3
     for k, (chans, title) in enumerate(panels):
@@ -376,12 +389,10 @@ def pma_pressures(results: dict[str, xr.Dataset]) -> Figure:
             line, = ax.plot(t, ds["p"].sel(pma=ch).values / 1e3, label=ch, lw=1,
                             ls=_STYLES[i % 4])
             if "p_cmd" in ds:
-                mean, lo, hi = _windowed(ds["p_cmd"].sel(pma=ch).values / 1e3, n)
-                cmd_ax.plot(t, mean, color=line.get_color(), lw=1.2, ls=_STYLES[i % 4],
-                            label=ch, gid="p_cmd", zorder=3)
-                cmd_ax.fill_between(t[::stride], lo[::stride], hi[::stride],
-                                    color=line.get_color(), alpha=0.18, lw=0, zorder=2,
-                                    label=f"range over {ms}" if i == 0 else None)
+                _mean_and_band(cmd_ax, t, ds["p_cmd"].sel(pma=ch).values / 1e3, n,
+                               style=_STYLES[i % 4], label=ch, alpha=0.18,
+                               band=f"range over {ms}" if i == 0 else None,
+                               color=line.get_color(), gid="p_cmd")
         for a in (ax, cmd_ax):
             a.axhline(p_max, color="k", ls="--", lw=0.8, label="$p_{max}$")
             a.set_ylim(0, 1.05 * p_max)
@@ -505,12 +516,6 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
     fig.tight_layout(rect=(0, 0.045 + 0.055 * rows, 1, 1))
     legend.set_gid("curves")
     return fig
-
-
-def early_reason(status) -> str:
-    """A status's reason (up to the first ``:``), ``""`` for ``"ok"``."""
-    status = str(status)
-    return "" if status == "ok" else status.split(":")[0]
 
 
 FIGURES = {

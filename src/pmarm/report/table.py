@@ -9,7 +9,8 @@ import xarray as xr
 from ..experiment.results import metrics
 
 __all__ = ["trial_table", "trial_frame", "paper_comparison", "comparison_table", "comparison_frame",
-           "learning_table", "learning_frame", "counted", "cell", "write_csv", "row_label"]
+           "learning_table", "learning_frame", "counted", "cell", "write_csv", "row_label",
+           "early_reason"]
 
 #: the columns of :func:`comparison_table`: (metric, header, scale, format)
 _COMPARE = (
@@ -141,8 +142,7 @@ def comparison_frame(results: dict[str, xr.Dataset]):
             v = float(psi[name] if key == "psi_violations" else m[key].isel(trial=-1))
             data[head].append(v if fmt == "d" else v * scale)
         status = str(m["status"].values[-1])
-        data["last trial"].append("ok" if status == "ok"
-                                  else "ended early: " + status.split(":")[0])
+        data["last trial"].append("ok" if status == "ok" else "ended early: " + early_reason(status))
         model_based = results[name].attrs.get("controller") == "computed_torque"
         labels.append(f"{name} (model-based)" if model_based else name)
     fr = pd.DataFrame(data, index=pd.Index(labels, name="controller"))
@@ -167,6 +167,12 @@ def comparison_table(results: dict[str, xr.Dataset]) -> str:
         cells = [cell(r[head], fmt) for _, head, _, fmt in cols]
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {r['last trial']} |")
     return "\n".join(lines)
+
+
+def early_reason(status) -> str:
+    """A status's reason (up to the first ``:``), ``""`` for ``"ok"``."""
+    status = str(status)
+    return "" if status == "ok" else status.split(":")[0]
 
 
 def cell(v, fmt: str) -> str:
