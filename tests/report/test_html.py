@@ -134,10 +134,16 @@ def test_the_page_holds_every_table_figure_and_the_scenario(run):
     pngs = sorted(f.name for f in run.out.glob("*.png"))
     assert pngs and sorted(p.imgs) == pngs
     assert 'name = "paper"' in text and "T = 0.6" in text  # the scenario as TOML
-    assert "pd</b>: 0 of 2 trials ok; ended early: trial 1: diverged" in text
+    assert "pd</b>: 0 of 2 trials ok; ended early: trials 1-2: diverged at t=0.4355 s" in text
     assert f"pmarm {pmarm.__version__}" in text
     assert "last trial of each controller (samples at psi: all trials)" in text  # summary.txt
     assert "<script src=" not in text  # no script from the network: plotly's is in the file
+
+
+def test_statuses_group_the_trials_that_ended_the_same_way():
+    from pmarm.report.html import _spans
+
+    assert _spans([1, 2, 3, 5, 7, 8]) == "1-3, 5, 7-8" and _spans([4]) == "4"
 
 
 def test_report_of_a_folder_that_is_not_a_run_is_refused(tmp_path):

@@ -194,16 +194,35 @@ def _folder_section(page, out, folder, sub, rows, stems, i, tables: bool = True)
 
 
 def _statuses(rows: dict) -> str:
+    """Each row's trials that ended ok, and those that ended early grouped by their status
+    (``trials 1-10: diverged at ...``)."""
     items = []
     for label, ds in rows.items():
         st = [str(s) for s in ds["status"].values]
-        early = [(k + 1, s) for k, s in enumerate(st) if s != "ok"]
-        text = f"{len(st) - len(early)} of {len(st)} trials ok"
+        trial = [int(k) for k in ds["trial"].values]
+        early: dict[str, list[int]] = {}
+        for k, s in zip(trial, st, strict=True):
+            if s != "ok":
+                early.setdefault(s, []).append(k)
+        n = sum(len(v) for v in early.values())
+        text = f"{len(st) - n} of {len(st)} trials ok"
         if early:
-            text += "; ended early: " + "; ".join(f"trial {k}: {s}" for k, s in early)
+            text += "; ended early: " + "; ".join(
+                f"trial{'s' * (len(ks) > 1)} {_spans(ks)}: {s}" for s, ks in early.items())
         items.append(f'<li class="{"early" if early else "ok"}"><b>{html.escape(label)}</b>: '
                      f"{html.escape(text)}</li>")
     return "<h3>Statuses</h3><ul>" + "".join(items) + "</ul>"
+
+
+def _spans(ks: list[int]) -> str:
+    """Trial numbers as runs: ``[1, 2, 3, 5]`` -> ``"1-3, 5"``."""
+    out, start = [], 0
+    for i in range(1, len(ks) + 1):
+        if i == len(ks) or ks[i] != ks[i - 1] + 1:
+            a, b = ks[start], ks[i - 1]
+            out.append(str(a) if a == b else f"{a}-{b}")
+            start = i
+    return ", ".join(out)
 
 
 def _comparison_formats() -> dict:
