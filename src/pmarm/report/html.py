@@ -33,6 +33,7 @@ from .table import (
     _TRIAL_UNITS,
     cell,
     comparison_frame,
+    learning_formats,
     learning_frame,
     trial_frame,
 )
@@ -134,13 +135,8 @@ def _tables(rows: dict, rel: str, tag: str) -> str:
             + _table(comparison_frame(rows), _comparison_formats(), f"summary-{tag}",
                      rel + "summary.csv")
             + "<h3>Learning</h3>"
-            + _table(learning_frame(rows), _LEARNING, f"learning-{tag}", rel + "learning.csv"))
-
-
-#: how the learning table shows its numbers (:func:`.table.learning_frame`)
-_LEARNING = {"counted": "d", "RMS PMA first (mm)": ".3f", "RMS PMA last (mm)": ".4f",
-             "RMS reduction": ".1f", "peak PMA first (mm)": ".3f", "peak PMA last (mm)": ".4f",
-             "peak reduction": ".1f", "to 10x RMS": "d"}
+            + _table(learning_frame(rows), learning_formats(), f"learning-{tag}",
+                     rel + "learning.csv"))
 
 
 class _Page:
@@ -418,20 +414,14 @@ def _arm_figure(rows: dict):
 def _shapes(sc, d: dict, idx: np.ndarray) -> dict:
     """Per frame ``idx``: the measured and the reference backbone, the PMAs and the plates
     (the rings of radius d the PMAs end on, each section's base and top), each ``(F, P, 3)``
-    with NaN between pieces; a frame after the trial's end repeats its last shape; rounded to
-    10 um (what the page draws)."""
+    with NaN between pieces; rounded to 10 um (what the page draws). ``idx`` lies within the
+    samples the trial ran (:func:`_arm_figure` holds the last one past its end)."""
     arm = sc.arm_model()
     nb = int(sc.n_base)
     kap = np.linspace(0.0, 1.0, _SLICES)
     out = {}
     for var, what in (("q", "backbone"), ("x_ref", "reference")):
         lengths = d[var][idx, nb:]
-        ok = np.isfinite(lengths).all(axis=1)
-        last = np.maximum.accumulate(np.where(ok, np.arange(len(idx)), 0))
-        if not ok.any():
-            lengths = np.broadcast_to(arm.neutral(), lengths.shape)
-        else:
-            lengths = lengths[np.where(ok[last], last, np.argmax(ok))]
         fr = arm.backbone(lengths, kap)  # (F, N, K, 4, 4)
         out[what] = fr[..., :3, 3].reshape(len(idx), -1, 3)
         if what == "backbone":

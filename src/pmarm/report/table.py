@@ -9,8 +9,8 @@ import xarray as xr
 from ..experiment.results import metrics
 
 __all__ = ["trial_table", "trial_frame", "paper_comparison", "comparison_table", "comparison_frame",
-           "learning_table", "learning_frame", "counted", "cell", "write_csv", "row_label",
-           "early_reason"]
+           "learning_table", "learning_frame", "learning_formats", "counted", "cell", "write_csv",
+           "row_label", "early_reason"]
 
 #: the columns of :func:`comparison_table`: (metric, header, scale, format)
 _COMPARE = (
@@ -254,12 +254,21 @@ def learning_frame(results: dict[str, xr.Dataset], factor: float = 10.0):
     return pd.DataFrame(data, index=pd.Index(list(results), name="controller"))
 
 
+def learning_formats(factor: float = 10.0) -> dict:
+    """How the learning table (:func:`learning_table`, the results page) shows each number
+    column of :func:`learning_frame`."""
+    return {"counted": "d", "RMS PMA first (mm)": ".3f", "RMS PMA last (mm)": ".4f",
+            "RMS reduction": ".1f", "peak PMA first (mm)": ".3f", "peak PMA last (mm)": ".4f",
+            "peak reduction": ".1f", f"to {factor:g}x RMS": "d"}
+
+
 def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
     """What each controller's learning did (markdown; :func:`learning_frame` as text): RMS and
     peak PMA error on ``[rho, T]`` of the first and the last counted trial, their ratio, the
     first trial whose RMS is ``factor`` times lower than the first's (``-``: none in the run),
     and the trials that ended early."""
     fr = learning_frame(results, factor)
+    fmt = learning_formats(factor)
     lines = ["| controller | counted | RMS PMA first (mm) | last | reduction | peak PMA first (mm) "
              f"| last | reduction | to {factor:g}x RMS | ended early |", "|---" * 10 + "|"]
     for name, r in fr.iterrows():
@@ -268,9 +277,7 @@ def learning_table(results: dict[str, xr.Dataset], factor: float = 10.0) -> str:
         if not np.isfinite(r["RMS PMA first (mm)"]):
             lines.append(head + f"- | - | - | - | - | - | - | {early} |")
             continue
-        hit = r[f"to {factor:g}x RMS"]
-        lines.append(head + f"{r['RMS PMA first (mm)']:.3f} | {r['RMS PMA last (mm)']:.4f} | "
-                     f"{r['RMS reduction']:.1f}x | {r['peak PMA first (mm)']:.3f} | "
-                     f"{r['peak PMA last (mm)']:.4f} | {r['peak reduction']:.1f}x | "
-                     f"{int(hit) if np.isfinite(hit) else '-'} | {early if early else 'none'} |")
+        shown = [cell(r[c], fmt[c]) + ("x" if "reduction" in c else "")
+                 for c in list(fmt)[1:]]  # after "counted", in the frame's order
+        lines.append(head + " | ".join(shown) + f" | {early if early else 'none'} |")
     return "\n".join(lines)
