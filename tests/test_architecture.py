@@ -25,7 +25,7 @@ LAYERS = (
     ("pmarm.control",),
     ("pmarm.experiment",),
     ("pmarm.report",),
-    ("pmarm.pipeline", "pmarm._outputs"),
+    ("pmarm.pipeline", "pmarm._outputs", "pmarm.hardware"),
     ("pmarm.cli",),
     ("pmarm",),
 )

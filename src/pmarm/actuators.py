@@ -47,7 +47,8 @@ from numba import njit
 from ._records import Forward
 
 __all__ = ["ExtensorMcKibben", "PMAModel", "PMAParams", "PressureController", "PressureCommand",
-           "Stage", "StageParams", "StageState", "chamber", "drive", "actuate", "stage_params"]
+           "Stage", "StageParams", "StageState", "chamber", "drive", "actuate", "pressurise",
+           "stage_params"]
 
 
 class PMAModel(Protocol):
@@ -351,6 +352,20 @@ def actuate(k, u, qm, q, prm, st, out):
     for j in range(m):
         st.rec_p[k, j] = p[j]
         st.rec_pc[k, j] = cmd[j]
+    pressurise(cmd, q, prm, p, out)
+
+
+@njit(cache=True)
+def pressurise(cmd, q, prm, p, out):
+    """The chambers over one control step under the valve commands ``cmd (PMAs,)`` (Pa, held
+    over the step): each pressure in ``p (PMAs,)`` moves on by :func:`chamber`, and
+    ``out[n_base + j]`` gets PMA ``j``'s force at its chamber's mean pressure over the step and
+    its true length ``q[n_base + j]``. The physical half of :func:`actuate` (whose other half,
+    :func:`drive`, is the controller's side), shared with the device twin
+    (:mod:`pmarm.hardware.twin`), which takes valve commands as a real arm does."""
+    nb = prm.n_base
+    pma = prm.pma
+    for j in range(cmd.shape[0]):
         p1, pm = chamber(p[j], cmd[j], prm.dt, prm.tau, prm.slew)
         p[j] = p1
         out[nb + j] = _force_nb(pm, q[nb + j], pma)

@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import shlex
 import signal
 import sys
 import threading
@@ -172,7 +173,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from .pipeline.interrupt import Interrupt
 
     folder = args.resume if args.resume is not None else args.out if args.out is not None else OUT
+    hw = args.command == "hw"
     resume_cmd = pipeline.resume_command(args.command, Path(folder))
+    if hw:
+        args.command = "hw run"
+        resume_cmd = (f"pmarm hw run --device {shlex.quote(args.device)} --resume "
+                      f"{shlex.quote(str(folder))}")
     start = None  # the clock starts with the run, at its first line
 
     def progress(msg: str) -> None:  # one write per line: controllers report side by side
@@ -182,10 +188,15 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         sys.stderr.write(f"[{now - start:7.1f} s] {msg}\n")
         sys.stderr.flush()
 
-    flags = {f: getattr(args, f) for f in ("controllers", "trials", "plant", "actuator",
-                                           "engine", "jobs", "record", "record_every",
-                                           "overwrite", "keep_checkpoints")}
-    with Interrupt(args.command, resume_cmd) as interrupt:
+    flags = {f: getattr(args, f, None) for f in ("controllers", "trials", "plant", "actuator",
+                                                 "jobs", "record", "record_every", "overwrite",
+                                                 "keep_checkpoints")}
+    flags["engine"] = getattr(args, "engine", "auto")
+    if hw:
+        flags.update(device=args.device, pause=args.pause,
+                     prompt=None if args.no_prompt or not sys.stdin.isatty() else _ask)
+    what = "making the arm safe now" if hw else "stopping after the current trial"
+    with Interrupt(args.command, resume_cmd, what=what) as interrupt:
         flags.update(resume=args.resume if args.resume is not None else False,
                      figures=not args.no_figures, progress=progress, stop=interrupt.is_set)
         if args.command == "reproduce":
@@ -203,6 +214,37 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         print(f"pmarm {args.command}: no trial of any controller ended ok (exit status 3); "
               f"their statuses are in the tables above", file=sys.stderr, flush=True)
         return 3
+    return 0
+
+
+def _ask(trial: int, trials: int) -> None:
+    """The prompt before each real-time trial after the first."""
+    input(f"trial {trial}/{trials}: press Enter when the arm may move (Ctrl-C stops) ")
+
+
+def _cmd_serve_arm(args: argparse.Namespace) -> int:
+    """``pmarm serve-arm``: a scenario's arm in real time behind a transport, until Ctrl-C."""
+    from .experiment import SCENARIOS, Scenario
+    from .hardware import serve_arm
+
+    if args.port < 0 or args.port > 65535:
+        raise ValueError(f"--port must be 0..65535 (0: a free one), got {args.port}")
+    scenario = (Scenario.named(args.scenario) if args.scenario in SCENARIOS
+                and not os.path.exists(args.scenario) else Scenario.from_toml(args.scenario))
+    host = f"[{args.host}]" if ":" in args.host else args.host
+
+    def ready(url: str) -> None:
+        print(f"pmarm serve-arm: the arm of scenario {scenario.name!r} ({scenario.n} channels, "
+              f"dt = {scenario.dt:g} s) is at {url}", flush=True)
+        print(f"run trials on it with: pmarm hw run --device {url} --scenario "
+              f"{shlex.quote(args.scenario)}", flush=True)
+
+    try:
+        serve_arm(scenario, f"{args.transport}://{host}:{args.port}",
+                  allow_remote=args.allow_remote, fault=args.fault, fault_at=args.fault_at,
+                  ready=ready)
+    except KeyboardInterrupt:
+        print("pmarm serve-arm: stopped", file=sys.stderr, flush=True)
     return 0
 
 
@@ -464,6 +506,11 @@ CTRL_C = ("Ctrl-C (SIGINT): the first lets every controller finish its current t
           "command and then its process group, which may count as two: `timeout --foreground "
           "-s INT` signals it once.")
 
+#: what Ctrl-C does to ``pmarm hw run`` (:mod:`pmarm.experiment.realtime`)
+HW_CTRL_C = ("Ctrl-C (SIGINT): the arm is made safe (the device's safe(): muscles vented) "
+             "within a control step, the trial it was running is not kept, the finished trials "
+             "are saved (results files, tables, checkpoints) and the --resume command that "
+             "continues the run is printed (exit status 130).")
 
 class _Formatter(argparse.HelpFormatter):
     """Help that shows every default: ``(default: ...)`` is added where the text does not give
@@ -534,11 +581,30 @@ def _parser() -> argparse.ArgumentParser:
     ik.add_argument("--json", action="store_true", help=json_help)
     ik.set_defaults(func=_cmd_ik)
 
-    for name, func, helptext in (
-        ("reproduce", _cmd_experiment, "run the paper's simulation (Sec. 5): results, figures, table"),
-        ("run", _cmd_experiment, "run a scenario file: results, figures, table"),
+    hw = sub.add_parser("hw", help="the arm itself: run trials in real time on a device "
+                                   "(docs/hardware.md)")
+    hw_sub = hw.add_subparsers(dest="hw_command", metavar="COMMAND", required=True)
+    for name, func, helptext, into in (
+        ("reproduce", _cmd_experiment, "run the paper's simulation (Sec. 5): results, figures, "
+                                       "table", sub),
+        ("run", _cmd_experiment, "run a scenario file: results, figures, table", sub),
+        ("hw run", _cmd_experiment, "run a scenario's trials in real time on a device (an arm, "
+                                    "or pmarm serve-arm): results, figures, table as pmarm run",
+         hw_sub),
     ):
-        sp = sub.add_parser(name, help=helptext, epilog=CTRL_C)
+        sp = into.add_parser(name.split()[-1], help=helptext,
+                             epilog=HW_CTRL_C if name == "hw run" else CTRL_C)
+        if name == "hw run":
+            sp.add_argument("--device", required=True, metavar="URL",
+                            help="the device: udp://HOST:PORT (default transport, holds 1 kHz) "
+                                 "or modbus://HOST:PORT (the register map in the scenario's "
+                                 "[hardware] table); pmarm serve-arm prints its URL")
+            sp.add_argument("--pause", type=float, default=2.0, metavar="S",
+                            help="seconds the arm rests vented between two trials, after the "
+                                 "learning update (default: 2)")
+            sp.add_argument("--no-prompt", action="store_true",
+                            help="go on to the next trial without asking (default: on a "
+                                 "terminal, press Enter before each trial after the first)")
         sp.add_argument("--scenario", metavar="FILE",
                         help="scenario TOML" + (f" or a registered name ({', '.join(REGISTERED)}); "
                                                 "default: paper"
@@ -560,8 +626,9 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--trials", type=int, default=None,
                         help="trials (default: the scenario's); with --resume, extend the run "
                              "to this many trials")
-        sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
-                        help="plant to run on (default: the scenario's)")
+        if name != "hw run":
+            sp.add_argument("--plant", choices=["analytic", "mujoco"], default=None,
+                            help="plant to run on (default: the scenario's)")
         sp.add_argument("--actuator", choices=["ideal", "pma"], default=None,
                         help="ideal forces, or extensor PMAs fed through lagged chambers "
                              "(docs/actuation.md; default: the scenario's)")
@@ -569,11 +636,13 @@ def _parser() -> argparse.ArgumentParser:
                         help="continue an interrupted run (or extend a finished one with "
                              "--trials) from its output folder, with its saved scenario and "
                              "controllers (default: a new run)")
-        sp.add_argument("--engine", choices=["auto", "compiled", "reference"], default="auto",
-                        help="trial loop: compiled where it applies (auto), or the Python "
-                             "reference loop (default: auto)")
-        sp.add_argument("--jobs", type=int, default=None,
-                        help="controllers run side by side (default: all of them)")
+        if name != "hw run":
+            sp.add_argument("--engine", choices=["auto", "compiled", "reference"],
+                            default="auto",
+                            help="trial loop: compiled where it applies (auto), or the Python "
+                                 "reference loop (default: auto)")
+            sp.add_argument("--jobs", type=int, default=None,
+                            help="controllers run side by side (default: all of them)")
         sp.add_argument("--record", choices=["all", "first_last", "last"], default=None,
                         help="trials whose time series the results files keep; every trial "
                              "keeps its status and figures of merit, computed at the control "
@@ -667,6 +736,27 @@ def _parser() -> argparse.ArgumentParser:
     pa.add_argument("--out", default="arm.png", metavar="FILE",
                     help="FILE.png (a picture) or FILE.gif (an animation) (default: arm.png)")
     pa.set_defaults(func=_cmd_plot_arm)
+
+    sa = sub.add_parser("serve-arm", help="a scenario's arm in real time behind a device "
+                                          "transport, to run pmarm hw run against "
+                                          "(docs/hardware.md)")
+    sa.add_argument("--scenario", required=True, metavar="FILE",
+                    help=f"scenario TOML or a registered name ({', '.join(REGISTERED)})")
+    sa.add_argument("--port", type=int, default=5600, help="port (0: a free one)")
+    sa.add_argument("--host", default="127.0.0.1",
+                    help="address to listen on (loopback only unless --allow-remote)")
+    sa.add_argument("--transport", choices=["udp", "modbus"], default="udp",
+                    help="udp (holds 1 kHz) or modbus (Modbus TCP, the scenario's [hardware] "
+                         "register map)")
+    sa.add_argument("--allow-remote", action="store_true",
+                    help="listen on an address other than loopback: the arm then answers "
+                         "whoever reaches it")
+    sa.add_argument("--fault", choices=["nan", "silent"], default=None,
+                    help="for tests and demos: from --fault-at on, every trial's measurements "
+                         "are NaN (nan) or stop coming (silent)")
+    sa.add_argument("--fault-at", type=float, default=0.0, metavar="T",
+                    help="trial time (s) of --fault")
+    sa.set_defaults(func=_cmd_serve_arm)
 
     rp = sub.add_parser("report", help="write DIR/index.html: the results page of a run or "
                                        "reproduce folder (tables, figures, learning curves, "

@@ -41,7 +41,7 @@ _FIELDS = ("q", "qd", "x_ref", "x_ref_d", "u", "blf")
 
 
 #: the record's fields that only some scenarios fill
-_OPTIONAL = ("force", "x_r", "q_meas", "qd_meas", "p", "p_cmd", "saturated")
+_OPTIONAL = ("force", "x_r", "q_meas", "qd_meas", "p", "p_cmd", "saturated", "lateness")
 
 
 class Checkpoint:
@@ -161,7 +161,7 @@ class Checkpoint:
 #: variables of a results dataset over ``trial`` that are no learning diagnostics (``info``)
 _RECORDED = {"q", "qd", "q_meas", "qd_meas", "x_ref", "x_ref_d", "u", "blf", "status", "n_valid",
              "valid", "p", "p_cmd", "saturated", "n_saturated", "F_measured", "x_r_measured",
-             "recorded", *STORED_METRICS}
+             "recorded", "lateness", *STORED_METRICS}
 
 
 def records_from_results(ds, k: int) -> TrialRecord:
@@ -188,7 +188,8 @@ def records_from_results(ds, k: int) -> TrialRecord:
         *(opt(name) for name in _FIELDS), status=str(ds["status"].values[k]),
         n_valid=int(ds["n_valid"].values[k]), q_meas=opt("q_meas"), qd_meas=opt("qd_meas"),
         force=opt("F_measured"), x_r=opt("x_r_measured"), info=info or None, p=opt("p"),
-        p_cmd=opt("p_cmd"), saturated=opt("saturated", np.int64), metrics=figs or None,
+        p_cmd=opt("p_cmd"), saturated=opt("saturated", np.int64), lateness=opt("lateness"),
+        metrics=figs or None,
         kept=kept, every=int(ds.attrs.get("record_every", 1)))
 
 

@@ -19,7 +19,7 @@ from ..kinematics import Arm, Section
 from ..kinematics.arm import PAPER_CONNECTOR, PAPER_D, PAPER_L_MAX, PAPER_L_MIN
 
 __all__ = ["SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "ContactConfig",
-           "RecordConfig", "BarrierConfig", "SensorConfig", "ActuatorConfig"]
+           "RecordConfig", "BarrierConfig", "SensorConfig", "ActuatorConfig", "HardwareConfig"]
 
 
 @dataclass(frozen=True)
@@ -438,3 +438,43 @@ class ActuatorConfig(Config):
         return Stage(self.model(arm), n, n_base, n_samples, dt, tau=self.tau, slew=self.slew,
                      tau_model=self.driver_lag(), limit=self.force_limit or None)
 
+
+
+@dataclass(frozen=True)
+class HardwareConfig(Config):
+    """How the real-time loop (:mod:`pmarm.experiment.realtime`, docs/hardware.md) runs a
+    device: when it stops the arm, and the register map of a Modbus TCP device. A simulated
+    run reads none of it.
+
+    The loop paces the control step on the monotonic clock. It calls the device's ``safe()``
+    and ends the trial when no newer measurement has come for ``stale_after`` control steps,
+    when ``overrun_streak`` steps in a row start more than ``late`` of a step after their time,
+    on a non-finite measurement, on psi, and on Ctrl-C. Each step waits up to ``wait`` of a
+    step for the device's sample of that step before it takes the newest it has.
+
+    The Modbus map (``modbus://`` devices): input registers from ``modbus_measurements`` hold
+    the measurement (sequence number as a 32-bit word pair, time stamp, lengths, velocities,
+    chamber pressures; docs/hardware.md), holding registers from ``modbus_commands`` take the
+    control word and the command, all values IEEE-754 float32 in two registers, high word
+    first.
+    """
+
+    stale_after: float = param(3.0, check="positive", unit="steps",
+                               doc="the arm is stopped when no newer measurement has come for "
+                                   "this many control steps")
+    wait: float = param(0.5, check="nonneg", unit="steps",
+                        doc="how long a step waits for the device's sample of that step "
+                            "before it takes the newest it has")
+    late: float = param(0.5, check="positive", unit="steps",
+                        doc="a step that starts more than this after its time is late")
+    overrun_streak: int = param(20, check="count", unit="1",
+                                doc="the arm is stopped after this many late steps in a row")
+    start_timeout: float = param(2.0, check="positive", unit="s",
+                                 doc="how long a trial waits for the device's first measurement "
+                                     "after reset()")
+    modbus_unit: int = param(1, check="count0", unit="1", doc="Modbus unit (slave) id")
+    modbus_measurements: int = param(0, check="count0", unit="1",
+                                     doc="first input register of the measurement block")
+    modbus_commands: int = param(0, check="count0", unit="1",
+                                 doc="first holding register of the command block (the "
+                                     "control word, then the command)")

@@ -88,7 +88,7 @@ def trial_numbers(n: int) -> np.ndarray:
 
 #: a trial record's time series (what ``record.every`` thins and ``record.trials`` drops)
 SERIES = ("q", "qd", "x_ref", "x_ref_d", "u", "blf", "q_meas", "qd_meas", "force", "x_r", "p",
-          "p_cmd", "saturated")
+          "p_cmd", "saturated", "lateness")
 
 
 def keep_record(sc: Scenario, reference, rec, keep: bool):
@@ -197,6 +197,12 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
         _add_saturation(ds, sc, records)
     if records and "max_p" in records[0].metrics:
         _add_pressures(ds, sc, records)
+    if records and "late_steps" in records[0].metrics:
+        ds["lateness"] = (("trial", "time"),
+                          np.stack([np.zeros(ds.sizes["time"]) if r.lateness is None
+                                    else r.lateness for r in records]),
+                          {"long_name": "how late the real-time step started after its time",
+                           "units": "s"})
     if records and "rms_force_error" in records[0].metrics:
         none = np.zeros(len(t))
         ds["F_measured"] = (("trial", "time"),
@@ -352,9 +358,14 @@ METRIC_ATTRS = {
 
 
 #: the figures of merit a results dataset stores per trial (computed at the control rate)
-STORED_METRICS = tuple(k for k in METRIC_ATTRS if k != "rate_pma") + ("saturated_steps", "max_p")
+STORED_METRICS = tuple(k for k in METRIC_ATTRS if k != "rate_pma") + (
+    "saturated_steps", "max_p", "late_steps", "max_lateness")
 METRIC_ATTRS["saturated_steps"] = {"long_name": "steps with a force some PMA could not make"}
 METRIC_ATTRS["max_p"] = {"long_name": "peak chamber pressure", "units": "Pa"}
+METRIC_ATTRS["late_steps"] = {"long_name": "real-time steps that started more than "
+                                           "hardware.late of a step after their time"}
+METRIC_ATTRS["max_lateness"] = {"long_name": "latest start of a real-time step after its time",
+                                "units": "s"}
 
 
 def metrics(ds: xr.Dataset) -> xr.Dataset:
@@ -417,6 +428,10 @@ def record_metrics(sc: Scenario, reference, rec) -> dict[str, float]:
         out["saturated_steps"] = int(np.count_nonzero(rec.saturated))
     if rec.p is not None:
         out["max_p"] = float(np.where(valid[0][:, None], rec.p, 0.0).max())
+    if rec.lateness is not None:  # a real-time trial (pmarm.experiment.realtime)
+        late = rec.lateness[: max(rec.n_valid, 1)]
+        out["late_steps"] = int(np.count_nonzero(late > sc.hardware.late * sc.dt))
+        out["max_lateness"] = float(late.max())
     out["n_valid"] = int(rec.n_valid)
     return out
 
@@ -454,7 +469,7 @@ def _check_results(ds: object) -> xr.Dataset:
 
 #: what a trial measured or commanded: NaN after its end in :func:`masked` data
 _MASKED = ("q", "qd", "q_meas", "qd_meas", "u", "blf", "p", "p_cmd", "F_measured",
-           "x_r_measured")
+           "x_r_measured", "lateness")
 
 
 def file_stem(name: str) -> str:

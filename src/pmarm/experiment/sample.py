@@ -193,6 +193,7 @@ class TrialRecord:
     p: np.ndarray | None = None  # (T, PMAs) chamber pressures (pneumatic actuators), Pa
     p_cmd: np.ndarray | None = None  # (T, PMAs) valve commands, Pa
     saturated: np.ndarray | None = None  # (T,) PMAs whose commanded force could not be made
+    lateness: np.ndarray | None = None  # (T,) s: how late each step started (a real-time trial)
     #: the figures of merit, computed on the full-rate arrays (:func:`.results.keep_record`)
     metrics: dict | None = None
     kept: bool = True  # the time series are held (False: dropped, all None)

@@ -45,6 +45,7 @@ from .parts import (
     BarrierConfig,
     BaseConfig,
     ContactConfig,
+    HardwareConfig,
     RecordConfig,
     ReferenceConfig,
     SectionConfig,
@@ -60,7 +61,7 @@ else:  # pragma: no cover
 __all__ = [
     "SectionConfig", "ArmConfig", "BaseConfig", "ReferenceConfig", "BarrierConfig",
     "ILBCConfig", "IILSMCConfig", "PDConfig", "PracticalConfig", "ContactConfig", "SensorConfig",
-    "ActuatorConfig", "ComputedTorqueConfig", "RecordConfig",
+    "ActuatorConfig", "ComputedTorqueConfig", "RecordConfig", "HardwareConfig",
     "ILCFeedbackConfig", "ILCPDConfig", "NormOptimalConfig", "GradientILCConfig",
     "CHANNEL_DEFAULTS", "BELOW_NYQUIST", "channel_defaults",
     "Scenario", "SCENARIOS",
@@ -150,6 +151,7 @@ class Scenario(NamedScenarios, Config):
     u_max: float = param(1e4, check="positive", unit="N | N m",
                          doc="a trial stops when some |u| exceeds this")
     record: RecordConfig = param(RecordConfig(), check=None)
+    hardware: HardwareConfig = param(HardwareConfig(), check=None)
 
     rules = RULES  # the checks across fields (pmarm.experiment.rules)
 

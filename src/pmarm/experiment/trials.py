@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 import time
@@ -18,7 +19,7 @@ from ..control import make_controller
 from ..control.base import Controller, Memory
 from ..plants.base import Plant
 from ..sensors import noise_generator
-from . import _compiled, feasibility
+from . import _compiled, feasibility, realtime
 from .checkpoint import Checkpoint
 from .plant import make_plant
 from .reference import build_reference
@@ -84,7 +85,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                memory: Memory | None = None,
                progress: Callable[[str], None] | None = None,
                checkpoint: str | os.PathLike | None = None, resume: bool = False,
-               engine: str = "auto", stop: Callable[[], bool] | None = None) -> xr.Dataset:
+               engine: str = "auto", stop: Callable[[], bool] | None = None,
+               device=None, between: Callable[[int], None] | None = None) -> xr.Dataset:
     """Run ``trials`` trials (default: ``scenario.trials``) and return them as one dataset.
 
     ``controller``: a registered name (``"ilbc"``, ``"iilsmc"``, ``"pd"``, ``"ilbc_practical"``)
@@ -114,6 +116,17 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     ``scenario.record`` says what the dataset keeps of each trial's time series (every sample
     of every trial by default); the figures of merit of every trial are computed at the control
     rate as it ends, whatever is kept.
+
+    ``device``: run each trial in real time on an arm (an object of the
+    :class:`.realtime.Device` protocol, e.g. :func:`pmarm.hardware.connect`) instead of a
+    plant: :func:`.realtime.device_trial`, whose records hold each step's ``lateness``;
+    ``stop()`` is then asked every control step, and the arm is stopped at once. A trial the
+    loop had to stop (:class:`.realtime.DeviceStopped`: a stale or non-finite measurement,
+    overruns, Ctrl-C) is not kept: the dataset holds the trials before it, with
+    ``ds.attrs["stopped"] = 1`` and ``ds.attrs["device_stop"]`` (its reason, as JSON), and a
+    resumed run runs it again; the exception is raised again when no trial had finished.
+    ``between(k)`` is called before each trial ``k`` after the first of this call (a pause, a
+    prompt before the arm moves again).
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
@@ -178,21 +191,34 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         warn = feasibility.notice(scenario, plant=fixed_plant, reference=reference)
         if warn is not None:
             progress(f"{name}: {warn}")
-    stopped = False
+    stopped, stopped_by = False, None
+    if device is not None:
+        realtime.check_device(device)
     t0, first = _clock(), 0.0
     for k in range(start, int(trials)):
         if records and stop is not None and stop():
             stopped = True
             break
-        p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng, k)
-        if progress is not None and k == start and engine != "reference":
-
-            with _NOTICE:
-                notice = _compiled.compile_notice(p, ctrl, scenario)
-            if notice is not None:
-                progress(notice)
-        rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine,
-                                  rng=noise_generator(scenario.seed, k))
+        if device is not None:
+            if between is not None and k > start:
+                between(k)
+            try:
+                rec, mem = realtime.device_trial(device, ctrl, mem, reference, scenario, trial=k,
+                                                 stop=stop)
+            except realtime.DeviceStopped as why:
+                if not records:
+                    raise
+                stopped_by = why
+                break
+        else:
+            p = fixed_plant if fixed_plant is not None else make_plant(scenario, rng, k)
+            if progress is not None and k == start and engine != "reference":
+                with _NOTICE:
+                    notice = _compiled.compile_notice(p, ctrl, scenario)
+                if notice is not None:
+                    progress(notice)
+            rec, mem = simulate_trial(p, ctrl, mem, reference, scenario, engine=engine,
+                                      rng=noise_generator(scenario.seed, k))
         records.append(keep_record(scenario, reference, rec, True))
         if ckpt is not None:
             ckpt.save(k, records[-1], mem, rng)
@@ -204,7 +230,14 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
                      + _timing(elapsed, first, k + 1 - start, int(trials) - k - 1))
     ds = trial_dataset(scenario, name, reference, records)
     ds.attrs["memory"] = mem
-    if stopped:
+    if stopped_by is not None:
+        ds.attrs["stopped"] = 1
+        ds.attrs["device_stop"] = json.dumps(stopped_by.summary())
+        if progress is not None:
+            progress(f"{name}: trial {stopped_by.trial + 1}/{trials} stopped at t="
+                     f"{stopped_by.t:.4f} s: {stopped_by.reason}; the arm was made safe; the "
+                     f"{len(records)} trials before it are kept")
+    elif stopped:
         ds.attrs["stopped"] = 1
         if progress is not None:
             progress(f"{name}: stopped after trial {len(records)}/{trials}")

@@ -187,20 +187,54 @@ def run(out: str | os.PathLike | None = None, scenario=None, *,
         resume: bool | str | os.PathLike = False, overwrite: bool = False,
         keep_checkpoints: bool = False, figures: bool = True,
         progress: Callable[[str], None] | None = None,
-        stop: Callable[[], bool] | None = None) -> RunResult:
+        stop: Callable[[], bool] | None = None, device=None, pause: float = 0.0,
+        prompt: Callable[[int, int], object] | None = None) -> RunResult:
     """Run ``scenario`` (a scenario file or a :class:`~pmarm.Scenario`; required unless
     ``resume``) into the folder ``out`` (default ``results``), as ``pmarm run`` does: each
     controller's results, the figures and the tables. The other arguments are those of
-    :func:`reproduce` (which has the extra runs, and takes registered names)."""
+    :func:`reproduce` (which has the extra runs, and takes registered names).
+
+    ``device``: run the trials in real time on an arm instead of a plant, as ``pmarm hw run``
+    does (docs/hardware.md): a URL (``udp://127.0.0.1:5600``, ``modbus://...``;
+    :func:`pmarm.hardware.connect`) or an object of the device protocol. The controllers run
+    one after another; between two trials the arm is vented for ``pause`` seconds, then
+    ``prompt(trial, trials)`` (if given) is called before it moves again. ``stop()`` is asked
+    every control step; the arm is made safe at once. The results, checkpoints, figures and
+    page are those of a simulated run, with each step's lateness."""
+    if device is not None:
+        if plant is not None:
+            raise ValueError(f"--plant is for a simulated run; a run on --device has its arm, "
+                             f"got --plant {plant!r}")
+        if not isinstance(pause, numbers.Real) or isinstance(pause, bool) or not pause >= 0:
+            raise ValueError(f"--pause must be a number of seconds >= 0, got {pause!r}")
+        if prompt is not None and not callable(prompt):
+            raise ValueError(f"prompt must be a callable or None, got {prompt!r}")
     req = _request("run", out, scenario, controllers=controllers, trials=trials, plant=plant,
                    actuator=actuator, engine=engine, jobs=jobs, record=record,
                    record_every=record_every, resume=resume, overwrite=overwrite,
                    keep_checkpoints=keep_checkpoints, no_extras=False, progress=progress,
                    stop=stop)
-    return _experiment(req, False, figures=figures, progress=progress, stop=stop)
+    return _experiment(req, False, figures=figures, progress=progress, stop=stop,
+                       device=device, pause=float(pause), prompt=prompt)
 
 
-def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> list:
+def _between(pause: float, prompt, trials_of, progress, stop) -> Callable[[int], None]:
+    """What a real-time run does before each trial after the first: the arm vented for
+    ``pause`` s (stopping early once ``stop()``), then ``prompt(k + 1, trials)``."""
+    import time
+
+    def between(k: int) -> None:
+        end = time.monotonic() + pause
+        while time.monotonic() < end and not (stop is not None and stop()):
+            time.sleep(min(0.05, max(end - time.monotonic(), 0.0)))
+        if prompt is not None and not (stop is not None and stop()):
+            prompt(k + 1, trials_of())
+
+    return between
+
+
+def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop, device=None,
+              between=None) -> list:
     """Run the folders of a run: ``[(folder, plan, (results, figure paths))]`` in their order
     (``results`` None for a folder not started because the run was stopped).
 
@@ -213,7 +247,7 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
     ``--jobs N`` the folders run one after another, N controllers side by side.
     """
     resuming = req.resume is not None
-    if req.jobs is not None or len(sets) == 1:
+    if req.jobs is not None or len(sets) == 1 or device is not None:
         done = []
         for i, (folder, sc, p) in enumerate(sets):
             if stop is not None and stop():
@@ -224,7 +258,8 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
             done.append((folder, p, runner.run_set(sc, p, folder, resuming=resuming,
                                                    engine=req.engine, jobs=req.jobs,
                                                    figures=figures, progress=progress,
-                                                   stop=stop)))
+                                                   stop=stop, device=device,
+                                                   between=between)))
         return done
     if req.engine != "reference":  # the Python-bound folders run while it compiles
         notice = _compiled.compile_aside()
@@ -269,7 +304,8 @@ def _run_sets(sets, out, req: plan.Request, figures: bool, progress, stop) -> li
 
 def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
                 progress: Callable[[str], None] | None,
-                stop: Callable[[], bool] | None) -> RunResult:
+                stop: Callable[[], bool] | None, device=None, pause: float = 0.0,
+                prompt=None) -> RunResult:
 
     if req.jobs is not None and req.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {req.jobs}")
@@ -280,6 +316,14 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
     else:
         out, sets = plan.new_sets(req, compare_with_paper)
     resources.check_resources(sets, req.jobs)
+    opened = None
+    if device is not None:
+        from ..experiment.realtime import check_device
+        from ..hardware import connect
+
+        if isinstance(device, str):
+            opened = device = connect(device, sets[0][1])
+        check_device(device)
     if req.resume is None:
         folders.make_folder(out, "--out")
         if req.overwrite:
@@ -298,8 +342,17 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
 
     text, rows, results, paths, figs = [], {}, {}, {}, []
     short = False  # a controller or a folder was left unfinished by an interrupt
-    for i, (folder, p, (done, drawn)) in enumerate(_run_sets(sets, out, req, figures, progress,
-                                                             stop)):
+    between = None
+    if device is not None:
+        resume_cmd = f"pmarm hw run --device URL --resume {shlex.quote(str(out))}"
+        between = _between(pause, prompt, lambda: sets[0][2]["trials"] or sets[0][1].trials,
+                           progress, stop)
+    try:
+        ran = _run_sets(sets, out, req, figures, progress, stop, device, between)
+    finally:
+        if opened is not None:
+            opened.close()
+    for i, (folder, p, (done, drawn)) in enumerate(ran):
         figs += drawn
         short = short or done is None or len(done) < len(p["controllers"]) or any(
             ds.attrs.get("stopped") for ds in done.values())

@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from .._io import write_atomic
 from ..experiment import run_trials, save
 from ..experiment.checkpoint import Checkpoint
+from ..experiment.realtime import DeviceStopped
 from ..experiment.results import file_stem
 from ..report.table import row_label
 from . import folders
@@ -26,12 +27,18 @@ def _quiet(msg: str) -> None:
 def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
             jobs: int | None = None, figures: bool = True,
             progress: Callable[[str], None] | None = None,
-            stop: Callable[[], bool] | None = None) -> tuple[dict, list]:
+            stop: Callable[[], bool] | None = None, device=None,
+            between: Callable[[int], None] | None = None) -> tuple[dict, list]:
     """Run (or resume) one folder's controllers side by side; write its netCDF files, figures
     and summary; return ``({controller: dataset}, [figure paths])``. Once ``stop()`` is true no
     controller starts another trial: the finished ones are saved (and checkpointed, so a
     resumed run continues). A KeyboardInterrupt while they run stops them the same way (each
-    saves what it finished) and is raised again once they have."""
+    saves what it finished) and is raised again once they have.
+
+    ``device``: the trials run in real time on it (:mod:`pmarm.experiment.realtime`), one
+    controller after another in this thread, ``between(k)`` before each trial after the first;
+    a controller whose arm had to be stopped writes ``<controller>_stopped.json`` (why, when,
+    and when ``safe()`` was called) and the controllers after it do not start."""
     controllers, trials = plan["controllers"], plan["trials"]
     by = plan.get("trials_by", {})
     progress = progress or _quiet
@@ -61,8 +68,19 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
         if halt():
             return None  # interrupted before it started
         ckpt = out / "checkpoints" / stem
-        ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
-                        resume=resuming, engine=engine, stop=halt)
+        try:
+            ds = run_trials(scenario, name, trials=want, progress=progress, checkpoint=ckpt,
+                            resume=resuming, engine=engine, stop=halt, device=device,
+                            between=between)
+        except DeviceStopped as why:  # before any trial of this call finished
+            _stopped(out, stem, why.summary())
+            progress(f"{name}: trial {why.trial + 1}/{want} stopped at t={why.t:.4f} s: "
+                     f"{why.reason}; the arm was made safe")
+            halted.set()
+            return None
+        if "device_stop" in ds.attrs:
+            _stopped(out, stem, json.loads(ds.attrs["device_stop"]))
+            halted.set()
         save(ds, final)
         if ds.sizes["trial"] == want and plan.get("keep_checkpoints"):
             Checkpoint(ckpt, scenario.toml(), name).compact(final)  # the file holds the trials
@@ -70,19 +88,19 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
             shutil.rmtree(ckpt, ignore_errors=True)
         return ds
 
-    # controllers run side by side: the compiled trial loop releases the GIL, so threads share
-    # the cores (one per controller by default: a short run never waits behind a long one)
-    jobs = jobs or len(controllers)
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+    if device is not None:  # real time: one controller after another, in this thread
+        results = {}
         try:
-            futures = {name: pool.submit(one, name) for name in controllers}
-            from ..report.figures import write_all  # matplotlib loads while the trials run
-            from ..report.table import comparison_table, trial_table, write_csv
-
-            results = {name: futures[name].result() for name in controllers}
+            for name in controllers:
+                results[name] = one(name)
         except KeyboardInterrupt:
-            halted.set()  # leaving the pool waits for the trials running now, which are saved
+            halted.set()
             raise
+    else:
+        results = _side_by_side(one, controllers, jobs, halted)
+    from ..report.figures import write_all
+    from ..report.table import comparison_table, trial_table, write_csv
+
     results = {name: ds for name, ds in results.items() if ds is not None}
     try:
         (out / "checkpoints").rmdir()  # once every controller's is removed
@@ -108,6 +126,26 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
     labelled = {row_label(name, plan): ds for name, ds in results.items()}
     write_csv(out, labelled, {row_label(name, plan): file_stem(name) for name in results})
     return results, list(figs)
+
+
+def _side_by_side(one, controllers, jobs, halted) -> dict:
+    """``{name: one(name)}`` for every controller, side by side: the compiled trial loop
+    releases the GIL, so threads share the cores (one per controller by default: a short run
+    never waits behind a long one)."""
+    with ThreadPoolExecutor(max_workers=max(1, jobs or len(controllers))) as pool:
+        try:
+            futures = {name: pool.submit(one, name) for name in controllers}
+            from ..report import figures  # noqa: F401 (matplotlib loads while the trials run)
+
+            return {name: futures[name].result() for name in controllers}
+        except KeyboardInterrupt:
+            halted.set()  # leaving the pool waits for the trials running now, which are saved
+            raise
+
+
+def _stopped(out, stem: str, summary: dict) -> None:
+    """``<stem>_stopped.json``: why the real-time loop stopped the arm, and when."""
+    write_atomic(out / f"{stem}_stopped.json", (json.dumps(summary, indent=1) + "\n").encode())
 
 
 def complete(results: dict, plan: dict) -> bool:

@@ -1,0 +1,279 @@
+"""The Modbus TCP transport (pymodbus), the protocol of common valve terminals and PLCs
+(docs/hardware.md, "Modbus TCP").
+
+The register map is the scenario's ``[hardware]`` table: from input register
+``modbus_measurements`` the arm's measurement, from holding register ``modbus_commands`` what
+the loop writes, every value an IEEE-754 float32 in two registers, high word first::
+
+    input registers  +0 +1  sample counter (u32, high word first)
+                     +2     trial (from 0)          +3  mode: HOLD 0, RUN 1, SAFE 2
+                     +4 +5  t (s, float32)
+                     +6 ... q (n), qd (n), p (PMAs; pneumatic scenarios), float32 each
+    holding regs     +0     control word: 0 command, 1 safe, 2 reset to the trial in +1
+                     +1     trial (from 0)
+                     +2 +3  command counter (u32): a new value is a new command
+                     +4 ... the command (n float32: base torques, then valve pressures or forces)
+
+The loop writes the whole holding block in one request (function 16) and reads the input block
+in one (function 4), so a step costs two round trips. The loop's side is pymodbus's client;
+the twin's side is a Modbus TCP server of its own (functions 3, 4 and 16 over MBAP frames, in
+the twin's loop between its ticks).
+"""
+
+from __future__ import annotations
+
+import gc
+import select
+import socket
+import struct
+import time
+
+import numpy as np
+
+from ..experiment.realtime import Measurement, clock, sleep_until
+from .twin import HOLD
+
+__all__ = ["ModbusDevice", "serve_modbus", "layout"]
+
+RUN_CMD, SAFE_CMD, RESET_CMD = 0, 1, 2
+_HEAD_IN, _HEAD_HOLD = 6, 4
+
+
+def layout(scenario) -> tuple[int, int]:
+    """``(input registers, holding registers)`` of ``scenario``'s map."""
+    n, m = scenario.n, scenario.n - scenario.n_base
+    p = m if scenario.actuator.pneumatic else 0
+    return _HEAD_IN + 2 * (2 * n + p), _HEAD_HOLD + 2 * n
+
+
+def _to_registers(values) -> list[int]:
+    v = np.asarray(values, ">f4")
+    return list(np.frombuffer(v.tobytes(), ">u2").astype(int))
+
+
+def _from_registers(regs) -> np.ndarray:
+    return np.frombuffer(np.asarray(regs, ">u2").tobytes(), ">f4").astype(float)
+
+
+def _words(x: int) -> list[int]:
+    return [(x >> 16) & 0xFFFF, x & 0xFFFF]
+
+
+class ModbusDevice:
+    """An arm (or its twin, :func:`serve_modbus`) at ``host:port`` over Modbus TCP, with
+    ``scenario``'s register map; the device protocol of :mod:`pmarm.experiment.realtime`,
+    with ``reset(trial)``."""
+
+    def __init__(self, host: str, port: int, scenario):
+        from pymodbus.client import ModbusTcpClient
+
+        hw = scenario.hardware
+        self.n, self.nb = scenario.n, scenario.n_base
+        self.pneumatic = scenario.actuator.pneumatic
+        self.m = self.n - self.nb if self.pneumatic else 0
+        self.unit, self.base_in, self.base_hold = hw.modbus_unit, hw.modbus_measurements, \
+            hw.modbus_commands
+        self.count_in, self.count_hold = layout(scenario)
+        self.timeout = float(hw.start_timeout)
+        self.url = f"modbus://{host}:{port}"
+        self.client = ModbusTcpClient(host, port=int(port), timeout=1.0, retries=0)
+        if not self.client.connect():
+            raise TimeoutError(f"no arm answered at {self.url} (is pmarm serve-arm --transport "
+                               f"modbus running there?)")
+        self.trial, self.seq, self.mode, self.newest = 0, 0, HOLD, None
+
+    def _write(self, control: int, values=None) -> None:
+        self.seq += 1
+        regs = [control, self.trial, *_words(self.seq)]
+        regs += _to_registers(np.zeros(self.n) if values is None else values)
+        r = self.client.write_registers(self.base_hold, regs, device_id=self.unit)
+        if r.isError():
+            raise OSError(f"{self.url} refused the command: {r}")
+
+    def read(self) -> Measurement | None:
+        r = self.client.read_input_registers(self.base_in, count=self.count_in,
+                                             device_id=self.unit)
+        if r.isError():
+            raise OSError(f"{self.url} refused the read: {r}")
+        regs = r.registers
+        seq = (regs[0] << 16) | regs[1]
+        if regs[2] != self.trial:
+            return self.newest
+        v = _from_registers(regs[4:])
+        n, m = self.n, self.m
+        self.mode = regs[3]
+        if self.newest is None or seq != self.newest.seq:
+            self.newest = Measurement(float(v[0]), v[1: 1 + n], v[1 + n: 1 + 2 * n],
+                                      v[1 + 2 * n: 1 + 2 * n + m] if m else None, seq)
+        return self.newest
+
+    def reset(self, trial: int) -> None:
+        self.trial, self.newest = int(trial), None
+        end = clock() + self.timeout
+        self._write(RESET_CMD)
+        while clock() < end:
+            if self.read() is not None and self.mode == HOLD:
+                return
+            time.sleep(0.005)
+        raise TimeoutError(f"the arm did not hold trial {trial + 1}'s initial state within "
+                           f"start_timeout = {self.timeout:g} s")
+
+    def write(self, command) -> None:
+        self._write(RUN_CMD, command)
+
+    def safe(self) -> None:
+        self._write(SAFE_CMD)
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
+    """Serve ``twin`` at ``host:port`` as a Modbus TCP server (unit ``hardware.modbus_unit``;
+    functions 3 and 4, read holding and input registers, and 16, write multiple registers)
+    until ``stop()``; ``ready(port)`` once it listens. The server answers in the twin's own
+    loop, between its ticks (one thread: no lock between the registers and the arm)."""
+    hw = twin.sc.hardware
+    n_in, n_hold = layout(twin.sc)
+    regs_in, regs_hold = [0] * n_in, [0] * n_hold
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    listener.bind((host, int(port)))
+    listener.listen(4)
+    listener.setblocking(False)
+    if ready is not None:
+        ready(listener.getsockname()[1])
+    peers: dict = {}  # socket -> bytes received, not yet a whole request
+    dt = twin.dt
+    seq, last_cmd, started = 0, None, False
+
+    def answer(frame: bytes) -> bytes:
+        tid, _, _, unit, fc = struct.unpack_from(">HHHBB", frame)
+        body = frame[8:]
+
+        def reply(pdu: bytes) -> bytes:
+            return struct.pack(">HHHB", tid, 0, len(pdu) + 1, unit) + pdu
+
+        def refuse(code: int) -> bytes:
+            return reply(struct.pack(">BB", fc | 0x80, code))
+
+        if unit != hw.modbus_unit:
+            return refuse(0x0B)  # gateway target failed to respond
+        if fc in (3, 4) and len(body) >= 4:
+            addr, count = struct.unpack_from(">HH", body)
+            base, block = (hw.modbus_commands, regs_hold) if fc == 3 else (
+                hw.modbus_measurements, regs_in)
+            if not 1 <= count <= 125 or addr < base or addr + count > base + len(block):
+                return refuse(0x02)
+            words = block[addr - base: addr - base + count]
+            return reply(struct.pack(f">BB{count}H", fc, 2 * count, *words))
+        if fc == 16 and len(body) >= 5:
+            addr, count, nbytes = struct.unpack_from(">HHB", body)
+            base = hw.modbus_commands
+            if (not 1 <= count <= 123 or nbytes != 2 * count or len(body) < 5 + nbytes
+                    or addr < base or addr + count > base + n_hold):
+                return refuse(0x02)
+            regs_hold[addr - base: addr - base + count] = struct.unpack_from(f">{count}H", body, 5)
+            apply()
+            return reply(struct.pack(">BHH", fc, addr, count))
+        return refuse(0x01)
+
+    def apply() -> None:
+        """A write to the holding block: reset, safe or a new command."""
+        nonlocal last_cmd, next_tick, started
+        control, trial = regs_hold[0], regs_hold[1]
+        cseq = (regs_hold[2] << 16) | regs_hold[3]
+        if cseq == last_cmd:
+            return
+        last_cmd = cseq
+        if control == RESET_CMD:
+            if twin.trial != trial or twin.mode != HOLD:
+                twin.reset(trial)
+                gc.collect()
+            publish()
+        elif control == SAFE_CMD:
+            twin.safe()
+        elif control == RUN_CMD and trial == twin.trial:
+            if twin.command(_from_registers(regs_hold[_HEAD_HOLD:])):
+                next_tick = clock() + dt  # the trial's clock starts on its first command
+                started = True
+
+    def publish() -> None:
+        nonlocal seq
+        got = twin.measurement()
+        if got is None:
+            return
+        t, q, qd, p = got
+        seq = (seq + 1) & 0xFFFFFFFF
+        vals = np.concatenate(([t], q, qd, p if twin.pneumatic else []))
+        regs_in[:] = [*_words(seq), twin.trial, twin.mode, *_to_registers(vals)]
+
+    def serve(ready_socks) -> None:
+        for sock in ready_socks:
+            if sock is listener:
+                try:
+                    conn, _ = listener.accept()
+                except BlockingIOError:
+                    continue
+                conn.setblocking(False)
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                peers[conn] = b""
+                continue
+            try:
+                data = sock.recv(65536)
+            except BlockingIOError:
+                continue
+            except OSError:
+                data = b""
+            if not data:  # the loop closed its connection
+                peers.pop(sock, None)
+                sock.close()
+                continue
+            buf = peers[sock] + data
+            out = b""
+            while len(buf) >= 8:
+                size = 6 + struct.unpack_from(">H", buf, 4)[0]
+                if len(buf) < size:
+                    break
+                out += answer(buf[:size])
+                buf = buf[size:]
+            peers[sock] = buf
+            if out:
+                try:
+                    sock.sendall(out)
+                except OSError:
+                    peers.pop(sock, None)
+                    sock.close()
+
+    publish()
+    gc.collect()
+    gc.freeze()
+    collecting = gc.isenabled()
+    gc.disable()  # no collection pause between two ticks: the twin collects on each reset
+    next_tick = clock() + dt
+    try:
+        while stop is None or not stop():
+            left = next_tick - clock()
+            socks = [listener, *peers]
+            if left > 3e-4:  # select wakes up to 0.4 ms late: the last 0.25 ms are spun
+                got, _, _ = select.select(socks, [], [], left - 2.5e-4)
+            else:
+                sleep_until(next_tick)
+                got, _, _ = select.select(socks, [], [], 0.0)
+            serve(got)
+            if started:  # the first command's step, at once
+                started = False
+                twin.tick()
+                continue
+            now = clock()
+            if now >= next_tick:
+                publish()
+                twin.tick()
+                next_tick += dt
+                if now - next_tick > 1.0:
+                    next_tick = now + dt
+    finally:
+        for sock in [listener, *peers]:
+            sock.close()
+        if collecting:
+            gc.enable()

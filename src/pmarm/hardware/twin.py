@@ -1,0 +1,130 @@
+"""The arm of a scenario as a device: its plant, its chambers and its sensor stage stepped in
+real time (``pmarm serve-arm``, docs/hardware.md).
+
+Per trial the twin builds the plant the simulation would build for that trial (the same
+variations, disturbance phase and sensor noise from the scenario's seed) and holds it at the
+initial state, publishing the measurement of sample 0, until the first command comes. Its
+clock then starts on that command: at each tick ``k`` (every ``dt``) it publishes the
+measurement of sample ``k`` -- the sensor stage of :mod:`pmarm.sensors` on the true state, the
+chambers' pressures -- and steps the arm over ``dt`` under the newest command: valve pressures
+through the chambers of :func:`pmarm.actuators.pressurise` (the function the simulated stage
+runs), or forces. A command that arrives after the tick is applied at the next one, as on a
+real arm: the loop sees one step more delay than the simulation of the same scenario.
+After ``safe()`` the valves vent (command 0 Pa, no torque) and the arm keeps moving under
+gravity; ``reset(trial)`` holds it again at the initial state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..actuators import pressurise, stage_params
+from ..experiment.plant import make_plant
+from ..experiment.scenario import Scenario
+from ..sensors import Sensor, noise_generator
+
+__all__ = ["Twin", "HOLD", "RUN", "SAFE", "FAULTS"]
+
+HOLD, RUN, SAFE = 0, 1, 2  # the twin's modes, as its measurements say them
+
+#: faults a twin can be told to make (tests, demos): from a trial time on, every measurement's
+#: lengths are NaN (``nan``), or it sends nothing more (``silent``)
+FAULTS = ("nan", "silent")
+
+
+class Twin:
+    """One scenario's arm in real time; :meth:`tick` is one control step. ``fault`` (one of
+    :data:`FAULTS`) from trial time ``fault_at`` (s) on, in every trial."""
+
+    def __init__(self, scenario: Scenario, *, fault: str | None = None, fault_at: float = 0.0):
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
+        if scenario.contact.enabled:
+            raise ValueError("the twin does not model the contact scenario's force sensor")
+        if fault is not None and fault not in FAULTS:
+            raise ValueError(f"fault must be one of {', '.join(FAULTS)} or None, got {fault!r}")
+        self.sc = sc = scenario
+        self.fault, self.fault_at = fault, float(fault_at)
+        self.n, self.nb, self.dt = sc.n, sc.n_base, float(sc.dt)
+        self.m = self.n - self.nb
+        self.pneumatic = sc.actuator.pneumatic
+        self.samples = sc.n_steps + 1
+        if self.pneumatic:
+            self.prm = stage_params(sc.actuator.model(sc.arm), self.nb, self.dt, sc.actuator.tau,
+                                    sc.actuator.slew, 0.0)
+        self.p = np.zeros(max(self.m, 1))
+        self.cmd = np.zeros(self.n)
+        self.force = np.zeros(self.n)
+        self.trial, self.mode, self.k = -1, SAFE, 0
+        self.plant = None
+        self.reset(0)
+        self.mode = SAFE
+        self.tick()  # every compiled step loaded now, not in a trial's first step
+        self.reset(0)
+        self.mode = SAFE  # until a loop asks for a trial
+
+    def reset(self, trial: int) -> None:
+        """Hold the arm at the scenario's initial state for trial ``trial`` (from 0): the
+        plant of that trial, a fresh sensor stage, vented chambers."""
+        sc = self.sc
+        rng = np.random.default_rng(sc.seed)
+        for i in range(int(trial) + 1):  # the draws of the trials before it, as run_trials makes
+            plant = make_plant(sc, rng, i)
+        plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
+        self.plant = plant
+        self.sensor = Sensor(sc.sensor, self.n, self.samples, self.dt,
+                             noise_generator(sc.seed, int(trial)))
+        self.trial, self.mode, self.k = int(trial), HOLD, 0
+        self.p[:] = 0.0
+        self.cmd[:] = 0.0
+        self.measured = self.sensor.measure(0, *plant.state())
+
+    def safe(self) -> None:
+        """Vent: no pressure, no torque, from now on until the next :meth:`reset`."""
+        self.mode = SAFE
+        self.cmd[:] = 0.0
+
+    def command(self, u) -> bool:
+        """Take the newest command ``(n,)``; in HOLD the first one starts the trial (the
+        chambers at its pressures, as the simulated stage starts). Returns whether it started
+        the trial. Ignored after :meth:`safe`."""
+        u = np.asarray(u, float)
+        if u.shape != (self.n,) or self.mode == SAFE:
+            return False
+        self.cmd[:] = u
+        if self.mode == HOLD:
+            if self.pneumatic:
+                self.p[: self.m] = u[self.nb:]
+            self.mode = RUN
+            return True
+        return False
+
+    def measurement(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(t, q, qd, p)`` of the current sample (``None``: the fault ``silent``)."""
+        t = self.k * self.dt
+        q, qd = self.measured
+        if self.fault is not None and t >= self.fault_at and self.mode == RUN:
+            if self.fault == "silent":
+                return None
+            q = np.full_like(q, math.nan)
+        return t, q, qd, self.p[: self.m].copy()
+
+    def tick(self) -> None:
+        """One control step of the arm under the newest command (RUN, SAFE); the next
+        sample's measurement. HOLD does not move."""
+        if self.mode == HOLD:
+            return
+        q, qd = self.plant.state()
+        nb = self.nb
+        self.force[:nb] = self.cmd[:nb]
+        if self.pneumatic:
+            pressurise(np.ascontiguousarray(self.cmd[nb:]), np.ascontiguousarray(q, float),
+                       self.prm, self.p, self.force)
+        else:
+            self.force[nb:] = self.cmd[nb:]
+        self.plant.step(self.force, self.dt)
+        self.k += 1
+        # after the trial's samples the stage repeats its last (its noise is drawn per trial)
+        self.measured = self.sensor.measure(min(self.k, self.samples - 1), *self.plant.state())
