@@ -101,16 +101,19 @@ class DeviceStopped(Exception):
     the trial's samples until then (not a kept trial) and ``interrupted`` (Ctrl-C)."""
 
     def __init__(self, reason: str, *, trial: int, k: int, t: float, detected: float,
-                 safe_at: float, record: TrialRecord, interrupted: bool = False):
+                 safe_at: float, record: TrialRecord, interrupted: bool = False,
+                 t0: float = math.nan):
         super().__init__(reason)
         self.reason, self.trial, self.k, self.t = reason, trial, k, t
-        self.detected, self.safe_at = detected, safe_at
+        self.detected, self.safe_at, self.t0 = detected, safe_at, t0
         self.record, self.interrupted = record, interrupted
 
     def summary(self) -> dict:
-        """What a results folder keeps of the stop (``<controller>_stopped.json``)."""
+        """What a results folder keeps of the stop (``<controller>_stopped.json``): the
+        monotonic clock (s) at the trial's step 0 (``t0``), when the loop saw the reason
+        (``detected``) and when it called ``safe()`` (``safe_at``)."""
         return {"reason": self.reason, "trial": self.trial + 1, "step": self.k, "t": self.t,
-                "detected": self.detected, "safe_at": self.safe_at,
+                "t0": self.t0, "detected": self.detected, "safe_at": self.safe_at,
                 "interrupted": self.interrupted}
 
 
@@ -203,7 +206,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     s1, prod = np.empty(n), np.empty(n)
     diff = None  # a device without velocities: the sensor stage's differentiating filter
     state = None
-    k, t = 0, 0.0
+    k, t, t0 = 0, 0.0, math.nan
     last_t, arrived = -math.inf, clock()
     streak, status, applied = 0, "ok", 0
     ok = np.empty(m_pma, np.bool_)
@@ -218,7 +221,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
             reason += f"; safe() failed too: {exc}"
         rec.status = f"stopped at t={t:.4f} s: {reason}"
         return DeviceStopped(reason, trial=trial, k=k, t=t, detected=detected, safe_at=safe_at,
-                             record=rec, interrupted=interrupted)
+                             record=rec, interrupted=interrupted, t0=t0)
 
     try:
         reset = getattr(device, "reset", None)
@@ -277,6 +280,9 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
             else:
                 q_m, qd_m = q, np.asarray(m.qd, float)
             rec.q[k], rec.qd[k] = q_m, qd_m
+            if pneumatic:
+                p_now = np.zeros(m_pma) if m.p is None else np.ascontiguousarray(m.p, float)
+                rec.p[k] = p_now
             rec.n_valid = k + 1
             code, chan, value, bound, D = check_error(np.ascontiguousarray(xg[k]), rec.q[k],
                                                       rec.q[k], float(psi[k]), g, s1, prod)
@@ -298,12 +304,12 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
             rec.u[k] = u
             cmd[:nb] = u[:nb]
             if pneumatic:
-                p_now = np.zeros(m_pma) if m.p is None else np.ascontiguousarray(m.p, float)
-                rec.p[k] = p_now
                 # at k = 0 no lead: the pressure of the command itself (as the stage starts)
                 rec.saturated[k] = drive(u[nb:], np.ascontiguousarray(rec.q[k, nb:]), p_now,
                                          prm.pma, 1.0 if k == 0 else prm.a_model, cmd[nb:], ok)
                 rec.p_cmd[k] = cmd[nb:]
+                if k == 0:  # the held arm's chambers start at it, as the simulated stage's do
+                    rec.p[0] = cmd[nb:]
             else:
                 cmd[nb:] = u[nb:]
                 if limit.size:
@@ -324,9 +330,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
         if collecting:
             gc.enable()
     device.safe()  # between trials the arm is vented
-    if pneumatic and rec.n_valid > applied:
-        rec.p[applied: rec.n_valid] = rec.p[max(applied - 1, 0)]
-        if applied:
-            rec.p_cmd[applied: rec.n_valid] = rec.p_cmd[applied - 1]
+    if pneumatic and 0 < applied < rec.n_valid:  # the valve command still in force
+        rec.p_cmd[applied: rec.n_valid] = rec.p_cmd[applied - 1]
     finish_record(rec, applied, status)
     return _finish_trial(rec, controller, memory, state, owner)

@@ -50,6 +50,18 @@ def _infeasible(rec, scenario: Scenario) -> str:
             f"steps, {100 * steps / ran:.0f} %{': ' + which if which else ''})")
 
 
+def _late(rec, scenario: Scenario) -> str:
+    """A real-time trial's timing, for its progress line: the steps that started late and the
+    latest start ("" for a simulated trial)."""
+    if rec.lateness is None:
+        return ""
+    late = rec.metrics["late_steps"]
+    steps = max(rec.n_valid, 1)
+    return (f"; real time: {late} of {steps} steps late by more than "
+            f"{scenario.hardware.late:g} step ({100 * late / steps:.2f} %), the latest "
+            f"{1e3 * rec.metrics['max_lateness']:.2f} ms")
+
+
 def _duration(seconds: float) -> str:
     """A duration as a progress line gives it: ``12.3 s``, ``4.5 min``, ``25 min``, ``2.5 h``."""
     if seconds < 60:
@@ -227,6 +239,7 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             elapsed = _clock() - t0
             first = elapsed if k == start else first
             progress(f"{name}: trial {k + 1}/{trials}: {rec.status}{_infeasible(rec, scenario)}"
+                     + _late(records[-1], scenario)
                      + _timing(elapsed, first, k + 1 - start, int(trials) - k - 1))
     ds = trial_dataset(scenario, name, reference, records)
     ds.attrs["memory"] = mem

@@ -33,12 +33,13 @@ _TRIAL = (
     ("final_s1_pma", "|s1(T)| PMA", 12), ("final_s1_scara", "|s1(T)| SCARA", 14),
     ("psi_violations", ">=psi", 6), ("max_u_pma", "max|u| PMA", 11),
     ("max_u_scara", "max|u| SCARA", 12), ("saturated_steps", "saturated", 9),
+    ("late_steps", "late", 6), ("max_lateness", "worst late", 10),  # real-time trials
 )
 #: units of the :func:`trial_frame` columns (CSV headers carry them)
 _TRIAL_UNITS = {"max_s1_pma": "m", "max_s1_scara": "rad", "rms_s1_pma": "m",
                 "rms_s1_scara": "rad", "final_s1_pma": "m", "final_s1_scara": "rad",
                 "psi_violations": "samples", "max_u_pma": "N", "max_u_scara": "N m",
-                "saturated_steps": "samples"}
+                "saturated_steps": "samples", "late_steps": "samples", "max_lateness": "s"}
 
 
 def trial_frame(ds: xr.Dataset):
@@ -61,7 +62,7 @@ def trial_frame(ds: xr.Dataset):
 
 
 #: columns that count samples (integers)
-_COUNTS = ("psi_violations", "saturated_steps")
+_COUNTS = ("psi_violations", "saturated_steps", "late_steps")
 
 
 def trial_table(name: str, ds: xr.Dataset) -> str:

@@ -1,0 +1,285 @@
+"""The real-time loop (pmarm.experiment.realtime) against devices in this process: the twin
+stepped in lock step is the simulation's loop split at the device, bit for bit; every reason
+to stop the arm calls safe() at once and keeps the finished trials; bad input is refused.
+
+These trials run on the wall clock (0.6 s each at 1 kHz): what they check holds at any
+length, so they are as short as the reconstruction (rho = 0.5 s) allows."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import pmarm
+from pmarm import Scenario
+from pmarm.control import make_controller
+from pmarm.control.base import Memory
+from pmarm.experiment import realtime
+from pmarm.experiment.realtime import DeviceStopped, Measurement, device_trial
+from pmarm.experiment.reference import build_reference
+from pmarm.experiment.simulate import simulate_trial
+from pmarm.experiment.trials import make_plant
+from pmarm.hardware.twin import Twin
+from pmarm.sensors import noise_generator
+
+T = 0.6  # s: the reconstruction's 0.5 s and some
+
+
+def pneumatic(**hardware) -> Scenario:
+    sc = Scenario.paper().replace(name="rt", T=T, dt=1e-3, physics_dt=5e-4, trials=3)
+    sc = sc.replace(actuator=sc.actuator.replace(kind="pma"))
+    return sc.replace(hardware=sc.hardware.replace(**hardware)) if hardware else sc
+
+
+class Lockstep:
+    """The twin as a device whose arm steps when it is written to: measurement k, command k,
+    then the arm moves over [t_k, t_k+1) -- the simulated loop's order, without transport."""
+
+    def __init__(self, sc: Scenario, **faults):
+        self.twin = Twin(sc)
+        self.faults = faults
+        self.safe_calls, self.writes, self.closed = 0, 0, False
+        self.reads = 0
+
+    def reset(self, trial: int) -> None:
+        self.twin.reset(trial)
+
+    def read(self):
+        self.reads += 1
+        t, q, qd, p = self.twin.measurement()
+        k = self.twin.k
+        f = self.faults
+        if "nan_at" in f and k >= f["nan_at"]:
+            q = np.full_like(q, math.nan)
+        if "stale_at" in f and k >= f["stale_at"]:
+            t = f["stale_at"] * self.twin.dt  # the same sample for ever
+        if "fail_at" in f and k >= f["fail_at"]:
+            raise ConnectionRefusedError("the device went away")
+        if "interrupt_at" in f and k >= f["interrupt_at"]:
+            raise KeyboardInterrupt
+        return Measurement(t, q, None if f.get("no_velocity") else qd, p if self.twin.pneumatic
+                           else None, k)
+
+    def write(self, command) -> None:
+        self.writes += 1
+        if "slow" in self.faults:
+            realtime.sleep_until(realtime.clock() + self.faults["slow"])
+        if "stale_at" in self.faults and self.twin.k >= self.faults["stale_at"]:
+            return
+        self.twin.command(command)
+        self.twin.tick()
+
+    def safe(self) -> None:
+        self.safe_calls += 1
+        self.twin.safe()
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def _sim(sc, name="ilbc_practical", trials=1):
+    """The simulated trials of ``sc`` in the reference loop, as run_trials makes them."""
+    ctrl, mem, rng = make_controller(name, sc), Memory(), np.random.default_rng(sc.seed)
+    ref = build_reference(sc)
+    out = []
+    for k in range(trials):
+        rec, mem = simulate_trial(make_plant(sc, rng, k), ctrl, mem, ref, sc, engine="reference",
+                                  rng=noise_generator(sc.seed, k))
+        out.append(rec)
+    return out
+
+
+def _hw(sc, device, name="ilbc_practical", trials=1, **kw):
+    ctrl, mem, ref = make_controller(name, sc), Memory(), build_reference(sc)
+    out = []
+    for k in range(trials):
+        rec, mem = device_trial(device, ctrl, mem, ref, sc, trial=k, **kw)
+        out.append(rec)
+    return out
+
+
+def test_lockstep_twin_is_the_simulation_bit_for_bit():
+    """Two learning trials on the pneumatic paper arm: the loop and the twin split the
+    simulated loop at the device (driver on one side, chambers and plant on the other), so
+    with nothing between them every array is the simulation's; a sign flipped in the driver
+    or the chambers, a lost command or a wrong trial's plant breaks it."""
+    sc = pneumatic()
+    sims = _sim(sc, trials=2)
+    dev = Lockstep(sc)
+    hws = _hw(sc, dev, trials=2)
+    for sim, hw in zip(sims, hws, strict=True):
+        assert hw.status == sim.status == "ok"
+        assert hw.n_valid == sim.n_valid
+        for name in ("q", "qd", "u", "x_ref", "blf", "p", "p_cmd", "saturated"):
+            np.testing.assert_array_equal(getattr(hw, name), getattr(sim, name), err_msg=name)
+        assert hw.lateness.shape == (sim.n_valid,)
+    assert dev.safe_calls == 2  # the arm vented after every trial
+
+
+def test_lockstep_with_a_real_sensor_and_the_ideal_actuator():
+    """The twin applies the scenario's sensor stage (3 ms late, noisy, differentiated) and the
+    loop sees what the simulation's controller sees; the ideal actuator takes forces."""
+    sc = Scenario.paper().replace(T=T, dt=1e-3, physics_dt=5e-4)
+    sc = sc.replace(sensor=sc.sensor.replace(delay=0.003, position_noise=1e-4,
+                                             velocity="differentiated"))
+    sim, = _sim(sc)
+    hw, = _hw(sc, Lockstep(sc))
+    np.testing.assert_array_equal(hw.q, sim.q_meas)
+    np.testing.assert_array_equal(hw.u, sim.u)
+    assert hw.p is None and sim.p is None
+
+
+def test_a_device_without_velocities_is_differentiated():
+    sc = Scenario.paper().replace(T=T, dt=1e-3, physics_dt=5e-4)
+    hw, = _hw(sc, Lockstep(sc, no_velocity=True))
+    diff = sc.replace(sensor=sc.sensor.replace(velocity="differentiated"))
+    sim, = _sim(diff)
+    np.testing.assert_array_equal(hw.qd, sim.qd_meas)
+    assert hw.status == "ok"
+
+
+@pytest.mark.parametrize("fault, at, words", [
+    ("nan_at", 200, "not finite"),
+    ("stale_at", 200, "no new measurement"),
+    ("fail_at", 200, "the device failed: ConnectionRefusedError"),
+    ("interrupt_at", 200, "interrupted (Ctrl-C)"),
+])
+def test_every_stop_calls_safe_at_once(fault, at, words):
+    """Each reason to stop the arm: safe() within two control steps of the step where the
+    reason could first be seen (a stale measurement: once it is stale_after steps old), the
+    trial not kept, the reason in one line."""
+    sc = pneumatic()
+    dev = Lockstep(sc, **{fault: at})
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev)
+    why = info.value
+    assert words in why.reason and "\n" not in why.reason
+    seen = at + (math.ceil(sc.hardware.stale_after) if fault == "stale_at" else 0)
+    assert seen <= why.k <= seen + 2, (why.k, seen)
+    assert dev.safe_calls == 1
+    assert 0 <= why.safe_at - why.detected < 2 * sc.dt
+    assert why.interrupted == (fault == "interrupt_at")
+    assert why.record.status.startswith(f"stopped at t={why.t:.4f} s: ")
+    s = why.summary()
+    assert s["trial"] == 1 and s["step"] == why.k and s["t0"] <= s["detected"] <= s["safe_at"]
+
+
+def test_stop_asked_every_step():
+    """``stop()`` (the CLI's Ctrl-C) is asked at every step, not between trials."""
+    sc = pneumatic()
+    dev = Lockstep(sc)
+    asked = []
+
+    def stop():
+        asked.append(1)
+        return len(asked) > 150
+
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev, stop=stop)
+    assert info.value.k == 150 and info.value.interrupted and dev.safe_calls == 1
+
+
+def test_an_overrun_streak_stops_the_arm():
+    sc = pneumatic(overrun_streak=5)
+    dev = Lockstep(sc, slow=2.5e-3)  # every step 1.5 ms over its budget
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev)
+    assert "5 control steps in a row started more than 0.5 of a step late" in info.value.reason
+    assert info.value.k <= 6 and dev.safe_calls == 1
+
+
+def test_psi_ends_the_trial_safely_and_is_kept():
+    """The barrier reached on the arm: the trial ends as a simulated one does (kept, the
+    learning goes on) and the arm is vented."""
+    sc = pneumatic()
+    sc = sc.replace(barrier=sc.barrier.replace(psi0=0.01, psi_inf=2e-4, rate=2.0))
+    dev = Lockstep(sc)
+    rec, = _hw(sc, dev)
+    assert rec.status.startswith("psi reached") and dev.safe_calls == 1
+    assert rec.n_valid < len(build_reference(sc).t)
+
+
+def test_a_device_that_never_answers():
+    sc = pneumatic(start_timeout=0.05)
+
+    class Mute(Lockstep):
+        def read(self):
+            return None
+
+    dev = Mute(sc)
+    with pytest.raises(DeviceStopped, match="no measurement from the device within "
+                                            "start_timeout = 0.05 s"):
+        _hw(sc, dev)
+    assert dev.safe_calls == 1
+
+
+def test_bad_devices_and_scenarios_are_refused():
+    sc = pneumatic()
+    with pytest.raises(ValueError, match="device must implement the device protocol .* has no "
+                                         "safe"):
+        realtime.check_device(type("Half", (), {"read": lambda s: 0, "write": lambda s: 0,
+                                                "close": lambda s: 0})())
+    with pytest.raises(ValueError, match="contact"):
+        _hw(Scenario.contact_analytic().replace(T=T), Lockstep(pneumatic()))
+    for key, value in (("stale_after", 0.0), ("overrun_streak", 0), ("late", -1.0)):
+        with pytest.raises(ValueError, match=key):
+            sc.replace(hardware=sc.hardware.replace(**{key: value}))
+
+
+def test_run_on_a_device_saves_a_run_like_a_simulated_one(tmp_path):
+    """pmarm.run(device=...): results, tables, page; each step's lateness in the file; the
+    trials in the same file layout as a simulation's, read by pmarm.load."""
+    sc = pneumatic()
+    dev = Lockstep(sc)
+    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], trials=2, device=dev,
+                    pause=0.0, figures=False)
+    assert not res.interrupted and res.statuses["ilbc_practical"] == ("ok", "ok")
+    ds = pmarm.load(res.paths["ilbc_practical"])
+    assert ds["lateness"].attrs["units"] == "s" and ds["lateness"].shape == (2, len(ds.time))
+    assert (ds["late_steps"].values >= 0).all() and "late" in res.report
+    sims = _sim(sc, trials=2)
+    np.testing.assert_array_equal(ds["u"].values[1], sims[1].u)
+    assert dev.closed is False  # a device the caller opened is the caller's to close
+
+
+def test_a_stopped_run_keeps_its_trials_and_resumes(tmp_path):
+    """The arm stopped in trial 2: trial 1 kept, why in <controller>_stopped.json, and a
+    resumed run runs trial 2 again from trial 1's memory, as if never stopped."""
+    sc = pneumatic()
+    out = tmp_path / "hw"
+
+    class StopsInTrial2(Lockstep):
+        def read(self):
+            if self.twin.trial == 1 and self.twin.k >= 100:
+                raise ConnectionRefusedError("link down")
+            return super().read()
+
+    lines = []
+    res = pmarm.run(out, sc, controllers=["ilbc_practical"], trials=2, device=StopsInTrial2(sc),
+                    figures=False, progress=lines.append)
+    assert res.interrupted and res.statuses["ilbc_practical"] == ("ok",)
+    stop = json.loads((out / "ilbc_practical_stopped.json").read_text())
+    assert stop["trial"] == 2 and "link down" in stop["reason"]
+    assert any("trial 2/2 stopped at t=" in line and "the arm was made safe" in line
+               for line in lines)
+    assert "pmarm hw run --device URL --resume" in res.report
+    again = pmarm.run(out, resume=True, device=Lockstep(sc), figures=False)
+    assert not again.interrupted
+    ds = pmarm.load(again.paths["ilbc_practical"])
+    sims = _sim(sc, trials=2)
+    np.testing.assert_array_equal(ds["u"].values[1], sims[1].u)
+
+
+def test_between_trials_the_pause_and_the_prompt(tmp_path):
+    sc = pneumatic()
+    asked = []
+    pmarm.run(tmp_path / "a", sc, controllers=["pd"], trials=3, device=Lockstep(sc),
+              pause=0.01, prompt=lambda k, n: asked.append((k, n)), figures=False)
+    assert asked == [(2, 3), (3, 3)]
+    with pytest.raises(ValueError, match="--pause must be a number of seconds >= 0"):
+        pmarm.run(tmp_path / "b", sc, device=Lockstep(sc), pause=-1)
+    with pytest.raises(ValueError, match="--plant is for a simulated run"):
+        pmarm.run(tmp_path / "c", sc, device=Lockstep(sc), plant="analytic")

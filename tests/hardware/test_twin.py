@@ -1,0 +1,206 @@
+"""The loop against the twin in another process, over the network (pmarm serve-arm): learning
+over UDP and Modbus TCP, and the arm made safe when the twin is killed, stalled, sends NaN, or
+the run gets Ctrl-C. Timing is measured by benchmarks/bench_realtime.py, not asserted here:
+these tests share two cores with the rest of the suite, so they loosen the overrun and
+staleness limits except where those are what is tested, and count in control steps.
+
+Trials are 1 s (the reconstruction's 0.5 s and some): the loop's behaviour does not depend on
+a trial's length."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pmarm
+from pmarm import Scenario
+from pmarm.experiment import realtime
+from pmarm.hardware import connect
+
+pytest.importorskip("pymodbus")
+
+T = 1.0
+
+
+def scenario(dt=1e-3, **hardware) -> Scenario:
+    sc = Scenario.paper().replace(name="twin", T=T, dt=dt, physics_dt=5e-4, trials=3)
+    sc = sc.replace(actuator=sc.actuator.replace(kind="pma"))
+    return sc.replace(hardware=sc.hardware.replace(**{"overrun_streak": 1000,
+                                                      "stale_after": 20.0, **hardware}))
+
+
+class Twin:
+    """``pmarm serve-arm`` on a free loopback port, for one test."""
+
+    def __init__(self, tmp_path: Path, sc: Scenario, *args: str):
+        self.file = tmp_path / f"twin_{time.monotonic_ns()}.toml"
+        self.file.write_text(sc.toml())
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "pmarm.cli", "serve-arm", "--scenario", str(self.file),
+             "--port", "0", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.proc.stdout.readline()
+        if " is at " not in line:
+            self.proc.kill()
+            raise AssertionError(f"serve-arm did not start: {line}{self.proc.stderr.read()}")
+        self.url = line.split(" is at ")[1].strip()
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGCONT)
+            self.proc.kill()
+        self.proc.wait(10)
+
+
+@pytest.fixture
+def twins(tmp_path):
+    made = []
+
+    def make(sc, *args):
+        made.append(Twin(tmp_path, sc, *args))
+        return made[-1]
+
+    yield make
+    for t in made:
+        t.close()
+
+
+def test_learning_over_udp_in_real_time(tmp_path, twins):
+    """Three real-time trials of the default learner on the twin: each completes, the error
+    falls, the results read back like a simulated run's with every step's lateness."""
+    sc = scenario()
+    twin = twins(sc)
+    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], device=twin.url,
+                    pause=0.0, figures=False)
+    assert res.statuses["ilbc_practical"] == ("ok",) * 3, res.statuses
+    m = res.metrics()["ilbc_practical"]
+    rms = m["rms_s1_pma"].values
+    assert rms[-1] < 0.7 * rms[0], rms
+    ds = pmarm.load(res.paths["ilbc_practical"])
+    assert ds["lateness"].shape == (3, len(ds.time)) and "p" in ds
+
+
+def test_learning_over_modbus(tmp_path, twins):
+    """The same over Modbus TCP (pymodbus's client, the twin's server), at 500 Hz."""
+    sc = scenario(dt=2e-3)
+    twin = twins(sc, "--transport", "modbus")
+    assert twin.url.startswith("modbus://")
+    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], trials=2,
+                    device=twin.url, pause=0.0, figures=False)
+    assert res.statuses["ilbc_practical"] == ("ok", "ok"), res.statuses
+    rms = res.metrics()["ilbc_practical"]["rms_s1_pma"].values
+    assert rms[1] < rms[0]
+
+
+def _faulted(sc, url, fault):
+    """One trial on the twin at ``url``; ``fault()`` called from the loop's read once the
+    twin's time passes 0.3 s. Returns (DeviceStopped, the loop's step at the fault). A trial
+    the loop stopped before the fault -- a stall of this loaded machine longer than
+    stale_after, which the benchmark measures -- is run again (three tries)."""
+    from pmarm.control import make_controller
+    from pmarm.control.base import Memory
+    from pmarm.experiment.reference import build_reference
+
+    for _ in range(3):
+        dev = connect(url, sc)
+        read, when = dev.read, {}
+
+        def faulty(read=read, when=when):
+            m = read()
+            if m is not None and m.t >= 0.3 and not when:
+                when["at"] = realtime.clock()
+                fault()
+            return m
+
+        dev.read = faulty
+        try:
+            with pytest.raises(realtime.DeviceStopped) as info:
+                realtime.device_trial(dev, make_controller("ilbc_practical", sc), Memory(),
+                                      build_reference(sc), sc)
+        finally:
+            dev.close()
+        if when:
+            why = info.value
+            return why, int((when["at"] - why.t0) / sc.dt)
+    raise AssertionError(f"three trials stopped before the fault: {info.value.reason}")
+
+
+def test_killed_twin_stops_the_arm(twins):
+    """SIGKILL: nothing comes any more (and the twin's port refuses once the process is
+    gone); the arm is made safe once the newest sample is stale_after (3) steps old, within
+    two steps of that."""
+    sc = scenario(stale_after=3.0)
+    twin = twins(sc)
+    why, k = _faulted(sc, twin.url, twin.proc.kill)
+    assert "ConnectionRefusedError" in why.reason or "no new measurement" in why.reason
+    assert why.k - k <= 3 + 2, (why.k, k, why.reason)
+    assert 0 <= why.safe_at - why.detected < sc.dt
+
+
+def test_stalled_twin_stops_the_arm_once_stale(twins):
+    """SIGSTOP: nothing comes any more; once the newest sample is stale_after (3) steps old
+    the arm is made safe, within two steps."""
+    sc = scenario(stale_after=3.0)
+    twin = twins(sc)
+    why, k = _faulted(sc, twin.url, lambda: twin.proc.send_signal(signal.SIGSTOP))
+    assert "no new measurement" in why.reason
+    assert why.k - k <= 3 + 2, (why.k, k)
+    assert 0 <= why.safe_at - why.detected < sc.dt
+
+
+def test_nan_from_the_twin_stops_the_arm(tmp_path, twins):
+    sc = scenario()
+    twin = twins(sc, "--fault", "nan", "--fault-at", "0.3")
+    res = None
+    lines = []
+    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], device=twin.url,
+                    pause=0.0, figures=False, progress=lines.append)
+    assert res.interrupted and not res.datasets  # trial 1 stopped: nothing finished
+    stop = json.loads((tmp_path / "hw" / "ilbc_practical_stopped.json").read_text())
+    assert "not finite" in stop["reason"] and 300 <= stop["step"] <= 302, stop
+    assert any("stopped at t=0.3" in line and "the arm was made safe" in line for line in lines)
+
+
+def test_ctrl_c_on_the_command_line(tmp_path, twins):
+    """SIGINT to ``pmarm hw run`` in trial 2: safe() within a step, trial 1 kept, exit 130,
+    one line saying why and how to go on."""
+    sc = scenario()
+    twin = twins(sc)
+    out = tmp_path / "hw"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pmarm.cli", "hw", "run", "--device", twin.url, "--scenario",
+         str(twin.file), "--controllers", "ilbc_practical", "--out", str(out), "--no-prompt",
+         "--pause", "0", "--no-figures"], stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+        text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if "trial 1/3: ok" in line:
+            break
+    time.sleep(0.5)  # well inside trial 2
+    proc.send_signal(signal.SIGINT)
+    out_text, err = proc.communicate(timeout=60)
+    err = "".join(lines) + err
+    assert proc.returncode == 130, err
+    stop = json.loads((out / "ilbc_practical_stopped.json").read_text())
+    assert stop["interrupted"] and stop["trial"] == 2
+    assert stop["safe_at"] - stop["detected"] < 2 * sc.dt
+    assert "making the arm safe now" in err
+    assert f"pmarm hw run --device {twin.url} --resume" in err
+    ds = pmarm.load(out / "ilbc_practical.nc")
+    assert ds.sizes["trial"] == 1 and str(ds["status"].values[0]) == "ok"
+    np.testing.assert_array_less(0, ds["n_valid"].values)
+
+
+def test_serve_arm_refuses_other_addresses():
+    r = subprocess.run([sys.executable, "-m", "pmarm.cli", "serve-arm", "--scenario", "paper",
+                        "--host", "0.0.0.0"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "--allow-remote" in r.stderr
