@@ -233,9 +233,10 @@ def _cmd_serve_arm(args: argparse.Namespace) -> int:
                 and not os.path.exists(args.scenario) else Scenario.from_toml(args.scenario))
     host = f"[{args.host}]" if ":" in args.host else args.host
 
-    def ready(url: str) -> None:
+    def ready(url: str, how: str) -> None:
         print(f"pmarm serve-arm: the arm of scenario {scenario.name!r} ({scenario.n} channels, "
               f"dt = {scenario.dt:g} s) is at {url}", flush=True)
+        print(f"its ticks run under {how}", flush=True)
         print(f"run trials on it with: pmarm hw run --device {url} --scenario "
               f"{shlex.quote(args.scenario)}", flush=True)
 

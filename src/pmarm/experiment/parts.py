@@ -469,6 +469,10 @@ class HardwareConfig(Config):
                         doc="a step that starts more than this after its time is late")
     overrun_streak: int = param(20, check="count", unit="1",
                                 doc="the arm is stopped after this many late steps in a row")
+    priority: int = param(10, check="count0", unit="1",
+                          doc="SCHED_FIFO priority of the loop during a trial, and of the twin "
+                              "(1-99; 0 = the normal scheduler); where the system refuses it "
+                              "the loop runs with the normal one and says so")
     start_timeout: float = param(2.0, check="positive", unit="s",
                                  doc="how long a trial waits for the device's first measurement "
                                      "after reset()")

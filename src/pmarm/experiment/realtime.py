@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import time
 from collections.abc import Callable
 from typing import NamedTuple, Protocol, runtime_checkable
@@ -48,7 +49,7 @@ from .scenario import Scenario
 from .simulate import _finish_trial
 
 __all__ = ["Device", "Measurement", "DeviceStopped", "device_trial", "check_device",
-           "sleep_until"]
+           "sleep_until", "scheduling"]
 
 clock = time.monotonic  # one clock for every process of a machine (CLOCK_MONOTONIC)
 
@@ -115,6 +116,35 @@ class DeviceStopped(Exception):
         return {"reason": self.reason, "trial": self.trial + 1, "step": self.k, "t": self.t,
                 "t0": self.t0, "detected": self.detected, "safe_at": self.safe_at,
                 "interrupted": self.interrupted}
+
+
+def scheduling(priority: int) -> tuple[object, str]:
+    """Ask for the real-time scheduler (``SCHED_FIFO`` at ``priority``, 1-99; 0: leave it)
+    for this thread: ``(what to restore, one line saying what it got)``. Where the system
+    refuses it (not root, no ``CAP_SYS_NICE`` or ``rtprio`` limit), nothing changes and the line
+    says so: on a loaded machine the loop's steps and the twin's ticks are then later (docs/
+    hardware.md, "Timing")."""
+    if not priority:
+        return None, "the normal scheduler ([hardware] priority = 0)"
+    if not hasattr(os, "sched_setscheduler"):
+        return None, "the normal scheduler (this system has no SCHED_FIFO)"
+    priority = min(int(priority), os.sched_get_priority_max(os.SCHED_FIFO))
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        return None, (f"the normal scheduler: SCHED_FIFO {priority} refused ({exc.strerror}; "
+                      f"root, CAP_SYS_NICE or an rtprio limit grants it)")
+    return old, f"SCHED_FIFO priority {priority}"
+
+
+def restore(old) -> None:
+    """Undo :func:`scheduling`."""
+    if old is not None:
+        try:
+            os.sched_setscheduler(0, old[0], old[1])
+        except OSError:
+            pass
 
 
 def sleep_until(target: float) -> float:
@@ -211,7 +241,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     streak, status, applied = 0, "ok", 0
     ok = np.empty(m_pma, np.bool_)
     cmd = np.empty(n)
-    collecting = gc.isenabled()
+    collecting, sched = gc.isenabled(), None
 
     def stopped(reason: str, detected: float, interrupted: bool = False) -> DeviceStopped:
         safe_at = clock()
@@ -251,6 +281,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
         state = controller.start(memory, n_samples, dt)
         gc.collect()  # no collection pause inside the trial: its arrays free themselves
         gc.disable()
+        sched, _ = scheduling(hw.priority)
         device.read()  # what came while it warmed up, read now rather than in the first step
         t0 = clock()
         for k in range(n_samples):
@@ -327,6 +358,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     except Exception as exc:  # the device (or its link) failed
         raise stopped(f"the device failed: {type(exc).__name__}: {exc}", clock()) from exc
     finally:
+        restore(sched)
         if collecting:
             gc.enable()
     device.safe()  # between trials the arm is vented

@@ -13,7 +13,7 @@ import ipaddress
 import socket
 from urllib.parse import urlsplit
 
-from ..experiment.realtime import Device, DeviceStopped, Measurement
+from ..experiment.realtime import Device, DeviceStopped, Measurement, scheduling
 
 __all__ = ["connect", "serve_arm", "parse_url", "Device", "Measurement", "DeviceStopped",
            "TRANSPORTS"]
@@ -67,7 +67,8 @@ def connect(url: str, scenario) -> Device:
 def serve_arm(scenario, url: str, *, allow_remote: bool = False, fault: str | None = None,
               fault_at: float = 0.0, ready=None, stop=None) -> None:
     """Run ``scenario``'s arm (:class:`~.twin.Twin`) in real time at ``url`` until ``stop()``
-    (or for ever); ``ready(url)`` once it listens (port 0: a free one, named in that URL). An
+    (or for ever); ``ready(url, scheduling)`` once it listens (port 0: a free one, named in that
+    URL; ``scheduling`` says which scheduler the twin got, ``[hardware] priority``). An
     address other than loopback is refused unless ``allow_remote``: the twin answers whoever
     reaches it."""
     scheme, host, port = parse_url(url, "the address")
@@ -77,7 +78,8 @@ def serve_arm(scenario, url: str, *, allow_remote: bool = False, fault: str | No
     from .twin import Twin
 
     twin = Twin(scenario, fault=fault, fault_at=fault_at)
-    said = None if ready is None else (lambda p: ready(f"{scheme}://{host}:{p}"))
+    _, how = scheduling(scenario.hardware.priority)  # for the twin's whole life
+    said = None if ready is None else (lambda p: ready(f"{scheme}://{host}:{p}", how))
     if scheme == "udp":
         from .udp import serve_udp
 

@@ -318,12 +318,15 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
     resources.check_resources(sets, req.jobs)
     opened = None
     if device is not None:
-        from ..experiment.realtime import check_device
+        from ..experiment.realtime import check_device, restore, scheduling
         from ..hardware import connect
 
         if isinstance(device, str):
             opened = device = connect(device, sets[0][1])
         check_device(device)
+        old, how = scheduling(sets[0][1].hardware.priority)  # asked again in every trial
+        restore(old)
+        (progress or _quiet)(f"real time: each trial's steps run under {how}")
     if req.resume is None:
         folders.make_folder(out, "--out")
         if req.overwrite:

@@ -1,0 +1,119 @@
+"""The real-time loop against the twin on loopback: what each transport holds at 1 kHz, and ten
+real-time trials of the default learner beside the same trials simulated (docs/hardware.md).
+
+Run: ``python benchmarks/bench_realtime.py [--trials 10] [--transports udp modbus]`` on an
+otherwise idle machine (prints markdown tables; nothing is asserted -- tests/hardware/ assert
+what the loop does, not how fast). Each transport gets a fresh ``pmarm serve-arm`` process on
+a free loopback port; the loop runs in this process.
+
+* Timing, per transport: ``--timing-trials`` (default 3) real-time trials of
+  ``ilbc_practical`` on ``examples/pneumatic.toml`` (the paper arm, extensor PMAs through 20 ms
+  chambers, 1 kHz, 5 s), the loop's lateness per step (how long after ``t0 + k dt`` a step
+  started): steps late by more than half a step, the 99th percentile and the worst.
+* Learning (UDP): ``--trials`` (default 10) real-time trials of the same, with the RMS PMA error
+  per trial beside the simulation of the same scenario (``pmarm.run_trials``) and beside the
+  simulation with the sensor one control step later (``sensor.delay += dt``): the twin applies
+  a command at its next tick, so the real loop has one step more delay than the simulated one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import pmarm
+from pmarm import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def serve(scenario_file: Path, transport: str) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen([sys.executable, "-m", "pmarm.cli", "serve-arm", "--scenario",
+                             str(scenario_file), "--port", "0", "--transport", transport],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if " is at " not in line:
+        proc.kill()
+        raise SystemExit(f"serve-arm did not start: {line}{proc.stderr.read()}")
+    return proc, line.split(" is at ")[1].strip()
+
+
+def real_time(sc: Scenario, transport: str, trials: int, out: Path):
+    file = out / f"{transport}.toml"
+    file.write_text(sc.toml())
+    proc, url = serve(file, transport)
+    try:
+        t = time.perf_counter()
+        res = pmarm.run(out / transport, sc, controllers=["ilbc_practical"], trials=trials,
+                        device=url, pause=0.5, figures=False)
+        wall = time.perf_counter() - t
+    finally:
+        proc.kill()
+        proc.wait()
+    return res, wall
+
+
+def timing_row(transport: str, res, sc: Scenario) -> str:
+    ds = pmarm.load(res.paths["ilbc_practical"])
+    valid = ds["valid"].values
+    late = ds["lateness"].values[valid]
+    n = late.size
+    over = int(np.count_nonzero(late > 0.5 * sc.dt))
+    stat = ", ".join(sorted(set(res.statuses["ilbc_practical"])))
+    stop = res.out / "ilbc_practical_stopped.json"
+    if stop.is_file():
+        stat += f"; stopped: {stop.read_text()}"
+    return (f"| {transport} | {n} | {over} ({100 * over / n:.2f} %) | "
+            f"{1e3 * np.percentile(late, 99):.3f} | {1e3 * late.max():.3f} | {stat} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--timing-trials", type=int, default=3)
+    ap.add_argument("--transports", nargs="+", default=["udp", "modbus"])
+    args = ap.parse_args()
+    sc = Scenario.from_toml(ROOT / "examples" / "pneumatic.toml")
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d)
+        print(f"## Timing at {1 / sc.dt:.0f} Hz ({args.timing_trials} trials of "
+              f"{sc.T:g} s per transport)\n")
+        print("| transport | steps | late > half a step | p99 lateness (ms) | worst (ms) | "
+              "statuses |")
+        print("|---|---|---|---|---|---|")
+        learned = None
+        for transport in args.transports:
+            n = args.trials if transport == "udp" else args.timing_trials
+            res, wall = real_time(sc, transport, n, out)
+            print(timing_row(transport, res, sc) + f"  <!-- {n} trials, {wall:.0f} s -->")
+            if transport == "udp":
+                learned = res
+        if learned is None:
+            return
+        hw = pmarm.metrics(learned.datasets["ilbc_practical"])["rms_s1_pma"].values
+        k = len(hw)
+        sim = pmarm.metrics(pmarm.run_trials(sc, "ilbc_practical", trials=k))["rms_s1_pma"].values
+        later = sc.replace(sensor=sc.sensor.replace(delay=sc.sensor.delay + sc.dt))
+        sim1 = pmarm.metrics(pmarm.run_trials(later, "ilbc_practical",
+                                              trials=k))["rms_s1_pma"].values
+        print(f"\n## Learning: {k} real-time trials (UDP) beside the simulation\n")
+        print("| trial | real time, RMS PMA (mm) | simulated (mm) | simulated, sensor + 1 step (mm) |")
+        print("|---|---|---|---|")
+        for i in range(k):
+            print(f"| {i + 1} | {1e3 * hw[i]:.4f} | {1e3 * sim[i]:.4f} | {1e3 * sim1[i]:.4f} |")
+        print(f"| reduction 1 -> {k} | {hw[0] / hw[-1]:.1f}x | {sim[0] / sim[-1]:.1f}x | "
+              f"{sim1[0] / sim1[-1]:.1f}x |")
+        rel = np.abs(hw - sim1) / sim1
+        print(f"\nreal time against the simulation with one step more delay: RMS within "
+              f"{100 * rel.max():.1f} % per trial (median {100 * np.median(rel):.1f} %); against "
+              f"the simulation as it is: within {100 * (np.abs(hw - sim) / sim).max():.1f} %")
+
+
+if __name__ == "__main__":
+    main()
