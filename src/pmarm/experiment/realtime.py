@@ -46,7 +46,7 @@ from .sample import (
     log_barrier,
 )
 from .scenario import Scenario
-from .simulate import _finish_trial
+from .simulate import _finish_trial, command
 
 __all__ = ["Device", "Measurement", "DeviceStopped", "device_trial", "check_device",
            "sleep_until", "scheduling"]
@@ -323,14 +323,11 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
                 break
             if k == n_samples - 1:
                 break
-            u, state = controller.step(k, t, rec.q[k], rec.qd[k],
+            u, state, status = command(controller, k, t, rec.q[k], rec.qd[k],
                                        RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k],
                                                  reference.xc[k], reference.xcd[k],
-                                                 float(reference.x_r[k]), None), state)
-            u = np.ascontiguousarray(u, float)
-            code, chan, value = check_command(u, g.u_max)
-            if code != OK:
-                status = Status(code).message(t, sc, channel=chan, value=value)
+                                                 float(reference.x_r[k]), None), state, g, sc)
+            if status != "ok":
                 break
             rec.u[k] = u
             cmd[:nb] = u[:nb]

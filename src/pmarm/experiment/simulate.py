@@ -150,13 +150,10 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
         else:
             xr, force = float(reference.x_r[k]), None
             xc, xcd = reference.xc[k], reference.xcd[k]
-        u, state = controller.step(k, t, q_m, qd_m,
+        u, state, status = command(controller, k, t, q_m, qd_m,
                                    RefSample(xg[k], xgd[k], xgdd[k], psi[k], psid[k], xc, xcd,
-                                             xr, force), state)
-        u = np.ascontiguousarray(u, float)
-        code, chan, value = check_command(u, g.u_max)
-        if code != OK:
-            status = Status(code).message(t, sc, channel=chan, value=value)
+                                             xr, force), state, g, sc)
+        if status != "ok":
             break
         rec.u[k] = u
         applied = k + 1
@@ -168,6 +165,18 @@ def simulate_trial(plant, controller: Controller, memory: Memory, reference: Ref
             break
     finish_record(rec, applied, status, stage)
     return _finish_trial(rec, controller, memory, state, owner)
+
+
+def command(controller: Controller, k: int, t: float, q_m, qd_m, ref: RefSample, state, g,
+            sc: Scenario):
+    """The controller's command at sample ``k`` and its guard (:func:`.sample.check_command`):
+    ``(u, state, status)``, ``status`` ``"ok"`` or why the trial ends here. Both Python loops
+    (this module's and the real-time one) call it."""
+    u, state = controller.step(k, t, q_m, qd_m, ref, state)
+    u = np.ascontiguousarray(u, float)
+    code, chan, value = check_command(u, g.u_max)
+    return u, state, "ok" if code == OK else Status(code).message(t, sc, channel=chan,
+                                                                    value=value)
 
 
 def _finish_trial(rec: TrialRecord, controller: Controller, memory: Memory, state, owner: str

@@ -23,15 +23,14 @@ the twin's loop between its ticks).
 from __future__ import annotations
 
 import gc
-import select
 import socket
 import struct
 import time
 
 import numpy as np
 
-from ..experiment.realtime import Measurement, clock, sleep_until
-from .twin import HOLD
+from ..experiment.realtime import Measurement, clock
+from .twin import HOLD, wait_for
 
 __all__ = ["ModbusDevice", "serve_modbus", "layout"]
 
@@ -187,9 +186,7 @@ def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
             return
         last_cmd = cseq
         if control == RESET_CMD:
-            if twin.trial != trial or twin.mode != HOLD:
-                twin.reset(trial)
-                gc.collect()
+            twin.hold(trial)
             publish()
         elif control == SAFE_CMD:
             twin.safe()
@@ -253,14 +250,7 @@ def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
     next_tick = clock() + dt
     try:
         while stop is None or not stop():
-            left = next_tick - clock()
-            socks = [listener, *peers]
-            if left > 3e-4:  # select wakes up to 0.4 ms late: the last 0.25 ms are spun
-                got, _, _ = select.select(socks, [], [], left - 2.5e-4)
-            else:
-                sleep_until(next_tick)
-                got, _, _ = select.select(socks, [], [], 0.0)
-            serve(got)
+            serve(wait_for([listener, *peers], next_tick))
             if started:  # the first command's step, at once
                 started = False
                 twin.tick()

@@ -16,16 +16,19 @@ gravity; ``reset(trial)`` holds it again at the initial state.
 
 from __future__ import annotations
 
+import gc
 import math
+import select
 
 import numpy as np
 
 from ..actuators import pressurise, stage_params
 from ..experiment.plant import make_plant
+from ..experiment.realtime import clock, sleep_until
 from ..experiment.scenario import Scenario
 from ..sensors import Sensor, noise_generator
 
-__all__ = ["Twin", "HOLD", "RUN", "SAFE", "FAULTS"]
+__all__ = ["Twin", "HOLD", "RUN", "SAFE", "FAULTS", "wait_for"]
 
 HOLD, RUN, SAFE = 0, 1, 2  # the twin's modes, as its measurements say them
 
@@ -81,6 +84,14 @@ class Twin:
         self.cmd[:] = 0.0
         self.measured = self.sensor.measure(0, *plant.state())
 
+    def hold(self, trial: int) -> None:
+        """Hold trial ``trial``'s initial state (:meth:`reset`), unless it holds it already
+        (a loop asks again until it sees it); the garbage of the trial before is collected
+        here, between trials, as the transports run with the collector off."""
+        if self.trial != int(trial) or self.mode != HOLD:
+            self.reset(trial)
+            gc.collect()
+
     def safe(self) -> None:
         """Vent: no pressure, no torque, from now on until the next :meth:`reset`."""
         self.mode = SAFE
@@ -128,3 +139,14 @@ class Twin:
         self.k += 1
         # after the trial's samples the stage repeats its last (its noise is drawn per trial)
         self.measured = self.sensor.measure(min(self.k, self.samples - 1), *self.plant.state())
+
+
+def wait_for(socks, tick: float) -> list:
+    """Wait for the next ``tick`` (monotonic clock) or a socket of ``socks`` to read, whichever
+    comes first; the sockets ready. ``select`` wakes up to 0.4 ms late, so the last 0.25 ms
+    before a tick are spun."""
+    left = tick - clock()
+    if left > 3e-4:
+        return select.select(socks, [], [], left - 2.5e-4)[0]
+    sleep_until(tick)
+    return select.select(socks, [], [], 0.0)[0]

@@ -25,8 +25,8 @@ import struct
 
 import numpy as np
 
-from ..experiment.realtime import Measurement, clock, sleep_until
-from .twin import HOLD
+from ..experiment.realtime import Measurement, clock
+from .twin import HOLD, wait_for
 from .twin import SAFE as SAFE_MODE
 
 __all__ = ["UdpDevice", "serve_udp"]
@@ -180,11 +180,7 @@ def serve_udp(twin, host: str, port: int, *, ready=None, stop=None) -> None:
     gc.disable()  # no collection pause between two ticks: the twin collects on each reset
     try:
         while stop is None or not stop():
-            left = next_tick - clock()
-            if left > 3e-4:  # select wakes up to 0.4 ms late: the last 0.25 ms are spun
-                select.select([sock], [], [], left - 2.5e-4)
-            else:
-                sleep_until(next_tick)
+            wait_for([sock], next_tick)
             while True:
                 try:
                     data, addr = sock.recvfrom(65536)
@@ -207,9 +203,7 @@ def serve_udp(twin, host: str, port: int, *, ready=None, stop=None) -> None:
                 elif addr != peer:
                     continue
                 elif kind == RESET:
-                    if twin.trial != trial or twin.mode != HOLD:
-                        twin.reset(trial)
-                        gc.collect()
+                    twin.hold(trial)
                     publish()
                 elif kind == SAFE:
                     twin.safe()
