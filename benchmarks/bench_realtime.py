@@ -59,6 +59,42 @@ def real_time(sc: Scenario, transport: str, trials: int, out: Path):
     return res, wall
 
 
+class OneStepLate:
+    """The twin in this process, stepped in lock step with the loop but each command applied
+    one tick late, as the twin over the network applies it (the first command over two
+    ticks): the real loop's timing without its jitter."""
+
+    def __init__(self, sc: Scenario):
+        from pmarm.hardware.twin import Twin
+
+        self.twin, self.held = Twin(sc), None
+
+    def reset(self, trial):
+        self.twin.reset(trial)
+        self.held = None
+
+    def read(self):
+        from pmarm.experiment.realtime import Measurement
+
+        t, q, qd, p = self.twin.measurement()
+        return Measurement(t, q, qd, p if self.twin.pneumatic else None, self.twin.k)
+
+    def write(self, command):
+        if self.held is None:  # the first command starts the trial and acts over two ticks
+            self.twin.command(command)
+            self.twin.tick()
+        else:
+            self.twin.command(self.held)
+            self.twin.tick()
+        self.held = np.array(command, float)
+
+    def safe(self):
+        self.twin.safe()
+
+    def close(self):
+        pass
+
+
 def timing_row(transport: str, res, sc: Scenario) -> str:
     ds = pmarm.load(res.paths["ilbc_practical"])
     valid = ds["valid"].values
@@ -102,17 +138,24 @@ def main() -> None:
         later = sc.replace(sensor=sc.sensor.replace(delay=sc.sensor.delay + sc.dt))
         sim1 = pmarm.metrics(pmarm.run_trials(later, "ilbc_practical",
                                               trials=k))["rms_s1_pma"].values
+        late = pmarm.run(out / "late", sc, controllers=["ilbc_practical"], trials=k,
+                         device=OneStepLate(sc), figures=False)
+        lock = pmarm.metrics(late.datasets["ilbc_practical"])["rms_s1_pma"].values
         print(f"\n## Learning: {k} real-time trials (UDP) beside the simulation\n")
-        print("| trial | real time, RMS PMA (mm) | simulated (mm) | simulated, sensor + 1 step (mm) |")
-        print("|---|---|---|---|")
+        print("| trial | real time, RMS PMA (mm) | simulated (mm) | simulated, sensor + 1 step "
+              "(mm) | lock step, command 1 step late (mm) |")
+        print("|---|---|---|---|---|")
         for i in range(k):
-            print(f"| {i + 1} | {1e3 * hw[i]:.4f} | {1e3 * sim[i]:.4f} | {1e3 * sim1[i]:.4f} |")
+            print(f"| {i + 1} | {1e3 * hw[i]:.4f} | {1e3 * sim[i]:.4f} | {1e3 * sim1[i]:.4f} | "
+                  f"{1e3 * lock[i]:.4f} |")
         print(f"| reduction 1 -> {k} | {hw[0] / hw[-1]:.1f}x | {sim[0] / sim[-1]:.1f}x | "
-              f"{sim1[0] / sim1[-1]:.1f}x |")
-        rel = np.abs(hw - sim1) / sim1
-        print(f"\nreal time against the simulation with one step more delay: RMS within "
-              f"{100 * rel.max():.1f} % per trial (median {100 * np.median(rel):.1f} %); against "
-              f"the simulation as it is: within {100 * (np.abs(hw - sim) / sim).max():.1f} %")
+              f"{sim1[0] / sim1[-1]:.1f}x | {lock[0] / lock[-1]:.1f}x |")
+        for label, ref in (("the simulation as it is", sim),
+                           ("the simulation with the sensor one step later", sim1),
+                           ("the lock-step twin with the command one step late", lock)):
+            rel = np.abs(hw - ref) / ref
+            print(f"real time against {label}: RMS within {100 * rel.max():.1f} % per trial "
+                  f"(median {100 * np.median(rel):.1f} %)")
 
 
 if __name__ == "__main__":
