@@ -192,11 +192,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                                                  "jobs", "record", "record_every", "overwrite",
                                                  "keep_checkpoints")}
     flags["engine"] = getattr(args, "engine", "auto")
-    if hw:
-        flags.update(device=args.device, pause=args.pause,
-                     prompt=None if args.no_prompt or not sys.stdin.isatty() else _ask)
     what = "making the arm safe now" if hw else "stopping after the current trial"
-    with Interrupt(args.command, resume_cmd, what=what) as interrupt:
+    with Interrupt(args.command, resume_cmd, what=what, at_once=not hw) as interrupt:
+        if hw:
+            flags.update(device=args.device, pause=args.pause,
+                         prompt=None if args.no_prompt or not sys.stdin.isatty()
+                         else _asker(interrupt.is_set))
         flags.update(resume=args.resume if args.resume is not None else False,
                      figures=not args.no_figures, progress=progress, stop=interrupt.is_set)
         if args.command == "reproduce":
@@ -217,9 +218,21 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
-def _ask(trial: int, trials: int) -> None:
-    """The prompt before each real-time trial after the first."""
-    input(f"trial {trial}/{trials}: press Enter when the arm may move (Ctrl-C stops) ")
+def _asker(stopped):
+    """The prompt before each real-time trial after the first: it returns on Enter, or as
+    soon as ``stopped()`` (Ctrl-C), and then the trial does not start."""
+    import select
+
+    def ask(trial: int, trials: int) -> None:
+        sys.stderr.write(f"trial {trial}/{trials}: press Enter when the arm may move (Ctrl-C "
+                         f"stops) ")
+        sys.stderr.flush()
+        while not stopped():
+            if select.select([sys.stdin], [], [], 0.1)[0]:
+                sys.stdin.readline()
+                return
+
+    return ask
 
 
 def _cmd_serve_arm(args: argparse.Namespace) -> int:

@@ -42,9 +42,10 @@ class Lockstep:
         self.twin = Twin(sc)
         self.faults = faults
         self.safe_calls, self.writes, self.closed = 0, 0, False
-        self.reads = 0
+        self.reads, self.resets = 0, 0
 
     def reset(self, trial: int) -> None:
+        self.resets += 1
         self.twin.reset(trial)
 
     def read(self):
@@ -60,8 +61,9 @@ class Lockstep:
             raise ConnectionRefusedError("the device went away")
         if "interrupt_at" in f and k >= f["interrupt_at"]:
             raise KeyboardInterrupt
-        return Measurement(t, q, None if f.get("no_velocity") else qd, p if self.twin.pneumatic
-                           else None, k)
+        return Measurement(t, q, None if f.get("no_velocity") else qd,
+                           p if self.twin.pneumatic and not f.get("no_pressure") else None, k,
+                           vented=k >= f.get("vented_at", math.inf))
 
     def write(self, command) -> None:
         self.writes += 1
@@ -113,8 +115,13 @@ def test_lockstep_twin_is_the_simulation_bit_for_bit():
     for sim, hw in zip(sims, hws, strict=True):
         assert hw.status == sim.status == "ok"
         assert hw.n_valid == sim.n_valid
-        for name in ("q", "qd", "u", "x_ref", "blf", "p", "p_cmd", "saturated"):
+        for name in ("q", "qd", "u", "x_ref", "blf", "p_cmd", "saturated"):
             np.testing.assert_array_equal(getattr(hw, name), getattr(sim, name), err_msg=name)
+        # the chambers as measured: vented while the arm is held at sample 0 (the simulated
+        # stage records them at the first command's pressure, where both start), then equal
+        np.testing.assert_array_equal(hw.p[1:], sim.p[1:])
+        assert not hw.p[0].any()
+        np.testing.assert_array_equal(sim.p[0], hw.p_cmd[0])
         assert hw.lateness.shape == (sim.n_valid,)
     assert dev.safe_calls == 2  # the arm vented after every trial
 
@@ -141,7 +148,23 @@ def test_a_device_without_velocities_is_differentiated():
     assert hw.status == "ok"
 
 
+def test_a_device_without_pressure_sensors_drives_on_its_model():
+    """Without measured pressures the driver's lag inversion runs on its own model of the
+    chambers (the twin's are that model here): the valve commands stay off the supply's ends
+    (on measured zeros they would sit at 0 or p_max) and the trial learns as with sensors."""
+    sc = pneumatic()
+    with_p, = _hw(sc, Lockstep(sc))
+    without, = _hw(sc, Lockstep(sc, no_pressure=True))
+    assert without.status == "ok"
+    p_max = sc.actuator.p_max
+    ends = np.mean((without.p_cmd[:-1] <= 0) | (without.p_cmd[:-1] >= p_max))
+    assert ends < 0.01, ends
+    np.testing.assert_allclose(without.p[1:], with_p.p[1:], rtol=1e-9)
+    np.testing.assert_allclose(without.u, with_p.u, rtol=1e-9, atol=1e-9)
+
+
 @pytest.mark.parametrize("fault, at, words", [
+    ("vented_at", 200, "the device vented the muscles itself"),
     ("nan_at", 200, "not finite"),
     ("stale_at", 200, "no new measurement"),
     ("fail_at", 200, "the device failed: ConnectionRefusedError"),
@@ -171,14 +194,8 @@ def test_stop_asked_every_step():
     """``stop()`` (the CLI's Ctrl-C) is asked at every step, not between trials."""
     sc = pneumatic()
     dev = Lockstep(sc)
-    asked = []
-
-    def stop():
-        asked.append(1)
-        return len(asked) > 150
-
     with pytest.raises(DeviceStopped) as info:
-        _hw(sc, dev, stop=stop)
+        _hw(sc, dev, stop=lambda: dev.twin.k >= 150)
     assert info.value.k == 150 and info.value.interrupted and dev.safe_calls == 1
 
 
@@ -224,7 +241,9 @@ def test_bad_devices_and_scenarios_are_refused():
                                                 "close": lambda s: 0})())
     with pytest.raises(ValueError, match="contact"):
         _hw(Scenario.contact_analytic().replace(T=T), Lockstep(pneumatic()))
-    for key, value in (("stale_after", 0.0), ("overrun_streak", 0), ("late", -1.0)):
+    for key, value in (("stale_after", 0.0), ("overrun_streak", 0), ("late", -1.0),
+                       ("stale_after", 0.5), ("wait", 1.0), ("priority", 100),
+                       ("modbus_unit", 248), ("modbus_commands", 65536)):
         with pytest.raises(ValueError, match=key):
             sc.replace(hardware=sc.hardware.replace(**{key: value}))
 
@@ -239,7 +258,9 @@ def test_run_on_a_device_saves_a_run_like_a_simulated_one(tmp_path):
     assert not res.interrupted and res.statuses["ilbc_practical"] == ("ok", "ok")
     ds = pmarm.load(res.paths["ilbc_practical"])
     assert ds["lateness"].attrs["units"] == "s" and ds["lateness"].shape == (2, len(ds.time))
-    assert (ds["late_steps"].values >= 0).all() and "late" in res.report
+    late = (ds["lateness"].values > sc.hardware.late * sc.dt) & ds["valid"].values
+    np.testing.assert_array_equal(ds["late_steps"].values, late.sum(axis=1))
+    assert "worst late" in res.report
     sims = _sim(sc, trials=2)
     np.testing.assert_array_equal(ds["u"].values[1], sims[1].u)
     assert dev.closed is False  # a device the caller opened is the caller's to close
@@ -266,8 +287,11 @@ def test_a_stopped_run_keeps_its_trials_and_resumes(tmp_path):
     assert any("trial 2/2 stopped at t=" in line and "the arm was made safe" in line
                for line in lines)
     assert "pmarm hw run --device URL --resume" in res.report
+    with pytest.raises(ValueError, match="ran on a device; continue it with --device"):
+        pmarm.run(out, resume=True, figures=False)
     again = pmarm.run(out, resume=True, device=Lockstep(sc), figures=False)
     assert not again.interrupted
+    assert not (out / "ilbc_practical_stopped.json").exists()  # the stop is over
     ds = pmarm.load(again.paths["ilbc_practical"])
     sims = _sim(sc, trials=2)
     np.testing.assert_array_equal(ds["u"].values[1], sims[1].u)
@@ -279,7 +303,57 @@ def test_between_trials_the_pause_and_the_prompt(tmp_path):
     pmarm.run(tmp_path / "a", sc, controllers=["pd"], trials=3, device=Lockstep(sc),
               pause=0.01, prompt=lambda k, n: asked.append((k, n)), figures=False)
     assert asked == [(2, 3), (3, 3)]
+    asked.clear()
+    pmarm.run(tmp_path / "two", sc, controllers=["pd", "iilsmc"], trials=2, device=Lockstep(sc),
+              pause=0.0, prompt=lambda k, n: asked.append((k, n)), figures=False)
+    assert asked == [(2, 2), (1, 2), (2, 2)]  # every trial of the run but its first
     with pytest.raises(ValueError, match="--pause must be a number of seconds >= 0"):
         pmarm.run(tmp_path / "b", sc, device=Lockstep(sc), pause=-1)
     with pytest.raises(ValueError, match="--plant is for a simulated run"):
         pmarm.run(tmp_path / "c", sc, device=Lockstep(sc), plant="analytic")
+
+
+def test_a_controller_error_makes_the_arm_safe_and_is_raised():
+    sc = pneumatic()
+
+    class Breaks:
+        name = "breaks"
+        uses_barrier = False
+
+        def __init__(self):
+            self.inner = make_controller("pd", sc)
+
+        def start(self, memory, n_samples, dt):
+            return self.inner.start(memory, n_samples, dt)
+
+        def step(self, k, t, x1, x2, ref, st):
+            if k == 100:
+                raise RuntimeError("a bug of the law")
+            return self.inner.step(k, t, x1, x2, ref, st)
+
+        def finish(self, memory, st):
+            return self.inner.finish(memory, st)
+
+    dev = Lockstep(sc)
+    with pytest.raises(RuntimeError, match="a bug of the law"):
+        device_trial(dev, Breaks(), Memory(), build_reference(sc), sc)
+    assert dev.safe_calls == 1
+
+
+def test_ctrl_c_before_the_arm_moves_and_between_trials(tmp_path):
+    """Ctrl-C before a trial's reset: the arm is not brought to q0; during the pause between
+    two trials: no further trial starts, the finished one is kept, no stop is recorded."""
+    sc = pneumatic()
+    dev = Lockstep(sc)
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev, stop=lambda: True)
+    assert info.value.k == 0 and info.value.interrupted and dev.resets == 0
+    dev, asked = Lockstep(sc), []
+
+    def prompt(k, n):
+        asked.append(k)
+
+    res = pmarm.run(tmp_path / "p", sc, controllers=["ilbc_practical"], trials=3, device=dev,
+                    pause=0.0, prompt=prompt, stop=lambda: bool(asked), figures=False)
+    assert res.interrupted and res.statuses["ilbc_practical"] == ("ok",) and dev.resets == 1
+    assert not (tmp_path / "p" / "ilbc_practical_stopped.json").exists()

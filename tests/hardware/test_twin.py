@@ -73,18 +73,21 @@ def twins(tmp_path):
 
 
 def test_learning_over_udp_in_real_time(tmp_path, twins):
-    """Three real-time trials of the default learner on the twin: each completes, the error
-    falls, the results read back like a simulated run's with every step's lateness."""
+    """Eight real-time trials of the default learner on the twin: none aborted, the RMS PMA
+    error down >= 5x (the acceptance's ten 5-s trials are benchmarks/bench_realtime.py's:
+    20.6-21.9x; 1-s trials learn as fast, 10x by trial 5 in simulation), and the results read
+    back like a simulated run's, with every step's lateness."""
     sc = scenario()
     twin = twins(sc)
-    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], device=twin.url,
-                    pause=0.0, figures=False)
-    assert res.statuses["ilbc_practical"] == ("ok",) * 3, res.statuses
-    m = res.metrics()["ilbc_practical"]
-    rms = m["rms_s1_pma"].values
-    assert rms[-1] < 0.7 * rms[0], rms
+    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], trials=8,
+                    device=twin.url, pause=0.0, figures=False)
+    assert res.statuses["ilbc_practical"] == ("ok",) * 8, res.statuses
+    rms = res.metrics()["ilbc_practical"]["rms_s1_pma"].values
+    assert rms[0] / rms[-1] >= 5, rms
     ds = pmarm.load(res.paths["ilbc_practical"])
-    assert ds["lateness"].shape == (3, len(ds.time)) and "p" in ds
+    assert ds["lateness"].shape == (8, len(ds.time)) and "p" in ds
+    late = (ds["lateness"].values > sc.hardware.late * sc.dt) & ds["valid"].values
+    np.testing.assert_array_equal(ds["late_steps"].values, late.sum(axis=1))
 
 
 def test_learning_over_modbus(tmp_path, twins):
@@ -101,9 +104,9 @@ def test_learning_over_modbus(tmp_path, twins):
 
 def _faulted(sc, url, fault):
     """One trial on the twin at ``url``; ``fault()`` called from the loop's read once the
-    twin's time passes 0.3 s. Returns (DeviceStopped, the loop's step at the fault). A trial
-    the loop stopped before the fault -- a stall of this loaded machine longer than
-    stale_after, which the benchmark measures -- is run again (three tries)."""
+    twin's time passes 0.3 s. Returns (DeviceStopped, the loop's step at the fault, the clock
+    at the fault). A trial the loop stopped before the fault -- a stall of this loaded machine
+    longer than stale_after, which the benchmark measures -- is run again (three tries)."""
     from pmarm.control import make_controller
     from pmarm.control.base import Memory
     from pmarm.experiment.reference import build_reference
@@ -128,31 +131,23 @@ def _faulted(sc, url, fault):
             dev.close()
         if when:
             why = info.value
-            return why, int((when["at"] - why.t0) / sc.dt)
+            return why, int((when["at"] - why.t0) / sc.dt), when["at"]
     raise AssertionError(f"three trials stopped before the fault: {info.value.reason}")
 
 
-def test_killed_twin_stops_the_arm(twins):
-    """SIGKILL: nothing comes any more (and the twin's port refuses once the process is
-    gone); the arm is made safe once the newest sample is stale_after (3) steps old, within
-    two steps of that."""
-    sc = scenario(stale_after=3.0)
-    twin = twins(sc)
-    why, k = _faulted(sc, twin.url, twin.proc.kill)
-    assert "ConnectionRefusedError" in why.reason or "no new measurement" in why.reason
+@pytest.mark.parametrize("transport", ["udp", "modbus"])
+@pytest.mark.parametrize("how", ["kill", "stall"])
+def test_a_dead_or_stalled_twin_stops_the_arm(twins, transport, how):
+    """SIGKILL or SIGSTOP: nothing comes any more. The arm is made safe once the newest sample
+    is stale_after (3) steps old -- over Modbus a reply later than that is the same -- within
+    two steps of that, counted in the loop's steps and on the clock from the fault."""
+    sc = scenario(dt=2e-3 if transport == "modbus" else 1e-3, stale_after=3.0)
+    twin = twins(sc, "--transport", transport)
+    fault = twin.proc.kill if how == "kill" else lambda: twin.proc.send_signal(signal.SIGSTOP)
+    why, k, at = _faulted(sc, twin.url, fault)
+    assert ("no new measurement" in why.reason or "the device failed" in why.reason), why.reason
     assert why.k - k <= 3 + 2, (why.k, k, why.reason)
-    assert 0 <= why.safe_at - why.detected < sc.dt
-
-
-def test_stalled_twin_stops_the_arm_once_stale(twins):
-    """SIGSTOP: nothing comes any more; once the newest sample is stale_after (3) steps old
-    the arm is made safe, within two steps."""
-    sc = scenario(stale_after=3.0)
-    twin = twins(sc)
-    why, k = _faulted(sc, twin.url, lambda: twin.proc.send_signal(signal.SIGSTOP))
-    assert "no new measurement" in why.reason
-    assert why.k - k <= 3 + 2, (why.k, k)
-    assert 0 <= why.safe_at - why.detected < sc.dt
+    assert why.safe_at - at <= (3 + 2) * sc.dt + 1e-3, (why.safe_at - at, why.reason)
 
 
 def test_nan_from_the_twin_stops_the_arm(tmp_path, twins):
@@ -185,18 +180,48 @@ def test_ctrl_c_on_the_command_line(tmp_path, twins):
         if "trial 1/3: ok" in line:
             break
     time.sleep(0.5)  # well inside trial 2
+    sent = realtime.clock()  # CLOCK_MONOTONIC: the child's clock too
     proc.send_signal(signal.SIGINT)
     out_text, err = proc.communicate(timeout=60)
     err = "".join(lines) + err
     assert proc.returncode == 130, err
     stop = json.loads((out / "ilbc_practical_stopped.json").read_text())
     assert stop["interrupted"] and stop["trial"] == 2
-    assert stop["safe_at"] - stop["detected"] < 2 * sc.dt
+    assert stop["safe_at"] - sent < 2 * sc.dt, stop["safe_at"] - sent
     assert "making the arm safe now" in err
     assert f"pmarm hw run --device {twin.url} --resume" in err
     ds = pmarm.load(out / "ilbc_practical.nc")
     assert ds.sizes["trial"] == 1 and str(ds["status"].values[0]) == "ok"
     np.testing.assert_array_less(0, ds["n_valid"].values)
+
+
+def test_nothing_listening_and_a_port_taken(tmp_path, twins):
+    """No arm at the URL: one line naming it; a second twin on a port in use: one line,
+    exit 2."""
+    sc = scenario()
+    with pytest.raises(ValueError, match="no arm answered at udp://127.0.0.1:9 within"):
+        connect("udp://127.0.0.1:9", sc.replace(hardware=sc.hardware.replace(
+            start_timeout=0.3)))
+    twin = twins(sc)
+    port = twin.url.rsplit(":", 1)[1]
+    r = subprocess.run([sys.executable, "-m", "pmarm.cli", "serve-arm", "--scenario",
+                        str(twin.file), "--port", port], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "cannot listen on udp://127.0.0.1:" in r.stderr
+    assert r.stderr.strip().count("\n") == 0
+
+
+def test_a_loop_of_another_kind_is_refused(twins):
+    """The twin takes valve pressures; a loop that would send forces is refused at its
+    greeting, over UDP and over Modbus."""
+    sc = scenario()
+    ideal = sc.replace(actuator=sc.actuator.replace(kind="ideal"))
+    twin = twins(sc)
+    with pytest.raises(ValueError, match="refused this loop: .* takes valve pressures"):
+        connect(twin.url, ideal)
+    mb = twins(sc, "--transport", "modbus")
+    with pytest.raises(ValueError, match="has 10 channels, 8 PMAs with pressures"):
+        connect(mb.url, ideal)
 
 
 def test_serve_arm_refuses_other_addresses():

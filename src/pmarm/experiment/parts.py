@@ -482,3 +482,28 @@ class HardwareConfig(Config):
     modbus_commands: int = param(0, check="count0", unit="1",
                                  doc="first holding register of the command block (the "
                                      "control word, then the command)")
+
+    @rule
+    def limits_make_sense(self) -> None:
+        """`stale_after` >= 1 step (a sample a step old is the newest there can be), `wait` <
+        1 step (a step that waits longer is late), `priority` <= 99 (SCHED_FIFO's range)."""
+        for name, value, ok, want in (
+                ("stale_after", self.stale_after, self.stale_after >= 1, ">= 1 control step"),
+                ("wait", self.wait, self.wait < 1, "< 1 control step"),
+                ("priority", self.priority, self.priority <= 99, "0..99 (0: the normal "
+                                                                 "scheduler)")):
+            if not ok:
+                raise ValueError(f"hardware.{name} must be {want}, got {value!r}")
+
+    @rule
+    def modbus_map_fits(self) -> None:
+        """`modbus_unit` <= 247 and the register blocks start below 65536 (Modbus's ranges)."""
+        if self.modbus_unit > 247:
+            raise ValueError(f"hardware.modbus_unit must be a Modbus unit id 0..247, got "
+                             f"{self.modbus_unit!r}")
+        for name in ("modbus_measurements", "modbus_commands"):
+            if getattr(self, name) > 65535:
+                raise ValueError(f"hardware.{name} must be a register address 0..65535, got "
+                                 f"{getattr(self, name)!r}")
+
+    rules = (limits_make_sense, modbus_map_fits)

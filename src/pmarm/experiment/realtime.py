@@ -20,6 +20,7 @@ Ctrl-C (``stop()`` true, or a KeyboardInterrupt).
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import os
@@ -29,7 +30,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..actuators import drive, force_limit, stage_params
+from ..actuators import chamber, drive, force_limit, stage_params
 from ..control.base import Controller, Memory, RefSample, memory_owner
 from ..control.reconstruction import reconstruct
 from ..sensors import Sensor
@@ -59,14 +60,25 @@ class Measurement(NamedTuple):
     has a larger ``t``), ``q (n,)`` the base joints' angles (rad) then the PMAs' lengths (m),
     ``qd (n,)`` their rates (or ``None``: the loop differentiates ``q`` as the sensor stage's
     ``velocity = "differentiated"`` does), ``p (PMAs,)`` the chambers' gauge pressures (Pa;
-    ``None`` when the device has no pressure sensors), ``seq`` the device's sample counter
-    (-1: none)."""
+    ``None`` when the device has no pressure sensors: the driver then takes the chambers'
+    pressures its own model of them gives), ``seq`` the device's sample counter (a new sample
+    has a larger one; -1: none, then ``t`` says which is newer), ``vented`` whether the device
+    says its muscles are vented (its own stop or watchdog: the loop then stops the trial)."""
 
     t: float
     q: np.ndarray
     qd: np.ndarray | None = None
     p: np.ndarray | None = None
     seq: int = -1
+    vented: bool = False
+
+    def newer(self, other: Measurement | None) -> bool:
+        """Whether this sample came after ``other`` (by ``seq``, or by ``t`` without one)."""
+        if other is None:
+            return True
+        if self.seq >= 0 and other.seq >= 0:
+            return self.seq > other.seq
+        return self.t > other.t
 
 
 @runtime_checkable
@@ -168,14 +180,28 @@ def _finite(values) -> bool:
     return values is None or bool(np.isfinite(values).all())
 
 
-def _fresh(device, last_t: float, deadline: float):
+class _DeviceFailed(Exception):
+    """The device (or its link) raised: the reason to stop, with the device's own error."""
+
+
+def _call(fn, *args):
+    """A call to the device; whatever it raises becomes :class:`_DeviceFailed`."""
+    try:
+        return fn(*args)
+    except (KeyboardInterrupt, DeviceStopped):
+        raise
+    except Exception as exc:
+        raise _DeviceFailed(f"the device failed: {type(exc).__name__}: {exc}") from exc
+
+
+def _fresh(device, last, deadline: float):
     """The device's newest measurement, waiting until ``deadline`` for one newer than
-    ``last_t``; ``(measurement or None, it is newer)``."""
-    m = device.read()
-    while (m is None or not m.t > last_t) and clock() < deadline:
+    ``last``; ``(measurement or None, it is newer)``."""
+    m = _call(device.read)
+    while (m is None or not m.newer(last)) and clock() < deadline:
         time.sleep(2e-5)
-        m = device.read()
-    return m, m is not None and m.t > last_t
+        m = _call(device.read)
+    return m, m is not None and m.newer(last)
 
 
 def _warm(controller, memory, n_samples, dt, x1, x2, reference, xg, xgd, xgdd, g, pma, nb):
@@ -193,6 +219,7 @@ def _warm(controller, memory, n_samples, dt, x1, x2, reference, xg, xgd, xgdd, g
     check_command(np.ascontiguousarray(u, float), g.u_max)
     if pma is not None:
         m = n - nb
+        chamber(0.0, 1.0, dt, 0.02, math.inf)
         drive(np.ascontiguousarray(u[nb:], float), np.ascontiguousarray(x1[nb:]), np.zeros(m),
               pma, 1.0, np.empty(m), np.empty(m, np.bool_))
 
@@ -203,7 +230,9 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     """Run trial ``trial`` (from 0) of ``controller`` on ``device`` in real time; returns its
     record (with ``lateness``, s, per step) and the memory for the next trial, as
     :func:`.simulate.simulate_trial` does. Raises :class:`DeviceStopped` (after
-    ``device.safe()``) when the arm had to be stopped; ``stop()`` is asked every step."""
+    ``device.safe()``) when the arm had to be stopped; ``stop()`` is asked before the arm
+    moves and at every step. An error of the controller's own calls ``safe()`` and is raised
+    as it is."""
     check_device(device)
     sc = scenario
     if sc.contact.enabled:
@@ -222,6 +251,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     if pneumatic:  # the driver, as the simulated stage runs it (the chamber is the device's)
         tau_model = sc.actuator.driver_lag()
         prm = stage_params(sc.actuator.model(sc.arm), nb, dt, tau_model, math.inf, tau_model)
+        p_model = np.zeros(m_pma)  # the chambers as the driver models them, without sensors
     limit = force_limit(sc.actuator.force_limit or None, n) if not pneumatic else np.zeros(0)
     rec = TrialRecord(*(np.zeros((n_samples, n)) for _ in range(5)), blf=np.zeros(n_samples),
                       status="ok", n_valid=0)
@@ -237,7 +267,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     diff = None  # a device without velocities: the sensor stage's differentiating filter
     state = None
     k, t, t0 = 0, 0.0, math.nan
-    last_t, arrived = -math.inf, clock()
+    last, arrived = None, clock()
     streak, status, applied = 0, "ok", 0
     ok = np.empty(m_pma, np.bool_)
     cmd = np.empty(n)
@@ -253,12 +283,18 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
         return DeviceStopped(reason, trial=trial, k=k, t=t, detected=detected, safe_at=safe_at,
                              record=rec, interrupted=interrupted, t0=t0)
 
+    def asked() -> None:
+        if stop is not None and stop():
+            raise stopped("interrupted (Ctrl-C)", clock(), True)
+
     try:
+        asked()
         reset = getattr(device, "reset", None)
         if callable(reset):
-            reset(trial)
+            _call(reset, trial)
+        asked()
         start = clock()
-        m0, fresh = _fresh(device, -math.inf, start + hw.start_timeout)
+        m0, fresh = _fresh(device, None, start + hw.start_timeout)
         if not fresh:
             raise _Late(f"no measurement from the device within start_timeout = "
                         f"{hw.start_timeout:g} s")
@@ -279,30 +315,32 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
         _warm(controller, memory, n_samples, dt, x1_0, x2_0, reference, xg, xgd, xgdd, g,
               prm.pma if pneumatic else None, nb)
         state = controller.start(memory, n_samples, dt)
+        asked()
         gc.collect()  # no collection pause inside the trial: its arrays free themselves
         gc.disable()
         sched, _ = scheduling(hw.priority)
-        device.read()  # what came while it warmed up, read now rather than in the first step
+        _call(device.read)  # what came while it warmed up, read now rather than in the first step
         t0 = clock()
         for k in range(n_samples):
             t = float(reference.t[k])
             target = t0 + k * dt
             woke = sleep_until(target)
             rec.lateness[k] = woke - target
-            if stop is not None and stop():
-                raise stopped("interrupted (Ctrl-C)", woke, True)
+            asked()
             streak = streak + 1 if rec.lateness[k] > hw.late * dt else 0
             if streak >= hw.overrun_streak:
                 raise _Late(f"{streak} control steps in a row started more than "
                             f"{hw.late:g} of a step late (the last {1e3 * rec.lateness[k]:.2f} "
                             f"ms)")
-            m, fresh = _fresh(device, last_t, target + hw.wait * dt)
+            m, fresh = _fresh(device, last, target + hw.wait * dt)
             now = clock()
             if fresh:
-                last_t, arrived = m.t, now
+                last, arrived = m, now
             elif now - arrived > hw.stale_after * dt:
                 raise _Late(f"no new measurement for {1e3 * (now - arrived):.2f} ms "
                             f"(stale_after = {hw.stale_after:g} steps)")
+            if m.vented and k > 0:
+                raise _Late("the device vented the muscles itself (its own stop or watchdog)")
             q = np.asarray(m.q, float)
             if not (_finite(q) and _finite(m.qd) and _finite(m.p)):
                 raise _Late("the device's measurement is not finite")
@@ -312,7 +350,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
                 q_m, qd_m = q, np.asarray(m.qd, float)
             rec.q[k], rec.qd[k] = q_m, qd_m
             if pneumatic:
-                p_now = np.zeros(m_pma) if m.p is None else np.ascontiguousarray(m.p, float)
+                p_now = p_model if m.p is None else np.ascontiguousarray(m.p, float)
                 rec.p[k] = p_now
             rec.n_valid = k + 1
             code, chan, value, bound, D = check_error(np.ascontiguousarray(xg[k]), rec.q[k],
@@ -332,33 +370,41 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
             rec.u[k] = u
             cmd[:nb] = u[:nb]
             if pneumatic:
+                if k == 0 and m.p is None:  # the held chambers start at the first command
+                    drive(u[nb:], np.ascontiguousarray(rec.q[k, nb:]), p_now, prm.pma, 1.0,
+                          p_model, ok)
+                    rec.p[0] = p_model
                 # at k = 0 no lead: the pressure of the command itself (as the stage starts)
                 rec.saturated[k] = drive(u[nb:], np.ascontiguousarray(rec.q[k, nb:]), p_now,
                                          prm.pma, 1.0 if k == 0 else prm.a_model, cmd[nb:], ok)
                 rec.p_cmd[k] = cmd[nb:]
-                if k == 0:  # the held arm's chambers start at it, as the simulated stage's do
-                    rec.p[0] = cmd[nb:]
+                if m.p is None:  # the model's chambers over the step, as the driver inverts
+                    for j in range(m_pma):
+                        p_model[j] = chamber(p_model[j], cmd[nb + j], dt, tau_model,
+                                             math.inf)[0]
             else:
                 cmd[nb:] = u[nb:]
                 if limit.size:
                     clipped = np.clip(u, -limit, limit)
                     rec.saturated[k] = int(np.count_nonzero(clipped != u))
                     cmd[:] = clipped
-            device.write(cmd.copy())
+            _call(device.write, cmd.copy())
             applied = k + 1
+        _call(device.safe)  # between trials the arm is vented
     except DeviceStopped:
         raise
-    except _Late as why:
+    except (_Late, _DeviceFailed) as why:
         raise stopped(str(why), clock()) from None
     except KeyboardInterrupt:
         raise stopped("interrupted (Ctrl-C)", clock(), True) from None
-    except Exception as exc:  # the device (or its link) failed
-        raise stopped(f"the device failed: {type(exc).__name__}: {exc}", clock()) from exc
+    except BaseException:  # the controller's own error: the arm safe first, then the error
+        with contextlib.suppress(Exception):
+            device.safe()
+        raise
     finally:
         restore(sched)
         if collecting:
             gc.enable()
-    device.safe()  # between trials the arm is vented
     if pneumatic and 0 < applied < rec.n_valid:  # the valve command still in force
         rec.p_cmd[applied: rec.n_valid] = rec.p_cmd[applied - 1]
     finish_record(rec, applied, status)

@@ -137,8 +137,8 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
     overruns, Ctrl-C) is not kept: the dataset holds the trials before it, with
     ``ds.attrs["stopped"] = 1`` and ``ds.attrs["device_stop"]`` (its reason, as JSON), and a
     resumed run runs it again; the exception is raised again when no trial had finished.
-    ``between(k)`` is called before each trial ``k`` after the first of this call (a pause, a
-    prompt before the arm moves again).
+    ``between(k)`` is called before each trial ``k`` on the device (a pause, a prompt before the
+    arm moves again; the caller knows which is the first of its run).
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
@@ -212,8 +212,11 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
             stopped = True
             break
         if device is not None:
-            if between is not None and k > start:
+            if between is not None:
                 between(k)
+                if records and stop is not None and stop():  # asked while it paused
+                    stopped = True
+                    break
             try:
                 rec, mem = realtime.device_trial(device, ctrl, mem, reference, scenario, trial=k,
                                                  stop=stop)

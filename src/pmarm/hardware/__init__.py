@@ -13,7 +13,7 @@ import ipaddress
 import socket
 from urllib.parse import urlsplit
 
-from ..experiment.realtime import Device, DeviceStopped, Measurement, scheduling
+from ..experiment.realtime import Device, DeviceStopped, Measurement, restore, scheduling
 
 __all__ = ["connect", "serve_arm", "parse_url", "Device", "Measurement", "DeviceStopped",
            "TRANSPORTS"]
@@ -55,13 +55,16 @@ def connect(url: str, scenario) -> Device:
     """The device at ``url`` for ``scenario``'s channels (its ``[hardware]`` table holds the
     Modbus register map): a :class:`~.udp.UdpDevice` or a :class:`~.modbus.ModbusDevice`."""
     scheme, host, port = parse_url(url)
-    if scheme == "udp":
-        from .udp import UdpDevice
+    try:
+        if scheme == "udp":
+            from .udp import UdpDevice
 
-        return UdpDevice(host, port, scenario)
-    from .modbus import ModbusDevice
+            return UdpDevice(host, port, scenario)
+        from .modbus import ModbusDevice
 
-    return ModbusDevice(host, port, scenario)
+        return ModbusDevice(host, port, scenario)
+    except OSError as exc:  # no route, an unknown host, a refused connection
+        raise ValueError(f"--device {url}: cannot reach it ({exc})") from None
 
 
 def serve_arm(scenario, url: str, *, allow_remote: bool = False, fault: str | None = None,
@@ -72,19 +75,27 @@ def serve_arm(scenario, url: str, *, allow_remote: bool = False, fault: str | No
     address other than loopback is refused unless ``allow_remote``: the twin answers whoever
     reaches it."""
     scheme, host, port = parse_url(url, "the address")
+    if ":" in host:
+        raise ValueError(f"serve-arm listens on IPv4 addresses (e.g. 127.0.0.1), got {host!r}")
     if not allow_remote and not is_loopback(host):
-        raise ValueError(f"serve-arm listens on loopback only (127.0.0.1, ::1, localhost) unless "
-                         f"told otherwise (--allow-remote); got {host!r}")
+        raise ValueError(f"serve-arm listens on loopback only (127.0.0.1, localhost) unless told "
+                         f"otherwise (--allow-remote); got {host!r}")
     from .twin import Twin
 
     twin = Twin(scenario, fault=fault, fault_at=fault_at)
-    _, how = scheduling(scenario.hardware.priority)  # for the twin's whole life
+    old, how = scheduling(scenario.hardware.priority)  # for the twin's whole life
     said = None if ready is None else (lambda p: ready(f"{scheme}://{host}:{p}", how))
-    if scheme == "udp":
-        from .udp import serve_udp
+    try:
+        if scheme == "udp":
+            from .udp import serve_udp
 
-        serve_udp(twin, host, port, ready=said, stop=stop)
-    else:
-        from .modbus import serve_modbus
+            serve_udp(twin, host, port, ready=said, stop=stop)
+        else:
+            from .modbus import serve_modbus
 
-        serve_modbus(twin, host, port, ready=said, stop=stop)
+            serve_modbus(twin, host, port, ready=said, stop=stop)
+    except OSError as exc:  # the port taken, an address not of this machine
+        raise ValueError(f"serve-arm cannot listen on {scheme}://{host}:{port}: "
+                         f"{exc.strerror or exc}") from None
+    finally:
+        restore(old)

@@ -8,7 +8,9 @@ the loop writes, every value an IEEE-754 float32 in two registers, high word fir
     input registers  +0 +1  sample counter (u32, high word first)
                      +2     trial (from 0)          +3  mode: HOLD 0, RUN 1, SAFE 2
                      +4 +5  t (s, float32)
-                     +6 ... q (n), qd (n), p (PMAs; pneumatic scenarios), float32 each
+                     +6     n (channels)            +7  PMAs with a pressure (0: forces)
+                     +8 +9  dt (s, float32)
+                     +10 ...q (n), qd (n), p (PMAs; pneumatic scenarios), float32 each
     holding regs     +0     control word: 0 command, 1 safe, 2 reset to the trial in +1
                      +1     trial (from 0)
                      +2 +3  command counter (u32): a new value is a new command
@@ -30,12 +32,13 @@ import time
 import numpy as np
 
 from ..experiment.realtime import Measurement, clock
-from .twin import HOLD, wait_for
+from .twin import HOLD, SAFE, wait_for
 
 __all__ = ["ModbusDevice", "serve_modbus", "layout"]
 
 RUN_CMD, SAFE_CMD, RESET_CMD = 0, 1, 2
-_HEAD_IN, _HEAD_HOLD = 6, 4
+_HEAD_IN, _HEAD_HOLD = 10, 4
+MAX_READ, MAX_WRITE = 125, 123  # registers per request (Modbus application protocol, 6.4, 6.12)
 
 
 def layout(scenario) -> tuple[int, int]:
@@ -68,18 +71,50 @@ class ModbusDevice:
 
         hw = scenario.hardware
         self.n, self.nb = scenario.n, scenario.n_base
+        self.dt = float(scenario.dt)
         self.pneumatic = scenario.actuator.pneumatic
         self.m = self.n - self.nb if self.pneumatic else 0
         self.unit, self.base_in, self.base_hold = hw.modbus_unit, hw.modbus_measurements, \
             hw.modbus_commands
         self.count_in, self.count_hold = layout(scenario)
-        self.timeout = float(hw.start_timeout)
         self.url = f"modbus://{host}:{port}"
-        self.client = ModbusTcpClient(host, port=int(port), timeout=1.0, retries=0)
+        if self.count_in > MAX_READ or self.count_hold > MAX_WRITE:
+            raise ValueError(f"{self.url}: this scenario's measurement needs {self.count_in} "
+                             f"input registers and its command {self.count_hold} holding "
+                             f"registers, more than one Modbus request moves ({MAX_READ}, "
+                             f"{MAX_WRITE}); use udp://")
+        self.timeout = float(hw.start_timeout)
+        # a reply later than the stale limit is a stale measurement: the loop stops at once
+        wait = max(hw.stale_after * scenario.dt, 2e-3)
+        self.client = ModbusTcpClient(host, port=int(port), timeout=wait, retries=0)
         if not self.client.connect():
-            raise TimeoutError(f"no arm answered at {self.url} (is pmarm serve-arm --transport "
-                               f"modbus running there?)")
+            raise ValueError(f"no arm answered at {self.url} (is pmarm serve-arm --transport "
+                             f"modbus running there?)")
         self.trial, self.seq, self.mode, self.newest = 0, 0, HOLD, None
+        self._check(scenario)
+
+    def _check(self, scenario) -> None:
+        """Refuse an arm whose channels, PMAs or rate are not the scenario's."""
+        end = clock() + self.timeout
+        while True:
+            try:
+                r = self.client.read_input_registers(self.base_in, count=_HEAD_IN,
+                                                     device_id=self.unit)
+            except Exception as exc:  # pymodbus's no-answer: the arm may be starting
+                r = exc
+            if not isinstance(r, Exception) and not r.isError():
+                break
+            if clock() > end:
+                raise ValueError(f"{self.url} does not answer with this scenario's register "
+                                 f"map (unit {self.unit}, input registers from "
+                                 f"{self.base_in}): {r}")
+            time.sleep(0.05)
+        n, m = r.registers[6], r.registers[7]
+        dt = float(_from_registers(r.registers[8:10])[0])
+        if (n, m) != (self.n, self.m) or abs(dt - self.dt) > 1e-6 * self.dt:
+            raise ValueError(f"the arm at {self.url} has {n} channels, {m} PMAs with pressures "
+                             f"and dt = {dt:g} s; this scenario has {self.n}, {self.m} and "
+                             f"dt = {self.dt:g} s")
 
     def _write(self, control: int, values=None) -> None:
         self.seq += 1
@@ -98,12 +133,13 @@ class ModbusDevice:
         seq = (regs[0] << 16) | regs[1]
         if regs[2] != self.trial:
             return self.newest
-        v = _from_registers(regs[4:])
+        t = float(_from_registers(regs[4:6])[0])
+        v = _from_registers(regs[_HEAD_IN:])
         n, m = self.n, self.m
         self.mode = regs[3]
         if self.newest is None or seq != self.newest.seq:
-            self.newest = Measurement(float(v[0]), v[1: 1 + n], v[1 + n: 1 + 2 * n],
-                                      v[1 + 2 * n: 1 + 2 * n + m] if m else None, seq)
+            self.newest = Measurement(t, v[:n], v[n: 2 * n], v[2 * n: 2 * n + m] if m else None,
+                                      seq, vented=self.mode == SAFE)
         return self.newest
 
     def reset(self, trial: int) -> None:
@@ -140,8 +176,6 @@ def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
     listener.bind((host, int(port)))
     listener.listen(4)
     listener.setblocking(False)
-    if ready is not None:
-        ready(listener.getsockname()[1])
     peers: dict = {}  # socket -> bytes received, not yet a whole request
     dt = twin.dt
     seq, last_cmd, started = 0, None, False
@@ -202,8 +236,10 @@ def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
             return
         t, q, qd, p = got
         seq = (seq + 1) & 0xFFFFFFFF
-        vals = np.concatenate(([t], q, qd, p if twin.pneumatic else []))
-        regs_in[:] = [*_words(seq), twin.trial, twin.mode, *_to_registers(vals)]
+        vals = np.concatenate((q, qd, p if twin.pneumatic else []))
+        regs_in[:] = [*_words(seq), twin.trial, twin.mode, *_to_registers([t]), twin.n,
+                      twin.m if twin.pneumatic else 0, *_to_registers([dt]),
+                      *_to_registers(vals)]
 
     def serve(ready_socks) -> None:
         for sock in ready_socks:
@@ -230,10 +266,17 @@ def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
             out = b""
             while len(buf) >= 8:
                 size = 6 + struct.unpack_from(">H", buf, 4)[0]
+                if size < 8 or size > 260:  # not a Modbus TCP frame: drop the connection
+                    buf = b""
+                    peers.pop(sock, None)
+                    sock.close()
+                    break
                 if len(buf) < size:
                     break
                 out += answer(buf[:size])
                 buf = buf[size:]
+            if sock not in peers:  # dropped above
+                continue
             peers[sock] = buf
             if out:
                 try:
@@ -245,6 +288,8 @@ def serve_modbus(twin, host: str, port: int, *, ready=None, stop=None) -> None:
     publish()
     gc.collect()
     gc.freeze()
+    if ready is not None:
+        ready(listener.getsockname()[1])
     collecting = gc.isenabled()
     gc.disable()  # no collection pause between two ticks: the twin collects on each reset
     next_tick = clock() + dt

@@ -11,7 +11,9 @@ through the chambers of :func:`pmarm.actuators.pressurise` (the function the sim
 runs), or forces. A command that arrives after the tick is applied at the next one, as on a
 real arm: the loop sees one step more delay than the simulation of the same scenario.
 After ``safe()`` the valves vent (command 0 Pa, no torque) and the arm keeps moving under
-gravity; ``reset(trial)`` holds it again at the initial state.
+gravity; ``reset(trial)`` holds it again at the initial state. A watchdog vents the arm by
+itself when a running trial gets no command for :attr:`Twin.watchdog` ticks (a loop that died),
+as a valve terminal's own watchdog does; its measurements then say so (``vented``).
 """
 
 from __future__ import annotations
@@ -61,6 +63,9 @@ class Twin:
         self.cmd = np.zeros(self.n)
         self.force = np.zeros(self.n)
         self.trial, self.mode, self.k = -1, SAFE, 0
+        #: ticks without a command after which a running trial vents by itself
+        self.watchdog = max(10, math.ceil(3 * sc.hardware.stale_after))
+        self.quiet = 0
         self.plant = None
         self.reset(0)
         self.mode = SAFE
@@ -105,6 +110,7 @@ class Twin:
         if u.shape != (self.n,) or self.mode == SAFE:
             return False
         self.cmd[:] = u
+        self.quiet = 0
         if self.mode == HOLD:
             if self.pneumatic:
                 self.p[: self.m] = u[self.nb:]
@@ -127,6 +133,10 @@ class Twin:
         sample's measurement. HOLD does not move."""
         if self.mode == HOLD:
             return
+        if self.mode == RUN:
+            self.quiet += 1
+            if self.quiet > self.watchdog:
+                self.safe()
         q, qd = self.plant.state()
         nb = self.nb
         self.force[:nb] = self.cmd[:nb]

@@ -12,7 +12,10 @@ Every datagram starts with a 20-byte header, little-endian::
 
 then float64 values: a COMMAND ``n`` (base torques, then valve pressures or forces); a
 MEASUREMENT ``t`` and ``q (n), qd (n), p (m)``; a WELCOME ``dt``; a REFUSED holds its reason as
-UTF-8 text. HELLO carries ``n, m`` and ``dt`` so the arm refuses a loop of another scenario.
+UTF-8 text. HELLO carries ``dt`` and the actuator (0 forces, 1 valve pressures) beside
+``n, m``, so the arm refuses a loop whose channels, PMAs, rate or actuator differ from its own
+(it cannot tell two scenarios apart that agree on these). A datagram of another size, or of
+another trial, is dropped.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import math
 import select
 import socket
 import struct
+import time
 
 import numpy as np
 
@@ -60,6 +64,7 @@ class UdpDevice:
     def __init__(self, host: str, port: int, scenario, *, timeout: float = 2.0):
         self.n, self.m = scenario.n, scenario.n - scenario.n_base
         self.dt = float(scenario.dt)
+        self.kind = 1.0 if scenario.actuator.pneumatic else 0.0
         self.timeout = float(scenario.hardware.start_timeout)
         self.address = (host, int(port))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -89,15 +94,20 @@ class UdpDevice:
     def _greet(self, timeout: float) -> None:
         end = clock() + timeout
         while clock() < end:
-            self._send(HELLO, [self.dt])
-            for (kind, *_), body in self._packets(0.1):
+            try:
+                self._send(HELLO, [self.dt, self.kind])
+                answers = list(self._packets(0.1))
+            except ConnectionRefusedError:  # nothing listens there (yet)
+                time.sleep(0.1)
+                continue
+            for (kind, *_), body in answers:
                 if kind == REFUSED:
                     raise ValueError(f"the arm at udp://{self.address[0]}:{self.address[1]} "
                                      f"refused this loop: {body.decode(errors='replace')}")
                 if kind == WELCOME:
                     return
-        raise TimeoutError(f"no arm answered at udp://{self.address[0]}:{self.address[1]} "
-                           f"within {timeout:g} s (is pmarm serve-arm running there?)")
+        raise ValueError(f"no arm answered at udp://{self.address[0]}:{self.address[1]} within "
+                         f"{timeout:g} s (is pmarm serve-arm running there?)")
 
     def reset(self, trial: int) -> None:
         """Bring the arm to the initial state of trial ``trial``; returns once it holds it."""
@@ -118,13 +128,14 @@ class UdpDevice:
         for (kind, mode, n, trial, seq, m), body in self._packets():
             if kind != MEASUREMENT or trial != self.trial or n != self.n:
                 continue
-            v = np.frombuffer(body, "<f8")
-            if v.size != 1 + 2 * n + m:
+            if len(body) != 8 * (1 + 2 * n + m):
                 continue
+            v = np.frombuffer(body, "<f8")
             if self.newest is None or seq > self.newest.seq:
                 self.newest = Measurement(float(v[0]), v[1: 1 + n].copy(),
                                           v[1 + n: 1 + 2 * n].copy(),
-                                          v[1 + 2 * n:].copy() if m else None, int(seq))
+                                          v[1 + 2 * n:].copy() if m else None, int(seq),
+                                          vented=mode == SAFE_MODE)
                 self._mode = mode
         return self.newest
 
@@ -153,8 +164,6 @@ def serve_udp(twin, host: str, port: int, *, ready=None, stop=None) -> None:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((host, int(port)))
     sock.setblocking(False)
-    if ready is not None:
-        ready(sock.getsockname()[1])
     dt, n, m = twin.dt, twin.n, twin.m
     peer, seq = None, 0
     next_tick = clock() + dt
@@ -176,6 +185,8 @@ def serve_udp(twin, host: str, port: int, *, ready=None, stop=None) -> None:
 
     gc.collect()
     gc.freeze()  # what the twin built stays out of every collection
+    if ready is not None:
+        ready(sock.getsockname()[1])
     collecting = gc.isenabled()
     gc.disable()  # no collection pause between two ticks: the twin collects on each reset
     try:
@@ -190,24 +201,30 @@ def serve_udp(twin, host: str, port: int, *, ready=None, stop=None) -> None:
                 if got is None:
                     continue
                 (kind, _, pn, trial, _, pm), body = got
+                if len(body) % 8:
+                    continue
                 if kind == HELLO:
                     v = np.frombuffer(body, "<f8")
-                    want = (n, m if twin.pneumatic else pm)
-                    if (pn, pm) != want or v.size != 1 or not math.isclose(v[0], dt):
-                        why = (f"this arm has {n} channels and {m} PMAs at dt = {dt:g} s; the loop "
-                               f"asked for {pn} and {pm} at dt = {v[0] if v.size else '?'} s")
+                    kind_arm = 1.0 if twin.pneumatic else 0.0
+                    if (pn, pm) != (n, m) or v.size != 2 or not math.isclose(v[0], dt) or (
+                            v[1] != kind_arm):
+                        took = ("valve pressures" if twin.pneumatic else "forces")
+                        asked = ("?" if v.size != 2 else "valve pressures" if v[1] else "forces")
+                        why = (f"this arm has {n} channels, {m} PMAs, dt = {dt:g} s and takes "
+                               f"{took}; the loop asked for {pn}, {pm}, dt = "
+                               f"{v[0] if v.size else '?'} s and {asked}")
                         sock.sendto(_packet(ARM, REFUSED, values=()) + why.encode(), addr)
                         continue
                     peer = addr
                     sock.sendto(_packet(ARM, WELCOME, n=n, m=m, values=[dt]), addr)
+                elif kind == SAFE:  # from anyone: venting is always allowed
+                    twin.safe()
                 elif addr != peer:
                     continue
                 elif kind == RESET:
                     twin.hold(trial)
                     publish()
-                elif kind == SAFE:
-                    twin.safe()
-                elif kind == COMMAND and trial == twin.trial:
+                elif kind == COMMAND and trial == twin.trial and len(body) == 8 * n:
                     if twin.command(np.frombuffer(body, "<f8")):  # the trial's clock starts
                         next_tick = clock() + dt
                         twin.tick()

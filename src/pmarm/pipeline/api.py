@@ -202,9 +202,11 @@ def run(out: str | os.PathLike | None = None, scenario=None, *,
     every control step; the arm is made safe at once. The results, checkpoints, figures and
     page are those of a simulated run, with each step's lateness."""
     if device is not None:
-        if plant is not None:
-            raise ValueError(f"--plant is for a simulated run; a run on --device has its arm, "
-                             f"got --plant {plant!r}")
+        for flag, value, default in (("--plant", plant, None), ("--jobs", jobs, None),
+                                     ("--engine", engine, "auto")):
+            if value != default:
+                raise ValueError(f"{flag} is for a simulated run; a run on --device has its "
+                                 f"arm, one controller at a time, got {flag} {value!r}")
         if not isinstance(pause, numbers.Real) or isinstance(pause, bool) or not pause >= 0:
             raise ValueError(f"--pause must be a number of seconds >= 0, got {pause!r}")
         if prompt is not None and not callable(prompt):
@@ -219,11 +221,17 @@ def run(out: str | os.PathLike | None = None, scenario=None, *,
 
 
 def _between(pause: float, prompt, trials_of, progress, stop) -> Callable[[int], None]:
-    """What a real-time run does before each trial after the first: the arm vented for
-    ``pause`` s (stopping early once ``stop()``), then ``prompt(k + 1, trials)``."""
+    """What a real-time run does before each trial but its first (whichever controller runs
+    it): the arm vented for ``pause`` s (stopping early once ``stop()``), then
+    ``prompt(k + 1, trials)``."""
     import time
 
+    first = [True]
+
     def between(k: int) -> None:
+        if first[0]:
+            first[0] = False
+            return
         end = time.monotonic() + pause
         while time.monotonic() < end and not (stop is not None and stop()):
             time.sleep(min(0.05, max(end - time.monotonic(), 0.0)))
@@ -316,17 +324,39 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
     else:
         out, sets = plan.new_sets(req, compare_with_paper)
     resources.check_resources(sets, req.jobs)
-    opened = None
+    opened, url = None, "URL"
+    if req.resume is not None and any(bool(p.get("device")) != (device is not None)
+                                      for _, _, p in sets):
+        on = device is not None
+        raise ValueError(f"--resume: the run in {out}/ ran {'in simulation' if on else 'on a device'}"
+                         f"; continue it {'without' if on else 'with'} --device "
+                         f"({'pmarm run' if on else 'pmarm hw run --device URL'} --resume "
+                         f"{shlex.quote(str(out))})")
     if device is not None:
         from ..experiment.realtime import check_device, restore, scheduling
         from ..hardware import connect
 
         if isinstance(device, str):
+            url = device
             opened = device = connect(device, sets[0][1])
         check_device(device)
         old, how = scheduling(sets[0][1].hardware.priority)  # asked again in every trial
         restore(old)
         (progress or _quiet)(f"real time: each trial's steps run under {how}")
+        for _, _, p in sets:
+            p["device"] = True
+    try:
+        return _experiment_on(req, out, sets, compare_with_paper, figures=figures,
+                              progress=progress, stop=stop, device=device, pause=pause,
+                              prompt=prompt, url=url)
+    finally:
+        if opened is not None:
+            opened.close()
+
+
+def _experiment_on(req, out, sets, compare_with_paper, *, figures, progress, stop, device,
+                   pause, prompt, url) -> RunResult:
+    """:func:`_experiment` once its sets are planned and its device (if any) is open."""
     if req.resume is None:
         folders.make_folder(out, "--out")
         if req.overwrite:
@@ -347,14 +377,11 @@ def _experiment(req: plan.Request, compare_with_paper: bool, *, figures: bool,
     short = False  # a controller or a folder was left unfinished by an interrupt
     between = None
     if device is not None:
-        resume_cmd = f"pmarm hw run --device URL --resume {shlex.quote(str(out))}"
+        resume_cmd = (f"pmarm hw run --device {shlex.quote(url)} --resume "
+                      f"{shlex.quote(str(out))}")
         between = _between(pause, prompt, lambda: sets[0][2]["trials"] or sets[0][1].trials,
                            progress, stop)
-    try:
-        ran = _run_sets(sets, out, req, figures, progress, stop, device, between)
-    finally:
-        if opened is not None:
-            opened.close()
+    ran = _run_sets(sets, out, req, figures, progress, stop, device, between)
     for i, (folder, p, (done, drawn)) in enumerate(ran):
         figs += drawn
         short = short or done is None or len(done) < len(p["controllers"]) or any(

@@ -213,6 +213,7 @@ def clear_run(out, controllers=()) -> None:
             continue  # not a controller's file name: nothing of a run
         (out / f"{stem}.nc").unlink(missing_ok=True)
         (out / f"{stem}_trials.csv").unlink(missing_ok=True)
+        (out / f"{stem}_stopped.json").unlink(missing_ok=True)  # a real-time run's stop
         if (out / "checkpoints" / stem).is_dir():
             shutil.rmtree(out / "checkpoints" / stem)
     if (out / "checkpoints").is_dir() and not any((out / "checkpoints").iterdir()):

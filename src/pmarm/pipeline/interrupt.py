@@ -20,9 +20,10 @@ class Interrupt:
     """SIGINT during a run: the first stops every controller after its current trial (the
     finished trials are checkpointed, the run is resumable), the second stops at once."""
     def __init__(self, command: str, resume_cmd: str, *, newline: bool = False,
-                 what: str = "stopping after the current trial"):
+                 what: str = "stopping after the current trial", at_once: bool = True):
         self.command, self.resume_cmd = command, resume_cmd
         self.newline, self.what = newline, what  # newline: a progress bar may hold the line
+        self.at_once = at_once  # False: a second Ctrl-C does not exit (the arm is being vented)
         self.event = threading.Event()
         self.previous = None
         self.main = threading.current_thread() is threading.main_thread()
@@ -45,6 +46,10 @@ class Interrupt:
         if os.getpid() != self.pid:
             return  # the Ctrl-C of the terminal reached a child too: the parent handles it
         nl = "\n" if self.newline else ""
+        if self.event.is_set() and not self.at_once:
+            print(f"{nl}pmarm {self.command}: the arm is being made safe; the run ends once it is",
+                  file=sys.stderr, flush=True)
+            return
         if self.event.is_set():
             sys.stdout.flush()
             print(f"{nl}pmarm {self.command}: interrupted again: stopped now; the trials "

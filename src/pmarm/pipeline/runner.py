@@ -81,6 +81,8 @@ def run_set(scenario, plan: dict, out, *, resuming: bool, engine: str = "auto",
         if "device_stop" in ds.attrs:
             _stopped(out, stem, json.loads(ds.attrs["device_stop"]))
             halted.set()
+        elif ds.sizes["trial"] == want:  # a stop of an earlier call is over
+            (out / f"{stem}_stopped.json").unlink(missing_ok=True)
         save(ds, final)
         if ds.sizes["trial"] == want and plan.get("keep_checkpoints"):
             Checkpoint(ckpt, scenario.toml(), name).compact(final)  # the file holds the trials
