@@ -199,8 +199,9 @@ def run(out: str | os.PathLike | None = None, scenario=None, *,
     :func:`pmarm.hardware.connect`) or an object of the device protocol. The controllers run
     one after another; between two trials the arm is vented for ``pause`` seconds, then
     ``prompt(trial, trials)`` (if given) is called before it moves again. ``stop()`` is asked
-    every control step; the arm is made safe at once. The results, checkpoints, figures and
-    page are those of a simulated run, with each step's lateness."""
+    every control step; the arm is made safe at once. A KeyboardInterrupt does the same, and
+    the run then returns as interrupted instead of raising it. The results, checkpoints,
+    figures and page are those of a simulated run, with each step's lateness."""
     if device is not None:
         for flag, value, default in (("--plant", plant, None), ("--jobs", jobs, None),
                                      ("--engine", engine, "auto")):
