@@ -15,6 +15,7 @@ from pmarm.experiment.scenario import (
     ActuatorConfig,
     ArmConfig,
     BarrierConfig,
+    HardwareConfig,
     RecordConfig,
     ReferenceConfig,
     SectionConfig,
@@ -29,6 +30,14 @@ PR = PracticalConfig()
 #: (record, rule) -> ways to break it: (what builds the record, what the error says); a new
 #: rule (of a new law's settings record too) gets its case here
 BREAKS = {
+    ("HardwareConfig", "limits_make_sense"): [
+        (lambda: HardwareConfig(stale_after=0.5), r"hardware.stale_after must be >= 1 control"),
+        (lambda: HardwareConfig(wait=1.0), r"hardware.wait must be < 1 control step"),
+        (lambda: HardwareConfig(priority=100), r"hardware.priority must be 0..99")],
+    ("HardwareConfig", "modbus_map_fits"): [
+        (lambda: HardwareConfig(modbus_unit=248), r"hardware.modbus_unit must be a Modbus unit"),
+        (lambda: HardwareConfig(modbus_measurements=65536),
+         r"hardware.modbus_measurements must be a register address 0..65535")],
     ("SectionConfig", "range_in_order"): [
         (lambda: SectionConfig(l_min=0.2, l_max=0.1), "l_max must be greater than l_min")],
     ("SectionConfig", "rest_in_range"): [
