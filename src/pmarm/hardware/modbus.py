@@ -25,6 +25,7 @@ the twin's loop between its ticks).
 from __future__ import annotations
 
 import gc
+import logging
 import socket
 import struct
 import time
@@ -68,6 +69,9 @@ class ModbusDevice:
 
     def __init__(self, host: str, port: int, scenario):
         from pymodbus.client import ModbusTcpClient
+
+        # the loop says itself what failed and when, in one line; pymodbus would log it again
+        logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
         hw = scenario.hardware
         self.n, self.nb = scenario.n, scenario.n_base
