@@ -357,3 +357,21 @@ def test_ctrl_c_before_the_arm_moves_and_between_trials(tmp_path):
                     pause=0.0, prompt=prompt, stop=lambda: bool(asked), figures=False)
     assert res.interrupted and res.statuses["ilbc_practical"] == ("ok",) and dev.resets == 1
     assert not (tmp_path / "p" / "ilbc_practical_stopped.json").exists()
+
+
+def test_the_real_time_figure(tmp_path):
+    """A run on a device draws real_time.png (lateness over the last trial and its histogram,
+    the limit dashed) and the page shows it; a simulated run draws none."""
+    from pmarm.report.figures import _drawn, real_time
+
+    sc = pneumatic()
+    res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], trials=2,
+                    device=Lockstep(sc), pause=0.0)
+    assert (tmp_path / "hw" / "real_time.png").is_file()
+    assert "real_time.png" in (tmp_path / "hw" / "index.html").read_text()
+    ds = res.datasets["ilbc_practical"]
+    assert ds["lateness"].attrs["late_beyond"] == sc.hardware.late * sc.dt
+    fig = real_time({"ilbc_practical": ds})
+    assert [line.get_ydata()[0] for line in fig.axes[0].get_lines()][-1] == pytest.approx(
+        1e3 * sc.hardware.late * sc.dt)
+    assert not _drawn("real_time", {"pd": pmarm.run_trials(sc, "pd", trials=1)})

@@ -202,7 +202,9 @@ def trial_dataset(sc: Scenario, controller: str, reference, records) -> xr.Datas
                           np.stack([np.zeros(ds.sizes["time"]) if r.lateness is None
                                     else r.lateness for r in records]),
                           {"long_name": "how late the real-time step started after its time",
-                           "units": "s"})
+                           "units": "s", "late_beyond": sc.hardware.late * sc.dt,
+                           "comment": "a step later than late_beyond (hardware.late of a "
+                                      "step) counts in late_steps"})
     if records and "rms_force_error" in records[0].metrics:
         none = np.zeros(len(t))
         ds["F_measured"] = (("trial", "time"),

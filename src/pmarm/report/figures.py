@@ -407,6 +407,41 @@ def pma_pressures(results: dict[str, xr.Dataset]) -> Figure:
     return fig
 
 
+def _real_time(results: dict[str, xr.Dataset]) -> dict[str, xr.Dataset]:
+    """The runs of ``results`` that ran in real time on a device (with each step's lateness)."""
+    return {name: ds for name, ds in results.items() if "lateness" in ds}
+
+
+def real_time(results: dict[str, xr.Dataset]) -> Figure:
+    """A run on a device (not a figure of the paper, docs/hardware.md): how late each control
+    step started after its time, ms -- over the last trial (left) and as a histogram over every
+    kept trial (right, log scale) -- with the limit beyond which a step counts as late
+    (``hardware.late`` of a step) dashed."""
+    runs = _real_time(results)
+    fig, (ax, hist) = _subplots(1, 2, figsize=(11.0, 3.8))
+    limit = None
+    for name, ds in runs.items():
+        last = _last(ds)
+        valid = last["valid"].values
+        t = last["time"].values[valid]
+        ax.plot(t, 1e3 * last["lateness"].values[valid], lw=0.6, color=colour(name), label=name)
+        every = ds["lateness"].values[ds["valid"].values]
+        hist.hist(1e3 * every, bins=60, histtype="step", color=colour(name), log=True,
+                  label=f"{name}: {int(ds['late_steps'].values.sum())} late of {every.size}")
+        limit = 1e3 * float(ds["lateness"].attrs.get("late_beyond", 0.5 * ds.attrs["dt"]))
+    for a in (ax, hist):
+        if limit is not None:
+            a.axvline(limit, color="k", ls="--", lw=0.8) if a is hist else a.axhline(
+                limit, color="k", ls="--", lw=0.8, label="late beyond this")
+        a.legend(fontsize=7)
+    ax.set(xlabel="t (s)", ylabel="lateness (ms)", title="each step's start after its time, "
+                                                          "last trial")
+    hist.set(xlabel="lateness (ms)", ylabel="steps", title="every kept trial")
+    fig.suptitle("Real time: how late each control step started")
+    fig.tight_layout()
+    return fig
+
+
 def fig17_comparison(results: dict[str, xr.Dataset]) -> Figure:
     """Every controller's tracking error on one PMA of every section (:data:`SHOWN_PMA`), one
     colour per controller (:func:`colour`); a trial that ended early ends in an ``X`` and says
@@ -528,6 +563,7 @@ FIGURES = {
     "pma_pressures": pma_pressures,
     "fig17_comparison": fig17_comparison,
     "learning_curve": learning_curve,
+    "real_time": real_time,
 }
 
 
@@ -558,6 +594,8 @@ def _drawn(name: str, results: dict[str, xr.Dataset]) -> bool:
         return _pneumatic(results) is not None
     if name == "learning_curve":
         return has_learning_curve(results)
+    if name == "real_time":
+        return bool(_real_time(results))
     return True
 
 
@@ -579,7 +617,7 @@ def write_all(results: dict[str, xr.Dataset], out: str | Path, jobs: int | None 
               ) -> list[Path]:
     """Save every figure as ``out/<name>.png`` (atomic; ``pma_pressures`` only for runs with
     pneumatic actuators, ``learning_curve`` only where a controller ran two trials or more,
-    :func:`has_learning_curve`); returns the paths.
+    :func:`has_learning_curve`, ``real_time`` only for a run on a device); returns the paths.
 
     ``jobs`` processes draw them side by side (default: one per core, where the platform can
     fork: the children see ``results`` without copying or re-importing anything).
