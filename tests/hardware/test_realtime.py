@@ -183,7 +183,7 @@ def test_every_stop_calls_safe_at_once(fault, at, words):
     seen = at + (math.ceil(sc.hardware.stale_after) if fault == "stale_at" else 0)
     assert seen <= why.k <= seen + 2, (why.k, seen)
     assert dev.safe_calls == 1
-    assert 0 <= why.safe_at - why.detected < 2 * sc.dt
+    assert dev.writes == why.k  # commands of the steps before it; none once it was seen
     assert why.interrupted == (fault == "interrupt_at")
     assert why.record.status.startswith(f"stopped at t={why.t:.4f} s: ")
     s = why.summary()

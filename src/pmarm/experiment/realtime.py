@@ -307,6 +307,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
         if x1_0.shape != (n,) or x2_0.shape != (n,) or not (_finite(x1_0) and _finite(x2_0)):
             raise _Late(f"the device's first measurement is not {n} finite lengths and rates "
                         f"(q shape {x1_0.shape})")
+        # the reference reconstructed from the arm's first measurement, Eqs. (50)-(53)
         xg, xgd, xgdd = reconstruct(reference.t, reference.xc, reference.xcd, reference.xcdd,
                                     x1_0, x2_0, sc.rho, sc.reconstruction)
         rec.x_ref[:] = xg
@@ -355,7 +356,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
             rec.n_valid = k + 1
             code, chan, value, bound, D = check_error(np.ascontiguousarray(xg[k]), rec.q[k],
                                                       rec.q[k], float(psi[k]), g, s1, prod)
-            rec.blf[k] = log_barrier(float(psi[k]), D)
+            rec.blf[k] = log_barrier(float(psi[k]), D)  # V_1, Eq. (54)
             if code != OK:
                 status = Status(code).message(t, sc, channel=chan, value=value, psi=bound)
                 break
