@@ -208,15 +208,12 @@ def run_trials(scenario: Scenario, controller: str | Controller = "ilbc",
         realtime.check_device(device)
     t0, first = _clock(), 0.0
     for k in range(start, int(trials)):
+        if device is not None and between is not None:
+            between(k)  # the pause and the prompt: stop() is asked after them
         if records and stop is not None and stop():
             stopped = True
             break
         if device is not None:
-            if between is not None:
-                between(k)
-                if records and stop is not None and stop():  # asked while it paused
-                    stopped = True
-                    break
             try:
                 rec, mem = realtime.device_trial(device, ctrl, mem, reference, scenario, trial=k,
                                                  stop=stop)
