@@ -10,6 +10,9 @@ a free loopback port; the loop runs in this process.
   ``ilbc_practical`` on ``examples/pneumatic.toml`` (the paper arm, extensor PMAs through 20 ms
   chambers, 1 kHz, 5 s), the loop's lateness per step (how long after ``t0 + k dt`` a step
   started): steps late by more than half a step, the 99th percentile and the worst.
+* Faults (``--faults N``): the twin killed (SIGKILL) or stalled (SIGSTOP) mid-trial, N times
+  each per transport and ``stale_after`` (2, 3): how many steps after the fault ``safe()``
+  came, on the clock, and how many of the loop's steps after the twin's last sample.
 * Learning (UDP): ``--trials`` (default 10) real-time trials of the same, with the RMS PMA error
   per trial beside the simulation of the same scenario (``pmarm.run_trials``) and beside the
   simulation with the sensor one control step later (``sensor.delay += dt``): the twin applies
@@ -109,12 +112,93 @@ def timing_row(transport: str, res, sc: Scenario) -> str:
             f"{1e3 * np.percentile(late, 99):.3f} | {1e3 * late.max():.3f} | {stat} |")
 
 
+def fault_once(sc: Scenario, transport: str, how: str, out: Path):
+    """One trial on a fresh twin, SIGKILL or SIGSTOP sent from the loop's read of the first
+    sample at or after 0.3 s: (steps from the fault to safe() on the clock, the loop's steps
+    from its last sample to the stop, the stop's reason)."""
+    import signal
+
+    from pmarm.control import make_controller
+    from pmarm.control.base import Memory
+    from pmarm.experiment import realtime
+    from pmarm.experiment.reference import build_reference
+    from pmarm.hardware import connect
+
+    file = out / f"fault_{transport}.toml"
+    file.write_text(sc.toml())
+    proc, url = serve(file, transport)
+    dev = connect(url, sc)
+    read, when = dev.read, {}
+
+    def faulty():
+        m = read()
+        if m is not None and m.t >= 0.3 and not when:
+            when.update(at=realtime.clock(), last=realtime.clock(), seq=m.seq)
+            proc.kill() if how == "kill" else proc.send_signal(signal.SIGSTOP)
+        elif when and m is not None and m.seq > when["seq"]:
+            when.update(last=realtime.clock(), seq=m.seq)
+        return m
+
+    dev.read = faulty
+    try:
+        realtime.device_trial(dev, make_controller("ilbc_practical", sc), Memory(),
+                              build_reference(sc), sc)
+        return None
+    except realtime.DeviceStopped as why:
+        if not when:
+            return None  # stopped before the fault: this host held the twin back
+        return ((why.safe_at - when["at"]) / sc.dt, why.k - int((when["last"] - why.t0) / sc.dt),
+                why.reason)
+    finally:
+        dev.close()
+        proc.send_signal(signal.SIGCONT)
+        proc.kill()
+        proc.wait()
+
+
+def _why(reason: str) -> str:
+    return ("no new measurement" if "no new measurement" in reason else
+            "no reply within the stale limit" if "sent no reply" in reason else reason)
+
+
+def faults(reps: int) -> None:
+    """The twin killed or stalled mid-trial, per transport and stale limit (tests/hardware/
+    test_twin.py asserts the steps; this measures the time)."""
+    base = Scenario.paper().replace(name="faults", T=1.0, physics_dt=5e-4)
+    base = base.replace(actuator=base.actuator.replace(kind="pma"))
+    print("| transport | dt (ms) | stale_after | fault | fault to safe() (steps) | loop steps "
+          "from the last sample | reason |")
+    print("|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as d:
+        for transport, dt in (("udp", 1e-3), ("modbus", 2e-3)):
+            for stale in (2.0, 3.0):
+                sc = base.replace(dt=dt, hardware=base.hardware.replace(stale_after=stale))
+                for how in ("kill", "stall"):
+                    got = [r for r in (fault_once(sc, transport, how, Path(d))
+                                       for _ in range(reps)) if r is not None]
+                    if not got:
+                        print(f"| {transport} | {1e3 * dt:g} | {stale:g} | {how} | - | - | "
+                              f"every trial stopped before the fault |")
+                        continue
+                    t = [g[0] for g in got]
+                    k = [g[1] for g in got]
+                    print(f"| {transport} | {1e3 * dt:g} | {stale:g} | {how} | {min(t):.2f}-"
+                          f"{max(t):.2f} | {min(k)}-{max(k)} | {_why(got[0][2])} "
+                          f"({len(got)} of {reps}) |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--timing-trials", type=int, default=3)
     ap.add_argument("--transports", nargs="+", default=["udp", "modbus"])
+    ap.add_argument("--faults", type=int, metavar="N", default=0,
+                    help="instead: N kills and N stalls of the twin per transport and stale "
+                         "limit, and how soon the arm was made safe")
     args = ap.parse_args()
+    if args.faults:
+        faults(args.faults)
+        return
     sc = Scenario.from_toml(ROOT / "examples" / "pneumatic.toml")
     with tempfile.TemporaryDirectory() as d:
         out = Path(d)

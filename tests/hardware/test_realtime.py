@@ -43,6 +43,7 @@ class Lockstep:
         self.faults = faults
         self.safe_calls, self.writes, self.closed = 0, 0, False
         self.reads, self.resets = 0, 0
+        self.reads_slowed = False
 
     def reset(self, trial: int) -> None:
         self.resets += 1
@@ -61,6 +62,9 @@ class Lockstep:
             raise ConnectionRefusedError("the device went away")
         if "interrupt_at" in f and k >= f["interrupt_at"]:
             raise KeyboardInterrupt
+        if k == f.get("slow_read_at") and not self.reads_slowed:  # the loop held back once
+            self.reads_slowed = True
+            realtime.sleep_until(realtime.clock() + 0.7 * self.twin.dt)
         return Measurement(t, q, None if f.get("no_velocity") else qd,
                            p if self.twin.pneumatic and not f.get("no_pressure") else None, k,
                            vented=k >= f.get("vented_at", math.inf))
@@ -182,12 +186,26 @@ def test_every_stop_calls_safe_at_once(fault, at, words):
     assert words in why.reason and "\n" not in why.reason
     seen = at + (math.ceil(sc.hardware.stale_after) if fault == "stale_at" else 0)
     assert seen <= why.k <= seen + 2, (why.k, seen)
+    if fault == "stale_at":  # counted in steps too: the stale_after-th step without a sample
+        assert why.k == seen and f"{math.ceil(sc.hardware.stale_after)} steps" in why.reason
     assert dev.safe_calls == 1
     assert dev.writes == why.k  # commands of the steps before it; none once it was seen
     assert why.interrupted == (fault == "interrupt_at")
     assert why.record.status.startswith(f"stopped at t={why.t:.4f} s: ")
     s = why.summary()
     assert s["trial"] == 1 and s["step"] == why.k and s["t0"] <= s["detected"] <= s["safe_at"]
+
+
+def test_a_stale_device_is_stopped_in_steps_when_the_loop_ran_late():
+    """The last sample taken late in its step (the loop held back 0.7 of a step after it
+    came): the arm is still stopped at the stale_after-th step without a new sample, not a
+    step later when its age on the clock reaches the limit."""
+    sc = pneumatic(stale_after=2.0)
+    dev = Lockstep(sc, stale_at=200, slow_read_at=200)
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev)
+    assert info.value.k == 202 and "2 steps" in info.value.reason, info.value.reason
+    assert dev.safe_calls == 1 and dev.writes == 202
 
 
 def test_stop_asked_every_step():

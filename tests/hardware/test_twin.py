@@ -104,9 +104,11 @@ def test_learning_over_modbus(tmp_path, twins):
 
 def _faulted(sc, url, fault):
     """One trial on the twin at ``url``; ``fault()`` called from the loop's read once the
-    twin's time passes 0.3 s. Returns (DeviceStopped, the loop's step at the fault, the clock
-    at the fault). A trial the loop stopped before the fault -- a stall of this loaded machine
-    longer than stale_after, which the benchmark measures -- is run again (three tries)."""
+    twin's time passes 0.3 s. Returns (DeviceStopped, the loop's step when the twin went
+    silent, the clock at the fault). The twin goes silent with the last sample the loop read
+    (a signal is delivered while the twin runs on: one more sample may come after it was sent).
+    A trial the loop stopped before the fault -- a stall of this loaded machine longer than
+    stale_after, which the benchmark measures -- is run again (three tries)."""
     from pmarm.control import make_controller
     from pmarm.control.base import Memory
     from pmarm.experiment.reference import build_reference
@@ -118,8 +120,11 @@ def _faulted(sc, url, fault):
         def faulty(read=read, when=when):
             m = read()
             if m is not None and m.t >= 0.3 and not when:
-                when["at"] = realtime.clock()
+                when["at"] = when["last"] = realtime.clock()
+                when["seq"] = m.seq
                 fault()
+            elif when and m is not None and m.seq > when["seq"]:
+                when["last"], when["seq"] = realtime.clock(), m.seq
             return m
 
         dev.read = faulty
@@ -131,7 +136,7 @@ def _faulted(sc, url, fault):
             dev.close()
         if when:
             why = info.value
-            return why, int((when["at"] - why.t0) / sc.dt), when["at"]
+            return why, int((when["last"] - why.t0) / sc.dt), when["at"]
     raise AssertionError(f"three trials stopped before the fault: {info.value.reason}")
 
 
@@ -139,14 +144,16 @@ def _faulted(sc, url, fault):
 @pytest.mark.parametrize("how", ["kill", "stall"])
 def test_a_dead_or_stalled_twin_stops_the_arm(twins, transport, how):
     """SIGKILL or SIGSTOP: nothing comes any more. The arm is made safe once the newest sample
-    is stale_after (3) steps old -- over Modbus a reply later than that is the same -- within
-    two steps of that, counted in the loop's steps from the fault."""
-    sc = scenario(dt=2e-3 if transport == "modbus" else 1e-3, stale_after=3.0)
+    is stale_after steps old -- over Modbus a reply later than that is the same. With
+    stale_after = 2 that is within two of the loop's steps from the twin's last sample; the
+    default 3 adds one (docs/hardware.md, "Safety")."""
+    sc = scenario(dt=2e-3 if transport == "modbus" else 1e-3, stale_after=2.0)
     twin = twins(sc, "--transport", transport)
     fault = twin.proc.kill if how == "kill" else lambda: twin.proc.send_signal(signal.SIGSTOP)
     why, k, at = _faulted(sc, twin.url, fault)
-    assert ("no new measurement" in why.reason or "the device failed" in why.reason), why.reason
-    assert why.k - k <= 3 + 2, (why.k, k, why.reason)
+    assert ("no new measurement" in why.reason if transport == "udp" else
+            "sent no reply within 4.00 ms" in why.reason), why.reason
+    assert why.k - k <= 2, (why.k, k, why.reason)
     assert why.safe_at >= at  # safe() came after the fault, not from something before it
 
 

@@ -13,9 +13,10 @@ recorded.
 A trial ends as a simulated one does (``psi reached``, ``diverged``, a bad command; the record
 is kept and the learning goes on), and the arm is made safe (``device.safe()``) at its end. It
 is *stopped* -- ``device.safe()`` at once, the trial not kept, :class:`DeviceStopped` raised --
-on a measurement that is missing, stale (none newer for ``hardware.stale_after`` steps) or not
-finite, on ``hardware.overrun_streak`` late steps in a row, on a device that fails, and on
-Ctrl-C (``stop()`` true, or a KeyboardInterrupt).
+on a measurement that is missing, stale (none newer for ``hardware.stale_after`` steps: that
+long on the clock, or that many steps in a row whose wait ended without one) or not finite, on
+``hardware.overrun_streak`` late steps in a row, on a device that fails, and on Ctrl-C
+(``stop()`` true, or a KeyboardInterrupt).
 """
 
 from __future__ import annotations
@@ -268,7 +269,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     state = None
     k, t, t0 = 0, 0.0, math.nan
     last, arrived = None, clock()
-    streak, status, applied = 0, "ok", 0
+    streak, missed, status, applied = 0, 0, "ok", 0
     ok = np.empty(m_pma, np.bool_)
     cmd = np.empty(n)
     collecting, sched = gc.isenabled(), None
@@ -333,13 +334,17 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
                 raise _Late(f"{streak} control steps in a row started more than "
                             f"{hw.late:g} of a step late (the last {1e3 * rec.lateness[k]:.2f} "
                             f"ms)")
-            m, fresh = _fresh(device, last, target + hw.wait * dt)
+            # the step's sample is awaited until wait of a step, but never past the moment the
+            # newest one becomes stale: a dead device is stopped at stale_after steps exactly
+            m, fresh = _fresh(device, last, min(target + hw.wait * dt,
+                                                arrived + hw.stale_after * dt))
             now = clock()
+            missed = 0 if fresh else missed + 1
             if fresh:
                 last, arrived = m, now
-            elif now - arrived > hw.stale_after * dt:
-                raise _Late(f"no new measurement for {1e3 * (now - arrived):.2f} ms "
-                            f"(stale_after = {hw.stale_after:g} steps)")
+            elif now - arrived >= hw.stale_after * dt or missed >= math.ceil(hw.stale_after):
+                raise _Late(f"no new measurement for {1e3 * (now - arrived):.2f} ms, {missed} "
+                            f"steps (stale_after = {hw.stale_after:g} steps)")
             if m.vented and k > 0:
                 raise _Late("the device vented the muscles itself (its own stop or watchdog)")
             q = np.asarray(m.q, float)

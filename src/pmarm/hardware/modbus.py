@@ -89,7 +89,7 @@ class ModbusDevice:
                              f"{MAX_WRITE}); use udp://")
         self.timeout = float(hw.start_timeout)
         # a reply later than the stale limit is a stale measurement: the loop stops at once
-        wait = max(hw.stale_after * scenario.dt, 2e-3)
+        self.wait = wait = max(hw.stale_after * scenario.dt, 2e-3)
         self.client = ModbusTcpClient(host, port=int(port), timeout=wait, retries=0)
         if not self.client.connect():
             raise ValueError(f"no arm answered at {self.url} (is pmarm serve-arm --transport "
@@ -120,17 +120,29 @@ class ModbusDevice:
                              f"and dt = {dt:g} s; this scenario has {self.n}, {self.m} and "
                              f"dt = {self.dt:g} s")
 
+    def _request(self, call, *args, **kwargs):
+        """One request of the client; no reply within the stale limit is a TimeoutError
+        that says so (pymodbus's own says only "no response received")."""
+        from pymodbus.exceptions import ModbusIOException
+
+        try:
+            return call(*args, **kwargs)
+        except ModbusIOException:
+            raise TimeoutError(f"{self.url} sent no reply within {1e3 * self.wait:.2f} ms "
+                               f"(hardware.stale_after, at least 2 ms)") from None
+
     def _write(self, control: int, values=None) -> None:
         self.seq += 1
         regs = [control, self.trial, *_words(self.seq)]
         regs += _to_registers(np.zeros(self.n) if values is None else values)
-        r = self.client.write_registers(self.base_hold, regs, device_id=self.unit)
+        r = self._request(self.client.write_registers, self.base_hold, regs,
+                          device_id=self.unit)
         if r.isError():
             raise OSError(f"{self.url} refused the command: {r}")
 
     def read(self) -> Measurement | None:
-        r = self.client.read_input_registers(self.base_in, count=self.count_in,
-                                             device_id=self.unit)
+        r = self._request(self.client.read_input_registers, self.base_in, count=self.count_in,
+                          device_id=self.unit)
         if r.isError():
             raise OSError(f"{self.url} refused the read: {r}")
         regs = r.registers
