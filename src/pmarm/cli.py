@@ -242,6 +242,10 @@ def _cmd_serve_arm(args: argparse.Namespace) -> int:
 
     if args.port < 0 or args.port > 65535:
         raise ValueError(f"--port must be 0..65535 (0: a free one), got {args.port}")
+    if not (math.isfinite(args.fault_at) and args.fault_at >= 0):
+        raise ValueError(f"--fault-at must be a trial time >= 0 s, got {args.fault_at!r}")
+    if args.fault_trial is not None and args.fault_trial < 1:
+        raise ValueError(f"--fault-trial must be a trial number >= 1, got {args.fault_trial}")
     scenario = (Scenario.named(args.scenario) if args.scenario in SCENARIOS
                 and not os.path.exists(args.scenario) else Scenario.from_toml(args.scenario))
     host = f"[{args.host}]" if ":" in args.host else args.host
@@ -256,6 +260,7 @@ def _cmd_serve_arm(args: argparse.Namespace) -> int:
     try:
         serve_arm(scenario, f"{args.transport}://{host}:{args.port}",
                   allow_remote=args.allow_remote, fault=args.fault, fault_at=args.fault_at,
+                  fault_trial=None if args.fault_trial is None else args.fault_trial - 1,
                   ready=ready)
     except KeyboardInterrupt:
         print("pmarm serve-arm: stopped", file=sys.stderr, flush=True)
@@ -770,6 +775,8 @@ def _parser() -> argparse.ArgumentParser:
                          "are NaN (nan) or stop coming (silent)")
     sa.add_argument("--fault-at", type=float, default=0.0, metavar="T",
                     help="trial time (s) of --fault")
+    sa.add_argument("--fault-trial", type=int, default=None, metavar="K",
+                    help="--fault in trial K (from 1) only (default: in every trial)")
     sa.set_defaults(func=_cmd_serve_arm)
 
     rp = sub.add_parser("report", help="write DIR/index.html: the results page of a run or "

@@ -9,6 +9,7 @@ a trial's length."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -102,24 +103,24 @@ def test_learning_over_modbus(tmp_path, twins):
     assert rms[1] < rms[0]
 
 
-def _faulted(sc, url, fault):
-    """One trial on the twin at ``url``; ``fault()`` called from the loop's read once the
-    twin's time passes 0.3 s. Returns (DeviceStopped, the loop's step when the twin went
-    silent, the clock at the fault). The twin goes silent with the last sample the loop read
-    (a signal is delivered while the twin runs on: one more sample may come after it was sent).
-    A trial the loop stopped before the fault -- a stall of this loaded machine longer than
-    stale_after, which the benchmark measures -- is run again (three tries)."""
-    from pmarm.control import make_controller
-    from pmarm.control.base import Memory
-    from pmarm.experiment.reference import build_reference
+def _faulted(tmp_path, twins, sc, transport, how):
+    """Two trials of ``pmarm.run`` on a twin; in trial 2, once the twin's time passes 0.3 s,
+    the loop's read sends it SIGKILL or SIGSTOP. Returns (the run's folder, its stop record,
+    the loop's step when the twin went silent, the clock at the fault, the progress lines).
+    The twin goes silent with the last sample the loop read (a signal is delivered while the
+    twin runs on: one more sample may come after it was sent). A run the loop stopped before
+    the fault -- a stall of this loaded machine longer than stale_after, which the benchmark
+    measures -- is run again on a fresh twin (three tries)."""
+    for attempt in range(3):
+        twin = twins(sc, "--transport", transport)
+        fault = (twin.proc.kill if how == "kill" else
+                 lambda twin=twin: twin.proc.send_signal(signal.SIGSTOP))
+        dev = connect(twin.url, sc)
+        read, when, lines = dev.read, {}, []
 
-    for _ in range(3):
-        dev = connect(url, sc)
-        read, when = dev.read, {}
-
-        def faulty(read=read, when=when):
+        def faulty(read=read, when=when, dev=dev, fault=fault):
             m = read()
-            if m is not None and m.t >= 0.3 and not when:
+            if m is not None and m.t >= 0.3 and dev.trial == 1 and not when:
                 when["at"] = when["last"] = realtime.clock()
                 when["seq"] = m.seq
                 fault()
@@ -128,46 +129,56 @@ def _faulted(sc, url, fault):
             return m
 
         dev.read = faulty
+        out = tmp_path / f"hw{attempt}"
         try:
-            with pytest.raises(realtime.DeviceStopped) as info:
-                realtime.device_trial(dev, make_controller("ilbc_practical", sc), Memory(),
-                                      build_reference(sc), sc)
+            res = pmarm.run(out, sc, controllers=["ilbc_practical"], trials=2, device=dev,
+                            pause=0.0, figures=False, progress=lines.append)
         finally:
-            dev.close()
+            with contextlib.suppress(Exception):
+                dev.close()
+        assert res.interrupted, res.statuses
+        stop = json.loads((out / "ilbc_practical_stopped.json").read_text())
         if when:
-            why = info.value
-            return why, int((when["last"] - why.t0) / sc.dt), when["at"]
-    raise AssertionError(f"three trials stopped before the fault: {info.value.reason}")
+            return out, stop, int((when["last"] - stop["t0"]) / sc.dt), when["at"], lines
+    raise AssertionError(f"three runs stopped before the fault: {stop['reason']}")
 
 
 @pytest.mark.parametrize("transport", ["udp", "modbus"])
 @pytest.mark.parametrize("how", ["kill", "stall"])
-def test_a_dead_or_stalled_twin_stops_the_arm(twins, transport, how):
-    """SIGKILL or SIGSTOP: nothing comes any more. The arm is made safe once the newest sample
-    is stale_after steps old -- over Modbus a reply later than that is the same. With
-    stale_after = 2 that is within two of the loop's steps from the twin's last sample; the
-    default 3 adds one (docs/hardware.md, "Safety")."""
+def test_a_dead_or_stalled_twin_stops_the_arm(tmp_path, twins, transport, how):
+    """SIGKILL or SIGSTOP in trial 2: nothing comes any more. The arm is made safe once the
+    newest sample is stale_after steps old -- over Modbus a reply later than that is the
+    same. With stale_after = 2 that is within two of the loop's steps from the twin's last
+    sample (the default 3 adds one: docs/hardware.md, "Safety"); trial 1 is kept, one line
+    says why."""
     sc = scenario(dt=2e-3 if transport == "modbus" else 1e-3, stale_after=2.0)
-    twin = twins(sc, "--transport", transport)
-    fault = twin.proc.kill if how == "kill" else lambda: twin.proc.send_signal(signal.SIGSTOP)
-    why, k, at = _faulted(sc, twin.url, fault)
-    assert ("no new measurement" in why.reason if transport == "udp" else
-            "sent no reply within 4.00 ms" in why.reason), why.reason
-    assert why.k - k <= 2, (why.k, k, why.reason)
-    assert why.safe_at >= at  # safe() came after the fault, not from something before it
+    out, stop, k, at, lines = _faulted(tmp_path, twins, sc, transport, how)
+    assert stop["trial"] == 2 and not stop["interrupted"], stop
+    assert ("no new measurement" in stop["reason"] if transport == "udp" else
+            "sent no reply within 4.00 ms" in stop["reason"]), stop
+    assert stop["step"] - k <= 2, (stop, k)
+    assert stop["safe_at"] >= at  # safe() came after the fault, not from something before it
+    said = [line for line in lines if "the arm was made safe" in line]
+    assert len(said) == 1 and "\n" not in said[0] and stop["reason"] in said[0], lines
+    ds = pmarm.load(out / "ilbc_practical.nc")
+    assert ds.sizes["trial"] == 1 and str(ds["status"].values[0]) == "ok"
 
 
 def test_nan_from_the_twin_stops_the_arm(tmp_path, twins):
+    """NaN lengths from 0.3 s of trial 2: safe() within two steps of the bad sample, trial 1
+    kept, one line saying why."""
     sc = scenario()
-    twin = twins(sc, "--fault", "nan", "--fault-at", "0.3")
-    res = None
+    twin = twins(sc, "--fault", "nan", "--fault-at", "0.3", "--fault-trial", "2")
     lines = []
     res = pmarm.run(tmp_path / "hw", sc, controllers=["ilbc_practical"], device=twin.url,
                     pause=0.0, figures=False, progress=lines.append)
-    assert res.interrupted and not res.datasets  # trial 1 stopped: nothing finished
+    assert res.interrupted
     stop = json.loads((tmp_path / "hw" / "ilbc_practical_stopped.json").read_text())
-    assert "not finite" in stop["reason"] and 300 <= stop["step"] <= 302, stop
+    assert stop["trial"] == 2 and "not finite" in stop["reason"], stop
+    assert 300 <= stop["step"] <= 302, stop
     assert any("stopped at t=0.3" in line and "the arm was made safe" in line for line in lines)
+    ds = pmarm.load(tmp_path / "hw" / "ilbc_practical.nc")
+    assert ds.sizes["trial"] == 1 and str(ds["status"].values[0]) == "ok"
 
 
 def test_ctrl_c_on_the_command_line(tmp_path, twins):
@@ -239,3 +250,16 @@ def test_serve_arm_refuses_other_addresses():
                         "--host", "0.0.0.0"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "--allow-remote" in r.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--port", "70000"], "--port must be 0..65535"),
+    (["--fault-at", "-1"], "--fault-at must be a trial time >= 0 s, got -1.0"),
+    (["--fault-at", "nan"], "--fault-at must be a trial time >= 0 s, got nan"),
+    (["--fault-trial", "0"], "--fault-trial must be a trial number >= 1, got 0"),
+])
+def test_serve_arm_bad_values_one_line_exit_2(args, words):
+    r = subprocess.run([sys.executable, "-m", "pmarm.cli", "serve-arm", "--scenario", "paper",
+                        "--port", "0", *args], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and words in r.stderr, r.stderr
+    assert r.stderr.strip().count("\n") == 0

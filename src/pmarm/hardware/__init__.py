@@ -68,7 +68,8 @@ def connect(url: str, scenario) -> Device:
 
 
 def serve_arm(scenario, url: str, *, allow_remote: bool = False, fault: str | None = None,
-              fault_at: float = 0.0, ready=None, stop=None) -> None:
+              fault_at: float = 0.0, fault_trial: int | None = None, ready=None,
+              stop=None) -> None:
     """Run ``scenario``'s arm (:class:`~.twin.Twin`) in real time at ``url`` until ``stop()``
     (or for ever); ``ready(url, scheduling)`` once it listens (port 0: a free one, named in that
     URL; ``scheduling`` says which scheduler the twin got, ``[hardware] priority``). An
@@ -82,7 +83,7 @@ def serve_arm(scenario, url: str, *, allow_remote: bool = False, fault: str | No
                          f"otherwise (--allow-remote); got {host!r}")
     from .twin import Twin
 
-    twin = Twin(scenario, fault=fault, fault_at=fault_at)
+    twin = Twin(scenario, fault=fault, fault_at=fault_at, fault_trial=fault_trial)
     old, how = scheduling(scenario.hardware.priority)  # for the twin's whole life
     said = None if ready is None else (lambda p: ready(f"{scheme}://{host}:{p}", how))
     try:

@@ -41,9 +41,11 @@ FAULTS = ("nan", "silent")
 
 class Twin:
     """One scenario's arm in real time; :meth:`tick` is one control step. ``fault`` (one of
-    :data:`FAULTS`) from trial time ``fault_at`` (s) on, in every trial."""
+    :data:`FAULTS`) from trial time ``fault_at`` (s) on, in trial ``fault_trial`` (from 0)
+    or, ``None``, in every trial."""
 
-    def __init__(self, scenario: Scenario, *, fault: str | None = None, fault_at: float = 0.0):
+    def __init__(self, scenario: Scenario, *, fault: str | None = None, fault_at: float = 0.0,
+                 fault_trial: int | None = None):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be a pmarm.Scenario, got {type(scenario).__name__}")
         if scenario.contact.enabled:
@@ -51,7 +53,13 @@ class Twin:
         if fault is not None and fault not in FAULTS:
             raise ValueError(f"fault must be one of {', '.join(FAULTS)} or None, got {fault!r}")
         self.sc = sc = scenario
-        self.fault, self.fault_at = fault, float(fault_at)
+        if not (math.isfinite(fault_at) and fault_at >= 0):
+            raise ValueError(f"fault_at must be a trial time >= 0 s, got {fault_at!r}")
+        if fault_trial is not None and (isinstance(fault_trial, bool) or not isinstance(
+                fault_trial, int) or fault_trial < 0):
+            raise ValueError(f"fault_trial must be a trial index >= 0 or None, got "
+                             f"{fault_trial!r}")
+        self.fault, self.fault_at, self.fault_trial = fault, float(fault_at), fault_trial
         self.n, self.nb, self.dt = sc.n, sc.n_base, float(sc.dt)
         self.m = self.n - self.nb
         self.pneumatic = sc.actuator.pneumatic
@@ -122,7 +130,8 @@ class Twin:
         """``(t, q, qd, p)`` of the current sample (``None``: the fault ``silent``)."""
         t = self.k * self.dt
         q, qd = self.measured
-        if self.fault is not None and t >= self.fault_at and self.mode == RUN:
+        if (self.fault is not None and t >= self.fault_at and self.mode == RUN
+                and self.fault_trial in (None, self.trial)):
             if self.fault == "silent":
                 return None
             q = np.full_like(q, math.nan)
