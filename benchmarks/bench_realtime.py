@@ -99,13 +99,15 @@ class OneStepLate:
 
 
 def timing_row(transport: str, res, sc: Scenario) -> str:
+    stop = res.out / "ilbc_practical_stopped.json"
+    if "ilbc_practical" not in res.paths:  # trial 1 was stopped: nothing kept
+        return f"| {transport} | - | - | - | - | trial 1 stopped: {stop.read_text()} |"
     ds = pmarm.load(res.paths["ilbc_practical"])
     valid = ds["valid"].values
     late = ds["lateness"].values[valid]
     n = late.size
     over = int(np.count_nonzero(late > 0.5 * sc.dt))
     stat = ", ".join(sorted(set(res.statuses["ilbc_practical"])))
-    stop = res.out / "ilbc_practical_stopped.json"
     if stop.is_file():
         stat += f"; stopped: {stop.read_text()}"
     return (f"| {transport} | {n} | {over} ({100 * over / n:.2f} %) | "
@@ -195,11 +197,15 @@ def main() -> None:
     ap.add_argument("--faults", type=int, metavar="N", default=0,
                     help="instead: N kills and N stalls of the twin per transport and stale "
                          "limit, and how soon the arm was made safe")
+    ap.add_argument("--rate", type=float, default=None, metavar="HZ",
+                    help="the control rate (default: the scenario's, 1 kHz)")
     args = ap.parse_args()
     if args.faults:
         faults(args.faults)
         return
     sc = Scenario.from_toml(ROOT / "examples" / "pneumatic.toml")
+    if args.rate:
+        sc = sc.replace(dt=1.0 / args.rate)
     with tempfile.TemporaryDirectory() as d:
         out = Path(d)
         print(f"## Timing at {1 / sc.dt:.0f} Hz ({args.timing_trials} trials of "
