@@ -25,7 +25,7 @@ LAYERS = (
     ("pmarm.control",),
     ("pmarm.experiment",),
     ("pmarm.report",),
-    ("pmarm.pipeline", "pmarm._outputs", "pmarm.hardware"),
+    ("pmarm.pipeline", "pmarm._outputs", "pmarm.hardware", "pmarm.envs"),
     ("pmarm.cli",),
     ("pmarm",),
 )

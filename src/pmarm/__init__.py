@@ -46,3 +46,7 @@ def __getattr__(name: str):
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
+
+
+if "gymnasium" in __import__("sys").modules:  # its ids, for gymnasium.make (docs/envs.md)
+    _importlib.import_module(".envs", __name__)

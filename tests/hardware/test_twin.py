@@ -198,8 +198,11 @@ def test_ctrl_c_on_the_command_line(tmp_path, twins):
         if "trial 1/3: ok" in line:
             break
     time.sleep(0.5)  # well inside trial 2
-    sent = realtime.clock()  # CLOCK_MONOTONIC: the child's clock too
+    before = realtime.clock()  # CLOCK_MONOTONIC: the child's clock too
     proc.send_signal(signal.SIGINT)
+    # the signal is pending in the child once send_signal returns (this process, under the
+    # normal scheduler beside the real-time loop and twin, may be held back before it sends)
+    sent = realtime.clock()
     out_text, err = proc.communicate(timeout=60)
     err = "".join(lines) + err
     assert proc.returncode == 130, err
@@ -208,7 +211,7 @@ def test_ctrl_c_on_the_command_line(tmp_path, twins):
     # in the loop's steps, not on the clock (this machine may be loaded): the step that saw
     # the signal is at most two after the one running when it was sent
     assert stop["step"] - int((sent - stop["t0"]) / sc.dt) <= 2, stop
-    assert stop["safe_at"] >= sent
+    assert stop["safe_at"] >= before
     assert "making the arm safe now" in err
     assert f"pmarm hw run --device {twin.url} --resume" in err
     ds = pmarm.load(out / "ilbc_practical.nc")

@@ -24,10 +24,10 @@ import select
 
 import numpy as np
 
-from ..actuators import pressurise, stage_params
 from ..experiment.plant import make_plant
 from ..experiment.realtime import clock, sleep_until
 from ..experiment.scenario import Scenario
+from ..experiment.stepped import SteppedArm
 from ..sensors import Sensor, noise_generator
 
 __all__ = ["Twin", "HOLD", "RUN", "SAFE", "FAULTS", "wait_for"]
@@ -60,21 +60,15 @@ class Twin:
             raise ValueError(f"fault_trial must be a trial index >= 0 or None, got "
                              f"{fault_trial!r}")
         self.fault, self.fault_at, self.fault_trial = fault, float(fault_at), fault_trial
-        self.n, self.nb, self.dt = sc.n, sc.n_base, float(sc.dt)
-        self.m = self.n - self.nb
-        self.pneumatic = sc.actuator.pneumatic
-        self.samples = sc.n_steps + 1
-        if self.pneumatic:
-            self.prm = stage_params(sc.actuator.model(sc.arm), self.nb, self.dt, sc.actuator.tau,
-                                    sc.actuator.slew, 0.0)
-        self.p = np.zeros(max(self.m, 1))
+        self.arm = SteppedArm(sc)
+        self.n, self.nb, self.dt, self.m = sc.n, sc.n_base, float(sc.dt), self.arm.m
+        self.pneumatic = self.arm.pneumatic
+        self.samples = self.arm.samples
         self.cmd = np.zeros(self.n)
-        self.force = np.zeros(self.n)
-        self.trial, self.mode, self.k = -1, SAFE, 0
+        self.trial, self.mode = -1, SAFE
         #: ticks without a command after which a running trial vents by itself
         self.watchdog = max(10, math.ceil(3 * sc.hardware.stale_after))
         self.quiet = 0
-        self.plant = None
         self.reset(0)
         self.mode = SAFE
         self.tick()  # every compiled step loaded now, not in a trial's first step
@@ -88,14 +82,19 @@ class Twin:
         rng = np.random.default_rng(sc.seed)
         for i in range(int(trial) + 1):  # the draws of the trials before it, as run_trials makes
             plant = make_plant(sc, rng, i)
-        plant.reset(np.asarray(sc.q0, float), np.asarray(sc.qd0, float))
-        self.plant = plant
-        self.sensor = Sensor(sc.sensor, self.n, self.samples, self.dt,
-                             noise_generator(sc.seed, int(trial)))
-        self.trial, self.mode, self.k = int(trial), HOLD, 0
-        self.p[:] = 0.0
+        self.arm.reset(plant, Sensor(sc.sensor, self.n, self.samples, self.dt,
+                                     noise_generator(sc.seed, int(trial))))
+        self.trial, self.mode = int(trial), HOLD
         self.cmd[:] = 0.0
-        self.measured = self.sensor.measure(0, *plant.state())
+
+    @property
+    def k(self) -> int:
+        """The current sample (control steps since the trial started)."""
+        return self.arm.k
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.arm.p
 
     def hold(self, trial: int) -> None:
         """Hold trial ``trial``'s initial state (:meth:`reset`), unless it holds it already
@@ -120,8 +119,7 @@ class Twin:
         self.cmd[:] = u
         self.quiet = 0
         if self.mode == HOLD:
-            if self.pneumatic:
-                self.p[: self.m] = u[self.nb:]
+            self.arm.start(u)
             self.mode = RUN
             return True
         return False
@@ -129,7 +127,7 @@ class Twin:
     def measurement(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
         """``(t, q, qd, p)`` of the current sample (``None``: the fault ``silent``)."""
         t = self.k * self.dt
-        q, qd = self.measured
+        q, qd = self.arm.measured
         if (self.fault is not None and t >= self.fault_at and self.mode == RUN
                 and self.fault_trial in (None, self.trial)):
             if self.fault == "silent":
@@ -146,18 +144,7 @@ class Twin:
             self.quiet += 1
             if self.quiet > self.watchdog:
                 self.safe()
-        q, qd = self.plant.state()
-        nb = self.nb
-        self.force[:nb] = self.cmd[:nb]
-        if self.pneumatic:
-            pressurise(np.ascontiguousarray(self.cmd[nb:]), np.ascontiguousarray(q, float),
-                       self.prm, self.p, self.force)
-        else:
-            self.force[nb:] = self.cmd[nb:]
-        self.plant.step(self.force, self.dt)
-        self.k += 1
-        # after the trial's samples the stage repeats its last (its noise is drawn per trial)
-        self.measured = self.sensor.measure(min(self.k, self.samples - 1), *self.plant.state())
+        self.arm.step(self.cmd)
 
 
 def wait_for(socks, tick: float) -> list:
