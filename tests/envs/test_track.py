@@ -51,6 +51,17 @@ def _rollout(env, seed, steps=40, actions=None):
     return out
 
 
+def _to_the_end(env):
+    """Zero action from a seeded reset until the episode ends: (steps, the last step's tuple)."""
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        got = env.step(np.zeros(env.n))
+        steps += 1
+        if got[2] or got[3]:
+            return steps, got
+
+
 def test_reset_with_a_seed_is_reproducible_and_the_seed_matters():
     """The sensor's noise (and the plant's variations) come from the seed: the same seed gives
     the same episode bit for bit, another seed another one."""
@@ -71,13 +82,7 @@ def test_zero_action_lets_the_arm_fall_to_the_constraint():
     """No force: the arm sags under gravity until the true error reaches psi; the episode is
     terminated with the reason a trial's status gives, the reward -1 there."""
     env = TrackEnv()
-    env.reset(seed=0)
-    steps = 0
-    while True:
-        obs, r, term, trunc, info = env.step(np.zeros(env.n))
-        steps += 1
-        if term or trunc:
-            break
+    steps, (obs, r, term, trunc, info) = _to_the_end(env)
     assert term and not trunc and 1 < steps < env.samples - 1
     assert info["termination_reason"].startswith("psi reached at t=")
     assert r == -1.0 and info["error"] >= info["psi"]
@@ -87,13 +92,7 @@ def test_zero_action_lets_the_arm_fall_to_the_constraint():
 
 def test_truncated_at_the_trial_s_last_sample():
     env = TrackEnv(short(Scenario.paper()))
-    env.reset(seed=0)
-    steps = 0
-    while True:
-        _, _, term, trunc, _ = env.step(np.zeros(env.n))
-        steps += 1
-        if term or trunc:
-            break
+    steps, (_, _, term, trunc, _) = _to_the_end(env)
     assert trunc and not term and steps == env.samples - 1
 
 
