@@ -242,6 +242,11 @@ def _cmd_serve_arm(args: argparse.Namespace) -> int:
 
     if args.port < 0 or args.port > 65535:
         raise ValueError(f"--port must be 0..65535 (0: a free one), got {args.port}")
+    for flag, value in (("--fault-at", args.fault_at), ("--fault-trial", args.fault_trial)):
+        if value is not None and args.fault is None:
+            raise ValueError(f"{flag} {value} needs --fault (nan or silent)")
+    if args.fault_at is None:
+        args.fault_at = 0.0
     if not (math.isfinite(args.fault_at) and args.fault_at >= 0):
         raise ValueError(f"--fault-at must be a trial time >= 0 s, got {args.fault_at!r}")
     if args.fault_trial is not None and args.fault_trial < 1:
@@ -773,8 +778,8 @@ def _parser() -> argparse.ArgumentParser:
     sa.add_argument("--fault", choices=["nan", "silent"], default=None,
                     help="for tests and demos: from --fault-at on, every trial's measurements "
                          "are NaN (nan) or stop coming (silent)")
-    sa.add_argument("--fault-at", type=float, default=0.0, metavar="T",
-                    help="trial time (s) of --fault")
+    sa.add_argument("--fault-at", type=float, default=None, metavar="T",
+                    help="trial time (s) of --fault (default: 0)")
     sa.add_argument("--fault-trial", type=int, default=None, metavar="K",
                     help="--fault in trial K (from 1) only (default: in every trial)")
     sa.set_defaults(func=_cmd_serve_arm)

@@ -29,9 +29,12 @@ T = 0.6  # s: the reconstruction's 0.5 s and some
 
 
 def pneumatic(**hardware) -> Scenario:
+    """The paper arm through extensor PMAs at 1 kHz; no overrun stop unless a test asks for
+    one (these tests share two cores with the rest of the suite: a host that holds the loop
+    back for 20 steps is the benchmark's business, not theirs)."""
     sc = Scenario.paper().replace(name="rt", T=T, dt=1e-3, physics_dt=5e-4, trials=3)
     sc = sc.replace(actuator=sc.actuator.replace(kind="pma"))
-    return sc.replace(hardware=sc.hardware.replace(**hardware)) if hardware else sc
+    return sc.replace(hardware=sc.hardware.replace(**{"overrun_streak": 1000, **hardware}))
 
 
 class Lockstep:
@@ -62,6 +65,8 @@ class Lockstep:
             raise ConnectionRefusedError("the device went away")
         if "interrupt_at" in f and k >= f["interrupt_at"]:
             raise KeyboardInterrupt
+        if "none_at" in f and k >= f["none_at"]:
+            return None
         if k == f.get("slow_read_at") and not self.reads_slowed:  # the loop held back once
             self.reads_slowed = True
             realtime.sleep_until(realtime.clock() + 0.7 * self.twin.dt)
@@ -171,6 +176,7 @@ def test_a_device_without_pressure_sensors_drives_on_its_model():
     ("vented_at", 200, "the device vented the muscles itself"),
     ("nan_at", 200, "not finite"),
     ("stale_at", 200, "no new measurement"),
+    ("none_at", 200, "no new measurement"),
     ("fail_at", 200, "the device failed: ConnectionRefusedError"),
     ("interrupt_at", 200, "interrupted (Ctrl-C)"),
 ])
@@ -184,9 +190,11 @@ def test_every_stop_calls_safe_at_once(fault, at, words):
         _hw(sc, dev)
     why = info.value
     assert words in why.reason and "\n" not in why.reason
-    seen = at + (math.ceil(sc.hardware.stale_after) if fault == "stale_at" else 0)
+    stale = fault in ("stale_at", "none_at")  # the same sample again, or none at all
+    # the newest sample: that of step `at` (stale_at), the one before it (none_at)
+    seen = at - (fault == "none_at") + (math.ceil(sc.hardware.stale_after) if stale else 0)
     assert seen <= why.k <= seen + 2, (why.k, seen)
-    if fault == "stale_at":  # counted in steps too: the stale_after-th step without a sample
+    if stale:  # counted in steps too: the stale_after-th step without a sample
         assert why.k == seen and f"{math.ceil(sc.hardware.stale_after)} steps" in why.reason
     assert dev.safe_calls == 1
     assert dev.writes == why.k  # commands of the steps before it; none once it was seen
@@ -206,6 +214,87 @@ def test_a_stale_device_is_stopped_in_steps_when_the_loop_ran_late():
         _hw(sc, dev)
     assert info.value.k == 202 and "2 steps" in info.value.reason, info.value.reason
     assert dev.safe_calls == 1 and dev.writes == 202
+
+
+def test_the_clock_stops_a_stale_device_before_the_step_count_does():
+    """stale_after = 1.5 steps with a long wait: the newest sample is 1.5 steps old inside the
+    next step's wait, and the arm is stopped there (the count of steps alone would say 2)."""
+    sc = pneumatic(stale_after=1.5, wait=0.9)
+    dev = Lockstep(sc, stale_at=200)
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev)
+    assert info.value.k == 201 and "1 steps" in info.value.reason, info.value.reason
+
+
+class FakeClock:
+    """The loop's clock, advanced by its own calls (1 us each) and by its sleeps: the loop's
+    timing without this machine's."""
+
+    def __init__(self):
+        self.now = 100.0
+
+    def clock(self):
+        self.now += 1e-6
+        return self.now
+
+    def sleep_until(self, target):
+        self.now = max(self.now, target)
+        return self.now
+
+    def sleep(self, seconds):
+        self.now += seconds
+
+
+def test_a_step_stops_waiting_when_the_newest_sample_becomes_stale(monkeypatch):
+    """On a fake clock: stale_after = 1.5, wait = 0.9. Step 201 would wait for its sample
+    until 1.9 steps after the last one came; the arm is stopped when that one is 1.5 steps
+    old, not when the wait ends."""
+    import types
+
+    fake = FakeClock()
+    monkeypatch.setattr(realtime, "clock", fake.clock)
+    monkeypatch.setattr(realtime, "sleep_until", fake.sleep_until)
+    monkeypatch.setattr(realtime, "time", types.SimpleNamespace(sleep=fake.sleep))
+    sc = pneumatic(stale_after=1.5, wait=0.9, priority=0)
+    dev = Lockstep(sc, stale_at=200)
+    with pytest.raises(DeviceStopped) as info:
+        _hw(sc, dev)
+    why = info.value
+    age = float(why.reason.split("no new measurement for ")[1].split(" ms")[0])
+    assert why.k == 201 and 1.5 <= age < 1.6, why.reason
+
+
+class OwnClock(Lockstep):
+    """The lock-step twin with a sample counter on the clock, as a device that samples on its
+    own: a new sample every ``dt`` whether or not the loop keeps up; ``hold_at`` holds the
+    loop back once, in that step's write, for ``hold`` steps."""
+
+    def __init__(self, sc, hold_at, hold):
+        super().__init__(sc)
+        self.hold_at, self.hold, self.start = hold_at, hold, None
+
+    def read(self):
+        m = super().read()
+        if self.start is None:
+            self.start = realtime.clock()
+        return m._replace(seq=int((realtime.clock() - self.start) / self.twin.dt))
+
+    def write(self, command):
+        if self.twin.k == self.hold_at:
+            realtime.sleep_until(realtime.clock() + self.hold * self.twin.dt)
+        super().write(command)
+
+
+@pytest.mark.parametrize("stale_after", [2.0, 3.0])
+def test_a_loop_held_back_does_not_stop_a_healthy_device(stale_after):
+    """The loop held back ceil(stale_after) + 2 steps once: the steps it then runs back to back
+    to catch up find no newer sample of a device that samples every dt, and are not counted as
+    missed; the trial runs to its end (counted in steps: no stop at all)."""
+    sc = pneumatic(stale_after=stale_after)
+    dev = OwnClock(sc, hold_at=300, hold=math.ceil(stale_after) + 2)
+    (rec,) = _hw(sc, dev)
+    assert rec.n_valid == rec.q.shape[0] and dev.safe_calls == 1
+    assert np.count_nonzero(rec.lateness > 0.5 * sc.dt) >= 2  # it did fall behind
 
 
 def test_stop_asked_every_step():

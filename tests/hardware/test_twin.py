@@ -154,8 +154,10 @@ def test_a_dead_or_stalled_twin_stops_the_arm(tmp_path, twins, transport, how):
     sc = scenario(dt=2e-3 if transport == "modbus" else 1e-3, stale_after=2.0)
     out, stop, k, at, lines = _faulted(tmp_path, twins, sc, transport, how)
     assert stop["trial"] == 2 and not stop["interrupted"], stop
+    # over Modbus: the request in flight times out, or the dead twin's socket is closed
     assert ("no new measurement" in stop["reason"] if transport == "udp" else
-            "sent no reply within 4.00 ms" in stop["reason"]), stop
+            "sent no reply within 4.00 ms" in stop["reason"]
+            or (how == "kill" and "closed the connection" in stop["reason"])), stop
     assert stop["step"] - k <= 2, (stop, k)
     assert stop["safe_at"] >= at  # safe() came after the fault, not from something before it
     said = [line for line in lines if "the arm was made safe" in line]
@@ -182,7 +184,7 @@ def test_nan_from_the_twin_stops_the_arm(tmp_path, twins):
 
 
 def test_ctrl_c_on_the_command_line(tmp_path, twins):
-    """SIGINT to ``pmarm hw run`` in trial 2: safe() within a step, trial 1 kept, exit 130,
+    """SIGINT to ``pmarm hw run`` in trial 2: safe() within two steps, trial 1 kept, exit 130,
     one line saying why and how to go on."""
     sc = scenario()
     twin = twins(sc)
@@ -257,9 +259,12 @@ def test_serve_arm_refuses_other_addresses():
 
 @pytest.mark.parametrize("args, words", [
     (["--port", "70000"], "--port must be 0..65535"),
-    (["--fault-at", "-1"], "--fault-at must be a trial time >= 0 s, got -1.0"),
-    (["--fault-at", "nan"], "--fault-at must be a trial time >= 0 s, got nan"),
-    (["--fault-trial", "0"], "--fault-trial must be a trial number >= 1, got 0"),
+    (["--fault", "nan", "--fault-at", "-1"], "--fault-at must be a trial time >= 0 s, got -1.0"),
+    (["--fault", "nan", "--fault-at", "nan"], "--fault-at must be a trial time >= 0 s, got nan"),
+    (["--fault", "silent", "--fault-trial", "0"],
+     "--fault-trial must be a trial number >= 1, got 0"),
+    (["--fault-trial", "2"], "--fault-trial 2 needs --fault (nan or silent)"),
+    (["--fault-at", "0.3"], "--fault-at 0.3 needs --fault (nan or silent)"),
 ])
 def test_serve_arm_bad_values_one_line_exit_2(args, words):
     r = subprocess.run([sys.executable, "-m", "pmarm.cli", "serve-arm", "--scenario", "paper",

@@ -268,7 +268,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
     diff = None  # a device without velocities: the sensor stage's differentiating filter
     state = None
     k, t, t0 = 0, 0.0, math.nan
-    last, arrived = None, clock()
+    last, arrived, m0 = None, clock(), None
     streak, missed, status, applied = 0, 0, "ok", 0
     ok = np.empty(m_pma, np.bool_)
     cmd = np.empty(n)
@@ -322,7 +322,7 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
         gc.disable()
         sched, _ = scheduling(hw.priority)
         _call(device.read)  # what came while it warmed up, read now rather than in the first step
-        t0 = clock()
+        t0 = arrived = clock()  # the step-0 sample is the newest the device has (m0 at least)
         for k in range(n_samples):
             t = float(reference.t[k])
             target = t0 + k * dt
@@ -336,15 +336,20 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
                             f"ms)")
             # the step's sample is awaited until wait of a step, but never past the moment the
             # newest one becomes stale: a dead device is stopped at stale_after steps exactly
-            m, fresh = _fresh(device, last, min(target + hw.wait * dt,
-                                                arrived + hw.stale_after * dt))
+            stale_at = arrived + hw.stale_after * dt
+            window = target + hw.wait * dt
+            m, fresh = _fresh(device, last, min(window, stale_at))
             now = clock()
-            missed = 0 if fresh else missed + 1
+            # a step missed its sample only if it could wait for it: the steps a late loop runs
+            # back to back to catch up find none newer from a healthy device, and do not count
+            missed = 0 if fresh else missed + (woke < window)
             if fresh:
                 last, arrived = m, now
-            elif now - arrived >= hw.stale_after * dt or missed >= math.ceil(hw.stale_after):
-                raise _Late(f"no new measurement for {1e3 * (now - arrived):.2f} ms, {missed} "
-                            f"steps (stale_after = {hw.stale_after:g} steps)")
+            else:
+                m = last if last is not None else m0  # nothing newer: the newest there is
+                if now >= stale_at or missed >= math.ceil(hw.stale_after):
+                    raise _Late(f"no new measurement for {1e3 * (now - arrived):.2f} ms, "
+                                f"{missed} steps (stale_after = {hw.stale_after:g} steps)")
             if m.vented and k > 0:
                 raise _Late("the device vented the muscles itself (its own stop or watchdog)")
             q = np.asarray(m.q, float)

@@ -121,15 +121,17 @@ class ModbusDevice:
                              f"dt = {self.dt:g} s")
 
     def _request(self, call, *args, **kwargs):
-        """One request of the client; no reply within the stale limit is a TimeoutError
-        that says so (pymodbus's own says only "no response received")."""
-        from pymodbus.exceptions import ModbusIOException
+        """One request of the client; no reply within the stale limit is a TimeoutError, a
+        connection the arm closed a ConnectionError, each saying so in one line."""
+        from pymodbus.exceptions import ConnectionException, ModbusIOException
 
         try:
             return call(*args, **kwargs)
         except ModbusIOException:
             raise TimeoutError(f"{self.url} sent no reply within {1e3 * self.wait:.2f} ms "
                                f"(hardware.stale_after, at least 2 ms)") from None
+        except ConnectionException:  # the arm's end of the connection closed (a dead device)
+            raise ConnectionError(f"{self.url} closed the connection") from None
 
     def _write(self, control: int, values=None) -> None:
         self.seq += 1
