@@ -271,3 +271,27 @@ def test_serve_arm_bad_values_one_line_exit_2(args, words):
                         "--port", "0", *args], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and words in r.stderr, r.stderr
     assert r.stderr.strip().count("\n") == 0
+
+
+def test_the_twin_vents_by_itself_when_no_command_comes():
+    """Its watchdog: a running trial without a command for 50 ms vents (a loop that died);
+    its measurements then say so. A command within the time keeps it running."""
+    from pmarm.hardware.twin import RUN, SAFE, WATCHDOG
+    from pmarm.hardware.twin import Twin as ArmTwin
+
+    sc = scenario(stale_after=3.0)
+    twin = ArmTwin(sc)
+    twin.reset(0)
+    u = np.zeros(sc.n)
+    assert twin.command(u) and twin.mode == RUN
+    ticks = round(WATCHDOG / sc.dt)
+    assert twin.watchdog == ticks
+    for _ in range(ticks):
+        twin.tick()
+    assert twin.mode == RUN
+    twin.command(u)  # the loop is alive: the count starts again
+    for _ in range(ticks):
+        twin.tick()
+    assert twin.mode == RUN
+    twin.tick()
+    assert twin.mode == SAFE and not twin.command(np.ones(sc.n))  # vented, and stays so

@@ -34,6 +34,9 @@ __all__ = ["Twin", "HOLD", "RUN", "SAFE", "FAULTS", "wait_for"]
 
 HOLD, RUN, SAFE = 0, 1, 2  # the twin's modes, as its measurements say them
 
+#: how long (s) a running trial may go without a command before the twin vents by itself
+WATCHDOG = 0.05
+
 #: faults a twin can be told to make (tests, demos): from a trial time on, every measurement's
 #: lengths are NaN (``nan``), or it sends nothing more (``silent``)
 FAULTS = ("nan", "silent")
@@ -66,8 +69,11 @@ class Twin:
         self.samples = self.arm.samples
         self.cmd = np.zeros(self.n)
         self.trial, self.mode = -1, SAFE
-        #: ticks without a command after which a running trial vents by itself
-        self.watchdog = max(10, math.ceil(3 * sc.hardware.stale_after))
+        #: ticks without a command after which a running trial vents by itself: 50 ms (a
+        #: loop that died; a host that holds a live loop back some milliseconds is not one)
+        #: or 3 stale_after steps, the longer
+        self.watchdog = max(math.ceil(WATCHDOG / self.dt - 1e-9),
+                            math.ceil(3 * sc.hardware.stale_after))
         self.quiet = 0
         self.reset(0)
         self.mode = SAFE
