@@ -31,6 +31,25 @@ def test_every_registered_env_passes_gymnasium_s_checker(env_id):
     check_env(env.unwrapped, skip_render_check=True)
 
 
+def test_render_draws_the_arm_and_the_checker_passes_with_it():
+    """rgb_array: the arm at the current sample, as plot-arm draws it; the image changes as
+    the arm moves (it sags with no force)."""
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("pmarm/Track-v0", render_mode="rgb_array").unwrapped
+    check_env(env)
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (480, 480, 3) and first.dtype == np.uint8
+    assert 0.01 < np.mean(first.min(axis=2) < 200) < 0.5  # lines on a white page
+    for _ in range(300):
+        env.step(np.zeros(env.n))
+    assert np.mean(np.any(env.render() != first, axis=2)) > 0.005
+    assert TrackEnv().render() is None
+    with pytest.raises(ValueError, match="render_mode must be None or one of rgb_array"):
+        TrackEnv(render_mode="human")
+
+
 @pytest.mark.parametrize("file", ["pneumatic.toml", "sensor_late_noisy.toml"])
 def test_the_checker_passes_through_the_stages(file):
     from gymnasium.utils.env_checker import check_env

@@ -58,7 +58,7 @@ class TrackEnv(gym.Env):
       without a seed is the next trial of that draw.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, scenario="paper", *, force_scale: float = 25.0, base_scale: float = 5.0,
                  render_mode=None):
@@ -73,10 +73,10 @@ class TrackEnv(gym.Env):
         for name, value in (("force_scale", force_scale), ("base_scale", base_scale)):
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a number > 0, got {value!r}")
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (no render modes yet), got "
-                             f"{render_mode!r}")
-        self.render_mode = None
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{', '.join(self.metadata['render_modes'])}, got {render_mode!r}")
+        self.render_mode = render_mode
         self.sc = sc
         self.dt = float(sc.dt)  #: the control step (s), as Gymnasium's MuJoCo envs expose it
         self.n, self.nb = sc.n, sc.n_base
@@ -163,6 +163,21 @@ class TrackEnv(gym.Env):
             info["termination_reason"] = Status(code).message(t, self.sc, channel=chan,
                                                               value=value, psi=bound)
         return self._observation(), reward, terminated, truncated, info
+
+    def render(self):
+        """``rgb_array``: the arm as the sensor measures it and the reference at the current
+        sample, drawn as ``pmarm plot-arm`` draws a sample, ``(480, 480, 3)`` uint8; ``None``
+        without a render mode."""
+        if self.render_mode is None:
+            return None
+        from ..report.arm_view import state_image
+
+        if self._xg is None:
+            raise RuntimeError("render() before reset()")
+        k = min(self.arm.k, self.samples - 1)
+        q, _ = self.arm.measured
+        return state_image(self.sc, q, self._xg[k],
+                           title=f"pmarm/Track-v0: {self.sc.name}, t = {k * self.dt:.3f} s")
 
     def _observation(self) -> np.ndarray:
         k = min(self.arm.k, self.samples - 1)

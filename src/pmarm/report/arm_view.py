@@ -152,6 +152,41 @@ def _draw_base(ax, sc, arm) -> np.ndarray:
     return sq
 
 
+def _draw_sample(ax, sc, arm, q: np.ndarray, x_ref: np.ndarray, colour: str, k: np.ndarray,
+                 label: str | None) -> list[np.ndarray]:
+    """One sample: the backbone of ``q (n,)`` (solid, with its plates, PMA ends and links)
+    and of the reference ``x_ref (n,)`` (dashed); returns the points drawn."""
+    nb = sc.n_base
+    pts = []
+    for row, ls, lab in ((q, "-", label), (x_ref, "--", None)):
+        p = _curves(arm, np.asarray(row)[nb:], k)
+        pts.append(p)
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], ls=ls, color=colour, gid="backbone", label=lab)
+    return pts + _draw_shape(ax, sc, arm, np.asarray(q), colour)
+
+
+def state_image(sc, q: np.ndarray, x_ref: np.ndarray, *, title: str = "",
+                size: tuple[int, int] = (480, 480), kappa: int = 21) -> np.ndarray:
+    """The arm of scenario ``sc`` at ``q (n,)`` with the reference ``x_ref (n,)``, drawn as
+    :func:`plot_arm` draws a sample: an RGB image ``(height, width, 3)`` uint8 of ``size``
+    (width, height) pixels (the Gymnasium environments' ``render()``)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    arm = sc.arm_model()
+    dpi = 100
+    fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    pts = [_draw_base(ax, sc, arm)]
+    pts += _draw_sample(ax, sc, arm, q, x_ref, "C0", np.linspace(0.0, 1.0, max(int(kappa), 2)),
+                        None)
+    _view(ax, np.concatenate(pts))
+    if title:
+        fig.suptitle(title, fontsize=8)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
 def plot_arm(ds: xr.Dataset, *, trial: int | None = None, times=None, kappa: int = 21) -> Figure:
     """The backbone of trial ``trial`` (1..N; default the last) at ``times`` (s; default five
     over the samples that ran): measured (``q``, solid, with its plates, PMA ends and, on a
@@ -167,12 +202,8 @@ def plot_arm(ds: xr.Dataset, *, trial: int | None = None, times=None, kappa: int
     colours = [f"C{i % 10}" for i in range(len(idx))]
     pts = [_draw_base(ax, sc, arm)]
     for i, c, t in zip(idx, colours, tt, strict=True):
-        for var, ls, what in (("q", "-", "measured"), ("x_ref", "--", "reference")):
-            p = _curves(arm, d[var].values[i, nb:], k)
-            pts.append(p)
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], ls=ls, color=c, gid="backbone",
-                    label=f"t = {t:.2f} s" if what == "measured" else None)
-        pts += _draw_shape(ax, sc, arm, d["q"].values[i], c)
+        pts += _draw_sample(ax, sc, arm, d["q"].values[i], d["x_ref"].values[i], c, k,
+                            f"t = {t:.2f} s")
     _view(ax, np.concatenate(pts))
     ax.plot([], [], "k-", label="measured (plates, PMA ends)")
     ax.plot([], [], "k--", label="reference $x_g$")
