@@ -195,7 +195,6 @@ def plot_arm(ds: xr.Dataset, *, trial: int | None = None, times=None, kappa: int
     sc, d, trial = _trial(ds, trial)
     idx, tt = _samples(d, times)
     arm = sc.arm_model()
-    nb = sc.n_base
     k = np.linspace(0.0, 1.0, max(int(kappa), 2))
     fig = Figure(figsize=(6.5, 6.5))
     ax = fig.add_subplot(projection="3d")
