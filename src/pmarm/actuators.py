@@ -308,6 +308,25 @@ class StageState(NamedTuple):
 
 
 @njit(cache=True)
+def saturate(u, lim, out):
+    """The ideal actuator: ``out = u`` with each channel ``j`` clipped to ``|u_j| <= lim_j``
+    (``lim`` empty: no limit; a NaN passes, for the guards); returns how many were clipped.
+    Shared by :func:`actuate` and the arm stepped a step at a time
+    (:mod:`pmarm.experiment.stepped`)."""
+    clipped = 0
+    for j in range(u.shape[0]):
+        out[j] = u[j]
+        if lim.shape[0] > 0:
+            if u[j] > lim[j]:
+                out[j] = lim[j]
+                clipped += 1
+            elif u[j] < -lim[j]:
+                out[j] = -lim[j]
+                clipped += 1
+    return clipped
+
+
+@njit(cache=True)
 def actuate(k, u, qm, q, prm, st, out):
     """Sample ``k`` of the actuator stage, shared by the Python and the compiled trial loop.
 
@@ -324,18 +343,8 @@ def actuate(k, u, qm, q, prm, st, out):
     """
     n = u.shape[0]
     if not prm.pneumatic:
-        lim = prm.limit
-        clipped = 0
-        for j in range(n):
-            out[j] = u[j]
-            if lim.shape[0] > 0:  # the actuator saturates (a NaN passes, for the guards)
-                if u[j] > lim[j]:
-                    out[j] = lim[j]
-                    clipped += 1
-                elif u[j] < -lim[j]:
-                    out[j] = -lim[j]
-                    clipped += 1
-        if lim.shape[0] > 0:
+        clipped = saturate(u, prm.limit, out)
+        if prm.limit.shape[0] > 0:
             st.saturated[k] = clipped
         return
     nb = prm.n_base

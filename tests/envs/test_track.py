@@ -99,12 +99,12 @@ def test_reset_with_a_seed_is_reproducible_and_the_seed_matters():
 
 def test_zero_action_lets_the_arm_fall_to_the_constraint():
     """No force: the arm sags under gravity until the true error reaches psi; the episode is
-    terminated with the reason a trial's status gives, the reward -1 there."""
+    terminated with the reason a trial's status gives, the reward 0 there."""
     env = TrackEnv()
     steps, (obs, r, term, trunc, info) = _to_the_end(env)
     assert term and not trunc and 1 < steps < env.samples - 1
     assert info["termination_reason"].startswith("psi reached at t=")
-    assert r == -1.0 and info["error"] >= info["psi"]
+    assert r == 0.0 and info["error"] >= info["psi"]
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(env.n))
 
@@ -117,15 +117,15 @@ def test_truncated_at_the_trial_s_last_sample():
 
 def test_the_reward_is_the_error_against_psi():
     """With the exact sensor the observation's state is the true one: the reward is
-    -||x_g - q||^2 / psi^2 of the observation after the step, over every channel."""
+    1 - ||x_g - q||^2 / psi^2 of the observation after the step, over every channel."""
     env = TrackEnv(short(Scenario.paper()))
     obs, _ = env.reset(seed=0)
     n = env.n
     for a in (np.zeros(n), np.full(n, 0.3), np.linspace(-0.5, 0.5, n)):
         obs, r, term, trunc, info = env.step(a)
         s1 = obs[2 * n: 3 * n] - obs[:n]
-        assert r == pytest.approx(-(np.linalg.norm(s1) / info["psi"]) ** 2, rel=1e-12)
-        assert info["error"] == pytest.approx(np.linalg.norm(s1), rel=1e-12) and r < 0
+        assert r == pytest.approx(1 - (np.linalg.norm(s1) / info["psi"]) ** 2, rel=1e-12)
+        assert info["error"] == pytest.approx(np.linalg.norm(s1), rel=1e-12) and 0 < r < 1
 
 
 def test_the_action_maps_to_torques_forces_and_pressures():
@@ -149,11 +149,84 @@ def test_the_action_maps_to_torques_forces_and_pressures():
     np.testing.assert_allclose(pneu.arm.p, p_cmd, rtol=1e-9, atol=1e-6)
 
 
+def test_the_force_limit_of_the_scenario_holds():
+    """[actuator] force_limit: the ideal actuator clips what acts on the plant, as the
+    simulated stage does, and says how many channels it clipped."""
+    sc = short(Scenario.paper())
+    sc = sc.replace(actuator=sc.actuator.replace(force_limit=(1.0,) * sc.n))
+    env = TrackEnv(sc)
+    env.reset(seed=0)
+    *_, info = env.step(np.ones(env.n))
+    assert info["saturated"] == env.n and info["effort"] == pytest.approx(env.n, rel=1e-12)
+    np.testing.assert_array_equal(env.arm.force, np.ones(env.n))
+
+
+def test_the_observation_is_the_sensor_s():
+    """Late, noisy, differentiated: the observed lengths are not the true ones, but the
+    sensor stage's (the same stage, seed and trial run again on the true states)."""
+    from pmarm.sensors import Sensor, noise_generator
+
+    sc = short(Scenario.from_toml(EXAMPLES / "sensor_late_noisy.toml"), 0.3)
+    env = TrackEnv(sc)
+    obs, _ = env.reset(seed=4)
+    sensor = Sensor(sc.sensor, env.n, env.samples, env.dt, noise_generator(4, 0))
+    n = env.n
+    np.testing.assert_array_equal(obs[:2 * n], np.r_[sensor.measure(0, *env.arm.plant.state())])
+    for k in range(1, 50):
+        obs, *_ = env.step(np.zeros(n))
+        q, qd = env.arm.plant.state()
+        np.testing.assert_array_equal(obs[:2 * n], np.r_[sensor.measure(k, q, qd)])
+        assert not np.allclose(obs[:n], q, rtol=0, atol=1e-6)
+
+
+def test_a_replayed_trial_is_the_simulated_one():
+    """The commands of two simulated trials of ilbc (pmarm.run_trials) replayed through the
+    environment: the same true states, reference, psi and rewards -- the arm's step written
+    once -- on a scenario whose seed and trial index matter (a stiffness spread drawn from the
+    seed, a drift per trial, a disturbance phase per trial). The whole tracked trial earns more
+    than an early fall."""
+    sc = Scenario.paper().replace(T=1.5, seed=5)
+    sc = sc.replace(variations=sc.variations.replace(stiffness_spread=0.1, stiffness_drift=0.05),
+                    disturbance=sc.disturbance.replace(random_phase=True))
+    ds = pmarm.run_trials(sc, "ilbc", trials=2)
+    env = TrackEnv(sc.replace(seed=0))  # the seed comes from reset
+    n, nb = env.n, env.nb
+    scale = np.r_[np.full(nb, env.base_scale), np.full(n - nb, env.force_scale)]
+    returns = []
+    for trial in range(2):
+        obs, info = env.reset(seed=5) if trial == 0 else env.reset()
+        assert info["trial"] == trial
+        u, q = ds["u"].values[trial], ds["q"].values[trial]
+        total = 0.0
+        for k in range(env.samples - 1):
+            a = u[k] / scale
+            assert np.abs(a).max() <= 1.0
+            obs, r, term, trunc, info = env.step(a)
+            total += r
+            assert not term, info
+            np.testing.assert_allclose(env.arm.plant.state()[0], q[k + 1], rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(obs[2 * n: 3 * n], ds["x_ref"].values[trial, k + 1],
+                                       rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(obs[3 * n:], ds["x_ref_d"].values[trial, k + 1],
+                                       rtol=1e-12, atol=1e-15)
+            assert info["psi"] == pytest.approx(float(ds["psi"].values[k + 1]), rel=1e-12)
+        assert trunc
+        returns.append(total)
+    fall = TrackEnv(sc)
+    fall.reset(seed=0)
+    lost, term = 0.0, False
+    while not term:
+        _, r, term, _, _ = fall.step(np.zeros(n))
+        lost += r
+    assert min(returns) > 0.8 * (env.samples - 1) and min(returns) > 3 * lost, (returns, lost)
+
+
 def test_bad_input_is_refused_in_one_line():
     env = TrackEnv(short(Scenario.paper()))
     env.reset(seed=0)
     for bad in (np.zeros(3), np.full(env.n, np.nan)):
-        with pytest.raises(ValueError, match=f"action must be {env.n} finite numbers"):
+        with pytest.raises(ValueError, match=f"action must be {env.n} finite numbers "
+                                             r"\(clipped to \[-1, 1\]\)"):
             env.step(bad)
     with pytest.raises(ValueError, match="scenario must be a pmarm.Scenario"):
         TrackEnv("no_such_scenario")
@@ -163,6 +236,7 @@ def test_bad_input_is_refused_in_one_line():
         TrackEnv("contact")
     with pytest.raises(ValueError, match="seed must be an integer >= 0 or None, got -3"):
         env.reset(seed=-3)
+    env.reset(seed=np.int64(3))  # a numpy integer is a seed too
 
 
 def test_import_pmarm_registers_the_ids_once_gymnasium_is_imported():

@@ -49,13 +49,16 @@ class TrackEnv(gym.Env):
     * **observation** ``Box(-inf, inf, (4 n,), float64)``: what the sensor stage gives (lengths
       and angles, their rates: late and noisy as the scenario's ``[sensor]`` says), then the
       reconstructed reference ``x_g`` and its rate at the same sample.
-    * **reward** ``-||s1||^2 / psi^2`` with ``s1 = x_g - q`` the true error over every channel,
-      the norm psi bounds (0 on the reference, -1 at the constraint and on termination);
-      ``info``: ``t``, ``error`` (``||s1||``, m), ``psi``, ``effort`` (``||u||^2`` of the
-      command applied, SI units), ``reward_tracking``.
+    * **reward** ``1 - ||s1||^2 / psi^2`` per step with ``s1 = x_g - q`` the true error over
+      every channel, the norm psi bounds (1 on the reference, 0 at the constraint; 0 on the
+      step that ends the episode early, which forfeits the steps left: a whole trial tracked
+      earns up to ``T / dt``); ``info``: ``t``, ``error`` (``||s1||``, m), ``psi``,
+      ``effort`` (``||f||^2`` of what acted on the plant: torques and PMA forces, SI units),
+      ``saturated`` (channels the ideal actuator's ``force_limit`` clipped), ``trial``.
     * ``reset(seed=s)``: the plant's variations and the sensor's noise drawn from ``s`` as
       ``pmarm.run_trials`` draws trial 1 of a scenario with seed ``s``; each later reset
-      without a seed is the next trial of that draw.
+      without a seed is the next trial of that draw. The first reset without a seed takes the
+      scenario's seed: every fresh copy of an environment runs the same trials.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -84,7 +87,7 @@ class TrackEnv(gym.Env):
         self.reference = build_reference(sc)
         self.samples = len(self.reference.t)
         self.arm = SteppedArm(sc)
-        # the true error against psi, divergence and the command bound, as a trial's guards
+        # the true error against psi and the divergence bound, as a trial's guards
         self._guards = Guards(divergence_bound=float(sc.divergence_bound),
                               u_max=float(sc.u_max), barrier=True, measured_barrier=False)
         self.action_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
@@ -104,6 +107,7 @@ class TrackEnv(gym.Env):
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
                                  or seed < 0):
             raise ValueError(f"seed must be an integer >= 0 or None, got {seed!r}")
+        seed = None if seed is None else int(seed)
         super().reset(seed=seed)
         if seed is not None or self._rng is None:
             self._seed = int(self.sc.seed if seed is None else seed)
@@ -129,7 +133,7 @@ class TrackEnv(gym.Env):
             raise RuntimeError("step() after the episode ended: call reset() first")
         a = np.asarray(action, dtype=float)
         if a.shape != (self.n,) or not np.isfinite(a).all():
-            raise ValueError(f"action must be {self.n} finite numbers in [-1, 1], got "
+            raise ValueError(f"action must be {self.n} finite numbers (clipped to [-1, 1]), got "
                              f"{np.asarray(action).tolist()!r}")
         a = np.clip(a, -1.0, 1.0)
         cmd, nb = self._cmd, self.nb
@@ -140,28 +144,37 @@ class TrackEnv(gym.Env):
             cmd[nb:] = a[nb:] * self.force_scale
         if self.arm.k == 0:
             self.arm.start(cmd)
-        self.arm.step(cmd)
-        k = self.arm.k
+        failed = ""
+        try:
+            self.arm.step(cmd)
+        except Exception as exc:  # the plant's own failure ends the episode as it ends a trial
+            failed = str(exc)
+        k = self.arm.k if not failed else self.arm.k + 1
         t = float(self.reference.t[min(k, self.samples - 1)])
         q, qd = self.arm.plant.state()
         code, chan = check_state(q, qd)
         psi = float(self.reference.psi[min(k, self.samples - 1)])
         value, bound = 0.0, psi
-        if code == OK:
+        if failed:
+            code = Status.PLANT
+        elif code == OK:
             code, chan, value, bound, _ = check_error(
                 np.ascontiguousarray(self._xg[k]), np.ascontiguousarray(q, float),
                 np.ascontiguousarray(q, float), psi, self._guards, self._s1, self._prod)
         # ||s1|| over every channel, the norm psi bounds (Eq. (56)); NaN for a state not finite
-        e = float(np.linalg.norm(self._s1)) if code != Status.BAD_STATE else float("nan")
+        e = float(np.linalg.norm(self._s1)) if code not in (Status.BAD_STATE, Status.PLANT) \
+            else float("nan")
         terminated = code != OK
         truncated = not terminated and k >= self.samples - 1
         self._done = terminated or truncated
-        reward = -1.0 if terminated else -(e / psi) ** 2
-        info = {"t": t, "error": e, "psi": psi, "effort": float(cmd @ cmd),
-                "reward_tracking": reward}
+        reward = 0.0 if terminated else 1.0 - (e / psi) ** 2
+        f = self.arm.force
+        info = {"t": t, "error": e, "psi": psi, "effort": float(f @ f),
+                "saturated": int(self.arm.saturated), "trial": self._episode}
         if terminated:
             info["termination_reason"] = Status(code).message(t, self.sc, channel=chan,
-                                                              value=value, psi=bound)
+                                                              value=value, psi=bound,
+                                                              error=failed)
         return self._observation(), reward, terminated, truncated, info
 
     def render(self):

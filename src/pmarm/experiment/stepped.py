@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..actuators import pressurise, stage_params
+from ..actuators import force_limit, pressurise, saturate, stage_params
 
 __all__ = ["SteppedArm"]
 
@@ -35,6 +35,10 @@ class SteppedArm:
         if self.pneumatic:
             self.prm = stage_params(sc.actuator.model(sc.arm), self.nb, self.dt, sc.actuator.tau,
                                     sc.actuator.slew, 0.0)
+        #: the ideal actuator's force limit per channel (empty: none; [actuator] force_limit)
+        self.limit = (np.zeros(0) if self.pneumatic else
+                      force_limit(sc.actuator.force_limit or None, self.n))
+        self.saturated = 0  # channels the ideal actuator clipped in the last step
         self.p = np.zeros(max(self.m, 1))
         self.force = np.zeros(self.n)
         self.plant = self.sensor = self.measured = None
@@ -56,15 +60,17 @@ class SteppedArm:
     def step(self, cmd: np.ndarray) -> None:
         """One control step under ``cmd (n,)`` (base torques, then valve pressures in Pa or
         PMA forces in N), held over the step; then the measurement of the next sample (after
-        the trial's samples the sensor stage repeats its last: its noise is drawn per trial)."""
+        the trial's samples the sensor stage repeats its last: its noise is drawn per trial).
+        ``force`` is then what acted on the plant. A plant's own failure is raised as it is
+        (the sample is not advanced)."""
         q, qd = self.plant.state()
         nb = self.nb
-        self.force[:nb] = cmd[:nb]
         if self.pneumatic:
+            self.force[:nb] = cmd[:nb]
             pressurise(np.ascontiguousarray(cmd[nb:]), np.ascontiguousarray(q, float), self.prm,
                        self.p, self.force)
-        else:
-            self.force[nb:] = cmd[nb:]
+        else:  # the ideal actuator, within its force limit as the simulated stage has it
+            self.saturated = saturate(np.ascontiguousarray(cmd, float), self.limit, self.force)
         self.plant.step(self.force, self.dt)
         self.k += 1
         self.measured = self.sensor.measure(min(self.k, self.samples - 1), *self.plant.state())
