@@ -301,7 +301,7 @@ def test_resume_extends_the_sub_folders_of_a_reproduction(tmp_path, capsys, no_f
 
 def _interrupt(tmp_path, out, signals=1, trials=6):
     """Start ``pmarm run`` of ``trials`` trials, send SIGINT ``signals`` times once trial 1 is
-    done; return (exit status, seconds from the signal to the exit, stderr)."""
+    done; return (exit status, stderr)."""
     import signal
     import time
 
@@ -309,20 +309,19 @@ def _interrupt(tmp_path, out, signals=1, trials=6):
     proc = subprocess.Popen([sys.executable, "-m", "pmarm.cli", "run", "--scenario", str(sc),
                              "--controllers", "ilbc", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    err, sent, trial_time = [], None, None
+    err, sent = [], False
     for line in proc.stderr:
         err.append(line)
-        if sent is None and "trial 1/" in line:
+        if not sent and "trial 1/" in line:
             assert ": ok (" in line, line
-            trial_time = float(line[1:8])  # "[    0.4 s] ...": the run's start to trial 1's end
-            sent = time.perf_counter()
+            sent = True
             for _ in range(signals):
                 proc.send_signal(signal.SIGINT)
                 time.sleep(0.05)
     rc = proc.wait(timeout=60)
     proc.stdout.close()
-    assert sent is not None, "".join(err)
-    return rc, time.perf_counter() - sent, trial_time, "".join(err)
+    assert sent, "".join(err)
+    return rc, "".join(err)
 
 
 def test_ctrl_c_stops_after_the_current_trial_and_the_printed_resume_completes_it(
@@ -334,8 +333,10 @@ def test_ctrl_c_stops_after_the_current_trial_and_the_printed_resume_completes_i
     out = tmp_path / "out"
     # 30 trials of 0.6 s (about 25 ms each): with 6 a loaded machine read the first trial's line
     # after the child had run all of them, and the SIGINT came too late to stop anything
-    rc, waited, trial_time, err = _interrupt(tmp_path, out, trials=30)
-    assert rc == 130 and waited < trial_time + 5, (waited, trial_time, err)
+    # counted in trials, not on the clock (a loaded machine took 7.6 s from the signal to the
+    # exit once): the run stopped before its end, with the trials it finished kept
+    rc, err = _interrupt(tmp_path, out, trials=30)
+    assert rc == 130, err
     assert "Traceback" not in err and "stopping after the current trial" in err
     line = [ln for ln in err.splitlines() if "continue with:" in ln][-1]
     cmd = shlex.split(line.split("continue with: ")[1])
@@ -355,8 +356,9 @@ def test_ctrl_c_stops_after_the_current_trial_and_the_printed_resume_completes_i
 
 def test_a_second_ctrl_c_stops_at_once(tmp_path):
     out = tmp_path / "out"
-    rc, waited, trial_time, err = _interrupt(tmp_path, out, signals=2, trials=40)
-    assert rc == 130 and waited < trial_time + 5 and "interrupted again: stopped now" in err
+    rc, err = _interrupt(tmp_path, out, signals=2, trials=40)
+    assert rc == 130 and "interrupted again: stopped now" in err, err
+    assert "ilbc: trial 40/40" not in err  # it did not run on to the end
     assert "continue with: pmarm run --resume" in err and "Traceback" not in err
     assert (out / "checkpoints" / "ilbc" / "state.npz").is_file()
 
