@@ -148,6 +148,17 @@ def test_lockstep_with_a_real_sensor_and_the_ideal_actuator():
     assert hw.p is None and sim.p is None
 
 
+def test_lockstep_with_a_force_limit_is_the_simulation():
+    """The ideal actuator's [actuator] force_limit: the loop clips what it writes as the
+    simulated stage clips what acts on the plant (actuators.saturate, both), and counts it."""
+    sc = pneumatic().replace(actuator=Scenario.paper().actuator.replace(force_limit=(10.0,) * 10))
+    sim, = _sim(sc)
+    hw, = _hw(sc, Lockstep(sc))
+    assert sim.saturated.any()
+    for name in ("q", "u", "saturated"):
+        np.testing.assert_array_equal(getattr(hw, name), getattr(sim, name), err_msg=name)
+
+
 def test_a_device_without_velocities_is_differentiated():
     sc = Scenario.paper().replace(T=T, dt=1e-3, physics_dt=5e-4)
     hw, = _hw(sc, Lockstep(sc, no_velocity=True))

@@ -31,7 +31,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..actuators import chamber, drive, force_limit, stage_params
+from ..actuators import chamber, drive, force_limit, saturate, stage_params
 from ..control.base import Controller, Memory, RefSample, memory_owner
 from ..control.reconstruction import reconstruct
 from ..sensors import Sensor
@@ -218,6 +218,7 @@ def _warm(controller, memory, n_samples, dt, x1, x2, reference, xg, xgd, xgdd, g
                         np.empty(n), np.empty(n))
     log_barrier(float(reference.psi[0]), D)
     check_command(np.ascontiguousarray(u, float), g.u_max)
+    saturate(np.ascontiguousarray(u, float), np.zeros(0), np.empty(n))
     if pma is not None:
         m = n - nb
         chamber(0.0, 1.0, dt, 0.02, math.inf)
@@ -393,12 +394,10 @@ def device_trial(device, controller: Controller, memory: Memory, reference: Refe
                     for j in range(m_pma):
                         p_model[j] = chamber(p_model[j], cmd[nb + j], dt, tau_model,
                                              math.inf)[0]
-            else:
-                cmd[nb:] = u[nb:]
+            else:  # the ideal actuator within its limit, as the simulated stage clips it
+                clipped = saturate(u, limit, cmd)
                 if limit.size:
-                    clipped = np.clip(u, -limit, limit)
-                    rec.saturated[k] = int(np.count_nonzero(clipped != u))
-                    cmd[:] = clipped
+                    rec.saturated[k] = clipped
             _call(device.write, cmd.copy())
             applied = k + 1
         _call(device.safe)  # between trials the arm is vented
