@@ -33,6 +33,61 @@ def _subplots(*args, figsize=None, **kw):
     return fig, fig.subplots(*args, **kw)
 
 
+#: where :func:`_legend` may put a legend, in matplotlib's order for ``loc="best"`` (its first
+#: free candidate wins a tie), with the box's anchor as fractions of the axes
+_CORNERS = {"upper right": (1.0, 1.0), "upper left": (0.0, 1.0), "lower left": (0.0, 0.0),
+            "lower right": (1.0, 0.0), "center left": (0.0, 0.5), "center right": (1.0, 0.5),
+            "lower center": (0.5, 0.0), "upper center": (0.5, 1.0)}
+
+
+def _legend(ax, *args, **kw):
+    """``ax.legend(*args, **kw)`` in the corner its lines cross least, chosen on at most 400
+    points of each line (matplotlib's ``loc="best"`` tests every vertex of every line against
+    every candidate box, about a quarter of a figure's drawing time with 5 s trials at 2 kHz;
+    this picks from the same candidates on a thinned copy, with the legend's box estimated
+    from its entries). A ``loc`` given is used as it is."""
+    if "loc" in kw:
+        return ax.legend(*args, **kw)
+    labels = args[1] if len(args) > 1 else ax.get_legend_handles_labels()[1]
+    if not labels:
+        return ax.legend(*args, **kw)
+    from matplotlib.font_manager import FontProperties
+
+    size = FontProperties(size=kw.get("fontsize")).get_size_in_points()
+    ncol = kw.get("ncol", 1)
+    rows = -(-len(labels) // ncol)
+    longest = max(len(str(label)) for label in labels)
+    fig_w, fig_h = ax.figure.get_size_inches()
+    box = ax.get_position()
+    w_pt, h_pt = box.width * fig_w * 72.0, box.height * fig_h * 72.0
+    width = min(1.0, ncol * (0.55 * longest + 4.0) * size / w_pt)
+    height = min(1.0, (1.25 * rows + 0.8) * size / h_pt)
+    ax.get_xlim(), ax.get_ylim()  # the limits autoscaling gives, before transData is read
+    to_axes = ax.transData + ax.transAxes.inverted()
+    points = []
+    for line in ax.get_lines():
+        xy = np.asarray(line.get_xydata(), dtype=float)
+        if xy.ndim != 2 or not len(xy):
+            continue
+        xy = xy[:: max(1, len(xy) // 400)]
+        xy = xy[np.isfinite(xy).all(axis=1)]
+        if len(xy):
+            points.append(to_axes.transform(xy))
+    if not points:
+        return ax.legend(*args, **kw)
+    pts = np.concatenate(points)
+    pad = 0.02
+    best, fewest = "upper right", None
+    for loc, (fx, fy) in _CORNERS.items():
+        x0 = min(max(fx * (1.0 - width), pad), 1.0 - width - pad) if width < 1 - 2 * pad else 0.0
+        y0 = min(max(fy * (1.0 - height), pad), 1.0 - height - pad) if height < 1 - 2 * pad else 0.0
+        inside = int(np.count_nonzero((pts[:, 0] >= x0) & (pts[:, 0] <= x0 + width)
+                                      & (pts[:, 1] >= y0) & (pts[:, 1] <= y0 + height)))
+        if fewest is None or inside < fewest:
+            best, fewest = loc, inside
+    return ax.legend(*args, loc=best, **kw)
+
+
 def _which(ds: xr.Dataset) -> str:
     """``"<controller>, trial <k>"`` of a trial from :func:`_last`."""
     name = ds.attrs.get("controller", "")
@@ -186,7 +241,7 @@ def _two_series(results, title: str, first: tuple[str, str, str], second: tuple[
         kind = "angle" if chans[0].startswith("scara") else "length"
         ax.set(xlabel="t (s)", ylabel=f"{kind} ({_unit(chans[0])})", title=ptitle)
         _mark_end(ax, ds, y=ds["q"].sel(channel=chans[0]).values if first[0] != "x_c" else None)
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
     fig.suptitle(f"{title} ({_which(ds)}){_ended(ds)}")
     fig.tight_layout()
     return fig
@@ -226,7 +281,7 @@ def fig13_errors(results: dict[str, xr.Dataset]) -> Figure:
         ax.set(xlabel="t (s)", ylabel=f"$s_1 = x_g - x_1$ ({unit})",
                title=title + (" (m)" if unit == "m" else ""))
         _mark_end(ax, ds)
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
     fig.suptitle(f"Fig. 13 - tracking errors $s_1$ with the bound $\\psi(t)$ ({_which(ds)})"
                  + _ended(ds))
     fig.tight_layout()
@@ -245,7 +300,7 @@ def fig14_force(results: dict[str, xr.Dataset]) -> Figure:
     ax.axhline(ds.attrs["F_id"], color="tab:red", ls="--", label="$F_{id}$")
     ax.set(xlabel="t (s)", ylabel="force (N)",
            title="Fig. 14 - ideal static balance force $F_{id}$ (ISBF) and $F_{int}$")
-    ax.legend()
+    _legend(ax)
     fig.tight_layout()
     return fig
 
@@ -282,7 +337,7 @@ def fig15_impedance(results: dict[str, xr.Dataset]) -> Figure:
         ax.plot(ds["time"], ds["x_r"], label="desired $x_r = x_d - x_e$", ls="--")
     ax.set(xlabel="t (s)", ylabel="tip position (m)")
     ax.set_title(title, **({"fontsize": 10} if contact else {}))
-    ax.legend()
+    _legend(ax)
     fig.tight_layout()
     return fig
 
@@ -353,7 +408,7 @@ def fig16_inputs(results: dict[str, xr.Dataset]) -> Figure:
         _mark_end(ax, ds)
         handles, labels = ax.get_legend_handles_labels()
         order = sorted(range(len(labels)), key=lambda j: labels[j].startswith("range"))
-        ax.legend([handles[j] for j in order], [labels[j] for j in order], fontsize=7)
+        _legend(ax, [handles[j] for j in order], [labels[j] for j in order], fontsize=7)
     note = (f"lines: mean over {ms}; bands: range over {ms}"
             + ("\nu is the force commanded; the PMAs deliver the force of their chamber "
                "pressure (pma_pressures.png)" if pneumatic else ""))
@@ -397,7 +452,7 @@ def pma_pressures(results: dict[str, xr.Dataset]) -> Figure:
             a.axhline(p_max, color="k", ls="--", lw=0.8, label="$p_{max}$")
             a.set_ylim(0, 1.05 * p_max)
             _mark_end(a, ds)
-            a.legend(fontsize=6.5, ncol=2)
+            _legend(a, fontsize=6.5, ncol=2)
         ax.set(ylabel="chamber pressure $p$ (kPa)", title=title)
         cmd_ax.set(xlabel="t (s)", ylabel="valve command $p_{cmd}$ (kPa)",
                    title=f"{title[:4]}valve command, mean over {ms}")
@@ -433,7 +488,7 @@ def real_time(results: dict[str, xr.Dataset]) -> Figure:
         if limit is not None:
             a.axvline(limit, color="k", ls="--", lw=0.8) if a is hist else a.axhline(
                 limit, color="k", ls="--", lw=0.8, label="late beyond this")
-        a.legend(fontsize=7)
+        _legend(a, fontsize=7)
     ax.set(xlabel="t (s)", ylabel="lateness (ms)", title="each step's start after its time, "
                                                           "last trial")
     hist.set(xlabel="lateness (ms)", ylabel="steps", title="every kept trial")
@@ -463,7 +518,7 @@ def fig17_comparison(results: dict[str, xr.Dataset]) -> Figure:
         ax.plot(first["time"], -first["psi"], "k--", lw=0.8)
         ax.set_ylim(-0.06, 0.06)
         ax.set(xlabel="t (s)", ylabel=f"{ch} error $s_1$ (m)", title=f"{title}, last trial")
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
     fig.suptitle("Fig. 17 - controllers compared")
     fig.tight_layout()
     return fig
@@ -538,7 +593,7 @@ def learning_curve(results: dict[str, xr.Dataset]) -> Figure:
                          label=_LABEL.get(name, name))
             step_ax.plot(k, ds["learning_step"].values, "o", ms=3, color=c)
         ax.set(xlabel="trial", ylabel="N/m per PMA", title="elongation stiffness identified")
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
         step_ax.set(xlabel="trial", ylabel="learning step", ylim=(0, 1.05),
                     title="learning step of the update")
     for ax in axes:
@@ -583,7 +638,7 @@ def actuator_force(model, pressures=None, lengths=None) -> Figure:
     ax.set_ylabel("axial force (N, extending)")
     ax.set_title(type(model).__name__)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     fig.tight_layout()
     return fig
 
