@@ -14,7 +14,9 @@ through :func:`control_step`:
 * :func:`practical_step` -- ``ilbc_practical``, gains :class:`PracticalGains`, state
   :class:`PracticalState`;
 * :func:`ilc_step` -- the ILC family's feedback, gains :class:`ILCGains`, state
-  :class:`ILCState`.
+  :class:`ILCState`;
+* :func:`ct_step` -- the model-based bound (computed torque, :mod:`.computed_torque`), gains
+  :class:`CTGains` (the analytic model it cancels among them), state :class:`CTState`.
 
 :func:`control_step` takes the controller ``kind``, every law's gains in one :class:`Laws`
 record and every law's state in one :class:`States` record (the laws a controller does not run
@@ -35,8 +37,9 @@ from numba import njit
 
 from .._pairwise import psum
 from ..actuators import PMAParams, _force_nb, pma_placeholder
+from ..plants import _kernel as _plant
 
-PD, ILBC, IILSMC, PRACTICAL, ILC = 0, 1, 2, 3, 4
+PD, ILBC, IILSMC, PRACTICAL, ILC, CT = 0, 1, 2, 3, 4, 5
 
 
 def vector(value, n: int) -> np.ndarray:
@@ -159,6 +162,28 @@ class ILCState(NamedTuple):
     vf: np.ndarray
 
 
+class CTGains(NamedTuple):
+    """Computed torque (:mod:`.computed_torque`): acceleration gains ``kp``, ``kd``, ``ki``
+    (1/s^2, 1/s, 1/s^3, every channel), the viscous ``damping (n,)`` of the model, the model
+    itself (``model``, a :data:`pmarm.plants._kernel.Model`) with its kernels' scratch
+    (``work``, a ``Work``), and ``terms (3, n)`` scratch for ``C qd``, ``G`` and the commanded
+    acceleration."""
+
+    kp: float
+    kd: float
+    ki: float
+    damping: np.ndarray
+    model: tuple
+    work: tuple
+    terms: np.ndarray
+
+
+class CTState(NamedTuple):
+    """Computed torque's state in a trial (updated in place): ``integral (n,)`` of the error."""
+
+    integral: np.ndarray
+
+
 class Laws(NamedTuple):
     """Every law's gains, for :func:`control_step` (built by :func:`laws`)."""
 
@@ -167,6 +192,7 @@ class Laws(NamedTuple):
     iilsmc: IILSMCGains
     practical: PracticalGains
     ilc: ILCGains
+    ct: CTGains
 
 
 class States(NamedTuple):
@@ -175,6 +201,7 @@ class States(NamedTuple):
     learn: LearnState
     practical: PracticalState
     ilc: ILCState
+    ct: CTState
 
 
 # ---------------------------------------------------------------------------- builders
@@ -257,7 +284,9 @@ def laws(**given) -> Laws:
                                  bending_cap=one, pneumatic=False, pma=pma_placeholder(),
                                  limit=np.zeros(0)),
         ilc=ILCGains(kp=one, kd=one, damping=one, a_damping=0.0, n_base=0, pneumatic=False,
-                     pma=pma_placeholder(), limit=np.zeros(0)))
+                     pma=pma_placeholder(), limit=np.zeros(0)),
+        ct=CTGains(kp=0.0, kd=0.0, ki=0.0, damping=one, model=_plant.placeholder_model(),
+                   work=_plant.placeholder_work(), terms=np.zeros((3, 1))))
     out.update(given)
     return Laws(**out)
 
@@ -269,7 +298,8 @@ def states(**given) -> States:
                                 phi_last=one.copy()),
                practical=PracticalState(u_ff=np.zeros((1, 1)), rec=one3.copy(), dhat=one.copy(),
                                         vf=one.copy(), w=one.copy()),
-               ilc=ILCState(u_ff=np.zeros((1, 1)), rec=one3.copy(), vf=one.copy()))
+               ilc=ILCState(u_ff=np.zeros((1, 1)), rec=one3.copy(), vf=one.copy()),
+               ct=CTState(integral=one.copy()))
     out.update(given)
     return States(**out)
 
@@ -583,6 +613,35 @@ def ilbc_step(k, g, st, x1, x2, xg, xgd, xgdd, psi, psid, dt, u):
     _learn(k, phi, s2, u_fb, g.varsigma, g.lead, g.gamma, dt, st, u)
 
 
+def ct_gains(cfg, damping, model, n: int) -> CTGains:
+    """From a ``ComputedTorqueConfig``, the model's viscous ``damping (n,)`` and its kernel
+    ``model`` (:data:`pmarm.plants._kernel.Model`)."""
+    return CTGains(kp=float(cfg.kp), kd=float(cfg.kd), ki=float(cfg.ki),
+                   damping=vector(damping, n), model=model,
+                   work=_plant.make_work(int(model.n_sec), int(n)), terms=np.zeros((3, n)))
+
+
+@njit(cache=True)
+def ct_step(g, st, x1, x2, xg, xgd, xgdd, dt, u):
+    """Computed torque on the model (Spong, Hutchinson & Vidyasagar, ch. 8): ``e = x_g - x1``,
+    ``a = x_g'' + kd (x_g' - x2) + kp e + ki int e dt``, ``u = M(x1) a + C(x1, x2) x2 + G(x1)
+    + c o x2`` with the model's terms of :func:`pmarm.plants._kernel.dynamics_into`; then the
+    integral takes ``e dt`` (in place)."""
+    n = x1.shape[0]
+    h, G, a = g.terms[0], g.terms[1], g.terms[2]
+    for j in range(n):
+        a[j] = xgdd[j] + g.kd * (xgd[j] - x2[j]) + g.kp * (xg[j] - x1[j]) + g.ki * st.integral[j]
+    _plant.dynamics_into(x1, x2, g.model, g.work, h, G)
+    M = g.work.Mq
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += M[i, j] * a[j]
+        u[i] = s + h[i] + G[i] + g.damping[i] * x2[i]
+    for j in range(n):
+        st.integral[j] += dt * (xg[j] - x1[j])
+
+
 @njit(cache=True)
 def control_step(kind, laws, states, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, u):
     """The command ``u (n,)`` of controller ``kind`` at sample ``k`` (written in place), from
@@ -590,6 +649,8 @@ def control_step(kind, laws, states, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, u)
     as its Python ``step()`` updates it: the same function)."""
     if kind == ILC:
         ilc_step(k, laws.ilc, states.ilc, x1, x2, xg, xgd, u)
+    elif kind == CT:
+        ct_step(laws.ct, states.ct, x1, x2, xg, xgd, xgdd, dt, u)
     elif kind == PRACTICAL:
         practical_step(k, laws.practical, states.practical, x1, x2, xg, xgd, psi, dt, u)
     elif kind == PD:

@@ -24,18 +24,17 @@ import numpy as np
 
 from .._config import Config, param
 from ..plants.analytic import AnalyticPlant
+from . import _kernels
 from .base import Memory, RefSample
+from .learning import contiguous as _c
 
 __all__ = ["ComputedTorqueConfig", "ComputedTorque"]
 
 
-@dataclass
-class _State:
-    integral: np.ndarray
-    dt: float
-
-
 class ComputedTorque:
+    """One sample of the law is :func:`._kernels.ct_step`, which :meth:`step` and the compiled
+    trial loop both call (on the analytic model's kernel, :mod:`pmarm.plants._kernel`)."""
+
     name = "computed_torque"
     uses_barrier = False
 
@@ -48,20 +47,23 @@ class ComputedTorque:
         a = scenario.analytic
         nb = scenario.n_base
         self.damping = np.r_[np.full(nb, a.scara_damping), np.full(self.n - nb, a.pma_damping)]
+        self.gains = _kernels.ct_gains(cfg, self.damping, self.model.kernel_model, self.n)
 
-    def start(self, memory: Memory, n_samples: int, dt: float) -> _State:
-        return _State(np.zeros(self.n), float(dt))
+    def start(self, memory: Memory, n_samples: int, dt: float) -> _kernels.CTState:
+        self._dt = float(dt)  # the integral's step in step() (the compiled loop passes dt)
+        return _kernels.CTState(integral=np.zeros(self.n))
 
-    def step(self, k, t, x1, x2, ref: RefSample, st: _State):
-        c = self.cfg
-        e = ref.xg - x1
-        a = ref.xgdd + c.kd * (ref.xgd - x2) + c.kp * e + c.ki * st.integral
-        M, h, G = self.model.dynamics(x1, x2)  # M(x1), C(x1, x2) x2, G(x1)
-        u = M @ a + h + G + self.damping * x2
-        st.integral = st.integral + st.dt * e
+    def step(self, k, t, x1, x2, ref: RefSample, st: _kernels.CTState):
+        u = np.empty(self.n)
+        _kernels.ct_step(self.gains, st, _c(x1), _c(x2), _c(ref.xg), _c(ref.xgd), _c(ref.xgdd),
+                         self._dt, u)
         return u, st
 
-    def finish(self, memory: Memory, st: _State) -> Memory:
+    def kernel(self, st: _kernels.CTState):
+        """``(kind, laws, states)`` of :func:`._kernels.control_step`."""
+        return _kernels.CT, _kernels.laws(ct=self.gains), _kernels.states(ct=st)
+
+    def finish(self, memory: Memory, st) -> Memory:
         return Memory({}, memory.trials + 1)
 
 

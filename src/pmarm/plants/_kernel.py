@@ -402,6 +402,26 @@ Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g di
                             "spring friction tipf tipf_dt")
 
 
+def placeholder_model() -> Model:
+    """A :data:`Model` of one section on a fixed base, zeros throughout: what a record that
+    holds a model carries where no model is used (the compiled laws' placeholders), with the
+    field types of every real one, so that the loop is compiled once for all."""
+    z = np.zeros
+    return Model(P=z(5), Tm=z((5, 4)), n_sec=1, nb=0, rest=z(4), conn=z(1), com=z(1), a1=0.0,
+                 a2=0.0, mass=z(4), inertia=z((4, 3)), g=0.0, dist=z((5, 4)), force=z(7),
+                 surface=z(4), spring=z((3, 4)), friction=z(2), tipf=z((0, 3)), tipf_dt=1.0)
+
+
+_PLACEHOLDER_WORK: list = []
+
+
+def placeholder_work():
+    """A ``Work`` for :func:`placeholder_model` (one, shared: a placeholder is never written)."""
+    if not _PLACEHOLDER_WORK:
+        _PLACEHOLDER_WORK.append(make_work(1, 4))
+    return _PLACEHOLDER_WORK[0]
+
+
 @njit(cache=True)
 def spring_force(d, k, h, inv_span):
     """Elastic force of a PMA stretched ``d = l - l_rest`` (m) from its rest length: the
@@ -511,6 +531,75 @@ def contact_force_at(q, qd, model, work):
     return _surface_on_tip(model, work, xd)
 
 
+@njit(cache=True, inline="always")
+def _mass_in_lengths(M, Tm, nb, n_sec, n, MT, Mq):
+    """``Mq = Tm^T M Tm`` (``MT = M Tm`` on the way) for the block-diagonal ``Tm`` of
+    :data:`Model` (``I_nb``, then a (3, 4) block per section), over its nonzero blocks."""
+    nx = Tm.shape[0]
+    for b in range(nb):
+        MT[:, b] = M[:, b]
+    for s in range(n_sec):
+        r0 = 2 + 3 * s
+        c0 = nb + 4 * s
+        for j in range(4):
+            a0, a1_, a2_ = Tm[r0, c0 + j], Tm[r0 + 1, c0 + j], Tm[r0 + 2, c0 + j]
+            for i in range(nx):
+                MT[i, c0 + j] = M[i, r0] * a0 + M[i, r0 + 1] * a1_ + M[i, r0 + 2] * a2_
+    for b in range(nb):
+        for j in range(n):
+            Mq[b, j] = MT[b, j]
+    for s in range(n_sec):
+        r0 = 2 + 3 * s
+        c0 = nb + 4 * s
+        for i in range(4):
+            a0, a1_, a2_ = Tm[r0, c0 + i], Tm[r0 + 1, c0 + i], Tm[r0 + 2, c0 + i]
+            for j in range(n):
+                Mq[c0 + i, j] = a0 * MT[r0, j] + a1_ * MT[r0 + 1, j] + a2_ * MT[r0 + 2, j]
+
+
+@njit(cache=True, inline="always")
+def _to_lengths(fx, Tm, nb, n_sec, out):
+    """``out += Tm^T fx``: a generalised force on the kernel's coordinates onto the plant's
+    (the block-diagonal ``Tm`` of :data:`Model`)."""
+    for b in range(nb):
+        out[b] += fx[b]
+    for s in range(n_sec):
+        r0 = 2 + 3 * s
+        c0 = nb + 4 * s
+        for j in range(4):
+            a0, a1_, a2_ = Tm[r0, c0 + j], Tm[r0 + 1, c0 + j], Tm[r0 + 2, c0 + j]
+            out[c0 + j] += fx[r0] * a0 + fx[r0 + 1] * a1_ + fx[r0 + 2] * a2_
+
+
+@njit(cache=True)
+def dynamics_into(q, qd, model, work, h_out, g_out):
+    """The model's ``M(q)`` (into ``work.Mq``), ``C(q, qd) qd`` (``h_out``) and ``G(q)``
+    (``g_out``: gravity and the PMA springs) in PMA-length coordinates, the terms of
+    :func:`accel_into`'s equation that a controller cancelling the model needs: the same
+    kinematics pass, the same mass map (rotor and axial masses on the diagonal), the same
+    springs (:func:`spring_force`). Uses ``work`` as scratch (its friction state untouched)."""
+    n = q.shape[0]
+    Tm, nb, P = model.Tm, model.nb, model.P
+    x, xd = work.x, work.xd
+    kernel_coordinates(q, qd, Tm, x, xd)
+    terms_into(x, xd, model.n_sec, model.conn, model.com, model.a1, model.a2, model.mass,
+               model.inertia, model.g, work)
+    Mq = work.Mq
+    _mass_in_lengths(work.M, Tm, nb, model.n_sec, n, work.MT, Mq)
+    for i in range(n):
+        h_out[i] = 0.0
+        g_out[i] = 0.0
+    _to_lengths(work.h, Tm, nb, model.n_sec, h_out)
+    _to_lengths(work.G, Tm, nb, model.n_sec, g_out)
+    rest, spring = model.rest, model.spring
+    for j in range(nb, n):
+        Mq[j, j] += P[0]
+        p = j - nb
+        g_out[j] += spring_force(q[j] - rest[p], spring[0, p], spring[1, p], spring[2, p])
+    for b in range(nb):
+        Mq[b, b] += P[4]
+
+
 @njit(cache=True)
 def accel_into(t, q, qd, u, model, work, out):
     """Generalised acceleration of the plant in PMA-length coordinates, into ``out``.
@@ -552,32 +641,12 @@ def accel_into(t, q, qd, u, model, work, out):
         tip_force_at(t, model.tipf, model.tipf_dt, fr)
         for i in range(nx):
             fx[i] += Jtip[0, i] * fr[0] + Jtip[1, i] * fr[1] + Jtip[2, i] * fr[2]
-    # Mq = Tm^T M Tm; Tm = blockdiag(I_nb, A_1, .., A_N), A_i (3, 4) per section
     nb = model.nb
-    MT, Mq, rhs = work.MT, work.Mq, work.rhs
+    Mq, rhs = work.Mq, work.rhs
     for i in range(n):
         rhs[i] = u[i]
-    for b in range(nb):
-        MT[:, b] = M[:, b]
-        rhs[b] += fx[b]
-    for s in range(model.n_sec):
-        r0 = 2 + 3 * s
-        c0 = nb + 4 * s
-        for j in range(4):
-            a0, a1_, a2_ = Tm[r0, c0 + j], Tm[r0 + 1, c0 + j], Tm[r0 + 2, c0 + j]
-            for i in range(nx):
-                MT[i, c0 + j] = M[i, r0] * a0 + M[i, r0 + 1] * a1_ + M[i, r0 + 2] * a2_
-            rhs[c0 + j] += fx[r0] * a0 + fx[r0 + 1] * a1_ + fx[r0 + 2] * a2_
-    for b in range(nb):
-        for j in range(n):
-            Mq[b, j] = MT[b, j]
-    for s in range(model.n_sec):
-        r0 = 2 + 3 * s
-        c0 = nb + 4 * s
-        for i in range(4):
-            a0, a1_, a2_ = Tm[r0, c0 + i], Tm[r0 + 1, c0 + i], Tm[r0 + 2, c0 + i]
-            for j in range(n):
-                Mq[c0 + i, j] = a0 * MT[r0, j] + a1_ * MT[r0 + 1, j] + a2_ * MT[r0 + 2, j]
+    _to_lengths(fx, Tm, nb, model.n_sec, rhs)
+    _mass_in_lengths(M, Tm, nb, model.n_sec, n, work.MT, Mq)
     rest, spring = model.rest, model.spring
     rubs = model.friction[0] != 0.0
     for j in range(nb, n):

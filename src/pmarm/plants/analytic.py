@@ -316,6 +316,7 @@ class AnalyticPlant:
                                     surface=self._surface, spring=self._spring,
                                     friction=self._friction, tipf=tipf, tipf_dt=tipf_dt)
         self._work = _kernel.make_work(int(N), self.n)  # its z: the PMAs' friction state
+        self._terms_work = None  # dynamics()'s scratch, made on first use
         self._scratch = np.empty((7, self.n))
         self._t = 0.0
         self._q = np.concatenate([np.zeros(nb), arm.neutral()])
@@ -393,41 +394,26 @@ class AnalyticPlant:
     def _x(self, q):
         return self._Tm @ self._vector("q", q)
 
-    def _mass_of(self, Mx: np.ndarray) -> np.ndarray:
-        """``M(q)`` from the kernel's ``Mx``: ``Tm^T Mx Tm`` plus the rotors' and the PMAs'
-        axial masses on the diagonal."""
-        nb = self.n_base
-        extra = np.diag([self._P[4]] * nb + [self._P[0]] * (self.n - nb))
-        return self._Tm.T @ Mx @ self._Tm + extra
-
-    def _gravity_of(self, Gx: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``G(q)`` from the kernel's gravity gradient ``Gx``, plus the PMA springs."""
-        G = self._Tm.T @ Gx
-        nb = self.n_base
-        k, h, inv = self._spring
-        d = np.asarray(q, float)[nb:] - self._rest
-        xi = d * inv
-        G[nb:] += k * d * (1.0 + h * xi * xi)  # as the kernel's (h = 0: k d, bit for bit)
-        return G
-
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)``: (n, n), symmetric positive definite (Property 1)."""
-        return self._mass_of(self._terms(self._x(q))[0])
+        return self.dynamics(q, np.zeros(self.n))[0]
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``C(q, qd) qd`` (n,), as used by the simulation."""
-        x, xd = self._x(q), self._Tm @ self._vector("qd", qd)
-        return self._Tm.T @ self._terms(x, xd)[1]
+        return self.dynamics(q, qd)[1]
 
     def dynamics(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``M(q), C(q, qd) qd, G(q)`` from one evaluation of the model's terms: bit for bit
-        what :meth:`mass_matrix`, :meth:`bias` and :meth:`gravity` give (``M`` and ``G`` do not
-        depend on ``qd``), at a third of their cost (a controller that cancels the model calls
-        it every sample)."""
-        q = self._vector("q", q)
-        x, xd = self._Tm @ q, self._Tm @ self._vector("qd", qd)
-        Mx, hx, Gx = self._terms(x, xd)[:3]
-        return self._mass_of(Mx), self._Tm.T @ hx, self._gravity_of(Gx, q)
+        """``M(q), C(q, qd) qd, G(q)`` (``G``: gravity and the PMA springs) from one evaluation
+        of the model's terms, :func:`._kernel.dynamics_into`: the terms the simulation's
+        acceleration solves with (the same kernel), and the ones the computed-torque bound
+        cancels. :meth:`mass_matrix`, :meth:`bias` and :meth:`gravity` are its parts."""
+        q = np.ascontiguousarray(self._vector("q", q))
+        qd = np.ascontiguousarray(self._vector("qd", qd))
+        if self._terms_work is None:
+            self._terms_work = _kernel.make_work(self._model.n_sec, self.n)
+        h, G = np.empty(self.n), np.empty(self.n)
+        _kernel.dynamics_into(q, qd, self._model, self._terms_work, h, G)
+        return self._terms_work.Mq.copy(), h, G
 
     def mass_matrix_derivatives(self, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
         """``dM/dq_k`` by central differences: (n, n, n), last axis ``k``."""
@@ -457,7 +443,7 @@ class AnalyticPlant:
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q) = dV/dq`` (n,)."""
-        return self._gravity_of(self._terms(self._x(q))[2], q)
+        return self.dynamics(q, np.zeros(self.n))[2]
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """Total mechanical energy ``1/2 qd^T M qd + V`` (J)."""
