@@ -198,3 +198,24 @@ def test_compiled_batched_fk_matches_numpy():
         assert forward_batch(arm, lengths[0]).shape == (4, 4)
         with pytest.raises(ValueError, match="lengths"):
             forward_batch(arm, lengths[:, :3])
+
+
+def test_compiled_tip_jacobian_matches_numpy():
+    """The inverse kinematics' compiled chain (``_compiled.tip_jacobian``): the tip pose of
+    :meth:`Arm.forward` and the Jacobian of :meth:`Arm.jacobian_arc`, straight and bent, one to
+    three sections with unequal connectors."""
+    from pmarm.kinematics._compiled import tip_jacobian
+
+    rng = np.random.default_rng(12)
+    one = Arm(sections=Arm.paper().sections[:1], connectors=())
+    three = Arm(sections=Arm.paper().sections[:1] * 3, connectors=(0.05, 0.02))
+    for arm in (one, Arm.paper(), three):
+        n = arm.n_sections
+        conn = np.asarray(list(arm.connectors) + [0.0])
+        for k in range(20):
+            lengths = np.full(arm.n_pma, 0.2) if k == 0 else rng.uniform(0.17, 0.26, arm.n_pma)
+            q = arm.arc(lengths)
+            T, J = np.empty((4, 4)), np.empty((6, 3 * n))
+            tip_jacobian(np.ascontiguousarray(q.reshape(-1)), conn, T, J)
+            np.testing.assert_allclose(T, arm.forward(lengths), atol=1e-14)
+            np.testing.assert_allclose(J, arm.jacobian_arc(q), atol=1e-13)

@@ -17,7 +17,8 @@ Two phases:
    capped at 0.3 rad / 0.03 m. It converges to the target, or to the closest reachable tip, which
    is what :class:`UnreachableError` reports. Targets that fail from ``initial`` are retried
    from a few deterministic bent starts.
-2. *Least change* (per target): scipy's SLSQP on the criterion above from the phase-1 solution,
+2. *Least change* (per target): scipy's SLSQP on the criterion above from the phase-1 solution
+   (the task and its Jacobian on the compiled chain, :func:`._compiled.tip_jacobian`),
    then phase-1 steps again to restore the task to round-off. For a pose the equality rows are
    the 5 independent combinations at the phase-1 solution.
 """
@@ -57,6 +58,22 @@ def _residual(arm: Arm, q: np.ndarray, target: np.ndarray, pose: bool):
     e_rot = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(e_pos.shape)
     J[..., 3:, :] *= _ROT_SCALE
     return np.concatenate([e_pos, _ROT_SCALE * e_rot], -1), J
+
+
+def _residual_one(arm: Arm, q: np.ndarray, target: np.ndarray, pose: bool, conn, T, J):
+    """:func:`_residual` of one configuration ``q (3N,)`` on the compiled chain
+    (:func:`._compiled.tip_jacobian`; ``conn``, ``T (4, 4)``, ``J (6, 3N)`` its arrays): the
+    least-change phase evaluates it some 40 times per target."""
+    from ._compiled import tip_jacobian
+
+    tip_jacobian(np.ascontiguousarray(q, dtype=float), conn, T, J)
+    if not pose:
+        return target - T[:3, 3], J[:3].copy()
+    e_pos = target[:3, 3] - T[:3, 3]
+    e_rot = Rotation.from_matrix(target[:3, :3] @ T[:3, :3].T).as_rotvec()
+    Jr = J.copy()
+    Jr[3:] *= _ROT_SCALE
+    return np.concatenate([e_pos, _ROT_SCALE * e_rot]), Jr
 
 
 def _reach(arm: Arm, target, q0, pose, tol, max_iter):
@@ -117,12 +134,14 @@ def _least_change(arm: Arm, target, q1, q_ref, pose) -> np.ndarray:
         P = np.eye(3)
 
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    conn = np.asarray(list(arm.connectors) + [0.0], float)
+    T, Jw = np.empty((4, 4)), np.empty((6, 3 * arm.n_sections))
 
     def task(x):  # SLSQP asks for the value and the Jacobian at the same point: compute once
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            e, J = _residual(arm, x, target, pose)
+            e, J = _residual_one(arm, x, target, pose, conn, T, Jw)
             cache[key] = (P.T @ e, -(P.T @ J))
         return cache[key]
 
