@@ -20,7 +20,7 @@ run_trials(Scenario.contact_analytic().replace(T=0.2, rho=0.1, trials=1), "ilbc_
            engine="reference")
 """
 #: the rest, beside the trial loop (the two processes take about as long): the plant's energy
-#: and acceleration, the batched forward kinematics
+#: and acceleration, the batched forward kinematics, the inverse kinematics' chain
 OTHERS = """
 import numpy as np
 from pmarm import Arm, Scenario
@@ -31,6 +31,7 @@ q, qd = plant.state()
 plant.energy(q, qd)
 plant.acceleration(0.0, q, qd, np.zeros_like(q))
 forward_batch(Arm.paper(), np.full((2, 8), 0.2))
+Arm.paper().inverse(Arm.paper().forward([0.20, 0.21, 0.23, 0.22] + [0.215] * 4)[:3, 3])
 """
 
 
