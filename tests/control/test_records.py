@@ -177,15 +177,9 @@ def test_every_controller_takes_the_same_record_types():
     from numba import typeof
 
     types = set()
-    for name in ("pd", "ilbc", "iilsmc", "ilbc_practical", "ilc_pd", "computed_torque"):
+    for name in ("pd", "ilbc", "iilsmc", "ilbc_practical", "ilc_pd"):
         sc = Scenario.paper_1khz() if name.startswith(("ilbc_p", "ilc")) else SC
         ctrl = make_controller(name, sc)
         kind, laws, states = ctrl.kernel(ctrl.start(Memory(), 11, sc.dt))
         types.add((typeof(laws), typeof(states)))
     assert len(types) == 1, types
-    # computed torque's model on other arms too: the placeholder model is typed as a real one
-    for sc in (SC.with_sections(3), SC.replace(base=SC.base.replace(kind="fixed"))):
-        ctrl = make_controller("computed_torque", sc)
-        types.add((typeof(ctrl.kernel(ctrl.start(Memory(), 11, sc.dt))[1]),
-                   typeof(K.states())))
-    assert len({t[0] for t in types}) == 1, types

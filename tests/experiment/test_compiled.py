@@ -19,17 +19,14 @@ def _rel(a, b):
 
 
 @pytest.mark.parametrize("name", sorted(n for n, (cls, _) in CONTROLLERS.items()
-                                         if hasattr(cls, "kernel")))
+                                         if hasattr(cls, "kernel")))  # computed_torque: Python only
 def test_compiled_matches_reference_on_the_paper_scenario(name):
     """Two full 5 s trials of the paper scenario (the second one uses what the first learned):
     q, qd, u, x_ref and the barrier's record bit for bit (both loops run the same compiled law,
-    guards, stages, plant kernel and log_barrier), the learned memory to <= 1e-9 relative.
-    ``computed_torque`` learns nothing (its second trial is its first again): one trial."""
-    assert "computed_torque" in {n for n, (cls, _) in CONTROLLERS.items() if hasattr(cls, "kernel")}
+    guards, stages, plant kernel and log_barrier), the learned memory to <= 1e-9 relative."""
     sc = Scenario.paper()
-    trials = 1 if name == "computed_torque" else 2
-    a = run_trials(sc, name, trials=trials, engine="compiled")
-    b = run_trials(sc, name, trials=trials, engine="reference")
+    a = run_trials(sc, name, trials=2, engine="compiled")
+    b = run_trials(sc, name, trials=2, engine="reference")
     assert list(a.status.values) == list(b.status.values)
     assert np.array_equal(a.valid.values, b.valid.values)
     for var in ("q", "qd", "u", "x_ref", "blf"):

@@ -16,7 +16,9 @@ through :func:`control_step`:
 * :func:`ilc_step` -- the ILC family's feedback, gains :class:`ILCGains`, state
   :class:`ILCState`;
 * :func:`ct_step` -- the model-based bound (computed torque, :mod:`.computed_torque`), gains
-  :class:`CTGains` (the analytic model it cancels among them), state :class:`CTState`.
+  :class:`CTGains` (the analytic model it cancels among them), state :class:`CTState`; its
+  ``step()`` calls it in the Python loop only (in :func:`control_step` its model's terms would
+  add 12-14 s to the compiled loop's first compilation, for about 1 s of a warm reproduction).
 
 :func:`control_step` takes the controller ``kind``, every law's gains in one :class:`Laws`
 record and every law's state in one :class:`States` record (the laws a controller does not run
@@ -39,7 +41,7 @@ from .._pairwise import psum
 from ..actuators import PMAParams, _force_nb, pma_placeholder
 from ..plants import _kernel as _plant
 
-PD, ILBC, IILSMC, PRACTICAL, ILC, CT = 0, 1, 2, 3, 4, 5
+PD, ILBC, IILSMC, PRACTICAL, ILC = 0, 1, 2, 3, 4
 
 
 def vector(value, n: int) -> np.ndarray:
@@ -192,7 +194,6 @@ class Laws(NamedTuple):
     iilsmc: IILSMCGains
     practical: PracticalGains
     ilc: ILCGains
-    ct: CTGains
 
 
 class States(NamedTuple):
@@ -201,7 +202,6 @@ class States(NamedTuple):
     learn: LearnState
     practical: PracticalState
     ilc: ILCState
-    ct: CTState
 
 
 # ---------------------------------------------------------------------------- builders
@@ -284,9 +284,7 @@ def laws(**given) -> Laws:
                                  bending_cap=one, pneumatic=False, pma=pma_placeholder(),
                                  limit=np.zeros(0)),
         ilc=ILCGains(kp=one, kd=one, damping=one, a_damping=0.0, n_base=0, pneumatic=False,
-                     pma=pma_placeholder(), limit=np.zeros(0)),
-        ct=CTGains(kp=0.0, kd=0.0, ki=0.0, damping=one, model=_plant.placeholder_model(),
-                   work=_plant.placeholder_work(), terms=np.zeros((3, 1))))
+                     pma=pma_placeholder(), limit=np.zeros(0)))
     out.update(given)
     return Laws(**out)
 
@@ -298,8 +296,7 @@ def states(**given) -> States:
                                 phi_last=one.copy()),
                practical=PracticalState(u_ff=np.zeros((1, 1)), rec=one3.copy(), dhat=one.copy(),
                                         vf=one.copy(), w=one.copy()),
-               ilc=ILCState(u_ff=np.zeros((1, 1)), rec=one3.copy(), vf=one.copy()),
-               ct=CTState(integral=one.copy()))
+               ilc=ILCState(u_ff=np.zeros((1, 1)), rec=one3.copy(), vf=one.copy()))
     out.update(given)
     return States(**out)
 
@@ -649,8 +646,6 @@ def control_step(kind, laws, states, k, x1, x2, xg, xgd, xgdd, psi, psid, dt, u)
     as its Python ``step()`` updates it: the same function)."""
     if kind == ILC:
         ilc_step(k, laws.ilc, states.ilc, x1, x2, xg, xgd, u)
-    elif kind == CT:
-        ct_step(laws.ct, states.ct, x1, x2, xg, xgd, xgdd, dt, u)
     elif kind == PRACTICAL:
         practical_step(k, laws.practical, states.practical, x1, x2, xg, xgd, psi, dt, u)
     elif kind == PD:

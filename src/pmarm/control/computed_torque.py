@@ -32,8 +32,10 @@ __all__ = ["ComputedTorqueConfig", "ComputedTorque"]
 
 
 class ComputedTorque:
-    """One sample of the law is :func:`._kernels.ct_step`, which :meth:`step` and the compiled
-    trial loop both call (on the analytic model's kernel, :mod:`pmarm.plants._kernel`)."""
+    """One sample of the law is :func:`._kernels.ct_step` (on the analytic model's kernel,
+    :mod:`pmarm.plants._kernel`), which :meth:`step` calls; the trial runs in the Python loop
+    (no ``kernel()``: the model's terms in the compiled loop would add 12-14 s to its first
+    compilation, for about 1 s of a warm reproduction)."""
 
     name = "computed_torque"
     uses_barrier = False
@@ -58,10 +60,6 @@ class ComputedTorque:
         _kernels.ct_step(self.gains, st, _c(x1), _c(x2), _c(ref.xg), _c(ref.xgd), _c(ref.xgdd),
                          self._dt, u)
         return u, st
-
-    def kernel(self, st: _kernels.CTState):
-        """``(kind, laws, states)`` of :func:`._kernels.control_step`."""
-        return _kernels.CT, _kernels.laws(ct=self.gains), _kernels.states(ct=st)
 
     def finish(self, memory: Memory, st) -> Memory:
         return Memory({}, memory.trials + 1)

@@ -402,26 +402,6 @@ Model = namedtuple("Model", "P Tm n_sec nb rest conn com a1 a2 mass inertia g di
                             "spring friction tipf tipf_dt")
 
 
-def placeholder_model() -> Model:
-    """A :data:`Model` of one section on a fixed base, zeros throughout: what a record that
-    holds a model carries where no model is used (the compiled laws' placeholders), with the
-    field types of every real one, so that the loop is compiled once for all."""
-    z = np.zeros
-    return Model(P=z(5), Tm=z((5, 4)), n_sec=1, nb=0, rest=z(4), conn=z(1), com=z(1), a1=0.0,
-                 a2=0.0, mass=z(4), inertia=z((4, 3)), g=0.0, dist=z((5, 4)), force=z(7),
-                 surface=z(4), spring=z((3, 4)), friction=z(2), tipf=z((0, 3)), tipf_dt=1.0)
-
-
-_PLACEHOLDER_WORK: list = []
-
-
-def placeholder_work():
-    """A ``Work`` for :func:`placeholder_model` (one, shared: a placeholder is never written)."""
-    if not _PLACEHOLDER_WORK:
-        _PLACEHOLDER_WORK.append(make_work(1, 4))
-    return _PLACEHOLDER_WORK[0]
-
-
 @njit(cache=True)
 def spring_force(d, k, h, inv_span):
     """Elastic force of a PMA stretched ``d = l - l_rest`` (m) from its rest length: the
