@@ -13,39 +13,19 @@ trial's last sample.
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+from ._arm import ArmEnv
 
 __all__ = ["TrackEnv"]
 
 
-def _scenario(scenario):
-    from ..experiment import SCENARIOS, Scenario
-
-    if isinstance(scenario, Scenario):
-        return scenario
-    if isinstance(scenario, str | Path):
-        if str(scenario) in SCENARIOS and not Path(scenario).exists():
-            return Scenario.named(str(scenario))
-        if Path(scenario).is_file():
-            return Scenario.from_toml(scenario)
-    raise ValueError(f"scenario must be a pmarm.Scenario, a registered name ({', '.join(SCENARIOS)}) "
-                     f"or a scenario TOML file, got {scenario!r}")
-
-
-class TrackEnv(gym.Env):
+class TrackEnv(ArmEnv):
     """Track the reference of ``scenario`` (a :class:`~pmarm.Scenario`, a registered name or a
     TOML file; default the paper's).
 
-    * **action** ``Box(-1, 1, (n,), float32)``, channel order as the scenario's ``q`` (base
-      joints, then PMAs section by section): a base joint's torque ``a * base_scale`` (N m); a
-      PMA's valve pressure ``(a + 1) / 2 * p_max`` (Pa) through the pneumatic stage
-      (``[actuator] kind = "pma"``), or its force ``a * force_scale`` (N) on the ideal actuator.
-      The defaults (25 N, 5 N m) are about twice the peaks of the paper's learned law on the
-      paper's arm; pass your own for another arm.
+    * **action**: as :class:`~._arm.ArmEnv`'s (torques, forces or valve pressures).
     * **observation** ``Box(-inf, inf, (4 n,), float64)``: what the sensor stage gives (lengths
       and angles, their rates: late and noisy as the scenario's ``[sensor]`` says), then the
       reconstructed reference ``x_g`` and its rate at the same sample.
@@ -55,100 +35,42 @@ class TrackEnv(gym.Env):
       earns up to ``T / dt``); ``info``: ``t``, ``error`` (``||s1||``, m), ``psi``,
       ``effort`` (``||f||^2`` of what acted on the plant: torques and PMA forces, SI units),
       ``saturated`` (channels the ideal actuator's ``force_limit`` clipped), ``trial``.
-    * ``reset(seed=s)``: the plant's variations and the sensor's noise drawn from ``s`` as
-      ``pmarm.run_trials`` draws trial 1 of a scenario with seed ``s``; each later reset
-      without a seed is the next trial of that draw. The first reset without a seed takes the
-      scenario's seed: every fresh copy of an environment runs the same trials.
+    * ``reset(seed=s)``: as :class:`~._arm.ArmEnv`'s (the trials of ``pmarm.run_trials``).
     """
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, scenario="paper", *, force_scale: float = 25.0, base_scale: float = 5.0,
                  render_mode=None):
         from ..experiment.reference import build_reference
         from ..experiment.sample import Guards
-        from ..experiment.stepped import SteppedArm
 
-        sc = _scenario(scenario)
-        if sc.contact.enabled:
-            raise ValueError("scenario: the tracking environment does not run the contact "
-                             "scenario's force loop (contact.enabled = true)")
-        for name, value in (("force_scale", force_scale), ("base_scale", base_scale)):
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a number > 0, got {value!r}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or one of "
-                             f"{', '.join(self.metadata['render_modes'])}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.sc = sc
-        self.dt = float(sc.dt)  #: the control step (s), as Gymnasium's MuJoCo envs expose it
-        self.n, self.nb = sc.n, sc.n_base
-        self.force_scale, self.base_scale = float(force_scale), float(base_scale)
+        super().__init__(scenario, force_scale=force_scale, base_scale=base_scale,
+                         render_mode=render_mode)
+        sc = self.sc
         self.reference = build_reference(sc)
         self.samples = len(self.reference.t)
-        self.arm = SteppedArm(sc)
         # the true error against psi and the divergence bound, as a trial's guards
         self._guards = Guards(divergence_bound=float(sc.divergence_bound),
                               u_max=float(sc.u_max), barrier=True, measured_barrier=False)
-        self.action_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (4 * self.n,), np.float64)
-        self._seed, self._episode, self._rng = int(sc.seed), -1, None
         self._s1, self._prod = np.empty(self.n), np.empty(self.n)
-        self._cmd = np.zeros(self.n)
         self._xg = self._xgd = None
-        self._done = True
 
     # -- the episode -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         from ..control.reconstruction import reconstruct
-        from ..experiment.plant import make_plant
-        from ..sensors import Sensor, noise_generator
 
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
-                                 or seed < 0):
-            raise ValueError(f"seed must be an integer >= 0 or None, got {seed!r}")
-        seed = None if seed is None else int(seed)
-        super().reset(seed=seed)
-        if seed is not None or self._rng is None:
-            self._seed = int(self.sc.seed if seed is None else seed)
-            self._rng, self._episode = np.random.default_rng(self._seed), -1
-        self._episode += 1
-        sc = self.sc if self._seed == self.sc.seed else self.sc.replace(seed=self._seed)
-        plant = make_plant(sc, self._rng, self._episode)
-        sensor = Sensor(sc.sensor, self.n, self.samples, self.dt,
-                        noise_generator(self._seed, self._episode))
-        self.arm.reset(plant, sensor)
+        self._reset_arm(seed, self.samples)
         q, qd = self.arm.measured
         ref = self.reference
         self._xg, self._xgd, _ = reconstruct(ref.t, ref.xc, ref.xcd, ref.xcdd,
                                              np.asarray(q, float), np.asarray(qd, float),
-                                             sc.rho, sc.reconstruction)
-        self._done = False
+                                             self.sc.rho, self.sc.reconstruction)
         return self._observation(), {"t": 0.0, "trial": self._episode}
 
     def step(self, action):
         from ..experiment.sample import OK, Status, check_error, check_state
 
-        if self._done:
-            raise RuntimeError("step() after the episode ended: call reset() first")
-        a = np.asarray(action, dtype=float)
-        if a.shape != (self.n,) or not np.isfinite(a).all():
-            raise ValueError(f"action must be {self.n} finite numbers (clipped to [-1, 1]), got "
-                             f"{np.asarray(action).tolist()!r}")
-        a = np.clip(a, -1.0, 1.0)
-        cmd, nb = self._cmd, self.nb
-        cmd[:nb] = a[:nb] * self.base_scale
-        if self.arm.pneumatic:
-            cmd[nb:] = 0.5 * (a[nb:] + 1.0) * self.sc.actuator.p_max
-        else:
-            cmd[nb:] = a[nb:] * self.force_scale
-        if self.arm.k == 0:
-            self.arm.start(cmd)
-        failed = ""
-        try:
-            self.arm.step(cmd)
-        except Exception as exc:  # the plant's own failure ends the episode as it ends a trial
-            failed = str(exc)
+        failed = self._advance(action)
         k = self.arm.k if not failed else self.arm.k + 1
         t = float(self.reference.t[min(k, self.samples - 1)])
         q, qd = self.arm.plant.state()
@@ -168,8 +90,7 @@ class TrackEnv(gym.Env):
         truncated = not terminated and k >= self.samples - 1
         self._done = terminated or truncated
         reward = 0.0 if terminated else 1.0 - (e / psi) ** 2
-        f = self.arm.force
-        info = {"t": t, "error": e, "psi": psi, "effort": float(f @ f),
+        info = {"t": t, "error": e, "psi": psi, "effort": self._effort(),
                 "saturated": int(self.arm.saturated), "trial": self._episode}
         if terminated:
             info["termination_reason"] = Status(code).message(t, self.sc, channel=chan,

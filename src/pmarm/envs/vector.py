@@ -1,8 +1,8 @@
-"""``pmarm/Track-v0`` as a Gymnasium vector environment (``gymnasium.make_vec("pmarm/Track-v0",
-num_envs=N, vectorization_mode="vector_entry_point")``, docs/envs.md): N arms of one scenario,
-each :class:`~.track.TrackEnv` with its own seed, stepped in turn within one call. Its
-trajectories are those of N single environments seeded ``seed, seed + 1, ...`` bit for bit
-(tests/envs/test_vector.py).
+"""``pmarm/Track-v0`` and ``pmarm/Reach-v0`` as Gymnasium vector environments
+(``gymnasium.make_vec("pmarm/Track-v0", num_envs=N, vectorization_mode="vector_entry_point")``,
+docs/envs.md): N arms of one scenario, each a single environment with its own seed, stepped in
+turn within one call. Their trajectories are those of N single environments seeded ``seed,
+seed + 1, ...`` bit for bit (tests/envs/test_vector.py).
 """
 
 from __future__ import annotations
@@ -11,19 +11,22 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .reach import ReachEnv
 from .track import TrackEnv
 
-__all__ = ["TrackVectorEnv"]
+__all__ = ["ArmVectorEnv", "TrackVectorEnv", "ReachVectorEnv"]
 
 
-class TrackVectorEnv(VectorEnv):
-    """``num_envs`` arms of ``scenario`` (the keywords of :class:`~.track.TrackEnv`). An arm
+class ArmVectorEnv(VectorEnv):
+    """``num_envs`` arms of ``scenario``, each a :attr:`single` environment (the keywords are
+    its own). An arm
     whose episode ended is reset at the next ``step()`` (Gymnasium's next-step autoreset: that
     step returns its first observation, reward 0, neither terminated nor truncated).
     ``reset(seed=s)`` seeds arm ``i`` with ``s + i`` (a list: one seed per arm); the first
     reset without a seed takes the scenario's ``seed + i``, so the arms differ."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    single = TrackEnv  #: the environment of one arm
 
     def __init__(self, num_envs: int = 1, scenario="paper", **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or \
@@ -33,7 +36,7 @@ class TrackVectorEnv(VectorEnv):
             raise ValueError(f"render_mode must be None for the vector environment, got "
                              f"{kwargs['render_mode']!r}")
         self.num_envs = int(num_envs)
-        self.envs = [TrackEnv(scenario, **kwargs) for _ in range(self.num_envs)]
+        self.envs = [self.single(scenario, **kwargs) for _ in range(self.num_envs)]
         first = self.envs[0]
         self.dt = first.dt  #: the control step (s)
         self.single_action_space = first.action_space
@@ -83,3 +86,17 @@ class TrackVectorEnv(VectorEnv):
             infos = self._add_info(infos, info, i)
         self._ended = terminated | truncated
         return obs, rewards, terminated, truncated, infos
+
+
+class TrackVectorEnv(ArmVectorEnv):
+    """``pmarm/Track-v0``'s vector entry point: :class:`ArmVectorEnv` of
+    :class:`~.track.TrackEnv`."""
+
+    single = TrackEnv
+
+
+class ReachVectorEnv(ArmVectorEnv):
+    """``pmarm/Reach-v0``'s vector entry point: :class:`ArmVectorEnv` of
+    :class:`~.reach.ReachEnv`."""
+
+    single = ReachEnv
