@@ -73,18 +73,21 @@ def test_the_target_is_the_tip_of_a_configuration_inside_the_ranges():
 
 def test_the_observation_and_the_reward():
     """Exact sensor: the observation is the true state, the tip at it and the target; the
-    reward is minus the true tip's distance in cm."""
+    reward is 1 - d / d_0 of the true tip's distance d, d_0 the one at the start."""
     env = ReachEnv(short(Scenario.paper()))
     obs, info = env.reset(seed=3)
     n = env.n
     np.testing.assert_array_equal(obs[2 * n + 3:], info["target"])
+    d0 = np.linalg.norm(obs[2 * n:2 * n + 3] - obs[2 * n + 3:])
+    assert env.start_distance == pytest.approx(d0, rel=1e-12) and d0 > env.tolerance
     for a in (np.zeros(n), np.full(n, 0.3), np.linspace(-0.5, 0.5, n)):
         obs, r, term, trunc, info = env.step(a)
         q, _ = env.arm.plant.state()
         np.testing.assert_array_equal(obs[:n], q)
         np.testing.assert_array_equal(obs[2 * n:2 * n + 3], env.tip(q))
         d = np.linalg.norm(obs[2 * n:2 * n + 3] - obs[2 * n + 3:])
-        assert info["distance"] == pytest.approx(d, rel=1e-12) and r == pytest.approx(-d / 0.01)
+        assert info["distance"] == pytest.approx(d, rel=1e-12)
+        assert r == pytest.approx(1.0 - min(d / d0, 1.0), rel=1e-12, abs=1e-15) and 0 <= r <= 1
         assert info["success"] == (d <= env.tolerance)
 
 
@@ -100,7 +103,7 @@ def test_at_the_target_s_configuration_the_step_is_a_success():
         env.reset(seed=5)
         env.arm.plant.reset(info["target_q"], np.zeros(env.n))
         _, r, term, _, at = env.step(np.zeros(env.n))
-        assert at["success"] and at["distance"] < 1e-4 and -0.01 < r <= 0.0 and not term
+        assert at["success"] and at["distance"] < 1e-4 and 0.99 < r <= 1.0 and not term
         assert r > r0
 
 
@@ -120,13 +123,17 @@ def test_the_episode_ends():
     env = ReachEnv(Scenario.paper())
     env.reset(seed=0)
     a = np.r_[np.zeros(env.nb), np.ones(env.n - env.nb)]
+    rewards = []
     for _ in range(env.samples - 1):
         _, r, term, trunc, info = env.step(a)
+        rewards.append(r)
         if term or trunc:
             break
     assert term, info
     assert info["termination_reason"].startswith("PMA ") and "left its length range" in \
         info["termination_reason"]
+    # the step that ends it early earns 0, every other in [0, 1]: ending early never pays
+    assert rewards[-1] == 0.0 and all(0.0 <= r <= 1.0 for r in rewards)
 
 
 def test_the_vector_env_is_n_single_envs_bit_for_bit():
@@ -151,15 +158,20 @@ def test_the_vector_env_is_n_single_envs_bit_for_bit():
 
 
 def test_bad_input_is_refused_in_one_line():
-    with pytest.raises(ValueError, match="tolerance must be a number > 0"):
-        ReachEnv(tolerance=0.0)
+    for bad in (0.0, True, "0.01", float("nan")):
+        with pytest.raises(ValueError, match="tolerance must be a number > 0"):
+            ReachEnv(tolerance=bad)
+    with pytest.raises(ValueError, match="force_scale must be a number > 0, got True"):
+        ReachEnv(force_scale=True)
+    assert ReachEnv(tolerance=np.float32(0.01)).tolerance == pytest.approx(0.01)
     with pytest.raises(ValueError, match="contact"):
         ReachEnv("contact")
     env = ReachEnv(short(Scenario.paper()))
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(env.n))
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=f"action must be {env.n} finite numbers"):
-        env.step(np.zeros(2))
+    for bad in (np.zeros(2), "abc", [None] * env.n):
+        with pytest.raises(ValueError, match=f"action must be {env.n} finite numbers"):
+            env.step(bad)
     with pytest.raises(ValueError, match="seed must be an integer >= 0 or None"):
         env.reset(seed=-1)

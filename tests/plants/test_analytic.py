@@ -259,17 +259,28 @@ def test_each_section_springs_about_its_own_rest_length():
 
 
 @pytest.mark.parametrize("base", ["scara", "fixed"])
-def test_dynamics_gives_mass_matrix_bias_and_gravity_bit_for_bit(base):
-    """``dynamics(q, qd)`` (one evaluation of the model's terms, what computed torque calls
-    every sample) is ``mass_matrix(q), bias(q, qd), gravity(q)`` to the last bit."""
-    plant = AnalyticPlant(base=base)
+def test_dynamics_is_the_equation_the_acceleration_solves(base):
+    """``dynamics(q, qd)`` (``M``, ``C qd``, ``G``: the terms computed torque cancels) against
+    the simulation's acceleration, a separate kernel (``accel_into``) that solves
+    ``M qdd = u - C qd - G - D qd`` without a disturbance: the residual at round-off, for random
+    states and inputs; a sign flipped or a term left out of either is off by orders."""
+    from pmarm.plants.analytic import AnalyticParams
+
+    params = AnalyticParams()
+    plant = AnalyticPlant(params=params, disturbance=None, base=base)
+    nb = 2 if base == "scara" else 0
+    damping = np.r_[np.full(nb, params.scara_damping), np.full(8, params.pma_damping)]
     rng = np.random.default_rng(5)
     for _ in range(20):
         q, qd = random_state(rng, Arm.paper())
         if base == "fixed":
             q, qd = q[2:], qd[2:]
+        u = rng.normal(0.0, 5.0, q.shape[0])
         M, h, G = plant.dynamics(q, qd)
+        assert M.shape == (q.shape[0],) * 2 and h.shape == G.shape == q.shape
+        qdd = plant.acceleration(0.0, q, qd, u)
+        rhs = u - h - G - damping * qd
+        np.testing.assert_allclose(M @ qdd, rhs, rtol=0, atol=1e-11 * np.abs(rhs).max())
         for got, want in ((M, plant.mass_matrix(q)), (h, plant.bias(q, qd)),
                           (G, plant.gravity(q))):
-            assert got.shape == want.shape
             assert np.array_equal(got.view(np.uint64), want.view(np.uint64))

@@ -358,3 +358,38 @@ def test_plot_arm_draws_plates_base_and_scara_in_the_arm_base_frame(paper):
                                scara_links(Scenario.paper().analytic.scara_link_lengths, q[:2]))
     assert "B_0" in ax.get_xlabel() and "B_0" in ax.get_zlabel()
     assert "arm base frame B0 (pmarm fk" in fig._suptitle.get_text()
+
+
+def test_a_legend_goes_where_no_line_or_patch_is_and_a_given_place_is_kept():
+    """The legend's corner: away from the data, from a horizontal reference line (drawn in
+    axes units along x) and from bars; ``loc`` given is used as it is."""
+    from matplotlib.figure import Figure
+
+    from pmarm.report.figures import _legend
+
+    def placed(draw, **kw):
+        ax = Figure(figsize=(4, 3)).subplots()
+        draw(ax)
+        return _legend(ax, **kw)._loc
+
+    codes = {"upper right": 1, "upper left": 2, "lower left": 3, "lower right": 4}
+    t = np.linspace(0.0, 1.0, 2000)
+
+    def rising(ax):  # through the lower left and the upper right
+        ax.plot(t, t, label="data")
+
+    assert placed(rising) not in (codes["upper right"], codes["lower left"])
+
+    def with_reference(ax):  # the data low, a reference line across the top
+        ax.plot(t, 0.1 * np.sin(6 * t), label="data")
+        ax.axhline(0.9, color="k", label="limit")
+        ax.set_ylim(-0.2, 1.0)
+
+    assert placed(with_reference) not in (codes["upper right"], codes["upper left"])
+
+    def bars(ax):  # tall bars on the right half, nothing on the left
+        ax.bar([0.6, 0.7, 0.8, 0.9], [1.0, 1.0, 1.0, 1.0], width=0.1, label="bars")
+        ax.set_xlim(0.0, 1.0)
+
+    assert placed(bars) in (codes["upper left"], codes["lower left"], 6)  # 6: center left
+    assert placed(rising, loc="lower left") == codes["lower left"]

@@ -18,7 +18,7 @@ through :func:`control_step`:
 * :func:`ct_step` -- the model-based bound (computed torque, :mod:`.computed_torque`), gains
   :class:`CTGains` (the analytic model it cancels among them), state :class:`CTState`; its
   ``step()`` calls it in the Python loop only (in :func:`control_step` its model's terms would
-  add 12-14 s to the compiled loop's first compilation, for about 1 s of a warm reproduction).
+  add 9-14 s to the compiled loop's first compilation, for about 1 s of a warm reproduction).
 
 :func:`control_step` takes the controller ``kind``, every law's gains in one :class:`Laws`
 record and every law's state in one :class:`States` record (the laws a controller does not run
@@ -181,9 +181,11 @@ class CTGains(NamedTuple):
 
 
 class CTState(NamedTuple):
-    """Computed torque's state in a trial (updated in place): ``integral (n,)`` of the error."""
+    """Computed torque's state in a trial: ``integral (n,)`` of the error (updated in place)
+    and the control step ``dt`` (s) it integrates over."""
 
     integral: np.ndarray
+    dt: float
 
 
 class Laws(NamedTuple):
@@ -619,11 +621,11 @@ def ct_gains(cfg, damping, model, n: int) -> CTGains:
 
 
 @njit(cache=True)
-def ct_step(g, st, x1, x2, xg, xgd, xgdd, dt, u):
+def ct_step(g, st, x1, x2, xg, xgd, xgdd, u):
     """Computed torque on the model (Spong, Hutchinson & Vidyasagar, ch. 8): ``e = x_g - x1``,
     ``a = x_g'' + kd (x_g' - x2) + kp e + ki int e dt``, ``u = M(x1) a + C(x1, x2) x2 + G(x1)
     + c o x2`` with the model's terms of :func:`pmarm.plants._kernel.dynamics_into`; then the
-    integral takes ``e dt`` (in place)."""
+    integral takes ``e st.dt`` (in place)."""
     n = x1.shape[0]
     h, G, a = g.terms[0], g.terms[1], g.terms[2]
     for j in range(n):
@@ -636,7 +638,7 @@ def ct_step(g, st, x1, x2, xg, xgd, xgdd, dt, u):
             s += M[i, j] * a[j]
         u[i] = s + h[i] + G[i] + g.damping[i] * x2[i]
     for j in range(n):
-        st.integral[j] += dt * (xg[j] - x1[j])
+        st.integral[j] += st.dt * (xg[j] - x1[j])
 
 
 @njit(cache=True)

@@ -34,7 +34,7 @@ __all__ = ["ComputedTorqueConfig", "ComputedTorque"]
 class ComputedTorque:
     """One sample of the law is :func:`._kernels.ct_step` (on the analytic model's kernel,
     :mod:`pmarm.plants._kernel`), which :meth:`step` calls; the trial runs in the Python loop
-    (no ``kernel()``: the model's terms in the compiled loop would add 12-14 s to its first
+    (no ``kernel()``: the model's terms in the compiled loop would add 9-14 s to its first
     compilation, for about 1 s of a warm reproduction)."""
 
     name = "computed_torque"
@@ -52,13 +52,11 @@ class ComputedTorque:
         self.gains = _kernels.ct_gains(cfg, self.damping, self.model.kernel_model, self.n)
 
     def start(self, memory: Memory, n_samples: int, dt: float) -> _kernels.CTState:
-        self._dt = float(dt)  # the integral's step in step() (the compiled loop passes dt)
-        return _kernels.CTState(integral=np.zeros(self.n))
+        return _kernels.CTState(integral=np.zeros(self.n), dt=float(dt))
 
     def step(self, k, t, x1, x2, ref: RefSample, st: _kernels.CTState):
         u = np.empty(self.n)
-        _kernels.ct_step(self.gains, st, _c(x1), _c(x2), _c(ref.xg), _c(ref.xgd), _c(ref.xgdd),
-                         self._dt, u)
+        _kernels.ct_step(self.gains, st, _c(x1), _c(x2), _c(ref.xg), _c(ref.xgd), _c(ref.xgdd), u)
         return u, st
 
     def finish(self, memory: Memory, st) -> Memory:

@@ -5,13 +5,23 @@ twin runs."""
 
 from __future__ import annotations
 
+from numbers import Real
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["ArmEnv", "scenario_of"]
+__all__ = ["ArmEnv", "scenario_of", "positive"]
+
+
+def positive(name: str, value) -> float:
+    """``value`` as a float when it is a real number > 0 (not a bool), else a ValueError that
+    names ``name``."""
+    if isinstance(value, bool) or not isinstance(value, Real) or not (np.isfinite(value)
+                                                                       and value > 0):
+        raise ValueError(f"{name} must be a number > 0, got {value!r}")
+    return float(value)
 
 
 def scenario_of(scenario):
@@ -57,9 +67,8 @@ class ArmEnv(gym.Env):
         if sc.contact.enabled:
             raise ValueError("scenario: the environments do not run the contact scenario's "
                              "force loop (contact.enabled = true)")
-        for name, value in (("force_scale", force_scale), ("base_scale", base_scale)):
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a number > 0, got {value!r}")
+        force_scale, base_scale = positive("force_scale", force_scale), positive("base_scale",
+                                                                                base_scale)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of "
                              f"{', '.join(self.metadata['render_modes'])}, got {render_mode!r}")
@@ -101,10 +110,13 @@ class ArmEnv(gym.Env):
         then ends, as a trial ends on it)."""
         if self._done:
             raise RuntimeError("step() after the episode ended: call reset() first")
-        a = np.asarray(action, dtype=float)
-        if a.shape != (self.n,) or not np.isfinite(a).all():
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            a = None
+        if a is None or a.shape != (self.n,) or not np.isfinite(a).all():
             raise ValueError(f"action must be {self.n} finite numbers (clipped to [-1, 1]), got "
-                             f"{np.asarray(action).tolist()!r}")
+                             f"{action!r}"[:300])
         a = np.clip(a, -1.0, 1.0)
         cmd, nb = self._cmd, self.nb
         cmd[:nb] = a[:nb] * self.base_scale

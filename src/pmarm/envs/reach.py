@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from ._arm import ArmEnv
+from ._arm import ArmEnv, positive
 
 __all__ = ["ReachEnv"]
 
@@ -38,10 +38,13 @@ class ReachEnv(ArmEnv):
       four PMAs in that half; on a SCARA base both angles uniform in ``+-BASE_ANGLE``;
       ``info["target_q"]`` is that configuration (one that reaches the target, not the only
       one).
-    * **reward** ``-d / 0.01`` per step, ``d`` the true tip's distance to the target (m): minus
-      the distance in centimetres; 0 would be the target held exactly. ``info``: ``t``,
-      ``distance`` (m), ``success`` (``d <= tolerance``, default 5 mm), ``effort``
-      (``||f||^2`` of what acted on the plant), ``saturated``, ``trial``, ``target``.
+    * **reward** ``1 - min(d / d_0, 1)`` per step, ``d`` the true tip's distance to the target
+      (m) and ``d_0`` that distance at the episode's start (at least ``tolerance``): 1 on the
+      target, 0 as far as the start or farther; 0 on the step that ends the episode early,
+      which forfeits the steps left (ending early never pays: a whole episode earns up to
+      ``T / dt``). ``info``: ``t``, ``distance`` (m), ``success`` (``d <= tolerance``,
+      default 5 mm), ``effort`` (``||f||^2`` of what acted on the plant), ``saturated``,
+      ``trial``, ``target``.
     * ``reset(seed=s)``: as :class:`~._arm.ArmEnv`'s; the target is drawn from ``s`` and the
       episode's number too, so each later reset without a seed has the next target.
     """
@@ -52,10 +55,8 @@ class ReachEnv(ArmEnv):
 
         super().__init__(scenario, force_scale=force_scale, base_scale=base_scale,
                          render_mode=render_mode)
-        if not (isinstance(tolerance, int | float) and np.isfinite(tolerance) and tolerance > 0):
-            raise ValueError(f"tolerance must be a number > 0 (m), got {tolerance!r}")
         sc = self.sc
-        self.tolerance = float(tolerance)
+        self.tolerance = positive("tolerance", tolerance)  #: m
         self.samples = sc.n_steps + 1
         self.kinematics = sc.arm_model()
         # the arm's kinematics with the base: the tip of a configuration (the analytic model's
@@ -90,6 +91,9 @@ class ReachEnv(ArmEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         self._reset_arm(seed, self.samples)
         self._draw_target()
+        q, _ = self.arm.plant.state()
+        self.start_distance = max(float(np.linalg.norm(self.tip(q) - self.target)),
+                                  self.tolerance)
         return self._observation(), {"t": 0.0, "trial": self._episode,
                                      "target": self.target.copy(),
                                      "target_q": self.target_q.copy()}
@@ -120,7 +124,8 @@ class ReachEnv(ArmEnv):
         self._done = terminated or truncated
         d = float(np.linalg.norm(self.tip(q) - self.target)) if not failed and \
             np.isfinite(q).all() else float("nan")
-        reward = 0.0 if not np.isfinite(d) else -d / 0.01
+        reward = 0.0 if terminated or not np.isfinite(d) else \
+            1.0 - min(d / self.start_distance, 1.0)
         info = {"t": t, "distance": d, "success": bool(np.isfinite(d) and d <= self.tolerance),
                 "effort": self._effort(), "saturated": int(self.arm.saturated),
                 "trial": self._episode, "target": self.target.copy()}

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from .._io import write_atomic
 from ..control.registry import LawView
@@ -41,11 +42,11 @@ _CORNERS = {"upper right": (1.0, 1.0), "upper left": (0.0, 1.0), "lower left": (
 
 
 def _legend(ax, *args, **kw):
-    """``ax.legend(*args, **kw)`` in the corner its lines cross least, chosen on at most 400
-    points of each line (matplotlib's ``loc="best"`` tests every vertex of every line against
-    every candidate box, about a quarter of a figure's drawing time with 5 s trials at 2 kHz;
-    this picks from the same candidates on a thinned copy, with the legend's box estimated
-    from its entries). A ``loc`` given is used as it is."""
+    """``ax.legend(*args, **kw)`` in the corner its lines and patches cross least, chosen on
+    a thinned copy of them (at most 400 vertices of each, and points along the segments
+    between them; matplotlib's ``loc="best"`` tests every vertex of every line against every
+    candidate box, about a quarter of a figure's drawing time with 5 s trials at 2 kHz), with
+    the legend's box estimated from its entries. A ``loc`` given is used as it is."""
     if "loc" in kw:
         return ax.legend(*args, **kw)
     labels = args[1] if len(args) > 1 else ax.get_legend_handles_labels()[1]
@@ -62,17 +63,26 @@ def _legend(ax, *args, **kw):
     w_pt, h_pt = box.width * fig_w * 72.0, box.height * fig_h * 72.0
     width = min(1.0, ncol * (0.55 * longest + 4.0) * size / w_pt)
     height = min(1.0, (1.25 * rows + 0.8) * size / h_pt)
-    ax.get_xlim(), ax.get_ylim()  # the limits autoscaling gives, before transData is read
-    to_axes = ax.transData + ax.transAxes.inverted()
+    ax.get_xlim(), ax.get_ylim()  # the limits autoscaling gives, before the transforms are read
+    to_axes = ax.transAxes.inverted()
     points = []
-    for line in ax.get_lines():
-        xy = np.asarray(line.get_xydata(), dtype=float)
+    for artist in [*ax.get_lines(), *ax.patches]:
+        if isinstance(artist, Line2D):  # its own transform: an axhline's x is in axes units
+            xy = np.asarray(artist.get_xydata(), dtype=float)
+        else:  # a bar, a histogram's steps: the outline of the patch
+            xy = np.asarray(artist.get_path().vertices, dtype=float)
         if xy.ndim != 2 or not len(xy):
             continue
         xy = xy[:: max(1, len(xy) // 400)]
         xy = xy[np.isfinite(xy).all(axis=1)]
-        if len(xy):
-            points.append(to_axes.transform(xy))
+        if not len(xy):
+            continue
+        xy = (artist.get_transform() + to_axes).transform(xy)
+        if len(xy) > 1:  # along each segment, so that a long straight one still counts
+            steps = np.linspace(0.0, 1.0, max(2, 400 // len(xy)), endpoint=False)
+            xy = np.vstack([(xy[:-1, None, :] + steps[None, :, None]
+                             * np.diff(xy, axis=0)[:, None, :]).reshape(-1, 2), xy[-1:]])
+        points.append(xy)
     if not points:
         return ax.legend(*args, **kw)
     pts = np.concatenate(points)
