@@ -17,6 +17,18 @@ from ._scalar import _section
 __all__ = ["forward_batch", "tip_jacobian"]
 
 
+@njit(cache=True, inline="always")
+def _to_top(R, p, Rl, pl, Rn):
+    """Along one section: ``p += R pl`` and ``R <- R Rl`` (``Rn`` scratch), the base frame
+    ``(R, p)`` becoming the section's top from its local transform ``(Rl, pl)``."""
+    for r in range(3):
+        p[r] += R[r, 0] * pl[0] + R[r, 1] * pl[1] + R[r, 2] * pl[2]
+    for r in range(3):
+        for c in range(3):
+            Rn[r, c] = R[r, 0] * Rl[0, c] + R[r, 1] * Rl[1, c] + R[r, 2] * Rl[2, c]
+    R[:] = Rn
+
+
 @njit(cache=True, parallel=True)
 def _forward(arc, conn):
     """``arc (B, N, 3)`` exponential arc coordinates, ``conn (N,)`` -> tip poses ``(B, 4, 4)``."""
@@ -31,12 +43,7 @@ def _forward(arc, conn):
         Rn = np.empty((3, 3))
         for i in range(N):
             _section(arc[b, i, 0], arc[b, i, 1], arc[b, i, 2], Rl, pl, J)
-            for r in range(3):
-                p[r] += R[r, 0] * pl[0] + R[r, 1] * pl[1] + R[r, 2] * pl[2]
-            for r in range(3):
-                for c in range(3):
-                    Rn[r, c] = R[r, 0] * Rl[0, c] + R[r, 1] * Rl[1, c] + R[r, 2] * Rl[2, c]
-            R[:] = Rn
+            _to_top(R, p, Rl, pl, Rn)
             if i < N - 1:
                 for r in range(3):
                     p[r] += conn[i] * R[r, 2]
@@ -69,12 +76,7 @@ def tip_jacobian(q, conn, T, J):
             for k in range(3):
                 lin[i, r, k] = R[r, 0] * Jl[0, k] + R[r, 1] * Jl[1, k] + R[r, 2] * Jl[2, k]
                 ang[i, r, k] = R[r, 0] * Jl[3, k] + R[r, 1] * Jl[4, k] + R[r, 2] * Jl[5, k]
-        for r in range(3):
-            p[r] += R[r, 0] * pl[0] + R[r, 1] * pl[1] + R[r, 2] * pl[2]
-        for r in range(3):
-            for c in range(3):
-                Rn[r, c] = R[r, 0] * Rl[0, c] + R[r, 1] * Rl[1, c] + R[r, 2] * Rl[2, c]
-        R[:] = Rn
+        _to_top(R, p, Rl, pl, Rn)
         tops[i] = p
         if i < N - 1:
             for r in range(3):
