@@ -110,8 +110,9 @@ def main() -> None:
     print("| controller | learned from | RMS (mm) | peak (mm) | ended at | t (s) |")
     print("|---|---|---|---|---|---|")
     for name, learned, rms, peak, how, t_end in rows:
-        print(f"| {name} | {learned} | {1e3 * rms:.3f} | {1e3 * peak:.3f} | {how} | "
-              f"{t_end:.3f} |")
+        err = (f"{1e3 * rms:.3f} | {1e3 * peak:.3f}" if np.isfinite(rms)
+               else "- | - (it ended before rho)")
+        print(f"| {name} | {learned} | {err} | {how} | {t_end:.3f} |")
 
 
 if __name__ == "__main__":
