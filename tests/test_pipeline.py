@@ -216,9 +216,12 @@ def test_the_folders_of_a_reproduction_run_side_by_side_and_give_what_one_at_a_t
     after another (--jobs 1) bit for bit."""
     _short_reproduction(monkeypatch)
     lines = []
+    # stopped once the paper's folder and the tuned one have each ended a trial (which of the
+    # two side by side ends its first is the machine's to decide)
     side = pmarm.reproduce(tmp_path / "side", controllers=["pd"], trials=2, figures=False,
                            progress=lines.append,
-                           stop=lambda: any(ln.startswith("tuned: pd: trial 1/2") for ln in lines))
+                           stop=lambda: all(any(ln.startswith(f"{f}pd: trial 1/2") for ln in lines)
+                                            for f in ("tuned: ", "")))
     assert side.interrupted
     folders = [f for f in ("bound", "tuned", "contact", "contact_mujoco")
                if (tmp_path / "side" / f / "run.json").is_file()]
