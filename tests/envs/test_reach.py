@@ -62,9 +62,17 @@ def test_the_target_is_the_tip_of_a_configuration_inside_the_ranges():
                                        atol=1e-15)
             assert np.all(np.abs(q[:env.nb]) <= 0.25)
             np.testing.assert_array_equal(info["target"], env.tip(q))
-            if env.nb == 0:  # no base: the arm's own forward kinematics in the plant's world
-                x, y, z = arm.forward(lengths)[:3, 3]  # frame, the arm hanging along -Y
+            x, y, z = arm.forward(lengths)[:3, 3]  # the arm's own forward kinematics
+            if env.nb == 0:  # no base: in the plant's world frame, the arm hanging along -Y
                 np.testing.assert_allclose(env.tip(q), [x, -z, y], atol=1e-12)
+            else:  # on the SCARA: links a1, a2 turning about Y, the arm from the flange
+                m = env._model.kernel_model
+                t1, t12 = q[0], q[0] + q[1]
+                flange = (m.a1 * np.array([np.cos(t1), 0.0, -np.sin(t1)])
+                          + m.a2 * np.array([np.cos(t12), 0.0, -np.sin(t12)]))
+                c, s_ = np.cos(t12), np.sin(t12)
+                np.testing.assert_allclose(env.tip(q), flange + [c * x + s_ * y, -z,
+                                                                 -s_ * x + c * y], atol=1e-12)
             seen.append(info["target"])
         assert len({tuple(t) for t in seen}) == 4  # every episode another target
         again = ReachEnv(EXAMPLES / "arms" / file)
