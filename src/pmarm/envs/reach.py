@@ -69,7 +69,7 @@ class ReachEnv(ArmEnv):
 
     def tip(self, q) -> np.ndarray:
         """The tip position (m, world frame) of the configuration ``q (n,)``."""
-        return self._model.tip_jacobian(np.asarray(q, float))[0].copy()
+        return self._model.tip_jacobian(np.asarray(q, float))[0]
 
     def _draw_target(self) -> None:
         rng = np.random.default_rng((self._seed, self._episode, 0x52454143))  # "REAC"

@@ -339,14 +339,6 @@ def terms_into(x, xd, n, conn, com, a1, a2, mass, inertia, g, work):
 
 
 @njit(cache=True)
-def terms_x(x, xd, n, conn, com, a1, a2, mass, inertia, g):
-    """:func:`terms_into` with fresh arrays: ``M, h, G, tip, Jtip``."""
-    work = make_work(n, 2 + 4 * n)
-    terms_into(x, xd, n, conn, com, a1, a2, mass, inertia, g, work)
-    return work.M, work.h, work.G, work.tip, work.Jtip
-
-
-@njit(cache=True)
 def potential_x(x, n, conn, com, a1, a2, mass, g):
     """Gravitational potential ``sum_b m_b g y_b`` (J)."""
     pos = chain(x, np.zeros_like(x), n, conn, com, a1, a2)[0]

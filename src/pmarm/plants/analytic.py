@@ -316,7 +316,7 @@ class AnalyticPlant:
                                     surface=self._surface, spring=self._spring,
                                     friction=self._friction, tipf=tipf, tipf_dt=tipf_dt)
         self._work = _kernel.make_work(int(N), self.n)  # its z: the PMAs' friction state
-        self._terms_work = None  # dynamics()'s scratch, made on first use
+        self._terms_work = None  # the model queries' scratch (_query_work), made on first use
         self._scratch = np.empty((7, self.n))
         self._t = 0.0
         self._q = np.concatenate([np.zeros(nb), arm.neutral()])
@@ -382,11 +382,12 @@ class AnalyticPlant:
         """The plant's constant data for the compiled kernels (:mod:`pmarm.plants._kernel`)."""
         return self._model
 
-    def _terms(self, x: np.ndarray, xd: np.ndarray | None = None):
-        """``M, h, G, tip, Jtip`` in kernel coordinates (``xd`` default: at rest)."""
-        m = self._model
-        return _kernel.terms_x(x, np.zeros_like(x) if xd is None else xd, m.n_sec, m.conn, m.com,
-                               m.a1, m.a2, m.mass, m.inertia, m.g)
+    def _query_work(self):
+        """The ``Work`` of the kernels the model's queries call (made on first use, apart from
+        the simulation's, whose friction state it would otherwise share)."""
+        if self._terms_work is None:
+            self._terms_work = _kernel.make_work(self._model.n_sec, self.n)
+        return self._terms_work
 
     def _vector(self, name, v) -> np.ndarray:
         return channel_vector(name, v, self.n)
@@ -409,11 +410,10 @@ class AnalyticPlant:
         cancels. :meth:`mass_matrix`, :meth:`bias` and :meth:`gravity` are its parts."""
         q = np.ascontiguousarray(self._vector("q", q))
         qd = np.ascontiguousarray(self._vector("qd", qd))
-        if self._terms_work is None:
-            self._terms_work = _kernel.make_work(self._model.n_sec, self.n)
+        work = self._query_work()
         h, G = np.empty(self.n), np.empty(self.n)
-        _kernel.dynamics_into(q, qd, self._model, self._terms_work, h, G)
-        return self._terms_work.Mq.copy(), h, G
+        _kernel.dynamics_into(q, qd, self._model, work, h, G)
+        return work.Mq.copy(), h, G
 
     def mass_matrix_derivatives(self, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
         """``dM/dq_k`` by central differences: (n, n, n), last axis ``k``."""
@@ -465,7 +465,9 @@ class AnalyticPlant:
         return a
 
     def tip_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World tip position (3,) and its Jacobian w.r.t. ``q`` (3, n)."""
+        """World tip position (3,) and its Jacobian w.r.t. ``q`` (3, n): the kinematics pass
+        of the simulation's kernel (:func:`._kernel.chain_into`) alone."""
         x = self._x(q)
-        _, _, _, tip, Jtip = self._terms(x)
-        return tip, Jtip @ self._Tm
+        m, work = self._model, self._query_work()
+        _kernel.chain_into(x, np.zeros_like(x), m.n_sec, m.conn, m.com, m.a1, m.a2, work)
+        return work.tip.copy(), work.Jtip @ self._Tm
