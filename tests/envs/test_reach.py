@@ -166,10 +166,12 @@ def test_the_vector_env_is_n_single_envs_bit_for_bit():
 
 
 def test_bad_input_is_refused_in_one_line():
-    for bad in (0.0, True, "0.01", float("nan")):
-        with pytest.raises(ValueError, match="tolerance must be a number > 0"):
+    for bad, words in ((0.0, "a finite number > 0, got 0.0"), (True, "a real number, got True"),
+                       ("0.01", "a real number, got '0.01'"),
+                       (float("nan"), "a finite number > 0, got nan")):
+        with pytest.raises(ValueError, match=f"tolerance must be {words}"):
             ReachEnv(tolerance=bad)
-    with pytest.raises(ValueError, match="force_scale must be a number > 0, got True"):
+    with pytest.raises(ValueError, match="force_scale must be a real number, got True"):
         ReachEnv(force_scale=True)
     assert ReachEnv(tolerance=np.float32(0.01)).tolerance == pytest.approx(0.01)
     with pytest.raises(ValueError, match="contact"):

@@ -230,7 +230,7 @@ def test_bad_input_is_refused_in_one_line():
             env.step(bad)
     with pytest.raises(ValueError, match="scenario must be a pmarm.Scenario"):
         TrackEnv("no_such_scenario")
-    with pytest.raises(ValueError, match="force_scale must be a number > 0, got -1"):
+    with pytest.raises(ValueError, match="force_scale must be a finite number > 0, got -1.0"):
         TrackEnv(force_scale=-1)
     with pytest.raises(ValueError, match="contact"):
         TrackEnv("contact")

@@ -5,23 +5,15 @@ twin runs."""
 
 from __future__ import annotations
 
-from numbers import Real
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["ArmEnv", "scenario_of", "positive"]
+from .._validate import check_positive
 
-
-def positive(name: str, value) -> float:
-    """``value`` as a float when it is a real number > 0 (not a bool), else a ValueError that
-    names ``name``."""
-    if isinstance(value, bool) or not isinstance(value, Real) or not (np.isfinite(value)
-                                                                       and value > 0):
-        raise ValueError(f"{name} must be a number > 0, got {value!r}")
-    return float(value)
+__all__ = ["ArmEnv", "scenario_of"]
 
 
 def scenario_of(scenario):
@@ -67,8 +59,8 @@ class ArmEnv(gym.Env):
         if sc.contact.enabled:
             raise ValueError("scenario: the environments do not run the contact scenario's "
                              "force loop (contact.enabled = true)")
-        force_scale, base_scale = positive("force_scale", force_scale), positive("base_scale",
-                                                                                base_scale)
+        force_scale = check_positive("force_scale", force_scale)
+        base_scale = check_positive("base_scale", base_scale)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of "
                              f"{', '.join(self.metadata['render_modes'])}, got {render_mode!r}")

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from ._arm import ArmEnv, positive
+from .._validate import check_positive
+from ._arm import ArmEnv
 
 __all__ = ["ReachEnv"]
 
@@ -56,7 +57,7 @@ class ReachEnv(ArmEnv):
         super().__init__(scenario, force_scale=force_scale, base_scale=base_scale,
                          render_mode=render_mode)
         sc = self.sc
-        self.tolerance = positive("tolerance", tolerance)  #: m
+        self.tolerance = check_positive("tolerance", tolerance)  #: m
         self.samples = sc.n_steps + 1
         self.kinematics = sc.arm_model()
         # the arm's kinematics with the base: the tip of a configuration (the analytic model's
