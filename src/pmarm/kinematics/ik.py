@@ -48,16 +48,8 @@ def _residual(arm: Arm, q: np.ndarray, target: np.ndarray, pose: bool):
     """Task residual ``target - tip`` (orientation scaled) and its Jacobian w.r.t. ``q``."""
     n = arm.n_sections
     qs = q.reshape(q.shape[:-1] + (n, 3))
-    J = arm.jacobian_arc(qs)
     _, frames = arm._chain(qs)
-    tip = frames[..., -1, :, :]
-    if not pose:
-        return target - tip[..., :3, 3], J[..., :3, :]
-    e_pos = target[..., :3, 3] - tip[..., :3, 3]
-    rel = target[..., :3, :3] @ np.swapaxes(tip[..., :3, :3], -1, -2)
-    e_rot = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(e_pos.shape)
-    J[..., 3:, :] *= _ROT_SCALE
-    return np.concatenate([e_pos, _ROT_SCALE * e_rot], -1), J
+    return _task(target, frames[..., -1, :, :], arm.jacobian_arc(qs), pose)
 
 
 def _residual_one(arm: Arm, q: np.ndarray, target: np.ndarray, pose: bool, conn, T, J):
@@ -67,13 +59,21 @@ def _residual_one(arm: Arm, q: np.ndarray, target: np.ndarray, pose: bool, conn,
     from ._compiled import tip_jacobian
 
     tip_jacobian(np.ascontiguousarray(q, dtype=float), conn, T, J)
+    return _task(target, T, J, pose)
+
+
+def _task(target, tip, J, pose: bool):
+    """The residual and its Jacobian from the tip frame ``tip (..., 4, 4)`` and the tip
+    Jacobian ``J (..., 6, 3N)`` (left as it is): the position's, or for a pose the position's
+    and the orientation's (a rotation vector, scaled by :data:`_ROT_SCALE`, rows and all)."""
     if not pose:
-        return target - T[:3, 3], J[:3].copy()
-    e_pos = target[:3, 3] - T[:3, 3]
-    e_rot = Rotation.from_matrix(target[:3, :3] @ T[:3, :3].T).as_rotvec()
-    Jr = J.copy()
-    Jr[3:] *= _ROT_SCALE
-    return np.concatenate([e_pos, _ROT_SCALE * e_rot]), Jr
+        return target - tip[..., :3, 3], J[..., :3, :].copy()
+    e_pos = target[..., :3, 3] - tip[..., :3, 3]
+    rel = target[..., :3, :3] @ np.swapaxes(tip[..., :3, :3], -1, -2)
+    e_rot = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(e_pos.shape)
+    J = J.copy()
+    J[..., 3:, :] *= _ROT_SCALE
+    return np.concatenate([e_pos, _ROT_SCALE * e_rot], -1), J
 
 
 def _reach(arm: Arm, target, q0, pose, tol, max_iter):
